@@ -1,0 +1,72 @@
+#pragma once
+// Datasets: a lazily read list of frames, opened from a directory whose KITTI layout
+// (odometry, raw or object) is detected automatically. Synthetic sequences written by
+// `calibench generate` are odometry sequences and open the same way.
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "calibench/core/frame.hpp"
+#include "calibench/core/kitti.hpp"
+
+namespace calibench {
+
+namespace fs = std::filesystem;
+
+enum class DatasetLayout { kOdometry, kRaw, kObject };
+std::string to_string(DatasetLayout layout);
+
+struct DatasetWarning {
+  std::string file;
+  std::string message;
+};
+
+/// What to load with each frame. Skipping the image makes LiDAR-only passes cheap.
+struct LoadOptions {
+  bool image = true;
+  bool ground_truth_extras = true;  ///< depth / normals / masks side folders when present
+};
+
+class Dataset {
+ public:
+  virtual ~Dataset() = default;
+  virtual DatasetLayout layout() const = 0;
+  virtual const fs::path& root() const = 0;
+  /// Number of frames; known without reading any scan or image.
+  virtual std::size_t size() const = 0;
+  /// Frame id as on disk ("000001").
+  virtual std::string frame_id(std::size_t index) const = 0;
+  /// Read one frame. Throws DataError on bad input (naming the file).
+  virtual Frame load(std::size_t index, const LoadOptions& options = {}) const = 0;
+  /// Non-fatal problems noticed while loading (e.g. image size disagrees with calibration).
+  virtual std::vector<DatasetWarning> warnings() const = 0;
+  /// A human-readable label, by default the directory name.
+  std::string label;
+};
+
+/// Open a directory: an odometry `sequences/NN` folder (or a folder with calib.txt and
+/// velodyne/), a raw drive (`YYYY_MM_DD/..._sync` or the day folder), or an object split
+/// (`training`/`testing`, or the folder that holds them). Throws DataError naming the path
+/// and the layouts tried when nothing matches.
+std::unique_ptr<Dataset> open_dataset(const fs::path& path);
+
+/// Writes an odometry-layout sequence: image_2/, velodyne/, calib.txt, times.txt, poses.
+/// Every file is written atomically.
+class OdometryWriter {
+ public:
+  OdometryWriter(fs::path sequence_dir, kitti::Calibration calib);
+  /// Write frame `index` (image and scan). The id is the zero-padded index (6 digits).
+  void write_frame(std::size_t index, const cv::Mat& image_bgr, const PointCloud& cloud) const;
+  /// Write calib.txt, times.txt and poses.txt (pass empty poses to skip).
+  void write_metadata(const std::vector<double>& times, const std::vector<SE3>& poses) const;
+  const fs::path& dir() const { return dir_; }
+  static std::string frame_name(std::size_t index);
+
+ private:
+  fs::path dir_;
+  kitti::Calibration calib_;
+};
+
+}  // namespace calibench

@@ -1,0 +1,72 @@
+#include "calibench/core/io_util.hpp"
+
+#include <atomic>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <unistd.h>
+
+#include "calibench/core/error.hpp"
+
+namespace calibench {
+
+namespace {
+fs::path temp_path_for(const fs::path& path) {
+  static std::atomic<unsigned> counter{0};
+  return path.parent_path() /
+         fmt::format(".{}.tmp.{}.{}", path.filename().string(), static_cast<long>(::getpid()), counter++);
+}
+}  // namespace
+
+void write_file_atomic(const fs::path& path, const void* data, std::size_t size) {
+  if (!path.parent_path().empty()) fs::create_directories(path.parent_path());
+  const fs::path tmp = temp_path_for(path);
+  {
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (f == nullptr) throw Error(fmt::format("{}: cannot open for writing", tmp.string()));
+    const bool ok = size == 0 || std::fwrite(data, 1, size, f) == size;
+    const bool flushed = std::fflush(f) == 0;
+    std::fclose(f);
+    if (!ok || !flushed) {
+      fs::remove(tmp);
+      throw Error(fmt::format("{}: write failed (disk full?)", path.string()));
+    }
+  }
+  fs::rename(tmp, path);
+}
+
+void write_file_atomic(const fs::path& path, const std::string& bytes) {
+  write_file_atomic(path, bytes.data(), bytes.size());
+}
+
+void write_image_atomic(const fs::path& path, const cv::Mat& image) {
+  std::vector<unsigned char> buffer;
+  if (!cv::imencode(path.extension().string(), image, buffer))
+    throw Error(fmt::format("{}: cannot encode image as '{}'", path.string(), path.extension().string()));
+  write_file_atomic(path, buffer.data(), buffer.size());
+}
+
+std::string read_file(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw DataError(path.string(), "cannot open file for reading");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void append_line(const fs::path& path, const std::string& line) {
+  if (!path.parent_path().empty()) fs::create_directories(path.parent_path());
+  std::FILE* f = std::fopen(path.c_str(), "ab");
+  if (f == nullptr) throw Error(fmt::format("{}: cannot open for appending", path.string()));
+  const std::string text = line + "\n";
+  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  std::fflush(f);
+  ::fsync(::fileno(f));
+  std::fclose(f);
+  if (!ok) throw Error(fmt::format("{}: append failed", path.string()));
+}
+
+}  // namespace calibench

@@ -1,0 +1,31 @@
+include(GoogleTest)
+
+# calibench_test(name SOURCES ... LIBS ... [LABELS ...] [TIMEOUT s])
+# Tests read the real KITTI samples from ../shared/data (CALIBENCH_SHARED_DATA).
+# Label long-running tests "long": the default test command excludes them (ctest -LE long).
+set(CALIBENCH_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "KITTI sample data for tests")
+function(calibench_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE calibench_warnings GTest::gtest GTest::gtest_main ${ARG_LIBS})
+  target_compile_definitions(${name} PRIVATE
+    CALIBENCH_SHARED_DATA="${CALIBENCH_SHARED_DATA}"
+    CALIBENCH_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    CALIBENCH_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 600)
+  endif()
+  set(props TIMEOUT ${ARG_TIMEOUT})
+  if(ARG_LABELS)
+    list(APPEND props LABELS "${ARG_LABELS}")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
+endfunction()
+
+file(GLOB test_dirs LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(dir ${test_dirs})
+  if(IS_DIRECTORY ${dir} AND EXISTS ${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
