@@ -30,5 +30,6 @@ std::string find_shared_data(const std::string& relative);
 
 #define CALIBENCH_CAT_(a, b) a##b
 #define CALIBENCH_CAT(a, b) CALIBENCH_CAT_(a, b)
-#define CALIBENCH_COMMAND(NAME, DESCRIPTION, SETUP) \
-  static const ::calibench::cli::CommandRegistrar CALIBENCH_CAT(calibench_cmd_, __LINE__)({NAME, DESCRIPTION, SETUP})
+#define CALIBENCH_COMMAND(NAME, DESCRIPTION, SETUP)              \
+  static const ::calibench::cli::CommandRegistrar CALIBENCH_CAT( \
+      calibench_cmd_, __LINE__)({NAME, DESCRIPTION, SETUP})

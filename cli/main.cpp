@@ -46,7 +46,8 @@ std::string find_shared_data(const std::string& relative) {
 
 int main(int argc, char** argv) {
   using namespace calibench;
-  CLI::App app{"calibench: synthetic ground truth and honest validation for LiDAR-camera calibration"};
+  CLI::App app{
+      "calibench: synthetic ground truth and honest validation for LiDAR-camera calibration"};
   app.set_version_flag("--version", version());
   app.require_subcommand(1);
   std::function<int()> run;

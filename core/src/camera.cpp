@@ -2,8 +2,8 @@
 
 #include <cmath>
 
-#include <Eigen/LU>
 #include <fmt/format.h>
+#include <Eigen/LU>
 
 #include "calibench/core/error.hpp"
 
@@ -44,7 +44,8 @@ void CameraModel::validate() const {
   if (width <= 0 || height <= 0)
     throw ConfigError(fmt::format("camera: image size {}x{} must be positive", width, height));
   if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy))
-    throw ConfigError(fmt::format("camera: focal lengths fx={} fy={} must be positive and finite", fx, fy));
+    throw ConfigError(
+        fmt::format("camera: focal lengths fx={} fy={} must be positive and finite", fx, fy));
   if (!std::isfinite(cx) || !std::isfinite(cy) || !offset.allFinite())
     throw ConfigError("camera: principal point and offset must be finite");
   for (double d : distortion)
@@ -94,7 +95,8 @@ CameraModel camera_preset(const std::string& name) {
   Eigen::Matrix<double, 3, 4> P;
   if (name == "kitti-p2") {
     // KITTI 2011_09_26 P_rect_02 (1242x375).
-    P << 721.5377, 0.0, 609.5593, 44.85728, 0.0, 721.5377, 172.854, 0.2163791, 0.0, 0.0, 1.0, 0.002745884;
+    P << 721.5377, 0.0, 609.5593, 44.85728, 0.0, 721.5377, 172.854, 0.2163791, 0.0, 0.0, 1.0,
+        0.002745884;
     return CameraModel::from_P(P, 1242, 375);
   }
   if (name == "kitti-p0") {
@@ -106,7 +108,8 @@ CameraModel camera_preset(const std::string& name) {
     return camera_preset("kitti-p0").scaled(0.25);
   }
   if (name == "half") return camera_preset("kitti-p2").scaled(0.5);
-  throw ConfigError(fmt::format("unknown camera preset '{}': expected kitti-p2, kitti-p0, half or fixture", name));
+  throw ConfigError(fmt::format(
+      "unknown camera preset '{}': expected kitti-p2, kitti-p0, half or fixture", name));
 }
 
 }  // namespace calibench

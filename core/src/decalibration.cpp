@@ -18,7 +18,9 @@ std::uint64_t mix_seed(std::uint64_t seed, std::uint64_t stream, std::uint64_t i
   return splitmix64(splitmix64(splitmix64(seed) ^ (stream * 0x9E3779B97F4A7C15ULL)) ^ index);
 }
 
-DecalibRange DecalibRange::from_deg_m(double deg, double m) { return {deg * kDeg, m}; }
+DecalibRange DecalibRange::from_deg_m(double deg, double m) {
+  return {deg * kDeg, m};
+}
 
 std::string DecalibRange::label() const {
   return fmt::format("{:g}deg/{:g}m", max_rotation_rad / kDeg, max_translation_m);
@@ -27,14 +29,16 @@ std::string DecalibRange::label() const {
 DecalibRange DecalibRange::parse(const std::string& text) {
   std::string s = text;
   for (const char* unit : {"deg", "m"}) {
-    for (auto pos = s.find(unit); pos != std::string::npos; pos = s.find(unit)) s.erase(pos, std::string(unit).size());
+    for (auto pos = s.find(unit); pos != std::string::npos; pos = s.find(unit))
+      s.erase(pos, std::string(unit).size());
   }
   for (char& c : s)
     if (c == '/' || c == ',') c = ' ';
   std::istringstream in(s);
   double deg = 0, m = 0;
   std::string rest;
-  if (!(in >> deg >> m) || (in >> rest) || !std::isfinite(deg) || !std::isfinite(m) || deg < 0 || m < 0) {
+  if (!(in >> deg >> m) || (in >> rest) || !std::isfinite(deg) || !std::isfinite(m) || deg < 0 ||
+      m < 0) {
     throw ConfigError(fmt::format(
         "decalibration range '{}': expected 'DEG,M' (for example '10,0.5' or '10deg/0.5m') with "
         "non-negative numbers",
@@ -45,22 +49,28 @@ DecalibRange DecalibRange::parse(const std::string& text) {
 
 std::string to_string(DecalibProtocol p) {
   switch (p) {
-    case DecalibProtocol::kUniformPerAxis: return "uniform";
-    case DecalibProtocol::kMagnitudeThenDirection: return "magnitude";
-    case DecalibProtocol::kFixedMagnitude: return "fixed";
+    case DecalibProtocol::kUniformPerAxis:
+      return "uniform";
+    case DecalibProtocol::kMagnitudeThenDirection:
+      return "magnitude";
+    case DecalibProtocol::kFixedMagnitude:
+      return "fixed";
   }
   return "unknown";
 }
 
 DecalibProtocol parse_protocol(const std::string& name) {
-  if (name == "uniform" || name == "uniform-per-axis" || name == "lccnet") return DecalibProtocol::kUniformPerAxis;
+  if (name == "uniform" || name == "uniform-per-axis" || name == "lccnet")
+    return DecalibProtocol::kUniformPerAxis;
   if (name == "magnitude" || name == "magnitude-then-direction" || name == "calibnet")
     return DecalibProtocol::kMagnitudeThenDirection;
   if (name == "fixed" || name == "fixed-magnitude") return DecalibProtocol::kFixedMagnitude;
-  throw ConfigError(fmt::format("unknown decalibration protocol '{}': expected uniform, magnitude or fixed", name));
+  throw ConfigError(fmt::format(
+      "unknown decalibration protocol '{}': expected uniform, magnitude or fixed", name));
 }
 
-DecalibrationSampler::DecalibrationSampler(DecalibRange range, DecalibProtocol protocol, std::uint64_t seed)
+DecalibrationSampler::DecalibrationSampler(DecalibRange range, DecalibProtocol protocol,
+                                           std::uint64_t seed)
     : range_(range), protocol_(protocol), seed_(seed) {}
 
 SE3 DecalibrationSampler::sample(std::uint64_t index) const {

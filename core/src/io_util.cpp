@@ -6,8 +6,8 @@
 #include <sstream>
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
 #include <unistd.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "calibench/core/error.hpp"
 
@@ -16,8 +16,8 @@ namespace calibench {
 namespace {
 fs::path temp_path_for(const fs::path& path) {
   static std::atomic<unsigned> counter{0};
-  return path.parent_path() /
-         fmt::format(".{}.tmp.{}.{}", path.filename().string(), static_cast<long>(::getpid()), counter++);
+  return path.parent_path() / fmt::format(".{}.tmp.{}.{}", path.filename().string(),
+                                          static_cast<long>(::getpid()), counter++);
 }
 }  // namespace
 
@@ -45,7 +45,8 @@ void write_file_atomic(const fs::path& path, const std::string& bytes) {
 void write_image_atomic(const fs::path& path, const cv::Mat& image) {
   std::vector<unsigned char> buffer;
   if (!cv::imencode(path.extension().string(), image, buffer))
-    throw Error(fmt::format("{}: cannot encode image as '{}'", path.string(), path.extension().string()));
+    throw Error(
+        fmt::format("{}: cannot encode image as '{}'", path.string(), path.extension().string()));
   write_file_atomic(path, buffer.data(), buffer.size());
 }
 

@@ -10,7 +10,8 @@ void PointCloud::check_consistent() const {
   const std::size_t n = points.size();
   auto check = [n](std::size_t m, const char* name) {
     if (m != 0 && m != n)
-      throw Error(fmt::format("point cloud: channel '{}' has {} entries for {} points", name, m, n));
+      throw Error(
+          fmt::format("point cloud: channel '{}' has {} entries for {} points", name, m, n));
   };
   check(time.size(), "time");
   check(label.size(), "label");

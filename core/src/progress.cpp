@@ -23,8 +23,8 @@ void ProgressBar::update(std::size_t done, std::size_t total, const std::string&
   const int filled = static_cast<int>(frac * kWidth);
   const bool tty = ::isatty(::fileno(stderr)) != 0;
   const std::string bar = std::string(filled, '#') + std::string(kWidth - filled, '-');
-  const std::string line = fmt::format("{} [{}] {}/{} {:5.1f}% {:.0f}s elapsed, ETA {:.0f}s {}", label_, bar, done,
-                                       total, 100.0 * frac, elapsed, eta, what);
+  const std::string line = fmt::format("{} [{}] {}/{} {:5.1f}% {:.0f}s elapsed, ETA {:.0f}s {}",
+                                       label_, bar, done, total, 100.0 * frac, elapsed, eta, what);
   if (tty) {
     std::fprintf(stderr, "\r\033[K%s", line.c_str());
   } else {
@@ -41,7 +41,9 @@ void ProgressBar::finish() {
 }
 
 ProgressCallback ProgressBar::callback() {
-  return [this](std::size_t done, std::size_t total, const std::string& what) { update(done, total, what); };
+  return [this](std::size_t done, std::size_t total, const std::string& what) {
+    update(done, total, what);
+  };
 }
 
 }  // namespace calibench

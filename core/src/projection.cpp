@@ -5,8 +5,8 @@
 
 namespace calibench {
 
-Projection project_points(const PointCloud& cloud, const CameraModel& camera, const SE3& T_cam_lidar,
-                          const ProjectionSettings& settings) {
+Projection project_points(const PointCloud& cloud, const CameraModel& camera,
+                          const SE3& T_cam_lidar, const ProjectionSettings& settings) {
   Projection out;
   out.n_total = cloud.size();
   out.uv.reserve(cloud.size() / 4);
@@ -39,7 +39,8 @@ Projection project_points(const PointCloud& cloud, const CameraModel& camera, co
   return out;
 }
 
-SparseImages rasterize(const Projection& projection, const PointCloud& cloud, int width, int height) {
+SparseImages rasterize(const Projection& projection, const PointCloud& cloud, int width,
+                       int height) {
   SparseImages img;
   img.depth = cv::Mat::zeros(height, width, CV_32F);
   img.inverse_depth = cv::Mat::zeros(height, width, CV_32F);
@@ -60,9 +61,10 @@ SparseImages rasterize(const Projection& projection, const PointCloud& cloud, in
   return img;
 }
 
-SparseImages project_to_images(const PointCloud& cloud, const CameraModel& camera, const SE3& T_cam_lidar,
-                               const ProjectionSettings& settings) {
-  return rasterize(project_points(cloud, camera, T_cam_lidar, settings), cloud, camera.width, camera.height);
+SparseImages project_to_images(const PointCloud& cloud, const CameraModel& camera,
+                               const SE3& T_cam_lidar, const ProjectionSettings& settings) {
+  return rasterize(project_points(cloud, camera, T_cam_lidar, settings), cloud, camera.width,
+                   camera.height);
 }
 
 }  // namespace calibench

@@ -52,7 +52,8 @@ Mat3 left_jacobian(const Vec3& phi) {
   const Mat3 S = skew(phi);
   if (theta < 1e-6) return Mat3::Identity() + 0.5 * S + S * S / 6.0;
   const double t2 = theta * theta;
-  return Mat3::Identity() + (1 - std::cos(theta)) / t2 * S + (theta - std::sin(theta)) / (t2 * theta) * S * S;
+  return Mat3::Identity() + (1 - std::cos(theta)) / t2 * S +
+         (theta - std::sin(theta)) / (t2 * theta) * S * S;
 }
 }  // namespace
 
@@ -118,7 +119,9 @@ double quaternion_angle(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b
   return 2.0 * std::atan2(r.vec().norm(), std::abs(r.w()));
 }
 
-double rotation_distance(const Mat3& R_a, const Mat3& R_b) { return rotation_angle(R_a * R_b.transpose()); }
+double rotation_distance(const Mat3& R_a, const Mat3& R_b) {
+  return rotation_angle(R_a * R_b.transpose());
+}
 
 Mat3 nearest_rotation(const Mat3& M) {
   Eigen::JacobiSVD<Mat3> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -127,7 +130,9 @@ Mat3 nearest_rotation(const Mat3& M) {
   return svd.matrixU() * D * svd.matrixV().transpose();
 }
 
-Eigen::Matrix<double, 3, 4> to_3x4(const SE3& T) { return T.matrix().topRows<3>(); }
+Eigen::Matrix<double, 3, 4> to_3x4(const SE3& T) {
+  return T.matrix().topRows<3>();
+}
 
 SE3 from_3x4(const Eigen::Matrix<double, 3, 4>& M) {
   SE3 T = SE3::Identity();

@@ -11,7 +11,9 @@
 
 namespace calibench {
 
-std::string version() { return CALIBENCH_VERSION_STRING; }
+std::string version() {
+  return CALIBENCH_VERSION_STRING;
+}
 
 std::string machine_description() {
   char host[256] = {0};

@@ -14,18 +14,23 @@ MethodRegistry& MethodRegistry::instance() {
   return registry;
 }
 
-void MethodRegistry::add(const std::string& name, const std::string& description, MethodFactory factory) {
+void MethodRegistry::add(const std::string& name, const std::string& description,
+                         MethodFactory factory) {
   factories_[name] = {description, std::move(factory)};
 }
 
-bool MethodRegistry::has(const std::string& name) const { return factories_.count(name) != 0; }
+bool MethodRegistry::has(const std::string& name) const {
+  return factories_.count(name) != 0;
+}
 
-std::unique_ptr<Method> MethodRegistry::create(const std::string& name, const YAML::Node& config) const {
+std::unique_ptr<Method> MethodRegistry::create(const std::string& name,
+                                               const YAML::Node& config) const {
   const auto it = factories_.find(name);
   if (it == factories_.end()) {
     std::string known;
     for (const auto& [n, f] : factories_) known += (known.empty() ? "" : ", ") + n;
-    throw ConfigError(fmt::format("unknown method '{}': known methods are {}", name, known.empty() ? "(none)" : known));
+    throw ConfigError(fmt::format("unknown method '{}': known methods are {}", name,
+                                  known.empty() ? "(none)" : known));
   }
   return it->second.second(config);
 }

@@ -29,11 +29,10 @@ TEST(Camera, KittiP2OffsetIsTheBaseline) {
   // b = K^-1 * p4: about 6 cm for camera 2.
   EXPECT_NEAR(cam.offset.x(), (44.85728 - 609.5593 * 0.002745884) / 721.5377, 1e-12);
   EXPECT_NEAR(cam.offset.z(), 0.002745884, 1e-15);
-  EXPECT_TRUE(cam.P().isApprox(
-      (Eigen::Matrix<double, 3, 4>() << 721.5377, 0, 609.5593, 44.85728, 0, 721.5377, 172.854, 0.2163791, 0, 0, 1,
-       0.002745884)
-          .finished(),
-      1e-12));
+  EXPECT_TRUE(cam.P().isApprox((Eigen::Matrix<double, 3, 4>() << 721.5377, 0, 609.5593, 44.85728, 0,
+                                721.5377, 172.854, 0.2163791, 0, 0, 1, 0.002745884)
+                                   .finished(),
+                               1e-12));
   // x = P * [X; 1], computed by hand for X = (2, 1, 20).
   const Eigen::Vector3d X(2, 1, 20);
   const Eigen::Vector3d h = cam.P() * X.homogeneous();
@@ -79,10 +78,10 @@ TEST(Projection, CountsAndZBuffer) {
   cam.cy = 24.5;
   PointCloud cloud;
   // Camera frame = LiDAR frame (identity) for clarity.
-  cloud.points = {{0, 0, 10, 0.5f},   // centre pixel
-                  {0, 0, 5, 0.9f},    // same pixel, nearer: wins
-                  {0, 0, -3, 0.1f},   // behind
-                  {100, 0, 10, 0.1f}, // outside
+  cloud.points = {{0, 0, 10, 0.5f},    // centre pixel
+                  {0, 0, 5, 0.9f},     // same pixel, nearer: wins
+                  {0, 0, -3, 0.1f},    // behind
+                  {100, 0, 10, 0.1f},  // outside
                   {1, 0.5, 10, 0.2f}};
   const Projection p = project_points(cloud, cam, SE3::Identity());
   EXPECT_EQ(p.n_total, 5u);
@@ -95,7 +94,9 @@ TEST(Projection, CountsAndZBuffer) {
   EXPECT_FLOAT_EQ(img.depth.at<float>(v, u), 5.0f);
   EXPECT_FLOAT_EQ(img.inverse_depth.at<float>(v, u), 0.2f);
   EXPECT_FLOAT_EQ(img.intensity.at<float>(v, u), 0.9f);
-  EXPECT_FLOAT_EQ(img.depth.at<float>(static_cast<int>(std::lround(24.5 + 2.5)), static_cast<int>(std::lround(54.5))), 10.0f);
+  EXPECT_FLOAT_EQ(img.depth.at<float>(static_cast<int>(std::lround(24.5 + 2.5)),
+                                      static_cast<int>(std::lround(54.5))),
+                  10.0f);
 }
 
 TEST(Projection, FollowsTheExtrinsic) {

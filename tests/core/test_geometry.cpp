@@ -79,8 +79,10 @@ TEST(Transform, EulerConventionMatchesDocumentedAxes) {
   EXPECT_TRUE((rotation_from_euler(0, M_PI / 2, 0) * Vec3::UnitZ()).isApprox(Vec3::UnitX(), 1e-12));
   Rng rng(4);
   for (int i = 0; i < 500; ++i) {
-    const Vec3 rpy(rng.uniform(-M_PI, M_PI), rng.uniform(-M_PI / 2 + 1e-3, M_PI / 2 - 1e-3), rng.uniform(-M_PI, M_PI));
-    EXPECT_LT((euler_from_rotation(rotation_from_euler(rpy.x(), rpy.y(), rpy.z())) - rpy).norm(), 1e-9);
+    const Vec3 rpy(rng.uniform(-M_PI, M_PI), rng.uniform(-M_PI / 2 + 1e-3, M_PI / 2 - 1e-3),
+                   rng.uniform(-M_PI, M_PI));
+    EXPECT_LT((euler_from_rotation(rotation_from_euler(rpy.x(), rpy.y(), rpy.z())) - rpy).norm(),
+              1e-9);
   }
 }
 
@@ -120,9 +122,12 @@ TEST(Decalibration, RangeParsing) {
 }
 
 TEST(Decalibration, ReproducibleAndOrderIndependent) {
-  const DecalibrationSampler a(DecalibRange::from_deg_m(10, 0.5), DecalibProtocol::kUniformPerAxis, 42);
-  const DecalibrationSampler b(DecalibRange::from_deg_m(10, 0.5), DecalibProtocol::kUniformPerAxis, 42);
-  const DecalibrationSampler c(DecalibRange::from_deg_m(10, 0.5), DecalibProtocol::kUniformPerAxis, 43);
+  const DecalibrationSampler a(DecalibRange::from_deg_m(10, 0.5), DecalibProtocol::kUniformPerAxis,
+                               42);
+  const DecalibrationSampler b(DecalibRange::from_deg_m(10, 0.5), DecalibProtocol::kUniformPerAxis,
+                               42);
+  const DecalibrationSampler c(DecalibRange::from_deg_m(10, 0.5), DecalibProtocol::kUniformPerAxis,
+                               43);
   EXPECT_TRUE(a.sample(7).isApprox(b.sample(7), 0));
   EXPECT_FALSE(a.sample(7).isApprox(c.sample(7), 1e-6));
   EXPECT_FALSE(a.sample(7).isApprox(a.sample(8), 1e-6));
@@ -145,9 +150,12 @@ TEST(Decalibration, UniformPerAxisIsUniform) {
     for (int k = 0; k < 3; ++k) axes[3 + k].push_back(d.translation()[k]);
   }
   const double critical = 1.95 / std::sqrt(static_cast<double>(n));
-  for (int k = 0; k < 3; ++k) EXPECT_LT(ks_uniform(axes[k], -R, R), critical) << "rotation axis " << k;
-  for (int k = 0; k < 3; ++k) EXPECT_LT(ks_uniform(axes[3 + k], -T, T), critical) << "translation axis " << k;
-  // A wrong distribution is rejected by the same test: the squares of uniform draws are not uniform.
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LT(ks_uniform(axes[k], -R, R), critical) << "rotation axis " << k;
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LT(ks_uniform(axes[3 + k], -T, T), critical) << "translation axis " << k;
+  // A wrong distribution is rejected by the same test: the squares of uniform draws are not
+  // uniform.
   std::vector<double> squared;
   for (double v : axes[3]) squared.push_back(v * v / T);
   EXPECT_GT(ks_uniform(squared, 0, T), critical);
@@ -171,7 +179,8 @@ TEST(Decalibration, MagnitudeThenDirectionHasUniformMagnitudes) {
 }
 
 TEST(Decalibration, FixedMagnitude) {
-  const DecalibrationSampler s(DecalibRange::from_deg_m(5, 0.2), DecalibProtocol::kFixedMagnitude, 9);
+  const DecalibrationSampler s(DecalibRange::from_deg_m(5, 0.2), DecalibProtocol::kFixedMagnitude,
+                               9);
   for (int i = 0; i < 100; ++i) {
     const SE3 d = s.sample(i);
     EXPECT_NEAR(rotation_angle(d.linear()), 5 * kDeg, 1e-12);

@@ -9,8 +9,7 @@ namespace calibench::methods {
 
 void register_builtin_methods() {
   static std::once_flag once;
-  std::call_once(once, [] {
-  });
+  std::call_once(once, [] {});
 }
 
 }  // namespace calibench::methods

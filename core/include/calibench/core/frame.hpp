@@ -15,16 +15,16 @@ struct Frame {
   std::string dataset;  ///< label of the dataset it came from
   std::string id;       ///< frame id as on disk, e.g. "000001"
   std::size_t index = 0;
-  cv::Mat image;        ///< 8-bit BGR (CV_8UC3)
+  cv::Mat image;  ///< 8-bit BGR (CV_8UC3)
   PointCloud cloud;
   CameraModel camera;
   SE3 T_cam_lidar = SE3::Identity();  ///< ground truth (rectified camera-0 frame, KITTI's Tr)
   double timestamp = 0.0;             ///< seconds
   // Optional ground truth from the simulator.
-  cv::Mat depth;           ///< CV_32F metres along the optical axis, 0 where none
-  cv::Mat normals;         ///< CV_32FC3 camera-frame unit normals
-  cv::Mat instance_mask;   ///< CV_16U instance ids, 0 = background
-  cv::Mat semantic_mask;   ///< CV_16U semantic classes
+  cv::Mat depth;          ///< CV_32F metres along the optical axis, 0 where none
+  cv::Mat normals;        ///< CV_32FC3 camera-frame unit normals
+  cv::Mat instance_mask;  ///< CV_16U instance ids, 0 = background
+  cv::Mat semantic_mask;  ///< CV_16U semantic classes
 };
 
 }  // namespace calibench

@@ -44,7 +44,9 @@ struct Calibration {
   Eigen::Matrix<double, 3, 4> P[4];
   SE3 T_cam_lidar = SE3::Identity();
   /// Camera model for image_2 at the given size.
-  CameraModel camera2(int width, int height) const { return CameraModel::from_P(P[2], width, height); }
+  CameraModel camera2(int width, int height) const {
+    return CameraModel::from_P(P[2], width, height);
+  }
 };
 
 /// Odometry calib.txt: P0..P3 and Tr (LiDAR -> rectified camera 0).

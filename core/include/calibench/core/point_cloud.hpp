@@ -15,10 +15,10 @@ static_assert(sizeof(LidarPoint) == 16, "KITTI records are 16 bytes");
 /// Structure of arrays for the optional channels; each is empty or has points.size() entries.
 struct PointCloud {
   std::vector<LidarPoint> points;
-  std::vector<float> time;          ///< seconds since the start of the sweep (optional)
+  std::vector<float> time;              ///< seconds since the start of the sweep (optional)
   std::vector<std::uint16_t> label;     ///< semantic class (optional)
   std::vector<std::uint32_t> instance;  ///< instance id (optional)
-  std::vector<float> range_true;    ///< noise-free range in metres (optional, synthetic data)
+  std::vector<float> range_true;        ///< noise-free range in metres (optional, synthetic data)
 
   std::size_t size() const { return points.size(); }
   bool empty() const { return points.empty(); }

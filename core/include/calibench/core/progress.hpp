@@ -8,7 +8,8 @@
 namespace calibench {
 
 /// done of total units finished; `what` is a short status such as "frame 12".
-using ProgressCallback = std::function<void(std::size_t done, std::size_t total, const std::string& what)>;
+using ProgressCallback =
+    std::function<void(std::size_t done, std::size_t total, const std::string& what)>;
 
 /// A terminal progress bar with rate and ETA, written to stderr (for the CLI only).
 class ProgressBar {

@@ -24,7 +24,7 @@ namespace calibench::methods {
 struct Context {
   std::uint64_t seed = 0;
   const std::atomic<bool>* cancel = nullptr;  ///< optional; true asks the method to stop
-  double max_rotation_rad = 0.0;    ///< decalibration range of T_init, 0 if unknown
+  double max_rotation_rad = 0.0;              ///< decalibration range of T_init, 0 if unknown
   double max_translation_m = 0.0;
   /// Other frames of the same sequence for methods that optimise jointly over several frames
   /// (optional; empty for single-frame calibration). Each has the same rig as `frame`.
