@@ -1,0 +1,135 @@
+#pragma once
+// The Embree 3 world built from a Scene: the one geometry that the LiDAR simulator and the
+// camera renderer both trace, so points and pixels line up exactly.
+//
+// Embree handles are owned RAII-style; one device error callback is set, and it turns Embree
+// errors into calibench::Error. Every ray is traced with mask 0xFFFFFFFF (Debian's Embree is
+// built with ray masks on). Each call that traces sets FTZ/DAZ for its thread for the duration
+// of the call (TracingThreadScope), as Embree requires.
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <optional>
+
+#include <embree3/rtcore.h>
+#include <Eigen/Core>
+
+#include "calibench/scenes/scene.hpp"
+
+namespace calibench::raycast {
+
+using Vec3f = Eigen::Vector3f;
+using Vec2f = Eigen::Vector2f;
+
+/// A ray. `direction` need not be unit; hit distances are in units of |direction|.
+struct Ray {
+  Vec3f origin = Vec3f::Zero();
+  Vec3f direction = Vec3f::UnitX();
+  float tnear = 0.0f;
+  float tfar = std::numeric_limits<float>::infinity();
+};
+
+/// What a ray hit. Normals are unit vectors in the world frame. The geometric normal follows
+/// the triangle's counter-clockwise winding (it may face away from the ray; see facing()).
+struct Hit {
+  float t = std::numeric_limits<float>::infinity();  ///< distance along the ray
+  Vec3f normal_geometric = Vec3f::UnitZ();
+  Vec3f normal_shading = Vec3f::UnitZ();    ///< interpolated vertex normals, else geometric
+  float u = 0.0f, v = 0.0f;                 ///< Embree barycentrics: p = (1-u-v) p0 + u p1 + v p2
+  Vec2f uv = Vec2f::Zero();                 ///< interpolated texture coordinates (0 if none)
+  std::uint32_t object = kNone;             ///< scene object index (= Embree geometry id)
+  std::uint32_t primitive = kNone;          ///< triangle index within the object
+  std::uint32_t instance_geometry = kNone;  ///< Embree instance id (no instancing yet: kNone)
+
+  static constexpr std::uint32_t kNone = 0xFFFFFFFFu;
+  bool valid() const { return object != kNone; }
+  /// Cosine of the incidence angle: |n_geometric . -dir| for a unit direction.
+  float cos_incidence(const Vec3f& unit_direction) const {
+    const float c = -normal_geometric.dot(unit_direction);
+    return c < 0.0f ? -c : c;
+  }
+  /// The geometric normal flipped, if needed, to face the incoming ray.
+  Vec3f facing(const Vec3f& direction) const {
+    return normal_geometric.dot(direction) > 0.0f ? Vec3f(-normal_geometric) : normal_geometric;
+  }
+};
+
+/// What an object is, looked up from Hit::object.
+struct ObjectInfo {
+  int material = 0;
+  scenes::SemanticClass semantic = scenes::SemanticClass::kUnlabeled;
+  std::uint32_t instance = 0;
+};
+
+/// Ray coherence hint for the batch API. Camera rays and LiDAR rays of one laser at
+/// consecutive azimuths are coherent (Embree's COHERENT flag makes packets 3x faster then).
+enum class Coherence { kIncoherent, kCoherent };
+
+struct WorldSettings {
+  /// Embree build quality: "low", "medium" or "high". HIGH traces 0-7% faster than MEDIUM and
+  /// builds 1.9x slower (SENSORS.md), so MEDIUM is the default.
+  std::string build_quality = "medium";
+  /// RTC_SCENE_FLAG_ROBUST: watertight traversal, 10-18% slower. Off by default.
+  bool robust = false;
+};
+
+/// Sets FTZ and DAZ on the calling thread and restores the previous flags on destruction.
+/// Put one at the top of every thread that calls Embree directly.
+class TracingThreadScope {
+ public:
+  TracingThreadScope();
+  ~TracingThreadScope();
+  TracingThreadScope(const TracingThreadScope&) = delete;
+  TracingThreadScope& operator=(const TracingThreadScope&) = delete;
+
+ private:
+  unsigned int saved_csr_;
+};
+
+/// The Embree device + committed scene for one calibench Scene. Immutable after construction;
+/// every const member is safe to call from many threads at once. The World keeps a reference
+/// to the Scene (for materials, textures and vertex normals): the Scene must outlive it.
+class World {
+ public:
+  explicit World(const scenes::Scene& scene, const WorldSettings& settings = {});
+  ~World();
+  World(World&&) noexcept;
+  World& operator=(World&&) noexcept;
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+
+  /// The closest hit, or nothing.
+  std::optional<Hit> intersect1(const Ray& ray) const;
+  /// True if anything lies on the ray between tnear and tfar (shadow rays).
+  bool occluded1(const Ray& ray) const;
+
+  /// Many rays at once: traced as rtcIntersect16 packets of 16 consecutive rays, so put
+  /// neighbouring rays next to each other. hits[i] is left invalid() where ray i misses.
+  void intersect(const Ray* rays, Hit* hits, std::size_t count,
+                 Coherence coherence = Coherence::kCoherent) const;
+  /// occluded[i] = 1 where ray i is blocked, else 0.
+  void occluded(const Ray* rays, std::uint8_t* occluded, std::size_t count,
+                Coherence coherence = Coherence::kCoherent) const;
+
+  /// Fill a hit's normals and texture coordinates from (object, primitive, u, v). The batch
+  /// calls above already do this; it is public for code that calls Embree directly.
+  void complete_hit(Hit& hit) const;
+
+  std::size_t object_count() const;
+  const ObjectInfo& object(std::uint32_t index) const;
+  const scenes::Material& material(std::uint32_t object_index) const;
+  const scenes::Scene& scene() const;
+  std::size_t triangle_count() const;
+
+  /// Raw Embree handles for callers that trace with their own ray layout (benchmarks, the
+  /// LiDAR inner loop). Owned by the World; valid for its lifetime.
+  RTCScene rtc_scene() const;
+  RTCDevice rtc_device() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace calibench::raycast
