@@ -1,1 +1,1 @@
-calibench_test(test_core SOURCES test_geometry.cpp test_camera.cpp LIBS calibench::core)
+calibench_test(test_core SOURCES test_geometry.cpp test_camera.cpp test_kitti.cpp LIBS calibench::core)

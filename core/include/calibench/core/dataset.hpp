@@ -58,7 +58,12 @@ class OdometryWriter {
  public:
   OdometryWriter(fs::path sequence_dir, kitti::Calibration calib);
   /// Write frame `index` (image and scan). The id is the zero-padded index (6 digits).
+  /// A cloud with any optional channel (label, instance, range_true, time) also gets
+  /// velodyne_labels/NNNNNN.bin. An empty image is skipped.
   void write_frame(std::size_t index, const cv::Mat& image_bgr, const PointCloud& cloud) const;
+  /// Write the simulator's ground truth of frame `index` from the non-empty fields of `frame`:
+  /// depth_2/NNNNNN.exr, normals_2/NNNNNN.exr, instance_2/ and semantic_2/NNNNNN.png (16-bit).
+  void write_ground_truth(std::size_t index, const Frame& frame) const;
   /// Write calib.txt, times.txt and poses.txt (pass empty poses to skip).
   void write_metadata(const std::vector<double>& times, const std::vector<SE3>& poses) const;
   const fs::path& dir() const { return dir_; }

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 
 #include "calibench/core/camera.hpp"
 #include "calibench/core/point_cloud.hpp"
@@ -26,6 +27,8 @@ struct CalibFile {
   struct Entry {
     std::vector<double> values;
     int line = 0;
+    std::string text;     ///< the value text as written (after the colon, trimmed)
+    bool numeric = true;  ///< false when some value is not a number (e.g. raw `calib_time`)
   };
   std::vector<std::pair<std::string, Entry>> entries;
 
@@ -43,6 +46,8 @@ struct CalibFile {
 struct Calibration {
   Eigen::Matrix<double, 3, 4> P[4];
   SE3 T_cam_lidar = SE3::Identity();
+  /// image_2 size stated by the calibration (raw: S_rect_02), 0 when the file does not say.
+  int width = 0, height = 0;
   /// Camera model for image_2 at the given size.
   CameraModel camera2(int width, int height) const {
     return CameraModel::from_P(P[2], width, height);
@@ -63,5 +68,29 @@ std::vector<SE3> read_poses(const fs::path& path);
 void write_poses(const fs::path& path, const std::vector<SE3>& poses);
 std::vector<double> read_times(const fs::path& path);
 void write_times(const fs::path& path, const std::vector<double>& times);
+
+/// KITTI's number format for calib.txt, poses and times ("%.12e", e.g. 7.215377000000e+02).
+std::string format_number(double value);
+
+// Synthetic ground truth side files (see the dataset contract in README.md).
+
+/// velodyne_labels/NNNNNN.bin: per point uint16 semantic, uint16 pad, uint32 instance,
+/// float32 noise-free range (m), float32 time since sweep start (s); 16 bytes little-endian.
+/// Fills cloud.label, instance, range_true and time. Throws DataError when the record count
+/// differs from cloud.size().
+void read_velodyne_labels(const fs::path& path, PointCloud& cloud);
+/// Writes the records above; channels the cloud lacks are written as zeros.
+void write_velodyne_labels(const fs::path& path, const PointCloud& cloud);
+
+/// Float OpenEXR image: one channel -> CV_32F, three channels -> CV_32FC3. Channel order is
+/// OpenCV's (Mat channel 0, 1, 2 = EXR "B", "G", "R"; or "X", "Y", "Z"), so files written
+/// by cv::imwrite and by write_exr read back the same. Throws DataError naming the file.
+cv::Mat read_exr(const fs::path& path);
+/// Writes a CV_32F or CV_32FC3 image as a float OpenEXR (ZIP compression), atomically.
+void write_exr(const fs::path& path, const cv::Mat& image);
+
+/// Width and height of an image file; PNG headers are read without decoding the pixels.
+/// Throws DataError when the file is missing or not an image.
+cv::Size image_size(const fs::path& path);
 
 }  // namespace calibench::kitti

@@ -1,0 +1,197 @@
+// Synthetic ground-truth side files (velodyne_labels, EXR depth and normals) and image headers.
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <limits>
+
+#include <Imath/ImathBox.h>
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfIO.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+#include "calibench/core/kitti.hpp"
+
+namespace calibench::kitti {
+
+namespace {
+
+/// One velodyne_labels record, exactly as on disk.
+struct LabelRecord {
+  std::uint16_t semantic;
+  std::uint16_t pad;
+  std::uint32_t instance;
+  float range_true;
+  float time;
+};
+static_assert(sizeof(LabelRecord) == 16, "velodyne_labels records are 16 bytes");
+
+/// In-memory OpenEXR output stream, so the file can be written atomically afterwards.
+class MemoryOStream : public Imf::OStream {
+ public:
+  MemoryOStream() : Imf::OStream("memory") {}
+  void write(const char c[], int n) override {
+    if (pos_ + static_cast<std::size_t>(n) > bytes_.size()) bytes_.resize(pos_ + n);
+    std::memcpy(bytes_.data() + pos_, c, static_cast<std::size_t>(n));
+    pos_ += static_cast<std::size_t>(n);
+  }
+  uint64_t tellp() override { return pos_; }
+  void seekp(uint64_t pos) override { pos_ = static_cast<std::size_t>(pos); }
+  const std::string& bytes() const { return bytes_; }
+
+ private:
+  std::string bytes_;
+  std::size_t pos_ = 0;
+};
+
+/// Maps EXR channel names to Mat channels in OpenCV's order (see kitti.hpp).
+int channel_slot(const std::string& name, int n_channels) {
+  if (n_channels == 1) return 0;
+  static const char* const bgr[3] = {"B", "G", "R"};
+  static const char* const xyz[3] = {"X", "Y", "Z"};
+  for (int i = 0; i < 3; ++i)
+    if (name == bgr[i] || name == xyz[i]) return i;
+  return -1;
+}
+
+std::uint32_t read_be32(const unsigned char* p) {
+  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) |
+         std::uint32_t{p[3]};
+}
+
+}  // namespace
+
+void read_velodyne_labels(const fs::path& path, PointCloud& cloud) {
+  if (!fs::is_regular_file(path)) throw DataError(path.string(), "file not found");
+  const std::string bytes = read_file(path);
+  if (bytes.size() % sizeof(LabelRecord) != 0)
+    throw DataError(path.string(),
+                    fmt::format("size {} bytes is not a multiple of 16 (label records are "
+                                "uint16 semantic, uint16 pad, uint32 instance, float32 range, "
+                                "float32 time)",
+                                bytes.size()));
+  const std::size_t n = bytes.size() / sizeof(LabelRecord);
+  if (n != cloud.size())
+    throw DataError(path.string(),
+                    fmt::format("has {} label records for a scan of {} points", n, cloud.size()));
+  std::vector<LabelRecord> records(n);
+  if (n > 0) std::memcpy(records.data(), bytes.data(), bytes.size());
+  cloud.label.resize(n);
+  cloud.instance.resize(n);
+  cloud.range_true.resize(n);
+  cloud.time.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    cloud.label[i] = records[i].semantic;
+    cloud.instance[i] = records[i].instance;
+    cloud.range_true[i] = records[i].range_true;
+    cloud.time[i] = records[i].time;
+  }
+}
+
+void write_velodyne_labels(const fs::path& path, const PointCloud& cloud) {
+  cloud.check_consistent();
+  std::vector<LabelRecord> records(cloud.size(), LabelRecord{0, 0, 0, 0.0f, 0.0f});
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!cloud.label.empty()) records[i].semantic = cloud.label[i];
+    if (!cloud.instance.empty()) records[i].instance = cloud.instance[i];
+    if (!cloud.range_true.empty()) records[i].range_true = cloud.range_true[i];
+    if (!cloud.time.empty()) records[i].time = cloud.time[i];
+  }
+  write_file_atomic(path, records.data(), records.size() * sizeof(LabelRecord));
+}
+
+cv::Mat read_exr(const fs::path& path) {
+  if (!fs::is_regular_file(path)) throw DataError(path.string(), "file not found");
+  try {
+    Imf::InputFile file(path.c_str());
+    const Imath::Box2i dw = file.header().dataWindow();
+    const int width = dw.max.x - dw.min.x + 1;
+    const int height = dw.max.y - dw.min.y + 1;
+    const Imf::ChannelList& channels = file.header().channels();
+    std::vector<std::string> names;
+    for (auto it = channels.begin(); it != channels.end(); ++it) names.emplace_back(it.name());
+    const int n = static_cast<int>(names.size());
+    if (n != 1 && n != 3)
+      throw DataError(path.string(),
+                      fmt::format("has {} channels, expected 1 (depth) or 3 (normals)", n));
+    cv::Mat image(height, width, n == 1 ? CV_32F : CV_32FC3);
+    Imf::FrameBuffer buffer;
+    const std::size_t x_stride = sizeof(float) * static_cast<std::size_t>(n);
+    const std::size_t y_stride = image.step[0];
+    for (const std::string& name : names) {
+      const int slot = channel_slot(name, n);
+      if (slot < 0)
+        throw DataError(path.string(),
+                        fmt::format("channel '{}' is not one of B, G, R or X, Y, Z", name));
+      char* base = reinterpret_cast<char*>(image.ptr<float>(0)) + slot * sizeof(float) -
+                   static_cast<std::ptrdiff_t>(dw.min.x) * static_cast<std::ptrdiff_t>(x_stride) -
+                   static_cast<std::ptrdiff_t>(dw.min.y) * static_cast<std::ptrdiff_t>(y_stride);
+      buffer.insert(name, Imf::Slice(Imf::FLOAT, base, x_stride, y_stride));
+    }
+    file.setFrameBuffer(buffer);
+    file.readPixels(dw.min.y, dw.max.y);
+    return image;
+  } catch (const DataError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw DataError(path.string(), fmt::format("cannot read OpenEXR image: {}", e.what()));
+  }
+}
+
+void write_exr(const fs::path& path, const cv::Mat& image) {
+  if (image.empty() || (image.type() != CV_32F && image.type() != CV_32FC3))
+    throw Error(fmt::format("{}: write_exr wants a CV_32F or CV_32FC3 image", path.string()));
+  const cv::Mat pixels = image.isContinuous() ? image : image.clone();
+  const int n = pixels.channels();
+  Imf::Header header(pixels.cols, pixels.rows);
+  header.compression() = Imf::ZIP_COMPRESSION;
+  static const char* const names3[3] = {"B", "G", "R"};
+  Imf::FrameBuffer buffer;
+  const std::size_t x_stride = sizeof(float) * static_cast<std::size_t>(n);
+  for (int c = 0; c < n; ++c) {
+    const char* name = n == 1 ? "Y" : names3[c];
+    header.channels().insert(name, Imf::Channel(Imf::FLOAT));
+    char* base =
+        const_cast<char*>(reinterpret_cast<const char*>(pixels.ptr<float>(0))) + c * sizeof(float);
+    buffer.insert(name, Imf::Slice(Imf::FLOAT, base, x_stride, pixels.step[0]));
+  }
+  MemoryOStream stream;
+  try {
+    Imf::OutputFile file(stream, header);
+    file.setFrameBuffer(buffer);
+    file.writePixels(pixels.rows);
+  } catch (const std::exception& e) {
+    throw Error(fmt::format("{}: cannot encode OpenEXR image: {}", path.string(), e.what()));
+  }
+  write_file_atomic(path, stream.bytes());
+}
+
+cv::Size image_size(const fs::path& path) {
+  if (!fs::is_regular_file(path)) throw DataError(path.string(), "image not found");
+  {
+    std::ifstream in(path, std::ios::binary);
+    unsigned char head[24] = {};
+    in.read(reinterpret_cast<char*>(head), sizeof(head));
+    static const unsigned char png_signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    if (in.gcount() == sizeof(head) && std::memcmp(head, png_signature, 8) == 0 &&
+        std::memcmp(head + 12, "IHDR", 4) == 0) {
+      const std::uint32_t w = read_be32(head + 16), h = read_be32(head + 20);
+      if (w == 0 || h == 0 || w > static_cast<std::uint32_t>(std::numeric_limits<int>::max()) ||
+          h > static_cast<std::uint32_t>(std::numeric_limits<int>::max()))
+        throw DataError(path.string(), fmt::format("PNG header gives a size of {}x{}", w, h));
+      return {static_cast<int>(w), static_cast<int>(h)};
+    }
+  }
+  const cv::Mat image = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+  if (image.empty())
+    throw DataError(path.string(), "cannot decode image (corrupt or not an image format)");
+  return image.size();
+}
+
+}  // namespace calibench::kitti

@@ -1,0 +1,519 @@
+// KITTI I/O, datasets and overlays, checked against the real KITTI frames in shared/data.
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "calibench/core/dataset.hpp"
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+#include "calibench/core/kitti.hpp"
+#include "calibench/core/overlay.hpp"
+#include "calibench/core/projection.hpp"
+
+namespace calibench {
+namespace {
+
+const fs::path kShared = CALIBENCH_SHARED_DATA;
+const fs::path kObject = kShared / "kitti-object";
+const fs::path kRawDay = kShared / "kitti-raw-calib" / "2011_09_26";
+
+/// A fresh folder under the system temp dir, removed at the end of the test.
+class TempDir {
+ public:
+  TempDir() {
+    static std::atomic<int> counter{0};
+    path_ = fs::temp_directory_path() / ("calibench_test_kitti_" + std::to_string(::getpid()) +
+                                         "_" + std::to_string(counter++));
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+/// Copies a (read-only) shared file to a writable place.
+void copy_shared(const fs::path& from, const fs::path& to) {
+  write_file_atomic(to, read_file(from));
+}
+
+/// An object-layout copy of the shared frames given, without the training/ level.
+void make_object_copy(const fs::path& dir, const std::vector<std::string>& ids) {
+  for (const std::string& id : ids) {
+    copy_shared(kObject / "calib" / (id + ".txt"), dir / "calib" / (id + ".txt"));
+    copy_shared(kObject / "velodyne" / (id + ".bin"), dir / "velodyne" / (id + ".bin"));
+    copy_shared(kObject / "image_2" / (id + ".png"), dir / "image_2" / (id + ".png"));
+  }
+}
+
+/// Expects `body` to throw DataError whose message contains every one of `parts`.
+template <typename F>
+void expect_data_error(F&& body, const std::vector<std::string>& parts) {
+  try {
+    body();
+    ADD_FAILURE() << "expected a DataError";
+  } catch (const DataError& e) {
+    for (const std::string& part : parts)
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos)
+          << "message '" << e.what() << "' lacks '" << part << "'";
+  }
+}
+
+std::size_t find_frame(const Dataset& d, const std::string& id) {
+  for (std::size_t i = 0; i < d.size(); ++i)
+    if (d.frame_id(i) == id) return i;
+  ADD_FAILURE() << "no frame " << id;
+  return 0;
+}
+
+void expect_same_calibration(const kitti::Calibration& a, const kitti::Calibration& b, double tol) {
+  for (int i = 0; i < 4; ++i) EXPECT_TRUE(a.P[i].isApprox(b.P[i], tol)) << "P" << i;
+  EXPECT_LT((a.T_cam_lidar.matrix() - b.T_cam_lidar.matrix()).cwiseAbs().maxCoeff(), tol);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Calibration
+
+TEST(KittiCalib, RawCalibrationMatchesObjectFile) {
+  const kitti::Calibration raw = kitti::read_raw_calib(kRawDay);
+  const kitti::Calibration obj = kitti::read_object_calib(kObject / "calib" / "000001.txt");
+  EXPECT_LT((raw.P[2] - obj.P[2]).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((raw.T_cam_lidar.matrix() - obj.T_cam_lidar.matrix()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_EQ(raw.width, 1242);
+  EXPECT_EQ(raw.height, 375);
+  // T_cam_lidar = R_rect_00 * [R|T]: spot-check one entry by hand.
+  const kitti::CalibFile velo = kitti::CalibFile::read(kRawDay / "calib_velo_to_cam.txt");
+  const kitti::CalibFile cam = kitti::CalibFile::read(kRawDay / "calib_cam_to_cam.txt");
+  const Eigen::Vector3d t(velo.get("T", 3)[0], velo.get("T", 3)[1], velo.get("T", 3)[2]);
+  const Eigen::Vector3d expected = cam.get_3x3("R_rect_00") * t;
+  EXPECT_LT((raw.T_cam_lidar.translation() - expected).norm(), 1e-12);
+  // The raw files' non-numeric `calib_time` lines are kept, not treated as errors.
+  EXPECT_TRUE(cam.has("calib_time"));
+}
+
+TEST(KittiCalib, CalibFileKeepsLineNumbers) {
+  const kitti::CalibFile f = kitti::CalibFile::read(kObject / "calib" / "000001.txt");
+  ASSERT_GE(f.entries.size(), 6u);
+  EXPECT_EQ(f.entries[0].first, "P0");
+  EXPECT_EQ(f.entries[0].second.line, 1);
+  EXPECT_EQ(f.entries[4].first, "R0_rect");
+  EXPECT_EQ(f.entries[4].second.line, 5);
+  EXPECT_DOUBLE_EQ(f.get("P2", 12)[0], 721.5377);
+}
+
+TEST(KittiCalib, WrongNumberOfValuesNamesFileLineAndKey) {
+  TempDir tmp;
+  const std::string text = read_file(kObject / "calib" / "000001.txt");
+  // Drop the last value of the P2 line (line 3).
+  std::string bad;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("P2:", 0) == 0) line = line.substr(0, line.rfind(' '));
+    bad += line + "\n";
+  }
+  const fs::path path = tmp.path() / "calib.txt";
+  write_file_atomic(path, bad);
+  expect_data_error([&] { kitti::read_object_calib(path); },
+                    {path.string() + ":3", "'P2'", "has 11 values, expected 12"});
+
+  write_file_atomic(path, "P0: 1 2 3 x 5 6 7 8 9 10 11 12\n");
+  expect_data_error([&] { kitti::CalibFile::read(path).get_3x4("P0"); },
+                    {path.string() + ":1", "'P0'", "value 4 ('x') is not a number"});
+
+  write_file_atomic(path, "P0: 1 0 0 0 0 1 0 0 0 0 1 0\n");
+  expect_data_error([&] { kitti::read_odometry_calib(path); },
+                    {path.string(), "'P1'", "missing (expected a line with 12 values)"});
+
+  write_file_atomic(path, "P0 1 2 3\n");
+  expect_data_error([&] { kitti::CalibFile::read(path); },
+                    {path.string() + ":1", "expected 'KEY: value value ...'"});
+
+  expect_data_error([&] { kitti::read_raw_calib(tmp.path()); },
+                    {(tmp.path() / "calib_cam_to_cam.txt").string(), "file not found"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real frames: share of points in the image
+
+TEST(KittiObject, Frame000001ProjectsFifteenToTwentyPercent) {
+  const auto dataset = open_dataset(kObject);
+  EXPECT_EQ(dataset->layout(), DatasetLayout::kObject);
+  EXPECT_EQ(dataset->size(), 3u);
+  const Frame frame = dataset->load(find_frame(*dataset, "000001"));
+  EXPECT_EQ(frame.cloud.size(), 120268u);
+  EXPECT_EQ(frame.image.cols, 1242);
+  EXPECT_EQ(frame.image.rows, 375);
+  EXPECT_EQ(frame.image.type(), CV_8UC3);
+  EXPECT_EQ(frame.camera.width, 1242);
+  EXPECT_EQ(frame.camera.height, 375);
+  const Projection p = project_points(frame.cloud, frame.camera, frame.T_cam_lidar);
+  EXPECT_GE(p.fraction_in_image(), 0.15);
+  EXPECT_LE(p.fraction_in_image(), 0.20);
+  EXPECT_EQ(p.n_total, p.uv.size() + p.n_behind + p.n_outside);
+  EXPECT_TRUE(dataset->warnings().empty());
+}
+
+TEST(KittiObject, Frame000008CroppedScanProjectsAtLeast99Percent) {
+  const auto dataset = open_dataset(kObject);
+  LoadOptions lidar_only;
+  lidar_only.image = false;
+  const Frame frame = dataset->load(find_frame(*dataset, "000008"), lidar_only);
+  EXPECT_EQ(frame.cloud.size(), 17238u);
+  EXPECT_TRUE(frame.image.empty());
+  // Without decoding the image, the camera still gets its size (from the PNG header).
+  EXPECT_EQ(frame.camera.width, 1242);
+  EXPECT_EQ(frame.camera.height, 375);
+  const Projection p = project_points(frame.cloud, frame.camera, frame.T_cam_lidar);
+  EXPECT_GE(p.fraction_in_image(), 0.99);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writer
+
+TEST(OdometryWriter, RoundTripIsBitExact) {
+  TempDir tmp;
+  const auto object = open_dataset(kObject);
+  const Frame a = object->load(find_frame(*object, "000001"));
+  const Frame b = object->load(find_frame(*object, "000008"));
+  kitti::Calibration calib = kitti::read_object_calib(kObject / "calib" / "000001.txt");
+  const fs::path seq = tmp.path() / "sequences" / "07";
+  OdometryWriter writer(seq, calib);
+  writer.write_frame(0, a.image, a.cloud);
+  writer.write_frame(1, b.image, b.cloud);
+  const std::vector<double> times{0.0, 0.103781867};
+  const std::vector<SE3> poses{SE3::Identity(),
+                               make_transform(Vec3(0.01, -0.02, 0.3), Vec3(1.5, -0.25, 0.125))};
+  writer.write_metadata(times, poses);
+
+  EXPECT_EQ(read_file(seq / "velodyne" / "000000.bin"),
+            read_file(kObject / "velodyne" / "000001.bin"));
+  const auto dataset = open_dataset(seq);
+  ASSERT_EQ(dataset->layout(), DatasetLayout::kOdometry);
+  ASSERT_EQ(dataset->size(), 2u);
+  EXPECT_EQ(dataset->frame_id(1), "000001");
+  const Frame a2 = dataset->load(0);
+  const Frame b2 = dataset->load(1);
+  ASSERT_EQ(a2.cloud.size(), a.cloud.size());
+  EXPECT_EQ(std::memcmp(a2.cloud.points.data(), a.cloud.points.data(),
+                        a.cloud.size() * sizeof(LidarPoint)),
+            0);
+  ASSERT_EQ(b2.cloud.size(), b.cloud.size());
+  EXPECT_EQ(std::memcmp(b2.cloud.points.data(), b.cloud.points.data(),
+                        b.cloud.size() * sizeof(LidarPoint)),
+            0);
+  EXPECT_EQ(cv::norm(a2.image, a.image, cv::NORM_INF), 0.0);  // PNG is lossless
+  EXPECT_TRUE(a2.camera.P().isApprox(a.camera.P(), 1e-12));
+  EXPECT_LT((a2.T_cam_lidar.matrix() - a.T_cam_lidar.matrix()).cwiseAbs().maxCoeff(), 1e-12);
+  expect_same_calibration(kitti::read_odometry_calib(seq / "calib.txt"), calib, 1e-12);
+  EXPECT_DOUBLE_EQ(b2.timestamp, 0.103781867);
+  const std::vector<SE3> poses2 = kitti::read_poses(seq / "poses.txt");
+  ASSERT_EQ(poses2.size(), 2u);
+  EXPECT_LT((poses2[1].matrix() - poses[1].matrix()).cwiseAbs().maxCoeff(), 1e-12);
+
+  // KITTI's number format: "P0: 7.215377000000e+02 0.000000000000e+00 ...".
+  const std::string text = read_file(seq / "calib.txt");
+  EXPECT_EQ(text.rfind("P0: 7.215377000000e+02 0.000000000000e+00 6.095593000000e+02", 0), 0u);
+  EXPECT_NE(text.find("\nTr: "), std::string::npos);
+  // Opening the parent of a single sequence finds it too.
+  EXPECT_EQ(open_dataset(tmp.path())->root(), fs::weakly_canonical(seq));
+}
+
+TEST(OdometryWriter, SyntheticGroundTruthRoundTrip) {
+  TempDir tmp;
+  kitti::Calibration calib;
+  for (int i = 0; i < 4; ++i) calib.P[i] = camera_preset("fixture").P();
+  calib.T_cam_lidar = make_transform(Vec3(-1.2, 0.01, -1.2), Vec3(0.0, -0.08, -0.27));
+  const CameraModel camera = calib.camera2(310, 94);
+  PointCloud cloud;
+  for (int i = 0; i < 50; ++i) {
+    cloud.points.push_back({10.0f + i, 0.1f * i, -1.0f, 0.5f});
+    cloud.label.push_back(static_cast<std::uint16_t>(i % 7));
+    cloud.instance.push_back(static_cast<std::uint32_t>(70000 + i));
+    cloud.range_true.push_back(10.0f + i);
+    cloud.time.push_back(0.002f * i);
+  }
+  Frame gt;
+  gt.depth = cv::Mat(camera.height, camera.width, CV_32F);
+  cv::randu(gt.depth, 1.0, 80.0);
+  gt.normals = cv::Mat(camera.height, camera.width, CV_32FC3, cv::Scalar(0.0, -1.0, 0.25));
+  gt.instance_mask = cv::Mat(camera.height, camera.width, CV_16U, cv::Scalar(40000));
+  gt.semantic_mask = cv::Mat(camera.height, camera.width, CV_16U, cv::Scalar(7));
+  gt.semantic_mask(cv::Rect(3, 4, 20, 10)).setTo(65535);
+  const cv::Mat image(camera.height, camera.width, CV_8UC3, cv::Scalar(10, 20, 30));
+
+  OdometryWriter writer(tmp.path(), calib);
+  writer.write_frame(0, image, cloud);
+  writer.write_ground_truth(0, gt);
+  writer.write_metadata({0.0}, {});
+  EXPECT_FALSE(fs::exists(tmp.path() / "poses.txt"));
+
+  const auto dataset = open_dataset(tmp.path());
+  const Frame f = dataset->load(0);
+  EXPECT_EQ(f.cloud.label, cloud.label);
+  EXPECT_EQ(f.cloud.instance, cloud.instance);
+  EXPECT_EQ(f.cloud.range_true, cloud.range_true);
+  EXPECT_EQ(f.cloud.time, cloud.time);
+  ASSERT_EQ(f.depth.type(), CV_32F);
+  EXPECT_EQ(cv::norm(f.depth, gt.depth, cv::NORM_INF), 0.0);
+  ASSERT_EQ(f.normals.type(), CV_32FC3);
+  EXPECT_EQ(cv::norm(f.normals, gt.normals, cv::NORM_INF), 0.0);
+  EXPECT_EQ(f.normals.at<cv::Vec3f>(5, 5)[1], -1.0f);  // channel order kept
+  EXPECT_EQ(cv::norm(f.instance_mask, gt.instance_mask, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(f.semantic_mask, gt.semantic_mask, cv::NORM_INF), 0.0);
+
+  LoadOptions no_extras;
+  no_extras.ground_truth_extras = false;
+  EXPECT_TRUE(dataset->load(0, no_extras).depth.empty());
+
+  // Side files must match the image and the scan.
+  write_image_atomic(tmp.path() / "semantic_2" / "000000.png",
+                     cv::Mat(10, 10, CV_16U, cv::Scalar(1)));
+  expect_data_error([&] { dataset->load(0); }, {(tmp.path() / "semantic_2" / "000000.png").string(),
+                                                "is 10x10 but the image is 310x94"});
+  fs::remove(tmp.path() / "semantic_2" / "000000.png");
+  PointCloud fewer = cloud.select({0, 1, 2});
+  kitti::write_velodyne_labels(tmp.path() / "velodyne_labels" / "000000.bin", fewer);
+  expect_data_error([&] { dataset->load(0); },
+                    {(tmp.path() / "velodyne_labels" / "000000.bin").string(),
+                     "has 3 label records for a scan of 50 points"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad input
+
+TEST(KittiBadInput, ScanSizeNotMultipleOf16) {
+  TempDir tmp;
+  const fs::path path = tmp.path() / "000000.bin";
+  std::string bytes = read_file(kObject / "velodyne" / "000008.bin");
+  bytes.resize(bytes.size() - 5);
+  write_file_atomic(path, bytes);
+  expect_data_error([&] { kitti::read_velodyne_bin(path); },
+                    {path.string(), "size 275803 bytes is not a multiple of 16"});
+  expect_data_error([&] { kitti::read_velodyne_bin(tmp.path() / "nope.bin"); },
+                    {(tmp.path() / "nope.bin").string(), "file not found"});
+}
+
+TEST(KittiBadInput, NaNAndInfPointsNameTheRecord) {
+  TempDir tmp;
+  PointCloud cloud = kitti::read_velodyne_bin(kObject / "velodyne" / "000008.bin");
+  std::vector<LidarPoint> pts = cloud.points;
+  pts[1234].y = std::numeric_limits<float>::quiet_NaN();
+  pts[5000].x = std::numeric_limits<float>::infinity();
+  const fs::path path = tmp.path() / "bad.bin";
+  write_file_atomic(path, pts.data(), pts.size() * sizeof(LidarPoint));
+  expect_data_error([&] { kitti::read_velodyne_bin(path); },
+                    {path.string(), "record 1234 (byte offset 19744) has a NaN or Inf value",
+                     "2 of 17238 records are non-finite"});
+  pts[1234].y = 0.0f;
+  write_file_atomic(path, pts.data(), pts.size() * sizeof(LidarPoint));
+  expect_data_error([&] { kitti::read_velodyne_bin(path); },
+                    {path.string(), "record 5000", "x=inf"});
+  // The writer refuses them too.
+  PointCloud bad;
+  bad.points = pts;
+  EXPECT_THROW(kitti::write_velodyne_bin(tmp.path() / "out.bin", bad), Error);
+}
+
+TEST(KittiBadInput, MissingOrUnreadableImage) {
+  TempDir tmp;
+  make_object_copy(tmp.path(), {"000008"});
+  const fs::path image = tmp.path() / "image_2" / "000008.png";
+  fs::remove(image);
+  const auto dataset = open_dataset(tmp.path());
+  expect_data_error([&] { dataset->load(0); }, {image.string(), "image not found"});
+  LoadOptions lidar_only;
+  lidar_only.image = false;
+  expect_data_error([&] { dataset->load(0, lidar_only); }, {image.string(), "image not found"});
+  write_file_atomic(image, std::string("this is not a png file at all"));
+  expect_data_error([&] { dataset->load(0); },
+                    {image.string(), "cannot decode image (corrupt or not an image format)"});
+  expect_data_error([&] { dataset->load(0, lidar_only); }, {image.string(), "cannot decode image"});
+}
+
+TEST(KittiBadInput, BadCalibrationInsideDatasetNamesTheFile) {
+  TempDir tmp;
+  make_object_copy(tmp.path(), {"000002"});
+  const fs::path calib = tmp.path() / "calib" / "000002.txt";
+  std::string text = read_file(calib);
+  text.replace(text.find("Tr_velo_to_cam:"), 15, "Tr_velo_to_cam: 1 2");
+  write_file_atomic(calib, text);
+  const auto dataset = open_dataset(tmp.path());
+  expect_data_error([&] { dataset->load(0); },
+                    {calib.string() + ":6", "'Tr_velo_to_cam'", "has 14 values, expected 12"});
+}
+
+TEST(KittiBadInput, UnknownLayout) {
+  TempDir tmp;
+  fs::create_directories(tmp.path() / "velodyne");  // a scan folder alone is no layout
+  expect_data_error([&] { open_dataset(tmp.path()); },
+                    {tmp.path().string(), "unknown dataset layout", "odometry", "raw", "object"});
+  expect_data_error([&] { open_dataset(tmp.path() / "missing"); },
+                    {(tmp.path() / "missing").string(), "no such dataset directory"});
+  // A raw day folder with calibration but without drives says so.
+  expect_data_error([&] { open_dataset(kRawDay); }, {"no *_sync drive"});
+}
+
+TEST(KittiBadInput, ImageSizeDisagreeingWithCalibrationWarns) {
+  TempDir tmp;
+  make_object_copy(tmp.path(), {"000008"});
+  const fs::path image = tmp.path() / "image_2" / "000008.png";
+  cv::Mat small;
+  cv::resize(cv::imread(image.string()), small, cv::Size(621, 188));
+  write_image_atomic(image, small);
+  const auto dataset = open_dataset(tmp.path());
+  EXPECT_TRUE(dataset->warnings().empty());
+  const Frame frame = dataset->load(0);
+  EXPECT_EQ(frame.camera.width, 621);  // the camera takes the image's real size
+  EXPECT_EQ(frame.camera.height, 188);
+  const auto warnings = dataset->warnings();
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_EQ(warnings[0].file, image.string());
+  EXPECT_NE(warnings[0].message.find("image is 621x188"), std::string::npos);
+  EXPECT_NE(warnings[0].message.find("principal point at (609.6, 172.9)"), std::string::npos)
+      << warnings[0].message;
+  dataset->load(0);
+  EXPECT_EQ(dataset->warnings().size(), 1u);  // reported once per file
+}
+
+// ---------------------------------------------------------------------------------------------
+// Layout detection
+
+/// A raw day folder with one drive holding frame 000001 of the object samples.
+fs::path make_raw_tree(const fs::path& root) {
+  const fs::path day = root / "2011_09_26";
+  for (const char* f : {"calib_cam_to_cam.txt", "calib_velo_to_cam.txt", "calib_imu_to_velo.txt"})
+    copy_shared(kRawDay / f, day / f);
+  const fs::path drive = day / "2011_09_26_drive_0001_sync";
+  for (const char* stem : {"0000000000", "0000000001"}) {
+    copy_shared(kObject / "velodyne" / "000001.bin",
+                drive / "velodyne_points" / "data" / (stem + std::string(".bin")));
+    copy_shared(kObject / "image_2" / "000001.png",
+                drive / "image_02" / "data" / (stem + std::string(".png")));
+  }
+  write_file_atomic(drive / "image_02" / "timestamps.txt",
+                    std::string("2011-09-26 13:02:25.964389445\n2011-09-26 13:02:26.068000000\n"));
+  return day;
+}
+
+TEST(KittiLayouts, AutoDetectsEachLayout) {
+  TempDir tmp;
+  const auto object = open_dataset(kObject);
+  const Frame reference = object->load(find_frame(*object, "000001"));
+
+  // Object: the shared folder (no training/ level) and a training/ split.
+  EXPECT_EQ(object->layout(), DatasetLayout::kObject);
+  EXPECT_EQ(object->label, "kitti-object");
+  make_object_copy(tmp.path() / "obj" / "training", {"000001"});
+  const auto split = open_dataset(tmp.path() / "obj");
+  EXPECT_EQ(split->layout(), DatasetLayout::kObject);
+  EXPECT_EQ(split->root().filename(), "training");
+
+  // Odometry: sequences/NN/ with calib.txt, velodyne/, image_2/, times.txt.
+  const fs::path seq = tmp.path() / "odom" / "sequences" / "00";
+  copy_shared(kObject / "velodyne" / "000001.bin", seq / "velodyne" / "000000.bin");
+  copy_shared(kObject / "image_2" / "000001.png", seq / "image_2" / "000000.png");
+  kitti::Calibration calib = kitti::read_object_calib(kObject / "calib" / "000001.txt");
+  kitti::write_odometry_calib(seq / "calib.txt", calib);
+  kitti::write_times(seq / "times.txt", {0.0});
+  const auto odom = open_dataset(seq);
+  EXPECT_EQ(odom->layout(), DatasetLayout::kOdometry);
+  EXPECT_EQ(odom->label, "sequences/00");
+  EXPECT_EQ(open_dataset(tmp.path() / "odom")->layout(), DatasetLayout::kOdometry);
+
+  // Raw: the day folder and the drive folder.
+  const fs::path day = make_raw_tree(tmp.path() / "raw");
+  const auto raw_day = open_dataset(day);
+  EXPECT_EQ(raw_day->layout(), DatasetLayout::kRaw);
+  EXPECT_EQ(raw_day->size(), 2u);
+  const auto raw = open_dataset(day / "2011_09_26_drive_0001_sync");
+  EXPECT_EQ(raw->layout(), DatasetLayout::kRaw);
+  EXPECT_EQ(raw->frame_id(1), "0000000001");
+  EXPECT_TRUE(raw->warnings().empty());
+
+  // All four give frame 000001 the same scan, camera and ground truth.
+  for (const Dataset* d : {split.get(), odom.get(), raw.get()}) {
+    const Frame f = d->load(0);
+    EXPECT_EQ(f.cloud.size(), reference.cloud.size()) << to_string(d->layout());
+    EXPECT_TRUE(f.camera.P().isApprox(reference.camera.P(), 1e-9)) << to_string(d->layout());
+    EXPECT_LT((f.T_cam_lidar.matrix() - reference.T_cam_lidar.matrix()).cwiseAbs().maxCoeff(), 1e-6)
+        << to_string(d->layout());
+    EXPECT_EQ(f.camera.width, 1242);
+  }
+  EXPECT_NEAR(raw->load(1).timestamp, 13 * 3600 + 2 * 60 + 26.068, 1e-9);
+
+  // Raw: an image of another size than S_rect_02 is a warning naming both.
+  const fs::path image =
+      day / "2011_09_26_drive_0001_sync" / "image_02" / "data" / "0000000000.png";
+  cv::Mat big;
+  cv::resize(cv::imread(image.string()), big, cv::Size(1240, 376));
+  write_image_atomic(image, big);
+  EXPECT_EQ(raw->load(0).camera.width, 1240);
+  ASSERT_EQ(raw->warnings().size(), 1u);
+  EXPECT_NE(raw->warnings()[0].message.find("image is 1240x376 but the calibration"),
+            std::string::npos);
+  EXPECT_NE(raw->warnings()[0].message.find("S_rect_02) gives 1242x375"), std::string::npos);
+}
+
+TEST(KittiLayouts, OpeningIsLazy) {
+  TempDir tmp;
+  // 4,500 frames of which only the listing exists: opening reads no scan.
+  const fs::path seq = tmp.path() / "seq";
+  kitti::Calibration calib = kitti::read_object_calib(kObject / "calib" / "000001.txt");
+  kitti::write_odometry_calib(seq / "calib.txt", calib);
+  fs::create_directories(seq / "velodyne");
+  for (int i = 0; i < 4500; ++i)
+    std::ofstream(seq / "velodyne" / (OdometryWriter::frame_name(i) + ".bin"));
+  const auto d = open_dataset(seq);
+  EXPECT_EQ(d->size(), 4500u);
+  EXPECT_EQ(d->frame_id(4499), "004499");
+  expect_data_error([&] { d->load(10); },
+                    {(seq / "image_2" / "000010.png").string(), "image not found"});
+  EXPECT_THROW(d->load(4500), Error);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Overlay
+
+TEST(Overlay, DrawsPointsColouredByDepth) {
+  const auto dataset = open_dataset(kObject);
+  const Frame frame = dataset->load(find_frame(*dataset, "000008"));
+  OverlaySettings settings;
+  settings.point_radius_px = 1;
+  const OverlayResult result = draw_overlay(frame, frame.T_cam_lidar, settings);
+  ASSERT_EQ(result.image.size(), frame.image.size());
+  EXPECT_GE(result.n_drawn, 17000u);
+  const Frame pristine = dataset->load(find_frame(*dataset, "000008"));
+  EXPECT_EQ(cv::norm(frame.image, pristine.image, cv::NORM_INF), 0.0);  // input untouched
+  cv::Mat diff;
+  cv::absdiff(result.image, frame.image, diff);
+  cv::Mat changed;
+  cv::cvtColor(diff, changed, cv::COLOR_BGR2GRAY);
+  EXPECT_GT(cv::countNonZero(changed), 10000);
+
+  // Near points are drawn red-ish and far points blue-ish (turbo colormap).
+  const cv::Vec3b near = depth_color(settings.near_m, settings);
+  const cv::Vec3b far = depth_color(settings.far_m, settings);
+  EXPECT_GT(near[2], near[0]);
+  EXPECT_GT(far[0], far[2]);
+
+  // A decalibrated overlay puts fewer points into the image than the ground truth.
+  const SE3 off = make_transform(Vec3(0.0, 0.35, 0.0), Vec3::Zero()) * frame.T_cam_lidar;
+  EXPECT_LT(draw_overlay(frame, off, settings).n_drawn, result.n_drawn);
+}
+
+}  // namespace
+}  // namespace calibench
