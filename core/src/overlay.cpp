@@ -24,8 +24,11 @@ cv::Mat colormap_table(int colormap) {
 }
 
 int colormap_index(double depth_m, const OverlaySettings& s) {
-  const double span = std::max(s.far_m - s.near_m, 1e-9);
-  const double t = std::clamp((depth_m - s.near_m) / span, 0.0, 1.0);
+  // Logarithmic in depth: a car at 5 m and one at 10 m get clearly different colours, and
+  // the far field does not use up the colormap.
+  const double near = std::max(s.near_m, 1e-3);
+  const double span = std::log(std::max(s.far_m, near * 1.001) / near);
+  const double t = std::clamp(std::log(std::max(depth_m, 1e-6) / near) / span, 0.0, 1.0);
   return static_cast<int>(std::lround((1.0 - t) * 255.0));
 }
 

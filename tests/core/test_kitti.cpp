@@ -517,3 +517,38 @@ TEST(Overlay, DrawsPointsColouredByDepth) {
 
 }  // namespace
 }  // namespace calibench
+
+namespace calibench {
+namespace {
+
+TEST(DatasetSummary, SamplesFramesAndRecordsFailures) {
+  TempDir tmp;
+  make_object_copy(tmp.path(), {"000001", "000002", "000008"});
+  fs::remove(tmp.path() / "image_2" / "000002.png");
+  const auto dataset = open_dataset(tmp.path());
+  DatasetSummarySettings settings;
+  std::vector<std::size_t> seen;
+  const DatasetSummary all = summarize_dataset(
+      *dataset, settings,
+      [&](std::size_t done, std::size_t, const std::string&) { seen.push_back(done); });
+  EXPECT_EQ(all.layout, DatasetLayout::kObject);
+  ASSERT_EQ(all.frames.size(), 3u);
+  EXPECT_EQ(seen.back(), 3u);
+  EXPECT_EQ(all.n_failed, 1u);
+  EXPECT_NE(all.frames[1].error.find("000002.png: image not found"), std::string::npos);
+  EXPECT_EQ(all.frames[0].n_points, 120268u);
+  EXPECT_NEAR(all.mean_points, (120268.0 + 17238.0) / 2.0, 1e-9);
+  EXPECT_GT(all.frames[2].fraction_in_image, 0.99);
+  EXPECT_NEAR(all.mean_fraction_in_image,
+              (all.frames[0].fraction_in_image + all.frames[2].fraction_in_image) / 2.0, 1e-12);
+
+  settings.max_frames = 2;  // first and last
+  const DatasetSummary two = summarize_dataset(*dataset, settings);
+  ASSERT_EQ(two.frames.size(), 2u);
+  EXPECT_EQ(two.frames[0].id, "000001");
+  EXPECT_EQ(two.frames[1].id, "000008");
+  EXPECT_EQ(two.n_failed, 0u);
+}
+
+}  // namespace
+}  // namespace calibench

@@ -10,6 +10,7 @@
 
 #include "calibench/core/frame.hpp"
 #include "calibench/core/kitti.hpp"
+#include "calibench/core/progress.hpp"
 
 namespace calibench {
 
@@ -51,6 +52,45 @@ class Dataset {
 /// (`training`/`testing`, or the folder that holds them). Throws DataError naming the path
 /// and the layouts tried when nothing matches.
 std::unique_ptr<Dataset> open_dataset(const fs::path& path);
+
+struct DatasetSummarySettings {
+  /// Frames read, evenly spaced from the first to the last; 0 reads every frame.
+  std::size_t max_frames = 20;
+  /// Decode each image (which checks it is readable); off, sizes come from the file headers.
+  bool read_images = true;
+};
+
+/// What `calibench inspect` prints for one frame.
+struct FrameSummary {
+  std::size_t index = 0;
+  std::string id;
+  std::size_t n_points = 0;
+  std::size_t n_in_image = 0;  ///< points projecting into image_2 with the ground truth
+  double fraction_in_image = 0.0;
+  int width = 0, height = 0;  ///< image size
+  double timestamp = 0.0;
+  bool has_labels = false;        ///< velodyne_labels present
+  bool has_ground_truth = false;  ///< depth_2 (simulator) present
+  std::string error;              ///< the DataError's message when the frame failed to load
+};
+
+struct DatasetSummary {
+  DatasetLayout layout = DatasetLayout::kOdometry;
+  fs::path root;
+  std::string label;
+  std::size_t n_frames = 0;          ///< frames in the dataset
+  std::vector<FrameSummary> frames;  ///< the frames read
+  std::size_t n_failed = 0;          ///< frames read that failed to load
+  double mean_points = 0.0;          ///< over the frames that loaded
+  double mean_fraction_in_image = 0.0;
+  std::vector<DatasetWarning> warnings;
+};
+
+/// Reads up to settings.max_frames frames and summarises them. A frame that fails to load is
+/// recorded (FrameSummary::error), not thrown, so one bad file does not hide the rest.
+DatasetSummary summarize_dataset(const Dataset& dataset,
+                                 const DatasetSummarySettings& settings = {},
+                                 const ProgressCallback& progress = {});
 
 /// Writes an odometry-layout sequence: image_2/, velodyne/, calib.txt, times.txt, poses.
 /// Every file is written atomically.

@@ -24,7 +24,8 @@ struct OverlayResult {
   std::size_t n_drawn = 0;  ///< points that landed in the image and were drawn
 };
 
-/// BGR colour of a depth: near_m gets the colormap's warm end (red for turbo), far_m the cold.
+/// BGR colour of a depth, on a log scale: near_m gets the colormap's warm end (red for turbo),
+/// far_m the cold end.
 cv::Vec3b depth_color(double depth_m, const OverlaySettings& settings = {});
 
 /// Draws an existing projection on a copy of `image` (8-bit, 1 or 3 channels), far points
