@@ -13,3 +13,6 @@ if(NOT DEFINED CALIBENCH_SHARED_DATA)
 endif()
 
 # One line per benchmark program (append only):
+if(TARGET calibench_render)
+  calibench_bench(bench_render SOURCES bench_render.cpp LIBS calibench::render)
+endif()

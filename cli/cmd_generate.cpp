@@ -1,0 +1,124 @@
+// calibench generate --scene scenes/presets/street.yaml --frames N --out DIR [--seed S]
+//   [--lidar hdl64e] [--camera kitti-p2] [--preset fixture] [--resume|--force]
+// Built only when the render module is (it needs the scenes and raycast modules).
+#if __has_include("calibench/render/generate.hpp")
+#include <fmt/format.h>
+
+#include "calibench/core/decalibration.hpp"
+#include "calibench/core/error.hpp"
+#include "calibench/core/progress.hpp"
+#include "calibench/core/transform.hpp"
+#include "calibench/render/generate.hpp"
+#include "command.hpp"
+
+namespace calibench::cli {
+namespace {
+
+struct GenerateOptions {
+  std::string preset = "default";
+  std::string scene, out, lidar, camera, vary_scene, vary_extrinsic, exr_compression;
+  std::size_t frames = 0;
+  std::uint64_t seed = 0;
+  int lidar_firings = -1, supersampling = 0, threads = 0;
+  bool seed_given = false, resume = false, force = false, quiet = false;
+  bool no_noise = false, no_shadows = false, motion_blur = false;
+};
+
+int run_generate(const GenerateOptions& o) {
+  // Validate everything before any work: preset first, explicit options override it.
+  render::GenerateSettings s = render::generate_preset(o.preset);
+  if (o.out.empty()) throw ConfigError("--out DIR is required");
+  s.out_dir = o.out;
+  if (!o.scene.empty()) s.scene = o.scene;
+  if (o.frames > 0) s.frames = o.frames;
+  if (o.seed_given) s.seed = o.seed;
+  if (!o.lidar.empty()) s.lidar = o.lidar;
+  if (o.lidar_firings >= 0) s.lidar_firings = o.lidar_firings;
+  if (!o.camera.empty()) s.camera = o.camera;
+  if (!s.camera.empty()) render::parse_camera_spec(s.camera);  // a clear error now, not later
+  if (!o.vary_scene.empty()) s.scene_variation = render::parse_scene_variation(o.vary_scene);
+  if (!o.vary_extrinsic.empty()) {
+    const DecalibRange r = DecalibRange::parse(o.vary_extrinsic);
+    s.extrinsic_rotation_deg = r.max_rotation_rad * 180.0 / M_PI;
+    s.extrinsic_translation_m = r.max_translation_m;
+  }
+  if (!o.exr_compression.empty()) s.exr_compression = o.exr_compression;
+  if (o.supersampling > 0) s.render.supersampling = o.supersampling;
+  if (o.no_noise) s.render.sensor_noise = false;
+  if (o.no_shadows) s.render.shadows = false;
+  if (o.motion_blur) s.render.motion_blur = true;
+  s.resume = o.resume;
+  s.force = o.force;
+  s.threads = o.threads;
+  s.validate();
+
+  ProgressBar bar("generate", !o.quiet);
+  const render::GenerateResult r = render::generate_sequence(s, bar.callback());
+  bar.finish();
+
+  const double written = static_cast<double>(std::max<std::size_t>(1, r.frames_written));
+  fmt::print("sequence {} ({} frames: {} written, {} kept from before)\n", r.dir.string(), r.frames,
+             r.frames_written, r.frames_resumed);
+  fmt::print("camera   {}x{} fx {:.2f} cx {:.2f} cy {:.2f}; scene {} triangles\n", r.camera.width,
+             r.camera.height, r.camera.fx, r.camera.cx, r.camera.cy, r.scene_triangles);
+  const Vec3 t = r.T_cam_lidar.translation();
+  const Vec3 e = euler_from_rotation(r.T_cam_lidar.linear()) * 180.0 / M_PI;
+  fmt::print("Tr       roll {:.3f} pitch {:.3f} yaw {:.3f} deg, t ({:.3f}, {:.3f}, {:.3f}) m\n",
+             e.x(), e.y(), e.z(), t.x(), t.y(), t.z());
+  if (r.frames_written > 0) {
+    const render::FrameTimings& ft = r.timings;
+    fmt::print("time     {:.2f} s on {} threads, {:.1f} frames/s, {:.0f} points/frame\n", r.seconds,
+               r.threads, static_cast<double>(r.frames_written) / std::max(1e-9, r.seconds),
+               static_cast<double>(r.points) / written);
+    fmt::print(
+        "per frame (thread ms): scene {:.1f}, lidar {:.1f}, trace {:.1f}, shade {:.1f}, "
+        "develop {:.1f}, encode {:.1f}, write {:.1f}\n",
+        1e3 * ft.scene_s / written, 1e3 * ft.lidar_s / written, 1e3 * ft.trace_s / written,
+        1e3 * ft.shade_s / written, 1e3 * ft.develop_s / written, 1e3 * ft.encode_s / written,
+        1e3 * ft.write_s / written);
+  }
+  return 0;
+}
+
+CALIBENCH_COMMAND(
+    "generate",
+    "Render camera images and simulate LiDAR sweeps of a scene into a KITTI odometry sequence "
+    "with exact extrinsics and full ground truth",
+    [](CLI::App& sub) -> std::function<int()> {
+      auto o = std::make_shared<GenerateOptions>();
+      sub.add_option("--preset", o->preset,
+                     "Starting settings: default (kitti-p2, hdl64e, 10 frames) or fixture (tiny "
+                     "test fixture: small image, 16-beam LiDAR, 3 frames)");
+      sub.add_option("--scene", o->scene, "Scene file or shipped preset name (default: street)");
+      sub.add_option("--frames", o->frames, "Number of frames");
+      sub.add_option("--out", o->out, "Output sequence folder")->required();
+      sub.add_option("--seed", o->seed, "Random seed (default 1)")->each([o](const std::string&) {
+        o->seed_given = true;
+      });
+      sub.add_option("--lidar", o->lidar,
+                     "LiDAR preset (hdl64e, vlp16, hdl32e, os128) or beam-table file");
+      sub.add_option("--lidar-firings", o->lidar_firings,
+                     "Firings per revolution (0 = the model's)");
+      sub.add_option("--camera", o->camera,
+                     "Camera preset (kitti-p2, kitti-p0, half, fixture) or W,H,fx,fy,cx,cy");
+      sub.add_option("--vary-scene", o->vary_scene,
+                     "Scene variation: none, sequence or frame (new street and sun each frame)");
+      sub.add_option("--vary-extrinsic", o->vary_extrinsic,
+                     "Vary T_cam_lidar per sequence around the KITTI-like rig: DEG,M (each Euler "
+                     "angle within +-DEG, each axis within +-M)");
+      sub.add_option("--supersampling", o->supersampling, "Samples per pixel per axis");
+      sub.add_option("--exr-compression", o->exr_compression, "none, zip, piz or rle");
+      sub.add_flag("--no-noise", o->no_noise, "No sensor noise in the images");
+      sub.add_flag("--no-shadows", o->no_shadows, "No shadow rays");
+      sub.add_flag("--motion-blur", o->motion_blur, "Motion blur over the shutter time");
+      sub.add_option("--threads", o->threads, "Worker threads (0 = all cores)");
+      auto* resume = sub.add_flag("--resume", o->resume, "Continue an interrupted run");
+      auto* force = sub.add_flag("--force", o->force, "Overwrite an existing sequence");
+      resume->excludes(force);
+      sub.add_flag("--quiet", o->quiet, "No progress bar");
+      return [o] { return run_generate(*o); };
+    });
+
+}  // namespace
+}  // namespace calibench::cli
+#endif

@@ -1,0 +1,29 @@
+#pragma once
+// OpenEXR float32 images for the ground truth: depth (one channel "Y") and normals (three
+// channels). The layout is core's (kitti::read_exr / write_exr): Mat channels 0, 1, 2 are the
+// EXR channels "B", "G", "R", OpenCV's order, so a CV_32FC3 normal image (x, y, z) stores x
+// in "B" and reads back identically through core, this module and cv::imread. This encoder
+// adds a choice of compression (core's writer is ZIP only). Writes go through memory and
+// write_file_atomic, so a killed run never leaves a half-written file.
+#include <filesystem>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace calibench::render {
+
+enum class ExrCompression { kNone, kZip, kPiz, kRle };
+std::string to_string(ExrCompression c);
+/// "none", "zip", "piz", "rle". Throws ConfigError otherwise.
+ExrCompression parse_exr_compression(const std::string& name);
+
+/// Encode a CV_32F (channel "Y") or CV_32FC3 (Mat channels 0, 1, 2 = "B", "G", "R") image.
+std::string encode_exr(const cv::Mat& image, ExrCompression compression = ExrCompression::kZip);
+/// encode_exr + write_file_atomic.
+void write_exr_atomic(const std::filesystem::path& path, const cv::Mat& image,
+                      ExrCompression compression = ExrCompression::kZip);
+/// Read a float EXR with a "Y" or "B", "G", "R" layout: CV_32F, or CV_32FC3 with Mat
+/// channels 0, 1, 2 = "B", "G", "R". Throws DataError naming the file.
+cv::Mat read_exr(const std::filesystem::path& path);
+
+}  // namespace calibench::render

@@ -1,0 +1,86 @@
+#pragma once
+// The camera renderer: traces the same Embree world as the LiDAR simulator through core's
+// camera model, so that image, depth and projection can never disagree.
+//
+// Ray for pixel (u, v) (pixel centres at integer coordinates, as CameraModel::project):
+// origin camera.center(), direction camera.ray_direction(u, v), both in the rectified
+// camera-0 frame, then into the world with T_world_cam. Depth is z in the image camera's own
+// frame (camera-0 coordinates plus CameraModel::offset), the same z that project() divides by.
+//
+// Primary rays go to World::intersect in 4x4 pixel tiles (16 consecutive rays = one coherent
+// rtcIntersect16 packet); shadow rays toward the sun likewise go in tile order.
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "calibench/core/camera.hpp"
+#include "calibench/core/transform.hpp"
+#include "calibench/raycast/world.hpp"
+#include "calibench/render/image_formation.hpp"
+#include "calibench/render/settings.hpp"
+#include "calibench/render/texture.hpp"
+
+namespace calibench::render {
+
+/// Where the time went, in seconds of wall time summed over the render's passes.
+struct RenderTimings {
+  double trace_s = 0;    ///< primary and shadow rays
+  double shade_s = 0;    ///< textures, lighting, ground truth
+  double develop_s = 0;  ///< exposure, noise, tone curve
+};
+
+/// One rendered view and its per-pixel ground truth (all width x height of the camera).
+struct RenderOutput {
+  cv::Mat image;     ///< CV_8UC3 BGR
+  cv::Mat depth;     ///< CV_32F metres along the optical axis, 0 where no surface
+  cv::Mat normals;   ///< CV_32FC3 unit normals in the camera frame, facing the camera; 0 if none
+  cv::Mat instance;  ///< CV_16U instance ids (0 = background / stuff)
+  cv::Mat semantic;  ///< CV_16U semantic classes (SemanticKITTI numbering)
+  std::size_t rays = 0;         ///< primary rays traced
+  std::size_t shadow_rays = 0;  ///< shadow rays traced
+  RenderTimings timings;
+};
+
+/// The camera pose as a function of time: T_world_cam (rectified camera-0 frame).
+using PoseAt = std::function<SE3(double time_s)>;
+
+/// The texture a scene object is drawn with: its image texture when the material has one,
+/// a procedural pattern named by the material or texture name ("facade", "checker", ...),
+/// else the pattern of its semantic class (road: asphalt, building: facade, ...).
+Texture resolve_texture(const scenes::Scene& scene, std::uint32_t object_index);
+
+class Renderer {
+ public:
+  /// `world` must outlive the renderer. Textures are resolved once here.
+  Renderer(const raycast::World& world, RenderSettings settings = {});
+
+  /// Render the view at `time_s`; motion blur (when on) samples the pose over the shutter.
+  /// `noise_seed` seeds the sensor noise. `threads` = 0 uses all hardware threads; the result
+  /// does not depend on it.
+  RenderOutput render(const CameraModel& camera, const PoseAt& T_world_cam, double time_s,
+                      std::uint64_t noise_seed, int threads = 0) const;
+  /// A static camera.
+  RenderOutput render(const CameraModel& camera, const SE3& T_world_cam, std::uint64_t noise_seed,
+                      int threads = 0) const;
+
+  /// The bare primary-ray loop over the same pixels and packets (depth only, no shading):
+  /// the benchmark's baseline. Returns the number of hits.
+  std::size_t trace_depth_only(const CameraModel& camera, const SE3& T_world_cam, cv::Mat& depth,
+                               int threads = 0) const;
+
+  const RenderSettings& settings() const { return settings_; }
+  const Sky& sky() const { return sky_; }
+
+ private:
+  const raycast::World& world_;
+  RenderSettings settings_;
+  Sky sky_;
+  float sun_intensity_ = 3.0f;
+  float sky_intensity_ = 1.0f;
+  std::vector<Texture> textures_;  // per object
+  std::vector<float> roughness_;   // per object
+};
+
+}  // namespace calibench::render

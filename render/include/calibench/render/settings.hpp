@@ -1,0 +1,57 @@
+#pragma once
+// Settings of the camera renderer. The in-class defaults are the only defaults anywhere; the
+// scene file, the generator's manifest and the CLI override them.
+#include <cstdint>
+#include <string>
+
+#include <nlohmann/json_fwd.hpp>
+
+namespace calibench::render {
+
+/// How an image is formed: which effects run, and their parameters.
+struct RenderSettings {
+  // Sampling.
+  int supersampling = 1;  ///< samples per pixel per axis (1: one ray through the pixel centre)
+
+  // Switches.
+  bool textures = true;  ///< procedural and image textures (off: flat material albedo)
+  bool shading = true;   ///< Lambertian sun + sky shading (off: albedo only, unlit)
+  bool shadows = true;   ///< hard shadow rays toward the sun
+  bool sky = true;       ///< sky gradient and sun disc for rays that miss (off: black)
+  bool haze = true;      ///< aerial perspective: distant surfaces fade toward the horizon colour
+
+  // Light (linear radiometric units; sky values come from the scene when it has them).
+  double sun_irradiance = 2.6;     ///< sun, relative to a white surface lit head-on
+  double sky_irradiance = 0.9;     ///< hemispherical sky light on an up-facing surface
+  double ground_bounce = 0.25;     ///< fraction of sky light reflected up from the ground
+  double haze_distance_m = 450.0;  ///< distance at which haze reaches 63% (1/e)
+
+  // Camera response.
+  double exposure_ev = -0.3;  ///< exposure compensation, stops (2^ev multiplies radiance)
+  double gamma = 2.2;         ///< display gamma (1: linear output)
+  bool filmic = true;         ///< filmic (ACES-like) tone curve; off: clamp
+
+  // Sensor noise, applied to the linear signal before the tone curve.
+  bool sensor_noise = true;
+  double shot_noise = 0.012;  ///< photon noise: sigma = shot_noise * sqrt(signal)
+  double read_noise = 0.004;  ///< additive Gaussian sigma (linear units)
+
+  // Lens effects.
+  bool vignetting = true;
+  double vignetting_strength = 0.35;  ///< brightness lost at the image corner (0..1)
+  bool motion_blur = false;
+  double exposure_time_s = 0.004;  ///< shutter time for motion blur, centred on the image time
+  int motion_samples = 4;          ///< time samples across the shutter (per pixel)
+
+  double max_distance_m = 2000.0;  ///< rays beyond this count as sky / no depth
+  double shadow_bias_m = 1e-3;     ///< shadow-ray start offset along the normal
+
+  /// Throws ConfigError naming the field when a value is out of range.
+  void validate() const;
+};
+
+nlohmann::json to_json(const RenderSettings& s);
+/// Reads only the keys present (others keep their defaults); unknown keys are errors.
+RenderSettings render_settings_from_json(const nlohmann::json& j, const std::string& where);
+
+}  // namespace calibench::render

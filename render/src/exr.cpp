@@ -1,0 +1,143 @@
+#include "calibench/render/exr.hpp"
+
+#include <cstring>
+#include <vector>
+
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfIO.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+
+namespace calibench::render {
+
+namespace {
+
+/// An Imf::OStream into a std::string.
+class MemoryOStream final : public Imf::OStream {
+ public:
+  MemoryOStream() : Imf::OStream("memory") {}
+  void write(const char c[], int n) override {
+    const std::size_t end = pos_ + static_cast<std::size_t>(n);
+    if (end > data_.size()) data_.resize(end);
+    std::memcpy(&data_[pos_], c, static_cast<std::size_t>(n));
+    pos_ = end;
+  }
+  uint64_t tellp() override { return pos_; }
+  void seekp(uint64_t pos) override { pos_ = static_cast<std::size_t>(pos); }
+  std::string& data() { return data_; }
+
+ private:
+  std::string data_;
+  std::size_t pos_ = 0;
+};
+
+Imf::Compression imf_compression(ExrCompression c) {
+  switch (c) {
+    case ExrCompression::kNone:
+      return Imf::NO_COMPRESSION;
+    case ExrCompression::kZip:
+      return Imf::ZIP_COMPRESSION;
+    case ExrCompression::kPiz:
+      return Imf::PIZ_COMPRESSION;
+    case ExrCompression::kRle:
+      return Imf::RLE_COMPRESSION;
+  }
+  return Imf::ZIP_COMPRESSION;
+}
+
+}  // namespace
+
+std::string to_string(ExrCompression c) {
+  switch (c) {
+    case ExrCompression::kNone:
+      return "none";
+    case ExrCompression::kZip:
+      return "zip";
+    case ExrCompression::kPiz:
+      return "piz";
+    case ExrCompression::kRle:
+      return "rle";
+  }
+  return "zip";
+}
+
+ExrCompression parse_exr_compression(const std::string& name) {
+  for (ExrCompression c :
+       {ExrCompression::kNone, ExrCompression::kZip, ExrCompression::kPiz, ExrCompression::kRle})
+    if (to_string(c) == name) return c;
+  throw ConfigError(
+      fmt::format("unknown EXR compression '{}': expected none, zip, piz or rle", name));
+}
+
+std::string encode_exr(const cv::Mat& image, ExrCompression compression) {
+  if (image.empty() || (image.type() != CV_32FC1 && image.type() != CV_32FC3))
+    throw Error("encode_exr: expected a non-empty CV_32F or CV_32FC3 image");
+  const cv::Mat img = image.isContinuous() ? image : image.clone();
+  const int channels = img.channels();
+  Imf::Header header(img.cols, img.rows);
+  header.compression() = imf_compression(compression);
+  const char* names3[] = {"B", "G", "R"};
+  Imf::FrameBuffer fb;
+  const std::size_t xs = sizeof(float) * static_cast<std::size_t>(channels);
+  const std::size_t ys = xs * static_cast<std::size_t>(img.cols);
+  char* base = const_cast<char*>(reinterpret_cast<const char*>(img.ptr<float>(0)));
+  for (int c = 0; c < channels; ++c) {
+    const char* name = channels == 1 ? "Y" : names3[c];
+    header.channels().insert(name, Imf::Channel(Imf::FLOAT));
+    fb.insert(name, Imf::Slice(Imf::FLOAT, base + sizeof(float) * c, xs, ys));
+  }
+  MemoryOStream stream;
+  try {
+    Imf::OutputFile file(stream, header, /*numThreads=*/0);
+    file.setFrameBuffer(fb);
+    file.writePixels(img.rows);
+  } catch (const std::exception& e) {
+    throw Error(fmt::format("encode_exr: OpenEXR failed: {}", e.what()));
+  }
+  return std::move(stream.data());
+}
+
+void write_exr_atomic(const std::filesystem::path& path, const cv::Mat& image,
+                      ExrCompression compression) {
+  write_file_atomic(path, encode_exr(image, compression));
+}
+
+cv::Mat read_exr(const std::filesystem::path& path) {
+  try {
+    Imf::InputFile file(path.string().c_str(), /*numThreads=*/0);
+    const Imath::Box2i dw = file.header().dataWindow();
+    const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
+    const Imf::ChannelList& ch = file.header().channels();
+    const bool colour = ch.findChannel("R") && ch.findChannel("G") && ch.findChannel("B");
+    const bool grey = ch.findChannel("Y") != nullptr;
+    if (!colour && !grey)
+      throw DataError(path.string(), "EXR has neither a Y nor R, G, B channels");
+    const int channels = colour ? 3 : 1;
+    cv::Mat out(h, w, channels == 3 ? CV_32FC3 : CV_32FC1);
+    const std::size_t xs = sizeof(float) * static_cast<std::size_t>(channels);
+    const std::size_t ys = xs * static_cast<std::size_t>(w);
+    // The frame buffer is addressed by absolute data-window coordinates.
+    char* base = reinterpret_cast<char*>(out.ptr<float>(0)) -
+                 static_cast<std::ptrdiff_t>(dw.min.x * xs + dw.min.y * ys);
+    Imf::FrameBuffer fb;
+    const char* names3[] = {"B", "G", "R"};
+    for (int c = 0; c < channels; ++c)
+      fb.insert(channels == 1 ? "Y" : names3[c],
+                Imf::Slice(Imf::FLOAT, base + sizeof(float) * c, xs, ys));
+    file.setFrameBuffer(fb);
+    file.readPixels(dw.min.y, dw.max.y);
+    return out;
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw DataError(path.string(), fmt::format("cannot read EXR: {}", e.what()));
+  }
+}
+
+}  // namespace calibench::render

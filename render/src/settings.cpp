@@ -1,0 +1,76 @@
+#include "calibench/render/settings.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "calibench/core/error.hpp"
+#include "json_fields.hpp"
+
+namespace calibench::render {
+
+namespace {
+
+// One list of fields for writing, reading and validation messages.
+template <typename S, typename F>
+void visit_fields(S& s, F&& f) {
+  f("supersampling", s.supersampling);
+  f("textures", s.textures);
+  f("shading", s.shading);
+  f("shadows", s.shadows);
+  f("sky", s.sky);
+  f("haze", s.haze);
+  f("sun_irradiance", s.sun_irradiance);
+  f("sky_irradiance", s.sky_irradiance);
+  f("ground_bounce", s.ground_bounce);
+  f("haze_distance_m", s.haze_distance_m);
+  f("exposure_ev", s.exposure_ev);
+  f("gamma", s.gamma);
+  f("filmic", s.filmic);
+  f("sensor_noise", s.sensor_noise);
+  f("shot_noise", s.shot_noise);
+  f("read_noise", s.read_noise);
+  f("vignetting", s.vignetting);
+  f("vignetting_strength", s.vignetting_strength);
+  f("motion_blur", s.motion_blur);
+  f("exposure_time_s", s.exposure_time_s);
+  f("motion_samples", s.motion_samples);
+  f("max_distance_m", s.max_distance_m);
+  f("shadow_bias_m", s.shadow_bias_m);
+}
+
+void require(bool ok, const char* field, const std::string& expected) {
+  if (!ok) throw ConfigError(fmt::format("render settings: '{}' must be {}", field, expected));
+}
+
+}  // namespace
+
+void RenderSettings::validate() const {
+  require(supersampling >= 1 && supersampling <= 16, "supersampling", "in [1, 16]");
+  require(sun_irradiance >= 0, "sun_irradiance", ">= 0");
+  require(sky_irradiance >= 0, "sky_irradiance", ">= 0");
+  require(ground_bounce >= 0 && ground_bounce <= 1, "ground_bounce", "in [0, 1]");
+  require(haze_distance_m > 0, "haze_distance_m", "> 0");
+  require(gamma > 0 && gamma < 10, "gamma", "in (0, 10)");
+  require(shot_noise >= 0, "shot_noise", ">= 0");
+  require(read_noise >= 0, "read_noise", ">= 0");
+  require(vignetting_strength >= 0 && vignetting_strength <= 1, "vignetting_strength", "in [0, 1]");
+  require(exposure_time_s >= 0, "exposure_time_s", ">= 0");
+  require(motion_samples >= 1 && motion_samples <= 64, "motion_samples", "in [1, 64]");
+  require(max_distance_m > 0, "max_distance_m", "> 0");
+  require(shadow_bias_m >= 0, "shadow_bias_m", ">= 0");
+}
+
+nlohmann::json to_json(const RenderSettings& s) {
+  nlohmann::json j = nlohmann::json::object();
+  visit_fields(s, [&](const char* key, const auto& v) { j[key] = v; });
+  return j;
+}
+
+RenderSettings render_settings_from_json(const nlohmann::json& j, const std::string& where) {
+  RenderSettings s;
+  detail::read_fields(j, where, [&](auto&& f) { visit_fields(s, f); });
+  s.validate();
+  return s;
+}
+
+}  // namespace calibench::render

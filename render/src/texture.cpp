@@ -1,0 +1,370 @@
+#include "calibench/render/texture.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "calibench/core/error.hpp"
+
+namespace calibench::render {
+
+using Eigen::Vector3f;
+
+namespace {
+
+inline std::uint32_t hash(std::uint32_t x) {
+  // lowbias32 (Chris Wellons): a well-mixed 32-bit integer hash.
+  x ^= x >> 16;
+  x *= 0x7feb352dU;
+  x ^= x >> 15;
+  x *= 0x846ca68bU;
+  x ^= x >> 16;
+  return x;
+}
+inline std::uint32_t hash(std::int32_t a, std::int32_t b, std::uint32_t seed) {
+  return hash(static_cast<std::uint32_t>(a) ^ hash(static_cast<std::uint32_t>(b) ^ hash(seed)));
+}
+inline std::uint32_t hash(std::int32_t a, std::int32_t b, std::int32_t c, std::uint32_t seed) {
+  return hash(static_cast<std::uint32_t>(c) ^ hash(a, b, seed));
+}
+inline float unit(std::uint32_t h) {
+  return static_cast<float>(h >> 8) * (1.0f / 16777216.0f);
+}
+inline float smooth(float t) {
+  return t * t * (3.f - 2.f * t);
+}
+inline float lerp(float a, float b, float t) {
+  return a + (b - a) * t;
+}
+inline float fract(float x) {
+  return x - std::floor(x);
+}
+inline float saturate(float x) {
+  return std::min(1.f, std::max(0.f, x));
+}
+inline float smoothstep(float e0, float e1, float x) {
+  return smooth(saturate((x - e0) / (e1 - e0)));
+}
+inline Vector3f mix(const Vector3f& a, const Vector3f& b, float t) {
+  return a + (b - a) * t;
+}
+
+/// 1 when features of `size` metres are resolved, fading to 0 when the pixel is larger.
+inline float detail(float size, float footprint) {
+  return footprint <= 0.f ? 1.f : saturate(2.f - 2.f * footprint / size);
+}
+
+/// Surface coordinates: (along-wall, height) on walls, (x, y) on floors and roofs.
+inline Eigen::Vector2f surface_coords(const SurfacePoint& sp) {
+  const Vector3f& n = sp.normal;
+  if (std::abs(n.z()) > 0.7f) return {sp.position.x(), sp.position.y()};
+  const float inv = 1.0f / std::sqrt(n.x() * n.x() + n.y() * n.y());
+  // Tangent t = z x n, horizontal and along the wall.
+  return {(-n.y() * sp.position.x() + n.x() * sp.position.y()) * inv, sp.position.z()};
+}
+
+/// Projection along the dominant normal axis, with a consistent orientation per axis.
+inline Eigen::Vector2f axis_coords(const SurfacePoint& sp) {
+  const Vector3f a = sp.normal.cwiseAbs();
+  const Vector3f& p = sp.position;
+  if (a.x() >= a.y() && a.x() >= a.z()) return {p.y(), p.z()};
+  if (a.y() >= a.z()) return {p.x(), p.z()};
+  return {p.x(), p.y()};
+}
+
+Vector3f jitter_colour(const Vector3f& c, std::uint32_t seed, float amount) {
+  const float r = unit(hash(seed * 3u + 1u)) - 0.5f;
+  const float g = unit(hash(seed * 3u + 2u)) - 0.5f;
+  const float v = unit(hash(seed * 3u + 3u)) - 0.5f;
+  Vector3f out = c * (1.f + amount * v);
+  out.x() *= 1.f + 0.5f * amount * r;
+  out.z() *= 1.f + 0.5f * amount * g;
+  return out.cwiseMax(0.f).cwiseMin(1.f);
+}
+
+Vector3f facade(const Texture& t, const SurfacePoint& sp) {
+  const float fp = sp.footprint_m;
+  if (std::abs(sp.normal.z()) > 0.7f) {  // roof or floor slab: tar paper / gravel
+    const Eigen::Vector2f q = surface_coords(sp);
+    return Vector3f(0.11f, 0.105f, 0.10f) * (0.8f + 0.4f * fbm(q.x(), q.y(), 3, fp, t.seed));
+  }
+  const Eigen::Vector2f q = surface_coords(sp);
+  const float s = q.x(), h = q.y();
+  const float scale = std::max(0.2f, t.scale_m);
+  const std::uint32_t style = hash(t.seed);
+  const float floor_h = 3.1f * scale * (0.92f + 0.16f * unit(style));
+  const float bay_w = (2.2f + 1.2f * unit(hash(style + 1u))) * scale;
+  const float offset = bay_w * unit(hash(style + 2u));
+
+  // Wall: plaster or brick with large-scale stains.
+  Vector3f wall = jitter_colour(t.albedo, t.seed, 0.15f);
+  wall *= 0.86f + 0.26f * fbm(s * 0.6f, h * 0.6f, 4, fp, t.seed + 17u);
+  if (style & 1u) {  // brick courses: 0.075 m rows, 0.24 m bricks with running bond
+    const float k = detail(0.075f, fp);
+    if (k > 0.f) {
+      const float row = h / 0.075f;
+      const float col = s / 0.24f + 0.5f * std::floor(row);
+      const float mortar = std::max(1.f - smoothstep(0.0f, 0.12f, fract(row)),
+                                    1.f - smoothstep(0.0f, 0.05f, fract(col)));
+      const float brick = unit(hash(static_cast<std::int32_t>(std::floor(col)),
+                                    static_cast<std::int32_t>(std::floor(row)), t.seed));
+      wall =
+          mix(wall * (0.85f + 0.3f * brick * k), Vector3f(0.55f, 0.53f, 0.5f), 0.6f * mortar * k);
+    }
+  }
+
+  if (h < 0.35f) return wall * 0.55f;  // plinth, dirtier
+  if (!t.windows) return wall;
+  const float level = std::floor(h / floor_h);
+  const float fh = h / floor_h - level;
+  const float fs = fract((s + offset) / bay_w);
+  const std::int32_t bay = static_cast<std::int32_t>(std::floor((s + offset) / bay_w));
+  // Cornice band at every floor line: a darker stripe with a light top edge.
+  if (level >= 1 && fh < 0.04f) return wall * 0.7f;
+  if (level >= 1 && fh < 0.06f) return (wall * 1.15f).cwiseMin(1.f);
+
+  const bool ground = level < 1;
+  // Window (or shop front on the ground floor) in the middle of each bay.
+  const float w0 = ground ? 0.12f : 0.26f, w1 = ground ? 0.88f : 0.74f;
+  const float h0 = ground ? 0.16f : 0.30f, h1 = ground ? 0.82f : 0.80f;
+  const float frame = 0.07f * scale / bay_w;  // frame width in bay units
+  const float frame_h = 0.07f * scale / floor_h;
+  if (fs > w0 - frame && fs < w1 + frame && fh > h0 - frame_h && fh < h1 + frame_h) {
+    const bool inner = fs > w0 && fs < w1 && fh > h0 && fh < h1;
+    if (!inner) return Vector3f(0.62f, 0.6f, 0.56f) * (style & 2u ? 0.35f : 1.0f);
+    // Glass: dark with a sky reflection that brightens toward the top; some windows lit or
+    // curtained. A mullion splits upper windows in two.
+    const std::uint32_t wh = hash(bay, static_cast<std::int32_t>(level), t.seed);
+    if (!ground && std::abs((fs - 0.5f * (w0 + w1)) / (w1 - w0)) < 0.03f)
+      return Vector3f(0.55f, 0.54f, 0.5f);
+    const float v = (fh - h0) / (h1 - h0);
+    Vector3f glass = t.albedo2 + Vector3f(0.05f, 0.07f, 0.10f) * (0.4f + v);
+    const float kind = unit(wh);
+    if (kind < 0.18f)
+      glass = mix(glass, Vector3f(0.5f, 0.42f, 0.3f), 0.6f);  // curtain
+    else if (kind > 0.9f)
+      glass = Vector3f(0.02f, 0.02f, 0.025f);  // open, dark
+    return glass;
+  }
+  // Sill shadow just below upper windows.
+  if (!ground && fs > w0 && fs < w1 && fh > h0 - 0.05f && fh < h0 - frame_h) return wall * 0.6f;
+  return wall;
+}
+
+Vector3f asphalt(const Texture& t, const SurfacePoint& sp) {
+  const float fp = sp.footprint_m;
+  const Eigen::Vector2f q = surface_coords(sp);
+  float v = 0.78f + 0.44f * fbm(q.x() * 0.35f, q.y() * 0.35f, 5, fp, t.seed);
+  // Repaired patches: large dark blotches.
+  const float patch = value_noise(q.x() * 0.08f, q.y() * 0.08f, t.seed + 5u);
+  if (patch > 0.72f) v *= 0.78f;
+  // Aggregate: light and dark stones at ~2 cm, faded out when the pixel is coarser.
+  const float k = detail(0.02f, fp);
+  if (k > 0.f) {
+    const float stone =
+        unit(hash(static_cast<std::int32_t>(std::floor(q.x() * 50.f)),
+                  static_cast<std::int32_t>(std::floor(q.y() * 50.f)), t.seed + 9u));
+    v *= 1.f + k * 0.5f * (stone - 0.5f);
+  }
+  return t.albedo * v;
+}
+
+Vector3f concrete(const Texture& t, const SurfacePoint& sp) {
+  const float fp = sp.footprint_m;
+  const Eigen::Vector2f q = surface_coords(sp);
+  const float slab = std::max(0.3f, t.scale_m);
+  Vector3f c = t.albedo * (0.84f + 0.3f * fbm(q.x() * 0.8f, q.y() * 0.8f, 4, fp, t.seed));
+  // Slab joints, 2 cm wide.
+  const float k = detail(0.02f, fp);
+  const float jx = fract(q.x() / slab), jy = fract(q.y() / slab);
+  const float joint = 0.02f / slab;
+  if (k > 0.f && (jx < joint || jy < joint)) c *= 1.f - 0.45f * k;
+  // Per-slab tone.
+  c *= 0.93f + 0.14f * unit(hash(static_cast<std::int32_t>(std::floor(q.x() / slab)),
+                                 static_cast<std::int32_t>(std::floor(q.y() / slab)), t.seed));
+  return c;
+}
+
+Vector3f foliage(const Texture& t, const SurfacePoint& sp) {
+  const float fp = sp.footprint_m;
+  const Vector3f& p = sp.position;
+  // Leaf clumps: 3D noise at two scales; gaps between clumps are deep shadow.
+  const float clump = value_noise(p.x() * 2.2f, p.y() * 2.2f, p.z() * 2.2f, t.seed);
+  const float fine =
+      detail(0.12f, fp) * (value_noise(p.x() * 9.f, p.y() * 9.f, p.z() * 9.f, t.seed + 3u) - 0.5f);
+  const float v = saturate(clump + 0.35f * fine);
+  const Vector3f dark(0.018f, 0.035f, 0.012f), light(0.11f, 0.19f, 0.045f);
+  Vector3f c = mix(dark, light, smoothstep(0.25f, 0.85f, v));
+  // Tint by the material colour (relative to a neutral green) for species variety.
+  const Vector3f tint = t.albedo.cwiseQuotient(Vector3f(0.1f, 0.2f, 0.05f)).cwiseMin(3.f);
+  return c.cwiseProduct(tint).cwiseMin(1.f);
+}
+
+Vector3f bark(const Texture& t, const SurfacePoint& sp) {
+  const Vector3f& p = sp.position;
+  const float ang = std::atan2(sp.normal.y(), sp.normal.x());
+  const float stripes = value_noise(ang * 6.f, p.z() * 1.5f, t.seed);
+  const float fine =
+      detail(0.05f, sp.footprint_m) * (value_noise(ang * 30.f, p.z() * 12.f, t.seed + 1u) - 0.5f);
+  return t.albedo * (0.6f + 0.6f * stripes + 0.3f * fine);
+}
+
+Vector3f lane_marking(const Texture& t, const SurfacePoint& sp) {
+  const float fp = sp.footprint_m;
+  const Eigen::Vector2f q = surface_coords(sp);
+  Vector3f paint = t.albedo * (0.88f + 0.12f * fbm(q.x() * 2.f, q.y() * 2.f, 3, fp, t.seed));
+  // Worn spots where tyres cross the paint show the asphalt below.
+  const float wear = value_noise(q.x() * 3.f, q.y() * 3.f, t.seed + 11u);
+  const float k = detail(0.1f, fp);
+  if (wear > 0.75f) paint = mix(paint, Vector3f(0.1f, 0.1f, 0.1f), 0.7f * k);
+  return paint;
+}
+
+Vector3f checker(const Texture& t, const SurfacePoint& sp) {
+  const Eigen::Vector2f q = axis_coords(sp) / std::max(1e-6f, t.scale_m);
+  const long parity = static_cast<long>(std::floor(q.x())) + static_cast<long>(std::floor(q.y()));
+  return (parity & 1L) ? t.albedo2 : t.albedo;
+}
+
+Vector3f image(const Texture& t, const SurfacePoint& sp) {
+  if (!t.image) return t.albedo;
+  Eigen::Vector2f q;
+  if (sp.has_uv) {
+    q = sp.uv;
+  } else {
+    q = axis_coords(sp) / std::max(1e-6f, t.scale_m);
+    q.y() = -q.y();  // image rows grow downward, world height upward
+  }
+  return t.image->sample(q.x(), q.y()).cwiseProduct(t.albedo * 2.0f).cwiseMin(1.f);
+}
+
+}  // namespace
+
+std::string to_string(Pattern p) {
+  switch (p) {
+    case Pattern::kPlain:
+      return "plain";
+    case Pattern::kChecker:
+      return "checker";
+    case Pattern::kFacade:
+      return "facade";
+    case Pattern::kAsphalt:
+      return "asphalt";
+    case Pattern::kConcrete:
+      return "concrete";
+    case Pattern::kFoliage:
+      return "foliage";
+    case Pattern::kBark:
+      return "bark";
+    case Pattern::kLaneMarking:
+      return "lane";
+    case Pattern::kImage:
+      return "image";
+  }
+  return "plain";
+}
+
+Pattern parse_pattern(const std::string& name) {
+  for (Pattern p :
+       {Pattern::kPlain, Pattern::kChecker, Pattern::kFacade, Pattern::kAsphalt, Pattern::kConcrete,
+        Pattern::kFoliage, Pattern::kBark, Pattern::kLaneMarking, Pattern::kImage})
+    if (to_string(p) == name) return p;
+  throw ConfigError(fmt::format(
+      "unknown texture '{}': expected plain, checker, facade, asphalt, concrete, foliage, bark, "
+      "lane or an image file",
+      name));
+}
+
+std::shared_ptr<const ImageTexture> ImageTexture::load(const std::filesystem::path& path) {
+  cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
+  if (bgr.empty()) throw DataError(path.string(), "cannot read the texture image");
+  cv::Mat rgb, lin;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  rgb.convertTo(lin, CV_32FC3, 1.0 / 255.0);
+  cv::pow(lin, 2.2, lin);  // sRGB to linear (gamma approximation)
+  return std::make_shared<const ImageTexture>(lin);
+}
+
+ImageTexture::ImageTexture(cv::Mat linear_rgb) : image_(std::move(linear_rgb)) {
+  if (image_.empty() || image_.type() != CV_32FC3)
+    throw Error("ImageTexture: expected a non-empty CV_32FC3 image");
+}
+
+Eigen::Vector3f ImageTexture::sample(float u, float v) const {
+  const float x = fract(u) * image_.cols - 0.5f, y = fract(v) * image_.rows - 0.5f;
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const float ax = x - x0, ay = y - y0;
+  auto at = [&](int xi, int yi) {
+    xi = (xi % image_.cols + image_.cols) % image_.cols;
+    yi = (yi % image_.rows + image_.rows) % image_.rows;
+    const cv::Vec3f& c = image_.at<cv::Vec3f>(yi, xi);
+    return Vector3f(c[0], c[1], c[2]);
+  };
+  return mix(mix(at(x0, y0), at(x0 + 1, y0), ax), mix(at(x0, y0 + 1), at(x0 + 1, y0 + 1), ax), ay);
+}
+
+float value_noise(float x, float y, std::uint32_t seed) {
+  const float fx = std::floor(x), fy = std::floor(y);
+  const auto ix = static_cast<std::int32_t>(fx), iy = static_cast<std::int32_t>(fy);
+  const float tx = smooth(x - fx), ty = smooth(y - fy);
+  const float a = unit(hash(ix, iy, seed)), b = unit(hash(ix + 1, iy, seed));
+  const float c = unit(hash(ix, iy + 1, seed)), d = unit(hash(ix + 1, iy + 1, seed));
+  return lerp(lerp(a, b, tx), lerp(c, d, tx), ty);
+}
+
+float value_noise(float x, float y, float z, std::uint32_t seed) {
+  const float fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
+  const auto ix = static_cast<std::int32_t>(fx), iy = static_cast<std::int32_t>(fy),
+             iz = static_cast<std::int32_t>(fz);
+  const float tx = smooth(x - fx), ty = smooth(y - fy), tz = smooth(z - fz);
+  float v[2];
+  for (int k = 0; k < 2; ++k) {
+    const float a = unit(hash(ix, iy, iz + k, seed)), b = unit(hash(ix + 1, iy, iz + k, seed));
+    const float c = unit(hash(ix, iy + 1, iz + k, seed));
+    const float d = unit(hash(ix + 1, iy + 1, iz + k, seed));
+    v[k] = lerp(lerp(a, b, tx), lerp(c, d, tx), ty);
+  }
+  return lerp(v[0], v[1], tz);
+}
+
+float fbm(float x, float y, int octaves, float footprint, std::uint32_t seed) {
+  float sum = 0.f, norm = 0.f, amp = 0.5f, freq = 1.f;
+  for (int i = 0; i < octaves; ++i) {
+    const float k = detail(1.0f / freq, footprint);
+    if (k <= 0.f) break;
+    sum += amp * k * (value_noise(x * freq, y * freq, seed + static_cast<std::uint32_t>(i)) - 0.5f);
+    norm += amp;
+    amp *= 0.5f;
+    freq *= 2.03f;
+  }
+  return norm > 0.f ? 0.5f + sum / norm : 0.5f;
+}
+
+Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp) {
+  switch (t.pattern) {
+    case Pattern::kPlain:
+      return t.albedo;
+    case Pattern::kChecker:
+      return checker(t, sp);
+    case Pattern::kFacade:
+      return facade(t, sp);
+    case Pattern::kAsphalt:
+      return asphalt(t, sp);
+    case Pattern::kConcrete:
+      return concrete(t, sp);
+    case Pattern::kFoliage:
+      return foliage(t, sp);
+    case Pattern::kBark:
+      return bark(t, sp);
+    case Pattern::kLaneMarking:
+      return lane_marking(t, sp);
+    case Pattern::kImage:
+      return image(t, sp);
+  }
+  return t.albedo;
+}
+
+}  // namespace calibench::render
