@@ -4,12 +4,31 @@
 
 // Each method module declares its own register function in its public header.
 // (Add one include and one call per method module.)
+#if CALIBENCH_HAVE_REFERENCE
+#include "calibench/methods/reference.hpp"
+#endif
+#if CALIBENCH_HAVE_REGNET
+#include "calibench/regnet/regnet.hpp"
+#endif
+#if CALIBENCH_HAVE_CALIBNET
+#include "calibench/calibnet/calibnet.hpp"
+#endif
 
 namespace calibench::methods {
 
 void register_builtin_methods() {
   static std::once_flag once;
-  std::call_once(once, [] {});
+  std::call_once(once, [] {
+#if CALIBENCH_HAVE_REFERENCE
+    register_reference_methods(MethodRegistry::instance());
+#endif
+#if CALIBENCH_HAVE_REGNET
+    regnet::register_regnet_method(MethodRegistry::instance());
+#endif
+#if CALIBENCH_HAVE_CALIBNET
+    calibnet::register_calibnet_method(MethodRegistry::instance());
+#endif
+  });
 }
 
 }  // namespace calibench::methods

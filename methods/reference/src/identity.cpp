@@ -1,0 +1,34 @@
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+#include "calibench/methods/reference.hpp"
+
+namespace calibench::methods {
+
+namespace {
+
+class IdentityMethod final : public Method {
+ public:
+  std::string name() const override { return "identity"; }
+  YAML::Node settings() const override { return YAML::Node(YAML::NodeType::Map); }
+  Estimate estimate(const Frame&, const SE3& T_init, const Context&) override {
+    Estimate est;
+    est.T_est = T_init;
+    return est;
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Method> create_identity_method(const YAML::Node& config) {
+  if (config && !config.IsNull()) {
+    if (!config.IsMap())
+      throw ConfigError("method 'identity': settings must be a mapping (it takes none)");
+    for (const auto& kv : config)
+      throw ConfigError(fmt::format("method 'identity': unknown setting '{}' (it takes none)",
+                                    kv.first.as<std::string>()));
+  }
+  return std::make_unique<IdentityMethod>();
+}
+
+}  // namespace calibench::methods

@@ -1,0 +1,118 @@
+#pragma once
+// Sweep specs: what a `calibench sweep` runs, parsed and validated before any work starts.
+//
+//   seed: 42
+//   trials_per_frame: 10
+//   protocols: [uniform, magnitude, fixed]       # core's three (core/decalibration.hpp)
+//   ranges: [20deg/1.5m, 10deg/1.0m, 5deg/0.5m]  # or "lccnet-ladder" / "paper-ranges"
+//   datasets:
+//     - {label: sim, domain: sim, path: sim/seq00, frames: {first: 0, count: 5, step: 1}}
+//     - {label: kitti, domain: real, path: ../shared/data/kitti-object, frames: [0, 2]}
+//   methods:
+//     - {name: identity}
+//     - {name: perturbed-oracle, label: oracle, settings: {rotation_deg: {...}}}
+//     - {name: lccnet, weights: ladder.json, settings: {...}}
+//   success_thresholds: [1deg/2.5cm, 2deg/5cm]
+//   robustness: {parameter: range_noise_sigma, values: [0, 0.02], datasets: [sim]}
+//
+// Relative paths are relative to the spec file's folder. Unknown keys anywhere are errors.
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <yaml-cpp/yaml.h>
+#include <nlohmann/json.hpp>
+
+#include "calibench/core/decalibration.hpp"
+
+namespace calibench::validate {
+
+namespace fs = std::filesystem;
+
+struct DatasetSpec {
+  std::string label;
+  std::string domain;  ///< "sim" or "real"
+  fs::path path;       ///< resolved
+  /// Frame indices to use; empty means every frame of the dataset.
+  std::vector<std::size_t> frames;
+  /// Frame selection as written, when it is a range (count 0 = to the end).
+  std::size_t first = 0, count = 0, step = 1;
+  bool explicit_frames = false;
+};
+
+struct MethodSpec {
+  std::string name;   ///< registry name
+  std::string label;  ///< name in records and tables (defaults to name; unique in a spec)
+  YAML::Node config;  ///< settings passed to the factory (with `weights` resolved into it)
+};
+
+/// Threshold pair for success rates: a trial succeeds when both errors are at most these.
+struct SuccessThreshold {
+  double rotation_deg = 0;
+  double translation_cm = 0;
+  std::string label() const;  ///< "1deg/2.5cm"
+  /// "1deg/2.5cm" or "1,2.5".
+  static SuccessThreshold parse(const std::string& text);
+};
+
+/// One parameter varied along a robustness axis. Load-time parameters perturb each loaded
+/// Frame deterministically (they work on real data too); generator parameters regenerate the
+/// synthetic sequence through the render module's generate_sequence.
+enum class RobustnessParam {
+  kIntrinsicsError,  ///< load-time: relative focal-length error seen by the method (0.01 = 1%)
+  kImageNoiseSigma,  ///< load-time: additive Gaussian image noise, 8-bit grey levels
+  kImageBlurSigma,   ///< load-time: Gaussian blur of the image, pixels
+  kRangeNoiseSigma,  ///< load-time: Gaussian noise along each LiDAR ray, metres
+  kRayDropRate,      ///< load-time: probability that a LiDAR return is dropped
+  kTimeOffset,       ///< generator: LiDAR-camera time offset with ego motion, seconds
+  kSceneDensity,     ///< generator: density of props in the procedural scene (scale factor)
+};
+std::string to_string(RobustnessParam p);
+RobustnessParam parse_robustness_param(const std::string& name);
+bool is_load_time(RobustnessParam p);
+
+struct RobustnessSpec {
+  RobustnessParam parameter = RobustnessParam::kRangeNoiseSigma;
+  std::vector<double> values;
+  /// Labels of the datasets varied; empty = every dataset (load-time) or every sim dataset
+  /// with a `generate` block (generator parameters).
+  std::vector<std::string> datasets;
+};
+
+struct SweepSpec {
+  fs::path source;  ///< the spec file (empty when parsed from a string)
+  std::uint64_t seed = 0;
+  int trials_per_frame = 1;
+  std::vector<DecalibProtocol> protocols{DecalibProtocol::kUniformPerAxis};
+  std::vector<DecalibRange> ranges;
+  std::vector<DatasetSpec> datasets;
+  std::vector<MethodSpec> methods;
+  std::vector<SuccessThreshold> success_thresholds{{1.0, 2.5}, {2.0, 5.0}};
+  std::optional<RobustnessSpec> robustness;
+};
+
+/// Parses and validates a spec: unknown keys, empty lists, non-positive trial counts and bad
+/// ranges are ConfigErrors naming the file, line and field. Does not touch datasets or methods
+/// (see check_sweep_spec).
+SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source = {});
+SweepSpec load_sweep_spec(const fs::path& path);
+
+/// Everything that can be checked before work starts: every dataset opens and holds the
+/// selected frames (DataError otherwise), every method is registered and accepts its
+/// settings (ConfigError otherwise, from the method's own factory). Fills in
+/// DatasetSpec::frames. Call register_builtin_methods() first.
+void check_sweep_spec(SweepSpec& spec);
+
+/// The spec as JSON for the manifest (resolved paths, explicit frame lists, defaults filled).
+nlohmann::json spec_to_json(const SweepSpec& spec);
+
+/// The LCCNet ladder (20/1.5, 10/1.0, 5/0.5, 2/0.2, 1/0.1) and the seed paper's ranges.
+std::vector<DecalibRange> lccnet_ladder();
+std::vector<DecalibRange> paper_ranges();
+
+/// YAML to JSON (scalars become numbers or booleans where they parse as such).
+nlohmann::json yaml_to_json(const YAML::Node& node);
+
+}  // namespace calibench::validate

@@ -1,0 +1,455 @@
+#include "calibench/validate/spec.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+
+namespace calibench::validate {
+
+using nlohmann::json;
+
+namespace {
+
+constexpr double kRadToDeg = 180.0 / M_PI;
+
+// Error context: "spec.yaml: line 12: field 'methods[1].name': ...".
+struct Where {
+  std::string file;
+  std::string at(const YAML::Node& node, const std::string& field) const {
+    const int line = node.Mark().line;
+    return line >= 0 ? fmt::format("{}: line {}: '{}'", file, line + 1, field)
+                     : fmt::format("{}: '{}'", file, field);
+  }
+};
+
+void require_map(const YAML::Node& node, const Where& w, const std::string& field) {
+  if (!node.IsMap()) throw ConfigError(w.at(node, field) + " must be a mapping");
+}
+
+void check_keys(const YAML::Node& node, const Where& w, const std::string& field,
+                const std::set<std::string>& allowed) {
+  for (const auto& kv : node) {
+    const std::string key = kv.first.as<std::string>();
+    if (!allowed.count(key)) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      throw ConfigError(fmt::format("{}: unknown key '{}' (expected one of: {})",
+                                    w.at(kv.first, field), key, list));
+    }
+  }
+}
+
+template <typename T>
+T scalar(const YAML::Node& node, const Where& w, const std::string& field, const char* expected) {
+  try {
+    if (!node.IsScalar()) throw YAML::Exception(node.Mark(), "not a scalar");
+    return node.as<T>();
+  } catch (const YAML::Exception&) {
+    throw ConfigError(fmt::format("{} must be {}", w.at(node, field), expected));
+  }
+}
+
+fs::path resolve(const fs::path& base, const std::string& p) {
+  const fs::path path(p);
+  if (path.is_absolute() || base.empty()) return path;
+  return base / path;
+}
+
+std::vector<DecalibRange> parse_ranges(const YAML::Node& node, const Where& w) {
+  std::vector<DecalibRange> out;
+  auto add_named = [&](const std::string& text, const YAML::Node& at) {
+    if (text == "lccnet-ladder") {
+      for (const auto& r : lccnet_ladder()) out.push_back(r);
+    } else if (text == "paper-ranges") {
+      for (const auto& r : paper_ranges()) out.push_back(r);
+    } else {
+      try {
+        out.push_back(DecalibRange::parse(text));
+      } catch (const ConfigError& e) {
+        throw ConfigError(fmt::format("{}: {}", w.at(at, "ranges"), e.what()));
+      }
+    }
+  };
+  if (node.IsScalar()) {
+    add_named(node.as<std::string>(), node);
+  } else if (node.IsSequence()) {
+    for (const auto& item : node) {
+      if (item.IsSequence() && item.size() == 2) {
+        out.push_back(DecalibRange::from_deg_m(scalar<double>(item[0], w, "ranges", "degrees"),
+                                               scalar<double>(item[1], w, "ranges", "metres")));
+      } else {
+        add_named(scalar<std::string>(item, w, "ranges", "a range such as 10deg/0.5m"), item);
+      }
+    }
+  } else {
+    throw ConfigError(w.at(node, "ranges") + " must be a list of ranges such as [10deg/0.5m]");
+  }
+  if (out.empty()) throw ConfigError(w.at(node, "ranges") + " is empty: list at least one range");
+  std::set<std::string> labels;
+  for (const auto& r : out) {
+    if (r.max_rotation_rad <= 0 && r.max_translation_m <= 0)
+      throw ConfigError(fmt::format("{}: range '{}' is empty (0 deg and 0 m): nothing to sample",
+                                    w.at(node, "ranges"), r.label()));
+    if (!labels.insert(r.label()).second)
+      throw ConfigError(
+          fmt::format("{}: range '{}' is listed twice", w.at(node, "ranges"), r.label()));
+  }
+  return out;
+}
+
+DatasetSpec parse_dataset(const YAML::Node& node, const Where& w, const fs::path& base,
+                          const std::string& field) {
+  require_map(node, w, field);
+  check_keys(node, w, field, {"label", "domain", "path", "frames"});
+  DatasetSpec d;
+  if (!node["path"]) throw ConfigError(w.at(node, field) + " needs a 'path'");
+  d.path = resolve(base, scalar<std::string>(node["path"], w, field + ".path", "a path"));
+  d.label = node["label"] ? scalar<std::string>(node["label"], w, field + ".label", "a string")
+                          : d.path.filename().string();
+  if (d.label.empty() || d.label.find('|') != std::string::npos)
+    throw ConfigError(w.at(node, field + ".label") + " must be non-empty and contain no '|'");
+  if (!node["domain"]) throw ConfigError(w.at(node, field) + " needs a 'domain' (sim or real)");
+  d.domain = scalar<std::string>(node["domain"], w, field + ".domain", "sim or real");
+  if (d.domain != "sim" && d.domain != "real")
+    throw ConfigError(fmt::format("{} is '{}': expected sim or real",
+                                  w.at(node["domain"], field + ".domain"), d.domain));
+  if (const YAML::Node f = node["frames"]) {
+    if (f.IsSequence()) {
+      d.explicit_frames = true;
+      for (const auto& i : f) {
+        const long v = scalar<long>(i, w, field + ".frames", "a frame index");
+        if (v < 0) throw ConfigError(w.at(i, field + ".frames") + " must be non-negative");
+        d.frames.push_back(static_cast<std::size_t>(v));
+      }
+      if (d.frames.empty()) throw ConfigError(w.at(f, field + ".frames") + " is empty");
+    } else if (f.IsMap()) {
+      check_keys(f, w, field + ".frames", {"first", "count", "step"});
+      auto get = [&](const char* k, long dflt) {
+        if (!f[k]) return dflt;
+        const long v = scalar<long>(f[k], w, field + ".frames." + k, "an integer");
+        if (v < 0) throw ConfigError(w.at(f[k], field + ".frames." + k) + " must be >= 0");
+        return v;
+      };
+      d.first = static_cast<std::size_t>(get("first", 0));
+      d.count = static_cast<std::size_t>(get("count", 0));
+      d.step = static_cast<std::size_t>(get("step", 1));
+      if (d.step == 0) throw ConfigError(w.at(f, field + ".frames.step") + " must be >= 1");
+    } else if (!(f.IsScalar() && f.as<std::string>() == "all")) {
+      throw ConfigError(w.at(f, field + ".frames") +
+                        " must be 'all', a list of indices or {first, count, step}");
+    }
+  }
+  return d;
+}
+
+MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& base,
+                        const std::string& field) {
+  MethodSpec m;
+  if (node.IsScalar()) {
+    m.name = node.as<std::string>();
+    m.label = m.name;
+    return m;
+  }
+  require_map(node, w, field);
+  check_keys(node, w, field, {"name", "label", "settings", "weights"});
+  if (!node["name"]) throw ConfigError(w.at(node, field) + " needs a 'name'");
+  m.name = scalar<std::string>(node["name"], w, field + ".name", "a method name");
+  m.label =
+      node["label"] ? scalar<std::string>(node["label"], w, field + ".label", "a string") : m.name;
+  if (m.label.empty() || m.label.find('|') != std::string::npos)
+    throw ConfigError(w.at(node, field + ".label") + " must be non-empty and contain no '|'");
+  m.config = node["settings"] ? YAML::Clone(node["settings"]) : YAML::Node(YAML::NodeType::Map);
+  if (!m.config.IsMap() && !m.config.IsNull())
+    throw ConfigError(w.at(node["settings"], field + ".settings") + " must be a mapping");
+  if (node["weights"]) {
+    if (m.config.IsNull()) m.config = YAML::Node(YAML::NodeType::Map);
+    if (m.config["weights"])
+      throw ConfigError(w.at(node, field) + ": give 'weights' once (beside or inside settings)");
+    m.config["weights"] =
+        resolve(base, scalar<std::string>(node["weights"], w, field + ".weights", "a path"))
+            .string();
+  } else if (m.config.IsMap() && m.config["weights"]) {
+    m.config["weights"] = resolve(base, m.config["weights"].as<std::string>()).string();
+  }
+  return m;
+}
+
+RobustnessSpec parse_robustness(const YAML::Node& node, const Where& w) {
+  require_map(node, w, "robustness");
+  check_keys(node, w, "robustness", {"parameter", "values", "datasets"});
+  RobustnessSpec r;
+  if (!node["parameter"]) throw ConfigError(w.at(node, "robustness") + " needs a 'parameter'");
+  try {
+    r.parameter = parse_robustness_param(
+        scalar<std::string>(node["parameter"], w, "robustness.parameter", "a parameter name"));
+  } catch (const ConfigError& e) {
+    throw ConfigError(
+        fmt::format("{}: {}", w.at(node["parameter"], "robustness.parameter"), e.what()));
+  }
+  if (!node["values"] || !node["values"].IsSequence() || node["values"].size() == 0)
+    throw ConfigError(w.at(node, "robustness.values") + " must be a non-empty list of numbers");
+  std::set<double> seen;
+  for (const auto& v : node["values"]) {
+    const double x = scalar<double>(v, w, "robustness.values", "a number");
+    if (!std::isfinite(x) || x < 0)
+      throw ConfigError(w.at(v, "robustness.values") + " must be finite and non-negative");
+    if (!seen.insert(x).second)
+      throw ConfigError(
+          fmt::format("{}: value {:g} is listed twice", w.at(v, "robustness.values"), x));
+    r.values.push_back(x);
+  }
+  if (r.parameter == RobustnessParam::kRayDropRate)
+    for (double x : r.values)
+      if (x >= 1)
+        throw ConfigError(w.at(node["values"], "robustness.values") +
+                          ": a ray-drop rate must be below 1");
+  if (const YAML::Node d = node["datasets"]) {
+    if (!d.IsSequence()) throw ConfigError(w.at(d, "robustness.datasets") + " must be a list");
+    for (const auto& l : d)
+      r.datasets.push_back(scalar<std::string>(l, w, "robustness.datasets", "a dataset label"));
+  }
+  return r;
+}
+
+}  // namespace
+
+std::string SuccessThreshold::label() const {
+  return fmt::format("{:g}deg/{:g}cm", rotation_deg, translation_cm);
+}
+
+SuccessThreshold SuccessThreshold::parse(const std::string& text) {
+  std::string s = text;
+  for (const char* unit : {"deg", "cm"})
+    for (auto pos = s.find(unit); pos != std::string::npos; pos = s.find(unit))
+      s.erase(pos, std::string(unit).size());
+  for (char& c : s)
+    if (c == '/' || c == ',') c = ' ';
+  std::istringstream in(s);
+  SuccessThreshold t;
+  std::string rest;
+  if (!(in >> t.rotation_deg >> t.translation_cm) || (in >> rest) || t.rotation_deg < 0 ||
+      t.translation_cm < 0)
+    throw ConfigError(fmt::format(
+        "success threshold '{}': expected 'DEG/CMcm' such as '1deg/2.5cm' (non-negative)", text));
+  return t;
+}
+
+std::string to_string(RobustnessParam p) {
+  switch (p) {
+    case RobustnessParam::kIntrinsicsError:
+      return "intrinsics_error";
+    case RobustnessParam::kImageNoiseSigma:
+      return "image_noise_sigma";
+    case RobustnessParam::kImageBlurSigma:
+      return "image_blur_sigma";
+    case RobustnessParam::kRangeNoiseSigma:
+      return "range_noise_sigma";
+    case RobustnessParam::kRayDropRate:
+      return "ray_drop_rate";
+    case RobustnessParam::kTimeOffset:
+      return "time_offset_s";
+    case RobustnessParam::kSceneDensity:
+      return "scene_density";
+  }
+  return "unknown";
+}
+
+RobustnessParam parse_robustness_param(const std::string& name) {
+  for (RobustnessParam p : {RobustnessParam::kIntrinsicsError, RobustnessParam::kImageNoiseSigma,
+                            RobustnessParam::kImageBlurSigma, RobustnessParam::kRangeNoiseSigma,
+                            RobustnessParam::kRayDropRate, RobustnessParam::kTimeOffset,
+                            RobustnessParam::kSceneDensity})
+    if (to_string(p) == name) return p;
+  throw ConfigError(fmt::format(
+      "unknown robustness parameter '{}': expected intrinsics_error, image_noise_sigma, "
+      "image_blur_sigma, range_noise_sigma, ray_drop_rate, time_offset_s or scene_density",
+      name));
+}
+
+bool is_load_time(RobustnessParam p) {
+  return p != RobustnessParam::kTimeOffset && p != RobustnessParam::kSceneDensity;
+}
+
+std::vector<DecalibRange> lccnet_ladder() {
+  return {DecalibRange::from_deg_m(20, 1.5), DecalibRange::from_deg_m(10, 1.0),
+          DecalibRange::from_deg_m(5, 0.5), DecalibRange::from_deg_m(2, 0.2),
+          DecalibRange::from_deg_m(1, 0.1)};
+}
+
+std::vector<DecalibRange> paper_ranges() {
+  return {DecalibRange::from_deg_m(25, 1.5), DecalibRange::from_deg_m(10, 0.5)};
+}
+
+SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source) {
+  const Where w{source.empty() ? std::string("sweep spec") : source.string()};
+  if (!root.IsMap()) throw ConfigError(w.file + ": the spec must be a YAML mapping");
+  check_keys(root, w, "spec",
+             {"seed", "trials_per_frame", "protocols", "ranges", "datasets", "methods",
+              "success_thresholds", "robustness"});
+  SweepSpec spec;
+  spec.source = source;
+  const fs::path base = source.empty() ? fs::path() : source.parent_path();
+  if (root["seed"]) {
+    const long long seed = scalar<long long>(root["seed"], w, "seed", "a non-negative integer");
+    if (seed < 0) throw ConfigError(w.at(root["seed"], "seed") + " must be non-negative");
+    spec.seed = static_cast<std::uint64_t>(seed);
+  }
+  if (root["trials_per_frame"]) {
+    spec.trials_per_frame =
+        scalar<int>(root["trials_per_frame"], w, "trials_per_frame", "a positive integer");
+    if (spec.trials_per_frame < 1)
+      throw ConfigError(w.at(root["trials_per_frame"], "trials_per_frame") + " must be >= 1");
+  }
+  if (const YAML::Node p = root["protocols"]) {
+    spec.protocols.clear();
+    const auto add = [&](const YAML::Node& item) {
+      try {
+        spec.protocols.push_back(
+            parse_protocol(scalar<std::string>(item, w, "protocols", "a protocol name")));
+      } catch (const ConfigError& e) {
+        throw ConfigError(fmt::format("{}: {}", w.at(item, "protocols"), e.what()));
+      }
+    };
+    if (p.IsSequence()) {
+      for (const auto& item : p) add(item);
+    } else {
+      add(p);
+    }
+    if (spec.protocols.empty()) throw ConfigError(w.at(p, "protocols") + " is empty");
+    std::set<std::string> names;
+    for (auto pr : spec.protocols)
+      if (!names.insert(to_string(pr)).second)
+        throw ConfigError(
+            fmt::format("{}: protocol '{}' is listed twice", w.at(p, "protocols"), to_string(pr)));
+  }
+  if (!root["ranges"]) throw ConfigError(w.file + ": the spec needs 'ranges'");
+  spec.ranges = parse_ranges(root["ranges"], w);
+
+  if (!root["datasets"] || !root["datasets"].IsSequence() || root["datasets"].size() == 0)
+    throw ConfigError(w.file + ": the spec needs a non-empty list 'datasets'");
+  std::set<std::string> labels;
+  for (std::size_t i = 0; i < root["datasets"].size(); ++i) {
+    DatasetSpec d = parse_dataset(root["datasets"][i], w, base, fmt::format("datasets[{}]", i));
+    if (!labels.insert(d.label).second)
+      throw ConfigError(fmt::format("{}: dataset label '{}' is used twice",
+                                    w.at(root["datasets"][i], "datasets"), d.label));
+    spec.datasets.push_back(std::move(d));
+  }
+  if (!root["methods"] || !root["methods"].IsSequence() || root["methods"].size() == 0)
+    throw ConfigError(w.file + ": the spec needs a non-empty list 'methods'");
+  std::set<std::string> method_labels;
+  for (std::size_t i = 0; i < root["methods"].size(); ++i) {
+    MethodSpec m = parse_method(root["methods"][i], w, base, fmt::format("methods[{}]", i));
+    if (!method_labels.insert(m.label).second)
+      throw ConfigError(fmt::format("{}: method label '{}' is used twice; give one a 'label'",
+                                    w.at(root["methods"][i], "methods"), m.label));
+    spec.methods.push_back(std::move(m));
+  }
+  if (const YAML::Node t = root["success_thresholds"]) {
+    if (!t.IsSequence() || t.size() == 0)
+      throw ConfigError(w.at(t, "success_thresholds") + " must be a non-empty list");
+    spec.success_thresholds.clear();
+    for (const auto& item : t) {
+      try {
+        spec.success_thresholds.push_back(SuccessThreshold::parse(
+            scalar<std::string>(item, w, "success_thresholds", "a threshold such as 1deg/2.5cm")));
+      } catch (const ConfigError& e) {
+        throw ConfigError(fmt::format("{}: {}", w.at(item, "success_thresholds"), e.what()));
+      }
+    }
+  }
+  if (const YAML::Node r = root["robustness"]) {
+    spec.robustness = parse_robustness(r, w);
+    for (const auto& l : spec.robustness->datasets)
+      if (!labels.count(l))
+        throw ConfigError(
+            fmt::format("{}: no dataset is labelled '{}'", w.at(r, "robustness.datasets"), l));
+  }
+  return spec;
+}
+
+SweepSpec load_sweep_spec(const fs::path& path) {
+  if (!fs::exists(path)) throw ConfigError(fmt::format("{}: sweep spec not found", path.string()));
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path.string());
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(
+        fmt::format("{}: line {}: not valid YAML: {}", path.string(), e.mark.line + 1, e.msg));
+  }
+  return parse_sweep_spec(root, path);
+}
+
+json yaml_to_json(const YAML::Node& node) {
+  switch (node.Type()) {
+    case YAML::NodeType::Null:
+    case YAML::NodeType::Undefined:
+      return nullptr;
+    case YAML::NodeType::Scalar: {
+      const std::string s = node.Scalar();
+      if (node.Tag() == "!") return s;  // quoted in the source: keep it a string
+      long long i = 0;
+      if (YAML::convert<long long>::decode(node, i)) return i;
+      double d = 0;
+      if (YAML::convert<double>::decode(node, d)) return d;
+      bool b = false;
+      if (YAML::convert<bool>::decode(node, b)) return b;
+      return s;
+    }
+    case YAML::NodeType::Sequence: {
+      json a = json::array();
+      for (const auto& item : node) a.push_back(yaml_to_json(item));
+      return a;
+    }
+    case YAML::NodeType::Map: {
+      json o = json::object();
+      for (const auto& kv : node) o[kv.first.as<std::string>()] = yaml_to_json(kv.second);
+      return o;
+    }
+  }
+  return nullptr;
+}
+
+json spec_to_json(const SweepSpec& spec) {
+  json j;
+  j["seed"] = spec.seed;
+  j["trials_per_frame"] = spec.trials_per_frame;
+  json protocols = json::array();
+  for (auto p : spec.protocols) protocols.push_back(to_string(p));
+  j["protocols"] = protocols;
+  json ranges = json::array();
+  for (const auto& r : spec.ranges)
+    ranges.push_back({{"label", r.label()},
+                      {"rot_deg", r.max_rotation_rad * kRadToDeg},
+                      {"trans_m", r.max_translation_m}});
+  j["ranges"] = ranges;
+  json datasets = json::array();
+  for (const auto& d : spec.datasets)
+    datasets.push_back({{"label", d.label},
+                        {"domain", d.domain},
+                        {"path", d.path.string()},
+                        {"frames", d.frames}});
+  j["datasets"] = datasets;
+  json methods = json::array();
+  for (const auto& m : spec.methods)
+    methods.push_back({{"name", m.name}, {"label", m.label}, {"settings", yaml_to_json(m.config)}});
+  j["methods"] = methods;
+  json thresholds = json::array();
+  for (const auto& t : spec.success_thresholds) thresholds.push_back(t.label());
+  j["success_thresholds"] = thresholds;
+  if (spec.robustness) {
+    j["robustness"] = {{"parameter", to_string(spec.robustness->parameter)},
+                       {"values", spec.robustness->values},
+                       {"datasets", spec.robustness->datasets}};
+  } else {
+    j["robustness"] = nullptr;
+  }
+  return j;
+}
+
+}  // namespace calibench::validate

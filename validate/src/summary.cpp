@@ -1,0 +1,316 @@
+#include "calibench/validate/summary.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <tuple>
+
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+#include "calibench/core/version.hpp"
+
+namespace calibench::validate {
+
+using nlohmann::json;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+json number(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
+json pair_json(const std::pair<double, double>& p) {
+  return json::array({number(p.first), number(p.second)});
+}
+json opt_str(const std::optional<std::string>& s) {
+  return s ? json(*s) : json(nullptr);
+}
+json opt_num(const std::optional<double>& v) {
+  return v ? number(*v) : json(nullptr);
+}
+
+// Group identity; varied value -inf stands for "no axis" so that it sorts first.
+using GroupKey =
+    std::tuple<std::string, std::string, std::string, std::string, std::string, double>;
+GroupKey group_key(const TrialRecord& r) {
+  return {r.dataset,
+          r.method,
+          r.range,
+          r.protocol,
+          r.varied_param.value_or(""),
+          r.varied_value.value_or(-std::numeric_limits<double>::infinity())};
+}
+using GapKey = std::tuple<std::string, std::string, std::string, std::string, double>;
+GapKey gap_key(const TrialRecord& r) {
+  return {r.method, r.range, r.protocol, r.varied_param.value_or(""),
+          r.varied_value.value_or(-std::numeric_limits<double>::infinity())};
+}
+
+std::vector<InitBin> bin_by_init(const std::vector<double>& init, const std::vector<double>& err,
+                                 int bins) {
+  std::vector<InitBin> out;
+  if (init.empty() || bins < 1) return out;
+  const double hi = *std::max_element(init.begin(), init.end());
+  const double lo = 0.0;
+  const double width = hi > lo ? (hi - lo) / bins : 1.0;
+  std::vector<std::vector<double>> members(static_cast<std::size_t>(bins));
+  for (std::size_t i = 0; i < init.size(); ++i) {
+    long k = static_cast<long>(std::floor((init[i] - lo) / width));
+    k = std::clamp<long>(k, 0, bins - 1);
+    members[static_cast<std::size_t>(k)].push_back(err[i]);
+  }
+  for (int b = 0; b < bins; ++b) {
+    InitBin bin;
+    bin.init_lo = lo + b * width;
+    bin.init_hi = lo + (b + 1) * width;
+    const auto& m = members[static_cast<std::size_t>(b)];
+    bin.n = m.size();
+    bin.mean = mean(m);
+    bin.median = median(m);
+    out.push_back(bin);
+  }
+  return out;
+}
+
+json hist_json(const Histogram& h) {
+  return {{"lo", number(h.lo)}, {"hi", number(h.hi)}, {"counts", h.counts}};
+}
+json cdf_json(const std::vector<std::pair<double, double>>& c) {
+  json a = json::array();
+  for (const auto& [v, f] : c) a.push_back(json::array({v, f}));
+  return a;
+}
+json bins_json(const std::vector<InitBin>& bins) {
+  json a = json::array();
+  for (const auto& b : bins)
+    a.push_back({{"init_lo", b.init_lo},
+                 {"init_hi", b.init_hi},
+                 {"n", b.n},
+                 {"mean", number(b.mean)},
+                 {"median", number(b.median)}});
+  return a;
+}
+
+}  // namespace
+
+Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings& settings) {
+  std::sort(records.begin(), records.end(),
+            [](const TrialRecord& a, const TrialRecord& b) { return a.key < b.key; });
+  std::map<GroupKey, std::vector<const TrialRecord*>> groups;
+  for (const auto& r : records) groups[group_key(r)].push_back(&r);
+
+  Summary summary;
+  for (const auto& [key, members] : groups) {
+    GroupSummary g;
+    const TrialRecord& first = *members.front();
+    g.dataset = first.dataset;
+    g.domain = first.domain;
+    g.method = first.method;
+    g.range = first.range;
+    g.protocol = first.protocol;
+    g.varied_param = first.varied_param;
+    g.varied_value = first.varied_value;
+    g.n = members.size();
+    std::vector<double> rot, trans, init_rot, init_trans, secs, init_rot_ok, init_trans_ok;
+    std::vector<double> axis[6];
+    std::vector<std::size_t> successes(settings.success_thresholds.size(), 0);
+    for (const TrialRecord* r : members) {
+      init_rot.push_back(r->init_rot_err_deg);
+      init_trans.push_back(r->init_trans_err_cm);
+      secs.push_back(r->seconds);
+      // A failure has no estimate: it is counted, and left out of the error statistics.
+      if (!r->ok) {
+        ++g.n_failed;
+        continue;
+      }
+      rot.push_back(r->rot_err_deg);
+      trans.push_back(r->trans_err_cm);
+      init_rot_ok.push_back(r->init_rot_err_deg);
+      init_trans_ok.push_back(r->init_trans_err_cm);
+      const AxisErrors& a = r->axis_err;
+      const double comps[6] = {a.x_cm, a.y_cm, a.z_cm, a.roll_deg, a.pitch_deg, a.yaw_deg};
+      for (int k = 0; k < 6; ++k) axis[k].push_back(std::abs(comps[k]));
+      for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
+        if (r->rot_err_deg <= settings.success_thresholds[t].rotation_deg &&
+            r->trans_err_cm <= settings.success_thresholds[t].translation_cm)
+          ++successes[t];
+    }
+    g.rot_deg = compute_stats(rot, settings.stats);
+    g.trans_cm = compute_stats(trans, settings.stats);
+    g.init_rot_deg = compute_stats(init_rot, settings.stats);
+    g.init_trans_cm = compute_stats(init_trans, settings.stats);
+    g.seconds = compute_stats(secs, settings.stats);
+    for (int k = 0; k < 6; ++k) g.axis_abs[k] = compute_stats(axis[k], settings.stats);
+    for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
+      g.success.emplace_back(settings.success_thresholds[t].label(),
+                             static_cast<double>(successes[t]) / static_cast<double>(g.n));
+    const double rot_hi =
+        rot.empty() ? 1.0 : std::max(1e-9, *std::max_element(rot.begin(), rot.end()));
+    const double trans_hi =
+        trans.empty() ? 1.0 : std::max(1e-9, *std::max_element(trans.begin(), trans.end()));
+    g.rot_hist = histogram(rot, 0.0, rot_hi, settings.histogram_bins);
+    g.trans_hist = histogram(trans, 0.0, trans_hi, settings.histogram_bins);
+    g.rot_cdf = ecdf(rot, settings.ecdf_points);
+    g.trans_cdf = ecdf(trans, settings.ecdf_points);
+    g.rot_by_init = bin_by_init(init_rot_ok, rot, settings.init_bins);
+    g.trans_by_init = bin_by_init(init_trans_ok, trans, settings.init_bins);
+    summary.groups.push_back(std::move(g));
+  }
+
+  // Gaps: pool all sim datasets against all real datasets, per (method, range, protocol,
+  // varied value), successful trials only.
+  struct Pool {
+    std::vector<double> rot[2], trans[2];  // [0] sim, [1] real
+    const TrialRecord* any = nullptr;
+  };
+  std::map<GapKey, Pool> pools;
+  for (const auto& r : records) {
+    if (!r.ok) continue;
+    Pool& p = pools[gap_key(r)];
+    p.any = &r;
+    const int side = r.domain == "real" ? 1 : 0;
+    p.rot[side].push_back(r.rot_err_deg);
+    p.trans[side].push_back(r.trans_err_cm);
+  }
+  for (const auto& [key, p] : pools) {
+    for (int metric = 0; metric < 2; ++metric) {
+      const auto& sim = metric == 0 ? p.rot[0] : p.trans[0];
+      const auto& real = metric == 0 ? p.rot[1] : p.trans[1];
+      if (sim.empty() || real.empty()) continue;
+      GapSummary g;
+      g.method = p.any->method;
+      g.range = p.any->range;
+      g.protocol = p.any->protocol;
+      g.varied_param = p.any->varied_param;
+      g.varied_value = p.any->varied_value;
+      g.metric = metric == 0 ? "rot_deg" : "trans_cm";
+      g.n_sim = sim.size();
+      g.n_real = real.size();
+      g.median_sim = median(sim);
+      g.median_real = median(real);
+      g.median_diff = g.median_real - g.median_sim;
+      g.median_diff_ci = bootstrap_median_diff_ci(real, sim, settings.stats);
+      const double ms = mean(sim);
+      g.ratio_of_means = ms > 0 ? mean(real) / ms : kNaN;
+      g.ks_p = ks_two_sample(sim, real).p_value;
+      g.mannwhitney_p = mann_whitney_u(sim, real).p_value;
+      summary.gaps.push_back(std::move(g));
+    }
+  }
+  summary.provenance = {{"calibench_version", version()},
+                        {"n_records", records.size()},
+                        {"bootstrap_resamples", settings.stats.bootstrap_resamples},
+                        {"bootstrap_seed", settings.stats.seed},
+                        {"confidence", settings.stats.confidence}};
+  return summary;
+}
+
+json to_json(const Stats& s) {
+  return {{"n", s.n},
+          {"mean", number(s.mean)},
+          {"median", number(s.median)},
+          {"std", number(s.std)},
+          {"rmse", number(s.rmse)},
+          {"p5", number(s.p5)},
+          {"p25", number(s.p25)},
+          {"p75", number(s.p75)},
+          {"p95", number(s.p95)},
+          {"max", number(s.max)},
+          {"mean_ci", pair_json(s.mean_ci)},
+          {"median_ci", pair_json(s.median_ci)}};
+}
+
+json to_json(const Summary& summary) {
+  json groups = json::array();
+  static const char* kAxis[6] = {"x_cm", "y_cm", "z_cm", "roll_deg", "pitch_deg", "yaw_deg"};
+  for (const auto& g : summary.groups) {
+    json success = json::object();
+    for (const auto& [label, rate] : g.success) success[label] = rate;
+    json axis = json::object();
+    for (int k = 0; k < 6; ++k) axis[kAxis[k]] = to_json(g.axis_abs[k]);
+    groups.push_back(
+        {{"dataset", g.dataset},
+         {"domain", g.domain},
+         {"method", g.method},
+         {"range", g.range},
+         {"protocol", g.protocol},
+         {"varied_param", opt_str(g.varied_param)},
+         {"varied_value", opt_num(g.varied_value)},
+         {"n", g.n},
+         {"n_failed", g.n_failed},
+         {"rot_deg", to_json(g.rot_deg)},
+         {"trans_cm", to_json(g.trans_cm)},
+         {"init_rot_deg", to_json(g.init_rot_deg)},
+         {"init_trans_cm", to_json(g.init_trans_cm)},
+         {"success", success},
+         {"axis_abs", axis},
+         {"seconds", to_json(g.seconds)},
+         {"hist", {{"rot_deg", hist_json(g.rot_hist)}, {"trans_cm", hist_json(g.trans_hist)}}},
+         {"cdf", {{"rot_deg", cdf_json(g.rot_cdf)}, {"trans_cm", cdf_json(g.trans_cdf)}}},
+         {"binned_by_init",
+          {{"rot_deg", bins_json(g.rot_by_init)}, {"trans_cm", bins_json(g.trans_by_init)}}}});
+  }
+  json gaps = json::array();
+  for (const auto& g : summary.gaps)
+    gaps.push_back({{"method", g.method},
+                    {"range", g.range},
+                    {"protocol", g.protocol},
+                    {"varied_param", opt_str(g.varied_param)},
+                    {"varied_value", opt_num(g.varied_value)},
+                    {"metric", g.metric},
+                    {"n_sim", g.n_sim},
+                    {"n_real", g.n_real},
+                    {"median_sim", number(g.median_sim)},
+                    {"median_real", number(g.median_real)},
+                    {"median_diff", number(g.median_diff)},
+                    {"median_diff_ci", pair_json(g.median_diff_ci)},
+                    {"ratio_of_means", number(g.ratio_of_means)},
+                    {"ks_p", number(g.ks_p)},
+                    {"mannwhitney_p", number(g.mannwhitney_p)}});
+  return {{"groups", groups}, {"gaps", gaps}, {"provenance", summary.provenance}};
+}
+
+void write_summary(const fs::path& results_dir, const Summary& summary) {
+  write_file_atomic(results_dir / "summary.json", to_json(summary).dump(2) + "\n");
+}
+
+json read_summary_json(const fs::path& results_dir) {
+  const fs::path file = results_dir / "summary.json";
+  if (!fs::exists(file))
+    throw DataError(file.string(), "no summary.json (run `calibench summarize`)");
+  try {
+    return json::parse(read_file(file));
+  } catch (const json::exception& e) {
+    throw DataError(file.string(), fmt::format("not valid JSON: {}", e.what()));
+  }
+}
+
+Summary summarize_folder(const fs::path& results_dir) {
+  SummarySettings settings;
+  json provenance = json::object();
+  if (fs::exists(results_dir / "manifest.json")) {
+    const Manifest m = read_manifest(results_dir);
+    if (m.spec.is_object() && m.spec.contains("success_thresholds")) {
+      settings.success_thresholds.clear();
+      for (const auto& t : m.spec["success_thresholds"])
+        settings.success_thresholds.push_back(SuccessThreshold::parse(t.get<std::string>()));
+    }
+    provenance = {{"calibench_version", m.calibench_version},
+                  {"seed", m.seed},
+                  {"machine", m.machine},
+                  {"started_utc", m.started_utc},
+                  {"finished_utc", m.finished_utc ? json(*m.finished_utc) : json(nullptr)},
+                  {"complete", m.complete},
+                  {"shard", m.shard ? json(*m.shard) : json(nullptr)},
+                  {"n_trials_expected", m.n_trials_expected}};
+  }
+  Summary s = compute_summary(read_records(results_dir), settings);
+  for (const auto& [k, v] : provenance.items()) s.provenance[k] = v;
+  return s;
+}
+
+}  // namespace calibench::validate
