@@ -1,4 +1,5 @@
 // calibench inspect DATASET: layout, frames, points per scan, share of points in the image.
+#include <algorithm>
 #include <memory>
 
 #include <unistd.h>
@@ -22,7 +23,9 @@ int run_inspect(const InspectOptions& o) {
   DatasetSummarySettings settings;
   settings.max_frames = o.frames;
   settings.read_images = !o.no_images;
-  ProgressBar bar("inspect", ::isatty(::fileno(stderr)) != 0);
+  // In a terminal always; in logs only when the pass is long enough to want one.
+  const std::size_t n_read = o.frames == 0 ? dataset->size() : std::min(o.frames, dataset->size());
+  ProgressBar bar("inspect", ::isatty(::fileno(stderr)) != 0 || n_read >= 100);
   const DatasetSummary s = summarize_dataset(*dataset, settings, bar.callback());
   bar.finish();
 

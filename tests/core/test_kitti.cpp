@@ -552,3 +552,36 @@ TEST(DatasetSummary, SamplesFramesAndRecordsFailures) {
 
 }  // namespace
 }  // namespace calibench
+
+namespace calibench {
+namespace {
+
+TEST(KittiExr, MatchesOpenCvChannelOrderAndRejectsGarbage) {
+  TempDir tmp;
+  cv::Mat depth(7, 9, CV_32F);
+  cv::randu(depth, 0.5, 90.0);
+  cv::Mat normals(7, 9, CV_32FC3);
+  cv::randu(normals, -1.0, 1.0);
+  kitti::write_exr(tmp.path() / "d.exr", depth);
+  kitti::write_exr(tmp.path() / "n.exr", normals);
+  EXPECT_EQ(cv::norm(kitti::read_exr(tmp.path() / "d.exr"), depth, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(kitti::read_exr(tmp.path() / "n.exr"), normals, cv::NORM_INF), 0.0);
+
+  // OpenCV's own codec (off by default in Debian's build; switched on for this process) must
+  // see the same channels, in both directions.
+  ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 1);
+  const cv::Mat n_cv = cv::imread((tmp.path() / "n.exr").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(n_cv.empty()) << "OpenCV without OpenEXR support";
+  EXPECT_EQ(cv::norm(n_cv, normals, cv::NORM_INF), 0.0);
+  const cv::Mat d_cv = cv::imread((tmp.path() / "d.exr").string(), cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(cv::norm(d_cv, depth, cv::NORM_INF), 0.0);
+  ASSERT_TRUE(cv::imwrite((tmp.path() / "cv.exr").string(), normals));
+  EXPECT_EQ(cv::norm(kitti::read_exr(tmp.path() / "cv.exr"), normals, cv::NORM_INF), 0.0);
+
+  write_file_atomic(tmp.path() / "bad.exr", std::string("not an exr"));
+  expect_data_error([&] { kitti::read_exr(tmp.path() / "bad.exr"); },
+                    {(tmp.path() / "bad.exr").string(), "cannot read OpenEXR image"});
+}
+
+}  // namespace
+}  // namespace calibench
