@@ -181,11 +181,14 @@ class LidarSimulator {
   const LidarModel& model() const { return model_; }
 
  private:
+  struct Tables;  // per-ray directions, origins and times, computed once from the model
+
   const World& world_;
   const LidarModel& model_;
   const scenes::Trajectory& trajectory_;
   SE3 T_vehicle_lidar_;
   LidarSimSettings settings_;
+  std::shared_ptr<const Tables> tables_;
 };
 
 }  // namespace calibench::raycast

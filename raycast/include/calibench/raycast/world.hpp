@@ -93,6 +93,8 @@ class TracingThreadScope {
 class World {
  public:
   explicit World(const scenes::Scene& scene, const WorldSettings& settings = {});
+  /// A World keeps a reference to its Scene, so it cannot be built from a temporary one.
+  World(scenes::Scene&& scene, const WorldSettings& settings = {}) = delete;
   ~World();
   World(World&&) noexcept;
   World& operator=(World&&) noexcept;

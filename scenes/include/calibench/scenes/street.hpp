@@ -9,7 +9,7 @@ namespace calibench::scenes {
 
 struct StreetSettings {
   double length_m = 160.0;        ///< street length along the world x axis (m)
-  double road_width_m = 7.0;      ///< kerb to kerb (m); two lanes
+  double road_width_m = 10.0;     ///< kerb to kerb (m): two lanes plus the parking lanes
   double sidewalk_width_m = 3.0;  ///< each side (m)
   double kerb_height_m = 0.15;    ///< (m)
   double density = 1.0;           ///< scales the number of cars, poles, trees, signs (0..3)
@@ -25,6 +25,12 @@ struct StreetSettings {
   bool buildings = true;
   int facade_detail = 1;    ///< 0 = flat facades, 1 = recessed windows, 2 = + window frames
   int curve_segments = 12;  ///< segments of round parts (poles, trunks, wheels)
+  int crown_segments = 14;  ///< segments around a tree crown (rings = half of it)
+  /// Split flat surfaces (road, sidewalks, walls) into cells of at most this size (m), as a
+  /// scanned mesh would be; 0 keeps them as single quads. Only the triangle count changes.
+  double tessellation_m = 0.0;
+  double parking_lane_width_m = 2.0;  ///< inside road_width_m, each side; 0 = none
+  bool crosswalk = true;
 };
 
 /// Append the street to `scene` (materials, textures and objects), seeded by `seed`. Objects
