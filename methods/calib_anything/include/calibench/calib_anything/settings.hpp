@@ -1,0 +1,152 @@
+#pragma once
+// Settings of Calib-Anything (Luo, Yan, Li 2023; public code OpenCalib/CalibAnything).
+//
+// The in-class defaults below are the only defaults: YAML only overrides them. Every length is
+// in metres and every angle in degrees at this edge (they are converted to radians inside).
+#include <string>
+
+#include <yaml-cpp/yaml.h>
+
+namespace calibench::calib_anything {
+
+/// Where the image masks come from.
+enum class MaskSource {
+  kBuiltin,      ///< OpenCV graph-based segmentation (the default when no SAM masks are given)
+  kSam,          ///< Segment Anything automatic masks read from a folder (see masks.hpp)
+  kGroundTruth,  ///< Frame::instance_mask from the renderer (synthetic data only)
+};
+
+/// Built-in segmenter: Felzenszwalb-Huttenlocher graph segmentation (OpenCV ximgproc) on a
+/// smoothed image, then small regions merged into their most similar neighbour. Tuned on
+/// KITTI-sized images (1242x375) to give a few dozen object-level regions, as SAM does.
+struct SegmenterSettings {
+  double sigma = 0.8;                ///< Gaussian pre-smoothing of the graph segmentation (pixels)
+  double k = 800.0;                  ///< scale parameter: larger gives larger regions
+  int min_size = 400;                ///< minimum region size inside the graph segmentation (pixels)
+  double min_area_fraction = 0.002;  ///< regions smaller than this share of the image merge
+  double merge_color_distance = 18.0;  ///< merge neighbours whose mean Lab colours are closer
+  int max_masks = 255;                 ///< as the public code: at most 255 masks
+};
+
+/// Point-cloud preprocessing (paper section 3.2, public code ProcessPointcloud/Segment_pc).
+struct PreprocessSettings {
+  double voxel_leaf_m = 0.1;          ///< voxel grid leaf (paper: 0.1 m)
+  int normal_k = 40;                  ///< k nearest neighbours for PCL normals (paper: 40)
+  double crop_margin_px = 20.0;       ///< extra image margin for the search-range crop
+  double min_depth_m = 0.5;           ///< points nearer than this to the camera are dropped
+  double plane_distance_m = 0.2;      ///< RANSAC inlier distance (public code: 0.2)
+  double plane_normal_weight = 0.2;   ///< SACMODEL_NORMAL_PLANE normal weight (public code)
+  int plane_max_iterations = 3000;    ///< RANSAC iterations per plane (public code)
+  int min_plane_points = 1000;        ///< stop extracting planes below this many inliers
+  int max_planes = 12;                ///< hard cap on planes (the public code has none)
+  double cluster_tolerance_m = 0.25;  ///< Euclidean clustering distance (KITTI example)
+  int min_cluster_points = 50;        ///< smallest cluster (public code: 50)
+  int max_cluster_points = 10000;     ///< largest cluster (public code: 10000)
+  int min_points = 200;               ///< fewer points after the crop: recorded failure
+};
+
+/// Which consistency objective.
+enum class ScoreForm {
+  kPaper,  ///< maximise w_n N + w_i I + w_s S (paper, eq. 4)
+  kCode,   ///< minimise 2 - w_n N - w_i I - w_s S - w_m #masks (public code, CalScore)
+};
+
+/// How the normal consistency of a mask is measured.
+enum class NormalTerm {
+  /// mean over all point pairs of (n_i . n_j)^2 = ||sum n n^T||_F^2 / N^2: exact in O(N) from
+  /// each mask's normal scatter matrix (calibench's default, see README).
+  kSquared,
+  /// mean over all point pairs of |n_i . n_j| as the public code: O(N^2) per mask, kept for
+  /// faithfulness checks only (the fast evaluator falls back to the direct one).
+  kAbsolute,
+};
+
+struct ScoreWeights {
+  double normal = 0.3;
+  double intensity = 0.3;
+  double segment = 0.4;
+  double mask_count = 0.0;  ///< per scored mask (only the code form uses one)
+};
+
+struct ScoreSettings {
+  ScoreForm form = ScoreForm::kPaper;
+  NormalTerm normal_term = NormalTerm::kSquared;
+  ScoreWeights paper_weights{0.3, 0.3, 0.4, 0.0};    ///< paper: 0.3 N + 0.3 I + 0.4 S
+  ScoreWeights code_weights{0.3, 0.2, 0.5, 0.0001};  ///< public code's CalScore
+  /// Masks with fewer pixels are ignored: min(H*W / min_mask_pixels_divisor, 2000) (code).
+  double min_mask_pixels_divisor = 1200.0;
+  int min_mask_pixels_cap = 2000;
+  int min_points_per_mask = 10;  ///< a mask needs this many points to be scored (code)
+  double min_mask_fill = 0.1;    ///< ... and this share of its expected points (code)
+  /// Rows used to estimate the points per pixel at T_init, as shares of the image height.
+  double point_range_top = 0.0;
+  double point_range_bottom = 1.0;
+  /// Early rejection: the 10% band of rows above point_range_bottom must hold this share of
+  /// the points expected there at T_init (the public code's n_bottom test), else the pose is
+  /// rejected before any mask statistics are gathered.
+  double bottom_band_min_ratio = 0.1;
+  /// Early rejection: a pose projecting fewer points than this share of T_init's is rejected.
+  double min_projected_ratio = 0.25;
+};
+
+enum class Schedule {
+  kPaper,         ///< rotation grid, finer rotation grid, random refinement of all six
+  kRandomRounds,  ///< public code: random rounds whose range shrinks (rot / 2, trans / 1.5)
+};
+
+struct SearchSettings {
+  Schedule schedule = Schedule::kPaper;
+  /// Search half-ranges when the context does not give the decalibration range.
+  double rotation_range_deg = 5.0;
+  double translation_range_m = 0.5;
+  /// Paper stage 1: rotation grid of +-range with this many steps per side (5 deg / 0.5 deg).
+  int coarse_half_steps = 10;
+  /// Paper stage 2: +-fine_half_width x coarse step in steps of fine_step x coarse step
+  /// (0.9 deg and 0.15 deg for a 0.5 deg coarse step).
+  double fine_half_width = 1.8;
+  double fine_step = 0.3;
+  /// Paper stage 3: random samples of all six parameters. Translation rounds start at the
+  /// translation range and halve down to random_translation_m; rotation is +-random_rotation
+  /// (in coarse steps: 0.3 deg for a 0.5 deg coarse step).
+  int random_samples = 1000;
+  double random_rotation = 0.6;
+  double random_translation_m = 0.1;
+  /// ... after which rotation and translation ranges halve together down to this.
+  double random_min_translation_m = 0.025;
+  /// Paper stage 3 is followed by one more fine rotation grid at the refined translation.
+  bool final_rotation_grid = true;
+  /// Public code's schedule: samples per round, start ranges (range + 0.5 deg, + 0.05 m),
+  /// shrink factors, and the rotation range at which it stops (0.3 deg).
+  int rounds_samples = 4000;
+  double rounds_rotation_shrink = 2.0;
+  double rounds_translation_shrink = 1.5;
+  double rounds_stop_rotation_deg = 0.3;
+  /// Optional coarse-to-fine pyramid for the grid stages: score every pose on every
+  /// pyramid_stride-th point, keep the best pyramid_keep poses, rescore those on all points.
+  /// 1 turns it off (identical scores to the direct evaluation).
+  int pyramid_stride = 1;
+  int pyramid_keep = 64;
+  int threads = 0;  ///< OpenMP threads (0: all cores)
+};
+
+struct CalibAnythingSettings {
+  MaskSource masks = MaskSource::kBuiltin;
+  std::string sam_dir;  ///< folder of SAM masks (masks: sam), one sub-folder per frame id
+  SegmenterSettings segmenter;
+  PreprocessSettings preprocess;
+  ScoreSettings score;
+  SearchSettings search;
+};
+
+/// Overrides the defaults from a YAML map. Unknown keys and bad values throw ConfigError
+/// naming the key.
+CalibAnythingSettings settings_from_yaml(const YAML::Node& node);
+/// Every setting, for provenance (round-trips through settings_from_yaml).
+YAML::Node settings_to_yaml(const CalibAnythingSettings& settings);
+
+std::string to_string(MaskSource source);
+std::string to_string(ScoreForm form);
+std::string to_string(NormalTerm term);
+std::string to_string(Schedule schedule);
+
+}  // namespace calibench::calib_anything

@@ -1,0 +1,302 @@
+#include "calibench/calib_anything/settings.hpp"
+
+#include <functional>
+#include <map>
+
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+
+namespace calibench::calib_anything {
+namespace {
+
+// A table of setters per key: unknown keys are errors, every value is checked by type.
+using Setter = std::function<void(const YAML::Node&, const std::string& key)>;
+
+template <typename T>
+T read_scalar(const YAML::Node& value, const std::string& key) {
+  try {
+    return value.as<T>();
+  } catch (const YAML::Exception&) {
+    throw ConfigError(fmt::format("calib-anything setting '{}': expected a {} value", key,
+                                  std::is_same_v<T, bool>       ? "boolean"
+                                  : std::is_floating_point_v<T> ? "number"
+                                  : std::is_integral_v<T>       ? "integer"
+                                                                : "string"));
+  }
+}
+
+template <typename T>
+Setter set(T& field) {
+  return [&field](const YAML::Node& value, const std::string& key) {
+    field = read_scalar<T>(value, key);
+  };
+}
+
+template <typename E>
+Setter set_enum(E& field, std::map<std::string, E> names) {
+  return [&field, names](const YAML::Node& value, const std::string& key) {
+    const std::string text = read_scalar<std::string>(value, key);
+    const auto it = names.find(text);
+    if (it == names.end()) {
+      std::string known;
+      for (const auto& [n, e] : names) known += (known.empty() ? "" : ", ") + n;
+      throw ConfigError(
+          fmt::format("calib-anything setting '{}': '{}' is not one of {}", key, text, known));
+    }
+    field = it->second;
+  };
+}
+
+void apply(const YAML::Node& node, const std::string& prefix,
+           const std::map<std::string, Setter>& setters,
+           const std::map<std::string, std::function<void(const YAML::Node&)>>& sections = {}) {
+  if (!node || node.IsNull()) return;
+  if (!node.IsMap()) {
+    throw ConfigError(fmt::format("calib-anything settings{}: expected a map",
+                                  prefix.empty() ? "" : " '" + prefix + "'"));
+  }
+  for (const auto& entry : node) {
+    const std::string key = entry.first.as<std::string>();
+    const std::string full = prefix.empty() ? key : prefix + "." + key;
+    if (const auto s = setters.find(key); s != setters.end()) {
+      s->second(entry.second, full);
+    } else if (const auto sec = sections.find(key); sec != sections.end()) {
+      sec->second(entry.second);
+    } else {
+      std::string known;
+      for (const auto& [n, f] : setters) known += (known.empty() ? "" : ", ") + n;
+      for (const auto& [n, f] : sections) known += (known.empty() ? "" : ", ") + n;
+      throw ConfigError(
+          fmt::format("calib-anything: unknown setting '{}' (known: {})", full, known));
+    }
+  }
+}
+
+const std::map<std::string, MaskSource> kMaskSources{
+    {"builtin", MaskSource::kBuiltin}, {"sam", MaskSource::kSam}, {"gt", MaskSource::kGroundTruth}};
+const std::map<std::string, ScoreForm> kForms{{"paper", ScoreForm::kPaper},
+                                              {"code", ScoreForm::kCode}};
+const std::map<std::string, NormalTerm> kNormalTerms{{"squared", NormalTerm::kSquared},
+                                                     {"absolute", NormalTerm::kAbsolute}};
+const std::map<std::string, Schedule> kSchedules{{"paper", Schedule::kPaper},
+                                                 {"random-rounds", Schedule::kRandomRounds}};
+
+template <typename E>
+std::string name_of(const std::map<std::string, E>& names, E value) {
+  for (const auto& [n, e] : names)
+    if (e == value) return n;
+  return "?";
+}
+
+void weights(ScoreWeights& w, const YAML::Node& node, const std::string& prefix) {
+  apply(node, prefix,
+        {{"normal", set(w.normal)},
+         {"intensity", set(w.intensity)},
+         {"segment", set(w.segment)},
+         {"mask_count", set(w.mask_count)}});
+}
+
+YAML::Node weights_yaml(const ScoreWeights& w) {
+  YAML::Node n;
+  n["normal"] = w.normal;
+  n["intensity"] = w.intensity;
+  n["segment"] = w.segment;
+  n["mask_count"] = w.mask_count;
+  return n;
+}
+
+void check(bool ok, const std::string& what) {
+  if (!ok) throw ConfigError("calib-anything: " + what);
+}
+
+}  // namespace
+
+CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
+  CalibAnythingSettings s;
+  auto& seg = s.segmenter;
+  auto& pre = s.preprocess;
+  auto& sc = s.score;
+  auto& se = s.search;
+  apply(
+      node, "", {{"masks", set_enum(s.masks, kMaskSources)}, {"sam_dir", set(s.sam_dir)}},
+      {{"segmenter",
+        [&](const YAML::Node& n) {
+          apply(n, "segmenter",
+                {{"sigma", set(seg.sigma)},
+                 {"k", set(seg.k)},
+                 {"min_size", set(seg.min_size)},
+                 {"min_area_fraction", set(seg.min_area_fraction)},
+                 {"merge_color_distance", set(seg.merge_color_distance)},
+                 {"max_masks", set(seg.max_masks)}});
+        }},
+       {"preprocess",
+        [&](const YAML::Node& n) {
+          apply(n, "preprocess",
+                {{"voxel_leaf_m", set(pre.voxel_leaf_m)},
+                 {"normal_k", set(pre.normal_k)},
+                 {"crop_margin_px", set(pre.crop_margin_px)},
+                 {"min_depth_m", set(pre.min_depth_m)},
+                 {"plane_distance_m", set(pre.plane_distance_m)},
+                 {"plane_normal_weight", set(pre.plane_normal_weight)},
+                 {"plane_max_iterations", set(pre.plane_max_iterations)},
+                 {"min_plane_points", set(pre.min_plane_points)},
+                 {"max_planes", set(pre.max_planes)},
+                 {"cluster_tolerance_m", set(pre.cluster_tolerance_m)},
+                 {"min_cluster_points", set(pre.min_cluster_points)},
+                 {"max_cluster_points", set(pre.max_cluster_points)},
+                 {"min_points", set(pre.min_points)}});
+        }},
+       {"score",
+        [&](const YAML::Node& n) {
+          apply(
+              n, "score",
+              {{"form", set_enum(sc.form, kForms)},
+               {"normal_term", set_enum(sc.normal_term, kNormalTerms)},
+               {"min_mask_pixels_divisor", set(sc.min_mask_pixels_divisor)},
+               {"min_mask_pixels_cap", set(sc.min_mask_pixels_cap)},
+               {"min_points_per_mask", set(sc.min_points_per_mask)},
+               {"min_mask_fill", set(sc.min_mask_fill)},
+               {"point_range_top", set(sc.point_range_top)},
+               {"point_range_bottom", set(sc.point_range_bottom)},
+               {"bottom_band_min_ratio", set(sc.bottom_band_min_ratio)},
+               {"min_projected_ratio", set(sc.min_projected_ratio)}},
+              {{"paper_weights",
+                [&](const YAML::Node& w) { weights(sc.paper_weights, w, "score.paper_weights"); }},
+               {"code_weights",
+                [&](const YAML::Node& w) { weights(sc.code_weights, w, "score.code_weights"); }}});
+        }},
+       {"search", [&](const YAML::Node& n) {
+          apply(n, "search",
+                {{"schedule", set_enum(se.schedule, kSchedules)},
+                 {"rotation_range_deg", set(se.rotation_range_deg)},
+                 {"translation_range_m", set(se.translation_range_m)},
+                 {"coarse_half_steps", set(se.coarse_half_steps)},
+                 {"fine_half_width", set(se.fine_half_width)},
+                 {"fine_step", set(se.fine_step)},
+                 {"random_samples", set(se.random_samples)},
+                 {"random_rotation", set(se.random_rotation)},
+                 {"random_translation_m", set(se.random_translation_m)},
+                 {"random_min_translation_m", set(se.random_min_translation_m)},
+                 {"final_rotation_grid", set(se.final_rotation_grid)},
+                 {"rounds_samples", set(se.rounds_samples)},
+                 {"rounds_rotation_shrink", set(se.rounds_rotation_shrink)},
+                 {"rounds_translation_shrink", set(se.rounds_translation_shrink)},
+                 {"rounds_stop_rotation_deg", set(se.rounds_stop_rotation_deg)},
+                 {"pyramid_stride", set(se.pyramid_stride)},
+                 {"pyramid_keep", set(se.pyramid_keep)},
+                 {"threads", set(se.threads)}});
+        }}});
+  check(s.masks != MaskSource::kSam || !s.sam_dir.empty(), "masks: sam needs sam_dir: PATH");
+  check(s.masks == MaskSource::kSam || s.sam_dir.empty(),
+        "sam_dir is given but masks is not 'sam'");
+  check(pre.voxel_leaf_m > 0.0, "preprocess.voxel_leaf_m must be > 0");
+  check(pre.normal_k >= 3, "preprocess.normal_k must be >= 3");
+  check(pre.max_planes >= 0, "preprocess.max_planes must be >= 0");
+  check(pre.min_cluster_points >= 1 && pre.max_cluster_points >= pre.min_cluster_points,
+        "preprocess: need 1 <= min_cluster_points <= max_cluster_points");
+  check(seg.k > 0.0 && seg.sigma >= 0.0 && seg.min_size >= 1,
+        "segmenter: k > 0, sigma >= 0, "
+        "min_size >= 1");
+  check(seg.max_masks >= 1 && seg.max_masks <= 255, "segmenter.max_masks must be in [1, 255]");
+  check(sc.point_range_top >= 0.0 && sc.point_range_top < sc.point_range_bottom &&
+            sc.point_range_bottom <= 1.0,
+        "score: need 0 <= point_range_top < point_range_bottom <= 1");
+  check(se.coarse_half_steps >= 1, "search.coarse_half_steps must be >= 1");
+  check(se.fine_step > 0.0 && se.fine_half_width >= 0.0, "search: fine_step must be > 0");
+  check(se.random_samples >= 0 && se.rounds_samples >= 1, "search: sample counts must be >= 0");
+  check(se.rotation_range_deg >= 0.0 && se.translation_range_m >= 0.0,
+        "search: ranges must be >= 0");
+  check(se.random_translation_m > 0.0 && se.random_min_translation_m > 0.0,
+        "search: random_translation_m and random_min_translation_m must be > 0");
+  check(se.rounds_rotation_shrink > 1.0 && se.rounds_translation_shrink > 1.0 &&
+            se.rounds_stop_rotation_deg > 0.0,
+        "search: rounds shrink factors must be > 1 and the stop rotation > 0");
+  check(se.pyramid_stride >= 1 && se.pyramid_keep >= 1,
+        "search: pyramid_stride and "
+        "pyramid_keep must be >= 1");
+  check(se.threads >= 0, "search.threads must be >= 0");
+  return s;
+}
+
+YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
+  YAML::Node n;
+  n["masks"] = to_string(s.masks);
+  if (!s.sam_dir.empty()) n["sam_dir"] = s.sam_dir;
+  YAML::Node seg;
+  seg["sigma"] = s.segmenter.sigma;
+  seg["k"] = s.segmenter.k;
+  seg["min_size"] = s.segmenter.min_size;
+  seg["min_area_fraction"] = s.segmenter.min_area_fraction;
+  seg["merge_color_distance"] = s.segmenter.merge_color_distance;
+  seg["max_masks"] = s.segmenter.max_masks;
+  n["segmenter"] = seg;
+  const auto& p = s.preprocess;
+  YAML::Node pre;
+  pre["voxel_leaf_m"] = p.voxel_leaf_m;
+  pre["normal_k"] = p.normal_k;
+  pre["crop_margin_px"] = p.crop_margin_px;
+  pre["min_depth_m"] = p.min_depth_m;
+  pre["plane_distance_m"] = p.plane_distance_m;
+  pre["plane_normal_weight"] = p.plane_normal_weight;
+  pre["plane_max_iterations"] = p.plane_max_iterations;
+  pre["min_plane_points"] = p.min_plane_points;
+  pre["max_planes"] = p.max_planes;
+  pre["cluster_tolerance_m"] = p.cluster_tolerance_m;
+  pre["min_cluster_points"] = p.min_cluster_points;
+  pre["max_cluster_points"] = p.max_cluster_points;
+  pre["min_points"] = p.min_points;
+  n["preprocess"] = pre;
+  const auto& c = s.score;
+  YAML::Node sc;
+  sc["form"] = to_string(c.form);
+  sc["normal_term"] = to_string(c.normal_term);
+  sc["paper_weights"] = weights_yaml(c.paper_weights);
+  sc["code_weights"] = weights_yaml(c.code_weights);
+  sc["min_mask_pixels_divisor"] = c.min_mask_pixels_divisor;
+  sc["min_mask_pixels_cap"] = c.min_mask_pixels_cap;
+  sc["min_points_per_mask"] = c.min_points_per_mask;
+  sc["min_mask_fill"] = c.min_mask_fill;
+  sc["point_range_top"] = c.point_range_top;
+  sc["point_range_bottom"] = c.point_range_bottom;
+  sc["bottom_band_min_ratio"] = c.bottom_band_min_ratio;
+  sc["min_projected_ratio"] = c.min_projected_ratio;
+  n["score"] = sc;
+  const auto& e = s.search;
+  YAML::Node se;
+  se["schedule"] = to_string(e.schedule);
+  se["rotation_range_deg"] = e.rotation_range_deg;
+  se["translation_range_m"] = e.translation_range_m;
+  se["coarse_half_steps"] = e.coarse_half_steps;
+  se["fine_half_width"] = e.fine_half_width;
+  se["fine_step"] = e.fine_step;
+  se["random_samples"] = e.random_samples;
+  se["random_rotation"] = e.random_rotation;
+  se["random_translation_m"] = e.random_translation_m;
+  se["random_min_translation_m"] = e.random_min_translation_m;
+  se["final_rotation_grid"] = e.final_rotation_grid;
+  se["rounds_samples"] = e.rounds_samples;
+  se["rounds_rotation_shrink"] = e.rounds_rotation_shrink;
+  se["rounds_translation_shrink"] = e.rounds_translation_shrink;
+  se["rounds_stop_rotation_deg"] = e.rounds_stop_rotation_deg;
+  se["pyramid_stride"] = e.pyramid_stride;
+  se["pyramid_keep"] = e.pyramid_keep;
+  se["threads"] = e.threads;
+  n["search"] = se;
+  return n;
+}
+
+std::string to_string(MaskSource source) {
+  return name_of(kMaskSources, source);
+}
+std::string to_string(ScoreForm form) {
+  return name_of(kForms, form);
+}
+std::string to_string(NormalTerm term) {
+  return name_of(kNormalTerms, term);
+}
+std::string to_string(Schedule schedule) {
+  return name_of(kSchedules, schedule);
+}
+
+}  // namespace calibench::calib_anything

@@ -1,0 +1,357 @@
+// Tests of Calib-Anything on the analytic test scene (ground truth from the scene's extrinsic).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "calibench/calib_anything/calib_anything.hpp"
+#include "calibench/calib_anything/preprocess.hpp"
+#include "calibench/calib_anything/test_scene.hpp"
+#include "calibench/core/decalibration.hpp"
+#include "calibench/core/error.hpp"
+
+namespace ca = calibench::calib_anything;
+namespace fs = std::filesystem;
+using calibench::Frame;
+using calibench::SE3;
+using calibench::Vec3;
+
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+const Frame& scene() {
+  static const Frame frame = ca::make_test_frame();
+  return frame;
+}
+
+ca::CalibAnythingSettings gt_settings() {
+  ca::CalibAnythingSettings s;
+  s.masks = ca::MaskSource::kGroundTruth;
+  return s;
+}
+
+// A small schedule: 1 deg coarse grid over +-5 deg, a 7^3 fine grid, short random rounds.
+ca::CalibAnythingSettings small_schedule() {
+  ca::CalibAnythingSettings s = gt_settings();
+  s.search.coarse_half_steps = 5;
+  s.search.fine_half_width = 1.2;
+  s.search.fine_step = 0.4;
+  s.search.random_samples = 300;
+  return s;
+}
+
+// A short drive through the test scene: frames 3 m apart (joint scoring, as online
+// calibration would use; one frame alone leaves translation weakly observable).
+const std::vector<Frame>& sequence() {
+  static const std::vector<Frame> frames = [] {
+    std::vector<Frame> out;
+    for (int k = 1; k <= 2; ++k) {
+      ca::TestSceneSettings s;
+      s.forward_m = 3.0 * k;
+      s.seed = 1 + k;
+      out.push_back(ca::make_test_frame(s));
+      out.back().id = "00000" + std::to_string(k);
+    }
+    return out;
+  }();
+  return frames;
+}
+
+struct Prepared {
+  ca::Problem problem;
+  std::unique_ptr<ca::Scorer> scorer;
+};
+
+Prepared prepare(const Frame& frame, const SE3& T_init, double rot, double trans,
+                 const ca::CalibAnythingSettings& s) {
+  Prepared p;
+  ca::GroundTruthMasks masks;
+  p.problem = ca::prepare_problem({&frame}, T_init, rot, trans, s, masks);
+  EXPECT_EQ(p.problem.failure, "");
+  p.scorer = std::make_unique<ca::Scorer>(std::move(p.problem.frames), s.score);
+  return p;
+}
+
+SE3 rotate_about(const SE3& T, int axis, double angle) {
+  ca::Vec6 v = ca::Vec6::Zero();
+  v[axis] = angle;
+  return ca::delta_transform(v) * T;
+}
+
+SE3 shift_along(const SE3& T, int axis, double metres) {
+  ca::Vec6 v = ca::Vec6::Zero();
+  v[3 + axis] = metres;
+  return ca::delta_transform(v) * T;
+}
+
+double rot_err_deg(const SE3& a, const SE3& b) {
+  return calibench::rotation_distance(a.linear(), b.linear()) / kDeg;
+}
+double trans_err_cm(const SE3& a, const SE3& b) {
+  return (a.translation() - b.translation()).norm() * 100.0;
+}
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("calibench_ca_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+}  // namespace
+
+TEST(CalibAnythingScore, MaximalWithinOneGridStepOfGroundTruth) {
+  const Frame& f = scene();
+  Prepared p = prepare(f, f.T_cam_lidar, 5 * kDeg, 0.3, gt_settings());
+  const double step = 0.5 * kDeg;
+  const std::vector<ca::Vec6> grid = ca::rotation_grid(4, step);
+  std::vector<SE3> poses;
+  for (const auto& v : grid) poses.push_back(ca::delta_transform(v) * f.T_cam_lidar);
+  const std::vector<ca::Score> scores = p.scorer->evaluate_batch(poses);
+  std::size_t best = 0;
+  for (std::size_t k = 0; k < scores.size(); ++k) {
+    ASSERT_TRUE(scores[k].valid) << k;
+    if (scores[k].objective > scores[best].objective) best = k;
+  }
+  for (int a = 0; a < 3; ++a) EXPECT_LE(std::abs(grid[best][a]), step * 1.001) << "axis " << a;
+}
+
+TEST(CalibAnythingScore, FallsOffWithRotationAndTranslationError) {
+  const Frame& f = scene();
+  Prepared p = prepare(f, f.T_cam_lidar, 10 * kDeg, 1.0, gt_settings());
+  const double at_gt = p.scorer->evaluate(f.T_cam_lidar).objective;
+  for (int axis = 0; axis < 3; ++axis) {
+    double previous = at_gt;
+    for (double deg : {1.0, 3.0, 6.0}) {
+      const double s = p.scorer->evaluate(rotate_about(f.T_cam_lidar, axis, deg * kDeg)).objective;
+      EXPECT_LT(s, previous) << "axis " << axis << " at " << deg << " deg";
+      previous = s;
+    }
+    previous = at_gt;
+    for (double m : {0.1, 0.3, 0.8}) {
+      const double s = p.scorer->evaluate(shift_along(f.T_cam_lidar, axis, m)).objective;
+      EXPECT_LT(s, previous + 1e-3) << "axis " << axis << " at " << m << " m";
+      previous = std::min(previous, s);
+    }
+    EXPECT_LT(p.scorer->evaluate(shift_along(f.T_cam_lidar, axis, 0.8)).objective, at_gt - 0.005)
+        << "axis " << axis;
+  }
+}
+
+TEST(CalibAnythingScore, FastEvaluationEqualsDirectEvaluation) {
+  const Frame& f = scene();
+  for (ca::ScoreForm form : {ca::ScoreForm::kPaper, ca::ScoreForm::kCode}) {
+    ca::CalibAnythingSettings s = gt_settings();
+    s.score.form = form;
+    Prepared p = prepare(f, f.T_cam_lidar, 5 * kDeg, 0.5, s);
+    const calibench::DecalibrationSampler sampler(calibench::DecalibRange::from_deg_m(5, 0.5),
+                                                  calibench::DecalibProtocol::kUniformPerAxis, 7);
+    int valid = 0;
+    for (int k = 0; k < 8; ++k) {
+      const SE3 T = sampler.perturb(f.T_cam_lidar, k);
+      const ca::Score fast = p.scorer->evaluate(T);
+      const ca::Score direct = p.scorer->evaluate_direct(T);
+      ASSERT_EQ(fast.valid, direct.valid) << k;
+      EXPECT_EQ(fast.masks_scored, direct.masks_scored);
+      EXPECT_EQ(fast.points_in_image, direct.points_in_image);
+      if (fast.valid) {
+        ++valid;
+        EXPECT_NEAR(fast.value, direct.value, 1e-9) << k;
+        EXPECT_NEAR(fast.normal, direct.normal, 1e-9) << k;
+      }
+    }
+    EXPECT_GE(valid, 6);
+  }
+}
+
+TEST(CalibAnythingEndToEnd, GroundTruthMasksFromFiveDegreesThirtyCentimetres) {
+  const Frame& f = scene();
+  ca::CalibAnythingMethod method(small_schedule());
+  const calibench::DecalibrationSampler sampler(calibench::DecalibRange::from_deg_m(5, 0.3),
+                                                calibench::DecalibProtocol::kUniformPerAxis, 2026);
+  for (std::uint64_t trial = 0; trial < 2; ++trial) {
+    const SE3 T_init = sampler.perturb(f.T_cam_lidar, trial);
+    calibench::methods::Context context;
+    context.seed = trial;
+    context.max_rotation_rad = 5 * kDeg;
+    context.max_translation_m = 0.3;
+    for (const Frame& extra : sequence()) context.extra_frames.push_back(&extra);
+    const auto est = calibench::methods::run_method(method, f, T_init, context);
+    ASSERT_TRUE(est.ok) << est.failure_reason;
+    EXPECT_LT(rot_err_deg(est.T_est, f.T_cam_lidar), 1.0) << "trial " << trial;
+    EXPECT_LT(trans_err_cm(est.T_est, f.T_cam_lidar), 10.0) << "trial " << trial;
+    EXPECT_GT(est.diagnostics.at("score"), est.diagnostics.at("score_init"));
+  }
+}
+
+TEST(CalibAnythingEndToEnd, SeededAndJointOverFrames) {
+  const Frame& f = scene();
+  ca::CalibAnythingSettings s = small_schedule();
+  s.search.coarse_half_steps = 3;
+  s.search.final_rotation_grid = false;
+  ca::CalibAnythingMethod method(s);
+  const calibench::DecalibrationSampler sampler(calibench::DecalibRange::from_deg_m(3, 0.2),
+                                                calibench::DecalibProtocol::kUniformPerAxis, 5);
+  const SE3 T_init = sampler.perturb(f.T_cam_lidar, 0);
+  calibench::methods::Context context;
+  context.seed = 11;
+  context.max_rotation_rad = 3 * kDeg;
+  context.max_translation_m = 0.2;
+  context.extra_frames = {&sequence()[0]};
+  const auto a = method.estimate(f, T_init, context);
+  const auto b = method.estimate(f, T_init, context);
+  ASSERT_TRUE(a.ok) << a.failure_reason;
+  EXPECT_EQ(a.diagnostics.at("frames"), 2.0);
+  EXPECT_TRUE(a.T_est.matrix() == b.T_est.matrix()) << "same seed, different result";
+  EXPECT_LT(rot_err_deg(a.T_est, f.T_cam_lidar), 1.0);
+  EXPECT_LT(trans_err_cm(a.T_est, f.T_cam_lidar), 15.0);
+  // The thread count does not change the answer.
+  ca::CalibAnythingSettings one_thread = s;
+  one_thread.search.threads = 1;
+  ca::CalibAnythingMethod single(one_thread);
+  EXPECT_TRUE(single.estimate(f, T_init, context).T_est.matrix() == a.T_est.matrix());
+}
+
+TEST(CalibAnythingMasks, ReadsSamFolderWrittenByTheTest) {
+  const fs::path dir = temp_dir("sam");
+  fs::create_directories(dir / "000007");
+  cv::Mat a = cv::Mat::zeros(20, 30, CV_8U), b = a.clone(), c = a.clone();
+  a(cv::Rect(0, 0, 10, 10)).setTo(255);    // 100 px
+  b(cv::Rect(5, 5, 10, 10)).setTo(255);    // overlaps a on 25 px
+  c(cv::Rect(20, 10, 10, 10)).setTo(200);  // >= 128 counts as inside
+  cv::imwrite((dir / "000007" / "0.png").string(), a);
+  cv::imwrite((dir / "000007" / "10.png").string(), c);  // natural order: after 2.png
+  cv::imwrite((dir / "000007" / "2.png").string(), b);
+  std::ofstream(dir / "000007" / "metadata.csv") << "id,area\n";
+  const auto lib = ca::SamMaskLibrary::load(dir);
+  ASSERT_TRUE(lib->has("000007"));
+  const ca::MaskSet set = lib->get("000007");
+  ASSERT_EQ(set.size(), 3u);
+  EXPECT_EQ(set.pixel_count, (std::vector<int>{100, 100, 100}));
+  EXPECT_EQ(set.labels.type(), CV_8UC4);
+  const cv::Vec4b overlap = set.labels.at<cv::Vec4b>(7, 7);
+  EXPECT_EQ(overlap[0], 1);
+  EXPECT_EQ(overlap[1], 2);
+  EXPECT_EQ(overlap[2], 0);
+  EXPECT_EQ(set.labels.at<cv::Vec4b>(15, 25)[0], 3);
+  EXPECT_EQ(set.labels.at<cv::Vec4b>(19, 0)[0], 0);
+  EXPECT_THROW(lib->get("000008"), calibench::Error);
+  EXPECT_THROW(ca::SamMaskLibrary::load(dir / "missing"), calibench::DataError);
+  fs::remove_all(dir);
+}
+
+TEST(CalibAnythingMasks, SamMethodConfiguredFromYamlCalibrates) {
+  // The scene's instance masks written as SAM-style binary PNGs, read through `masks: sam`.
+  const Frame& f = scene();
+  const fs::path dir = temp_dir("sam_method");
+  fs::create_directories(dir / f.id);
+  double max_id = 0;
+  cv::minMaxLoc(f.instance_mask, nullptr, &max_id);
+  for (int id = 1; id <= static_cast<int>(max_id); ++id) {
+    cv::Mat m = (f.instance_mask == id);
+    if (cv::countNonZero(m) > 0)
+      cv::imwrite((dir / f.id / (std::to_string(id) + ".png")).string(), m);
+  }
+  YAML::Node config;
+  config["masks"] = "sam";
+  config["sam_dir"] = dir.string();
+  config["search"]["coarse_half_steps"] = 3;
+  config["search"]["random_samples"] = 200;
+  config["search"]["final_rotation_grid"] = false;
+  calibench::methods::MethodRegistry registry;
+  ca::register_calib_anything_method(registry);
+  auto method = registry.create("calib-anything", config);
+  fs::remove_all(dir);  // everything was read when the method was configured
+  const SE3 T_init = rotate_about(shift_along(f.T_cam_lidar, 0, 0.1), 1, 2 * kDeg);
+  calibench::methods::Context context;
+  context.max_rotation_rad = 3 * kDeg;
+  context.max_translation_m = 0.15;
+  const auto est = calibench::methods::run_method(*method, f, T_init, context);
+  ASSERT_TRUE(est.ok) << est.failure_reason;
+  EXPECT_LT(rot_err_deg(est.T_est, f.T_cam_lidar), 1.0);
+  EXPECT_LT(trans_err_cm(est.T_est, f.T_cam_lidar), 10.0);
+}
+
+TEST(CalibAnythingMasks, BuiltinSegmenterGivesObjectLevelRegions) {
+  const Frame& f = scene();
+  const ca::MaskSet set = ca::BuiltinSegmenterMasks(ca::SegmenterSettings{}).masks(f);
+  EXPECT_GE(set.size(), 5u);
+  EXPECT_LE(set.size(), 80u);  // object level, not a superpixel grid
+}
+
+TEST(CalibAnythingFailures, EachGivesARecordedFailure) {
+  const Frame& good = scene();
+  ca::CalibAnythingMethod method(small_schedule());
+  calibench::methods::Context context;
+  context.max_rotation_rad = 5 * kDeg;
+  context.max_translation_m = 0.3;
+  auto expect_failure = [&](const Frame& f, const std::string& needle) {
+    const auto est = calibench::methods::run_method(method, f, f.T_cam_lidar, context);
+    EXPECT_FALSE(est.ok);
+    EXPECT_NE(est.failure_reason.find(needle), std::string::npos) << est.failure_reason;
+  };
+  Frame empty = good;
+  empty.cloud.points.clear();
+  expect_failure(empty, "can project into the image");
+  Frame behind = good;  // every point behind the camera
+  for (auto& p : behind.cloud.points) p.x = -std::abs(p.x) - 5.0f;
+  expect_failure(behind, "can project into the image");
+  Frame no_mask = good;
+  no_mask.instance_mask = cv::Mat();
+  expect_failure(no_mask, "no masks");
+  Frame blank_mask = good;
+  blank_mask.instance_mask = cv::Mat::zeros(good.instance_mask.size(), CV_16U);
+  expect_failure(blank_mask, "gave no masks");
+  Frame tiny_masks = good;  // masks too small to be scored
+  tiny_masks.instance_mask = cv::Mat::zeros(good.instance_mask.size(), CV_16U);
+  tiny_masks.instance_mask(cv::Rect(0, 0, 5, 5)).setTo(1);
+  expect_failure(tiny_masks, "pixels a mask needs");
+  Frame line = good;  // degenerate: every point on one line, so no normals and no planes
+  for (std::size_t i = 0; i < line.cloud.points.size(); ++i) {
+    line.cloud.points[i] = {10.0f + 0.001f * static_cast<float>(i % 3000), 0.0f, 0.0f, 0.5f};
+  }
+  const auto est_line = calibench::methods::run_method(method, line, line.T_cam_lidar, context);
+  EXPECT_FALSE(est_line.ok);
+  EXPECT_FALSE(est_line.failure_reason.empty());
+  // Empty segments: no plane and no cluster may form.
+  ca::CalibAnythingSettings no_seg = small_schedule();
+  no_seg.preprocess.max_planes = 0;
+  no_seg.preprocess.min_cluster_points = 1000000;
+  no_seg.preprocess.max_cluster_points = 1000000;
+  ca::CalibAnythingMethod no_seg_method(no_seg);
+  const auto est_seg =
+      calibench::methods::run_method(no_seg_method, good, good.T_cam_lidar, context);
+  EXPECT_FALSE(est_seg.ok);
+  EXPECT_NE(est_seg.failure_reason.find("no plane and no cluster"), std::string::npos)
+      << est_seg.failure_reason;
+  // A start so far off that no pose in the range projects into the masks.
+  const SE3 away = rotate_about(good.T_cam_lidar, 1, 170 * kDeg);
+  const auto est_away = calibench::methods::run_method(method, good, away, context);
+  EXPECT_FALSE(est_away.ok);
+  EXPECT_FALSE(est_away.failure_reason.empty());
+}
+
+TEST(CalibAnythingSettings, UnknownKeysAreRejectedAndSettingsRoundTrip) {
+  YAML::Node bad;
+  bad["search"]["coarse_steps"] = 3;
+  EXPECT_THROW(ca::settings_from_yaml(bad), calibench::ConfigError);
+  YAML::Node sam_without_dir;
+  sam_without_dir["masks"] = "sam";
+  EXPECT_THROW(ca::settings_from_yaml(sam_without_dir), calibench::ConfigError);
+  YAML::Node ok;
+  ok["masks"] = "gt";
+  ok["score"]["form"] = "code";
+  ok["search"]["schedule"] = "random-rounds";
+  const ca::CalibAnythingSettings s = ca::settings_from_yaml(ok);
+  EXPECT_EQ(s.masks, ca::MaskSource::kGroundTruth);
+  EXPECT_EQ(s.score.form, ca::ScoreForm::kCode);
+  const ca::CalibAnythingSettings again = ca::settings_from_yaml(ca::settings_to_yaml(s));
+  EXPECT_EQ(again.search.schedule, ca::Schedule::kRandomRounds);
+  EXPECT_EQ(again.score.code_weights.mask_count, s.score.code_weights.mask_count);
+}
