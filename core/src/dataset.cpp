@@ -2,7 +2,10 @@
 #include "calibench/core/dataset.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <mutex>
 #include <sstream>
 
@@ -34,9 +37,8 @@ struct FrameFiles {
   std::string stem;  ///< file name without extension ("000001")
   fs::path scan;
   fs::path image;
-  fs::path calib;           ///< object layout: per-frame calibration file
-  fs::path side_root;       ///< odometry layout: folder holding the ground-truth side folders
-  std::size_t calib_index;  ///< raw layout: which drive's calibration
+  fs::path calib;      ///< object layout: per-frame calibration file
+  fs::path side_root;  ///< odometry layout: folder holding the ground-truth side folders
   double timestamp = 0.0;
 };
 
@@ -90,7 +92,8 @@ std::vector<double> read_raw_timestamps(const fs::path& path) {
 std::string default_label(const fs::path& dir) {
   const std::string name = dir.filename().string();
   const bool generic =
-      name == "training" || name == "testing" || std::all_of(name.begin(), name.end(), ::isdigit);
+      name == "training" || name == "testing" ||
+      std::all_of(name.begin(), name.end(), [](unsigned char c) { return std::isdigit(c) != 0; });
   if (generic && !dir.parent_path().filename().empty())
     return dir.parent_path().filename().string() + "/" + name;
   return name;
