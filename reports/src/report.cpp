@@ -1,0 +1,236 @@
+#include "calibench/reports/report.hpp"
+
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+#include "calibench/core/version.hpp"
+#include "calibench/reports/results.hpp"
+#include "context.hpp"
+#include "style.hpp"
+
+namespace calibench::reports {
+
+std::string ReportContext::figure(const FigureScript& f, const std::string& caption) {
+  try {
+    const DrawnFigure drawn = draw_figure(f, figures_dir, settings.gnuplot);
+    result.figures.push_back(drawn.png);
+    result.figures.push_back(drawn.svg);
+    return fmt::format(
+        "<figure{3}><a href=\"figures/{0}.svg\"><img src=\"figures/{0}.png\" alt=\"{1}\"></a>"
+        "<figcaption>{2} <span class=\"files\">(<a href=\"figures/{0}.svg\">SVG</a>, "
+        "<a href=\"figures/{0}.png\">PNG</a>, <a "
+        "href=\"figures/{0}.gp\">gnuplot</a>)</span></figcaption></figure>\n",
+        f.name, html_escape(f.title), html_escape(caption), f.wide ? " class=\"wide\"" : "");
+  } catch (const Error& e) {
+    result.warnings.push_back(fmt::format("figure {} not drawn: {}", f.name, e.what()));
+    return fmt::format("<p class=\"note\">Figure {} could not be drawn: {}</p>\n",
+                       html_escape(f.name), html_escape(e.what()));
+  }
+}
+
+std::string ReportContext::table(Table t, bool in_markdown) {
+  std::string html = "<h3>" + html_escape(t.title) + "</h3>\n";
+  if (t.rows.empty()) {
+    html += "<p class=\"note\">No rows: the results hold nothing for this table.</p>\n";
+  }
+  html += "<div class=\"tablewrap\">" + t.html() + "</div>\n";
+  if (!t.caption.empty()) html += "<p class=\"caption\">" + html_escape(t.caption) + "</p>\n";
+  html += fmt::format("<p class=\"files\">CSV: <a href=\"tables/{0}.csv\">tables/{0}.csv</a></p>\n",
+                      t.id);
+  if (in_markdown) markdown_tables.push_back(t.id);
+  tables.push_back(std::move(t));
+  return html;
+}
+
+namespace {
+
+struct SectionSpec {
+  const char* id;
+  const char* title;
+};
+constexpr SectionSpec kSections[] = {
+    {"paper", "1. Errors against the literature"},
+    {"distributions", "2. Distributions"},
+    {"axes", "3. Per-axis errors and success rates"},
+    {"gap", "4. Sim-vs-real gap"},
+    {"robustness", "5. Robustness sweeps"},
+    {"grid", "6. Visual grid"},
+    {"runtime", "7. Runtime"},
+    {"provenance", "8. Provenance"},
+};
+
+// On load, the page records on <body data-check> how many images loaded and how many rows each
+// table has, so a headless browser's DOM dump shows whether the page rendered completely.
+constexpr const char* kCheckScript = R"JS(
+<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var failed = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); });
+  var tables = {};
+  document.querySelectorAll('table.data').forEach(function (t) {
+    tables[t.id] = t.querySelectorAll('tbody tr').length;
+  });
+  document.body.setAttribute('data-check', JSON.stringify({
+    images: imgs.length, loaded: imgs.length - failed.length, failed: failed.length,
+    failed_src: failed.map(function (i) { return i.getAttribute('src'); }),
+    tables: tables, sections: document.querySelectorAll('section.report').length
+  }));
+});
+</script>
+)JS";
+
+std::string headline(const ReportModel& m, std::size_t n_records) {
+  std::string methods, ranges, domains;
+  for (const std::string& s : m.methods) methods += (methods.empty() ? "" : ", ") + s;
+  for (const std::string& s : m.ranges) ranges += (ranges.empty() ? "" : ", ") + s;
+  for (const std::string& s : m.domains)
+    domains += (domains.empty() ? "" : " and ") + std::string(s == "sim"    ? "synthetic"
+                                                              : s == "real" ? "real KITTI"
+                                                                            : s);
+  return fmt::format(
+      "<p class=\"lede\"><b>{}</b> trials · methods: {} · decalibration ranges: {} · data: "
+      "{}</p>\n",
+      n_records, html_escape(methods.empty() ? "none" : methods),
+      html_escape(ranges.empty() ? "none" : ranges),
+      html_escape(domains.empty() ? "none" : domains));
+}
+
+}  // namespace
+
+ReportResult write_report(const ReportSettings& settings, const ProgressCallback& progress) {
+  if (settings.out_dir.empty()) throw ConfigError("report: no output folder given (--out)");
+  std::vector<fs::path> dirs{settings.results_dir};
+  dirs.insert(dirs.end(), settings.compare_dirs.begin(), settings.compare_dirs.end());
+  for (const fs::path& d : dirs) {
+    if (!fs::is_directory(d)) {
+      throw ConfigError(
+          fmt::format("results folder '{}' does not exist or is not a folder (expected the "
+                      "output folder of a sweep, with manifest.json and records.jsonl)",
+                      d.string()));
+    }
+  }
+  std::vector<ResultsFolder> folders;
+  for (const fs::path& d : dirs) folders.push_back(read_results_folder(d));
+  // Runs must be told apart: suffix duplicate folder names.
+  for (std::size_t i = 0; i < folders.size(); ++i) {
+    for (std::size_t k = 0; k < i; ++k) {
+      if (folders[k].label == folders[i].label) folders[i].label += fmt::format("-{}", i + 1);
+    }
+  }
+  ReportResult result;
+  fs::create_directories(settings.out_dir);
+  result.html = settings.out_dir / "index.html";
+  result.markdown = settings.out_dir / "summary.md";
+  std::vector<const ResultsFolder*> runs;
+  for (const ResultsFolder& f : folders) {
+    runs.push_back(&f);
+    result.partial |= f.partial;
+    for (const std::string& p : f.problems) result.warnings.push_back(p);
+    result.n_records += f.records.size();
+  }
+  ReportContext ctx{settings,
+                    build_model(runs),
+                    {},
+                    settings.out_dir / "figures",
+                    settings.out_dir / "tables",
+                    settings.out_dir / "overlays",
+                    {},
+                    result,
+                    {}};
+  fs::create_directories(ctx.figures_dir);
+  fs::create_directories(ctx.tables_dir);
+  fs::create_directories(ctx.overlays_dir);
+  ctx.published = read_published(settings.published_path.empty() ? default_published_path()
+                                                                 : settings.published_path);
+
+  const std::size_t steps = 9;
+  std::size_t step = 0;
+  auto tick = [&](const std::string& what) {
+    if (progress) progress(step++, steps, what);
+  };
+  std::vector<std::string> bodies;
+  tick("tables");
+  bodies.push_back(section_paper_table(ctx));
+  tick("distribution figures");
+  bodies.push_back(section_distributions(ctx));
+  tick("per-axis errors");
+  bodies.push_back(section_axes_success(ctx));
+  tick("sim-vs-real gap");
+  bodies.push_back(section_gap(ctx));
+  tick("robustness");
+  bodies.push_back(section_robustness(ctx));
+  tick("visual grid");
+  bodies.push_back(section_visual_grid(ctx, {}));
+  tick("runtime");
+  bodies.push_back(section_runtime(ctx));
+  tick("provenance");
+  bodies.push_back(section_provenance(ctx));
+
+  const std::string title = settings.title + (result.partial ? " (PARTIAL)" : "");
+  std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" +
+                     html_escape(title) + "</title>\n<style>\n" + report_css() +
+                     "</style>\n</head>\n<body>\n<header><h1>" + html_escape(settings.title) +
+                     (result.partial ? " <span class=\"partial-tag\">PARTIAL</span>" : "") +
+                     "</h1>\n";
+  std::string runs_text;
+  for (const ResultsFolder& f : folders) runs_text += (runs_text.empty() ? "" : ", ") + f.label;
+  html += "<p class=\"runs\">Results: " + html_escape(runs_text) + " · calibench " +
+          html_escape(version()) + "</p>\n";
+  html += headline(ctx.model, result.n_records);
+  if (result.partial) {
+    html +=
+        "<div class=\"partial\" id=\"partial\"><b>PARTIAL REPORT.</b> The results are incomplete; "
+        "this "
+        "report covers what was complete when it was written.<ul>";
+    for (const std::string& w : result.warnings) html += "<li>" + html_escape(w) + "</li>";
+    html += "</ul></div>\n";
+  }
+  html += "<nav><ol>";
+  for (const SectionSpec& s : kSections)
+    html += fmt::format("<li><a href=\"#{}\">{}</a></li>", s.id, s.title + 3);
+  html += "</ol></nav></header>\n<main>\n";
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    html += fmt::format("<section class=\"report\" id=\"{}\"><h2>{}</h2>\n{}</section>\n",
+                        kSections[i].id, kSections[i].title, bodies[i]);
+    result.sections.push_back(kSections[i].id);
+  }
+  html +=
+      "</main>\n<footer>Generated by <code>calibench report</code>. Self-contained: figures and "
+      "overlays "
+      "are files beside this page; nothing is fetched from the network.</footer>\n";
+  html += kCheckScript;
+  html += "</body></html>\n";
+
+  tick("writing files");
+  for (const Table& t : ctx.tables) {
+    const fs::path p = ctx.tables_dir / (t.id + ".csv");
+    write_file_atomic(p, t.csv());
+    result.csv_files.push_back(p);
+  }
+  std::string md = "# " + title + "\n\n";
+  md += fmt::format("Results: {} · {} trials · calibench {}\n\n", runs_text, result.n_records,
+                    version());
+  if (result.partial) {
+    md += "> **PARTIAL**: the results are incomplete.\n";
+    for (const std::string& w : result.warnings) md += ">\n> - " + w + "\n";
+    md += "\n";
+  }
+  for (const std::string& id : ctx.markdown_tables) {
+    for (const Table& t : ctx.tables) {
+      if (t.id != id) continue;
+      md += "## " + t.title + "\n\n" + t.markdown() + "\n";
+      if (!t.caption.empty()) md += t.caption + "\n\n";
+    }
+  }
+  md += "## Sources\n\n";
+  for (const auto& [key, citation] : ctx.published.sources)
+    md += "- `[" + key + "]` " + citation + "\n";
+  md += "\nFull report with figures and the visual grid: `index.html`.\n";
+  write_file_atomic(result.markdown, md);
+  write_file_atomic(result.html, html);
+  if (progress) progress(steps, steps, "done");
+  return result;
+}
+
+}  // namespace calibench::reports

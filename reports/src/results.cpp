@@ -1,0 +1,141 @@
+#include "calibench/reports/results.hpp"
+
+#include <fstream>
+
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+
+namespace calibench::reports {
+
+namespace {
+
+using nlohmann::json;
+
+json read_json_file(const fs::path& path, std::vector<std::string>& problems) {
+  if (!fs::exists(path)) {
+    problems.push_back(fmt::format("{} is missing", path.string()));
+    return nullptr;
+  }
+  try {
+    return json::parse(read_file(path));
+  } catch (const std::exception& e) {
+    problems.push_back(fmt::format("{} could not be read: {}", path.string(), e.what()));
+    return nullptr;
+  }
+}
+
+// records.jsonl is append-only: a running or killed sweep may leave a last line without its
+// newline. Such a line, and any line that does not parse, is skipped and reported.
+std::vector<json> read_records(const fs::path& path, std::vector<std::string>& problems) {
+  std::vector<json> records;
+  if (!fs::exists(path)) {
+    problems.push_back(fmt::format("{} is missing: no trial has been recorded", path.string()));
+    return records;
+  }
+  const std::string text = read_file(path);
+  std::size_t start = 0;
+  int line_no = 0;
+  while (start < text.size()) {
+    ++line_no;
+    const std::size_t end = text.find('\n', start);
+    const bool terminated = end != std::string::npos;
+    const std::string line = text.substr(start, terminated ? end - start : std::string::npos);
+    start = terminated ? end + 1 : text.size();
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      json record = json::parse(line);
+      if (!record.is_object() || !record.contains("method")) {
+        throw std::runtime_error("not a trial record (no 'method')");
+      }
+      records.push_back(std::move(record));
+    } catch (const std::exception& e) {
+      problems.push_back(fmt::format("{} line {}: skipped an incomplete record ({})", path.string(),
+                                     line_no, terminated ? e.what() : "line cut off"));
+    }
+  }
+  return records;
+}
+
+// The summary is stale when its groups account for a different number of trials.
+std::size_t trials_in_summary(const json& summary) {
+  std::size_t n = 0;
+  if (!summary.is_object() || !summary.contains("groups")) return 0;
+  for (const json& g : summary["groups"]) {
+    n += g.value("n", std::size_t{0});  // n counts every trial, failed ones included
+  }
+  return n;
+}
+
+}  // namespace
+
+ResultsFolder read_results_folder(const fs::path& dir) {
+  if (!fs::is_directory(dir)) {
+    throw DataError(dir.string(),
+                    "results folder does not exist (expected the output folder of "
+                    "`calibench sweep`, holding manifest.json and records.jsonl)");
+  }
+  ResultsFolder out;
+  out.dir = dir;
+  out.label = fs::absolute(dir).lexically_normal().filename().string();
+  if (out.label.empty())
+    out.label = fs::absolute(dir).lexically_normal().parent_path().filename().string();
+  out.manifest = read_json_file(dir / "manifest.json", out.problems);
+  out.records = read_records(dir / "records.jsonl", out.problems);
+
+  if (out.manifest.is_object()) {
+    if (!out.manifest.value("complete", false)) {
+      const std::string expected = out.manifest.contains("n_trials_expected")
+                                       ? out.manifest["n_trials_expected"].dump()
+                                       : std::string("?");
+      out.problems.push_back(fmt::format(
+          "{}: the sweep is still running or was interrupted (complete = false); {} of {} "
+          "trials recorded",
+          (dir / "manifest.json").string(), out.records.size(), expected));
+    } else if (out.manifest.contains("n_trials_expected") &&
+               out.manifest["n_trials_expected"].is_number()) {
+      const auto expected = out.manifest["n_trials_expected"].get<std::size_t>();
+      if (out.records.size() < expected) {
+        out.problems.push_back(fmt::format("{}: {} of {} expected trials recorded",
+                                           (dir / "records.jsonl").string(), out.records.size(),
+                                           expected));
+      }
+    }
+  }
+
+  std::vector<std::string> summary_problems;
+  out.summary = fs::exists(dir / "summary.json")
+                    ? read_json_file(dir / "summary.json", summary_problems)
+                    : json(nullptr);
+  out.problems.insert(out.problems.end(), summary_problems.begin(), summary_problems.end());
+  const bool stale =
+      !out.summary.is_object() || trials_in_summary(out.summary) != out.records.size();
+  if (stale && !out.records.empty()) {
+    try {
+      json recomputed = summarize_records(out.records, out.manifest);
+      out.problems.push_back(
+          fmt::format("{}: {}; statistics recomputed from the {} recorded trials",
+                      (dir / "summary.json").string(),
+                      out.summary.is_object() ? "does not match records.jsonl" : "missing",
+                      out.records.size()));
+      if (out.summary.is_object() && out.summary.contains("provenance")) {
+        recomputed["provenance"] = out.summary["provenance"];
+      }
+      out.summary = std::move(recomputed);
+      out.summary_recomputed = true;
+    } catch (const Error& e) {
+      out.problems.push_back(
+          fmt::format("{}: missing or stale, and {}", (dir / "summary.json").string(), e.what()));
+    }
+  } else if (!out.summary.is_object()) {
+    out.problems.push_back(fmt::format("{} is missing", (dir / "summary.json").string()));
+  }
+  if (!out.summary.is_object()) out.summary = json::object();
+  if (!out.summary.contains("groups")) out.summary["groups"] = json::array();
+  if (!out.summary.contains("gaps")) out.summary["gaps"] = json::array();
+  out.partial = !out.problems.empty();
+  return out;
+}
+
+}  // namespace calibench::reports

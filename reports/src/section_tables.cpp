@@ -1,0 +1,393 @@
+// Sections made of tables: 1 paper-style table, 3 per-axis errors and success rates, 4 the
+// sim-vs-real gap, 7 runtime, 8 provenance.
+#include <algorithm>
+#include <map>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "calibench/core/version.hpp"
+#include "context.hpp"
+
+namespace calibench::reports {
+
+std::string metric_label(const std::string& metric) {
+  if (metric == "rot_deg") return "rotation error (°)";
+  if (metric == "trans_cm") return "translation error (cm)";
+  if (metric == "seconds") return "time per trial (s)";
+  return metric;
+}
+
+namespace {
+
+struct RowKey {
+  std::string run, method, range, protocol;
+  bool operator<(const RowKey& o) const {
+    return std::tie(run, method, range, protocol) < std::tie(o.run, o.method, o.range, o.protocol);
+  }
+};
+
+// Non-varied groups by (run, method, range, protocol) and domain, in model order.
+std::vector<std::pair<RowKey, std::map<std::string, const GroupRef*>>> main_rows(
+    const ReportModel& m) {
+  std::vector<std::pair<RowKey, std::map<std::string, const GroupRef*>>> rows;
+  std::map<RowKey, std::size_t> at;
+  for (const GroupRef& g : m.groups) {
+    if (g.varied()) continue;
+    const RowKey key{g.run, g.method(), g.range(), g.protocol()};
+    auto it = at.find(key);
+    if (it == at.end()) {
+      it = at.emplace(key, rows.size()).first;
+      rows.push_back({key, {}});
+    }
+    auto& by_domain = rows[it->second].second;
+    if (!by_domain.count(g.domain())) by_domain[g.domain()] = &g;
+  }
+  return rows;
+}
+
+std::string literature_text(const ReportContext& ctx, const std::string& method,
+                            const std::string& kind) {
+  std::string out;
+  for (const PublishedEntry* e : ctx.published.for_method(method, kind)) {
+    if (!out.empty()) out += "; ";
+    out += fmt::format("{}° / {} cm @ {} [{}]", format_number(e->rot_deg),
+                       format_number(e->trans_cm), e->range, e->source);
+  }
+  return out.empty() ? "–" : out;
+}
+
+}  // namespace
+
+std::string section_paper_table(ReportContext& ctx) {
+  const ReportModel& m = ctx.model;
+  Table t;
+  t.id = "paper";
+  t.title = "Errors per method and decalibration range";
+  t.caption =
+      "Mean and median over trials, with 95% bootstrap confidence intervals in brackets "
+      "(as computed by the validator). Rotation error is the geodesic angle of R_est R_gt^T, "
+      "translation error |t_est - t_gt|. Failed trials are excluded here and counted in the "
+      "success-rate table. The last two columns quote the literature for the same method, "
+      "with the range it was measured from and its source (see the list below).";
+  t.columns = {{"Method", "method"}, {"Range", "range"}, {"Protocol", "protocol"}};
+  if (m.multi_run()) t.columns.push_back({"Run", "run"});
+  for (const std::string& d : m.domains) {
+    const std::string grp = d == "sim" ? "Synthetic (sim)" : d == "real" ? "Real (KITTI)" : d;
+    t.columns.push_back({"n", d + "_n", 6, false, grp});
+    t.columns.push_back({"rot mean (°)", d + "_rot_mean_deg", 3, true, grp});
+    t.columns.push_back({"rot median (°)", d + "_rot_median_deg", 3, true, grp});
+    t.columns.push_back({"trans mean (cm)", d + "_trans_mean_cm", 3, true, grp});
+    t.columns.push_back({"trans median (cm)", d + "_trans_median_cm", 3, true, grp});
+  }
+  t.columns.push_back({"Published", "published", 3, false, "Literature"});
+  t.columns.push_back({"Independent re-run", "rerun", 3, false, "Literature"});
+  for (const auto& [key, by_domain] : main_rows(m)) {
+    std::vector<Cell> row{Cell::str(key.method), Cell::str(key.range), Cell::str(key.protocol)};
+    if (m.multi_run()) row.push_back(Cell::str(key.run));
+    for (const std::string& d : m.domains) {
+      auto it = by_domain.find(d);
+      if (it == by_domain.end()) {
+        for (int i = 0; i < 5; ++i) row.push_back(Cell::str("–"));
+        continue;
+      }
+      const GroupRef& g = *it->second;
+      row.push_back(Cell::num(json_number(*g.g, "n")));
+      for (const std::string metric : {"rot_deg", "trans_cm"}) {
+        row.push_back(Cell::num(g.stat(metric, "mean"), g.ci(metric, "mean_ci", 0),
+                                g.ci(metric, "mean_ci", 1)));
+        row.push_back(Cell::num(g.stat(metric, "median"), g.ci(metric, "median_ci", 0),
+                                g.ci(metric, "median_ci", 1)));
+      }
+    }
+    row.push_back(Cell::str(literature_text(ctx, key.method, "published")));
+    row.push_back(Cell::str(literature_text(ctx, key.method, "rerun")));
+    row.back().css = "lit";
+    row[row.size() - 2].css = "lit";
+    t.rows.push_back(std::move(row));
+  }
+  std::string html = ctx.table(std::move(t), true);
+
+  Table lit;
+  lit.id = "literature";
+  lit.title = "Numbers from the literature";
+  lit.caption =
+      "Mean errors as published by each method's authors and as measured by independent "
+      "re-runs (reports/data/published.yaml). Ranges and protocols differ between "
+      "sources; compare like with like.";
+  lit.columns = {{"Method", "method"},
+                 {"Kind", "kind"},
+                 {"Range", "range"},
+                 {"rot (°)", "rot_deg", 3},
+                 {"trans (cm)", "trans_cm", 3},
+                 {"Source", "source"},
+                 {"Note", "note"}};
+  for (const PublishedEntry& e : ctx.published.entries) {
+    lit.rows.push_back({Cell::str(e.method), Cell::str(e.kind), Cell::str(e.range),
+                        Cell::num(e.rot_deg), Cell::num(e.trans_cm), Cell::str(e.source),
+                        Cell::str(e.note)});
+  }
+  html += ctx.table(std::move(lit), true);
+  html += "<div class=\"sources\"><b>Sources.</b><ol>";
+  for (const auto& [key, citation] : ctx.published.sources) {
+    html += fmt::format("<li><code>[{}]</code> {}</li>", html_escape(key), html_escape(citation));
+  }
+  return html + "</ol></div>\n";
+}
+
+std::string section_axes_success(ReportContext& ctx) {
+  const ReportModel& m = ctx.model;
+  Table axes;
+  axes.id = "per_axis";
+  axes.title = "Per-axis errors";
+  axes.caption =
+      "Median absolute error per axis of E = T_est T_gt^-1, each over all trials "
+      "of the group (x, y, z in the camera frame; roll, pitch, yaw with "
+      "R = Rz(yaw) Ry(pitch) Rx(roll)).";
+  axes.columns = {{"Method", "method"}, {"Range", "range"}, {"Domain", "domain"}};
+  if (m.multi_run()) axes.columns.push_back({"Run", "run"});
+  axes.columns.push_back({"n", "n", 6});
+  const std::vector<std::pair<std::string, std::string>> axis_keys{
+      {"x_cm", "|x| (cm)"},       {"y_cm", "|y| (cm)"},         {"z_cm", "|z| (cm)"},
+      {"roll_deg", "|roll| (°)"}, {"pitch_deg", "|pitch| (°)"}, {"yaw_deg", "|yaw| (°)"}};
+  for (const auto& [k, name] : axis_keys) axes.columns.push_back({name, k + "_median", 3});
+
+  Table success;
+  success.id = "success";
+  success.title = "Success rates";
+  success.caption =
+      "Share of trials with rotation and translation error both under the "
+      "threshold; failed trials (no estimate) count as misses.";
+  success.columns = {{"Method", "method"}, {"Range", "range"}, {"Domain", "domain"}};
+  if (m.multi_run()) success.columns.push_back({"Run", "run"});
+  success.columns.push_back({"n", "n", 6});
+  success.columns.push_back({"failed", "n_failed", 6});
+  std::vector<std::string> thresholds;
+  for (const GroupRef& g : m.groups) {
+    if (!g.g->contains("success") || !(*g.g)["success"].is_object()) continue;
+    for (const auto& kv : (*g.g)["success"].items()) {
+      if (std::find(thresholds.begin(), thresholds.end(), kv.key()) == thresholds.end())
+        thresholds.push_back(kv.key());
+    }
+  }
+  for (const std::string& th : thresholds)
+    success.columns.push_back({"< " + th + " (%)", "success_" + th, 3});
+
+  for (const GroupRef& g : m.groups) {
+    if (g.varied()) continue;
+    std::vector<Cell> head{Cell::str(g.method()), Cell::str(g.range()), Cell::str(g.domain())};
+    if (m.multi_run()) head.push_back(Cell::str(g.run));
+    std::vector<Cell> arow = head;
+    arow.push_back(Cell::num(json_number(*g.g, "n")));
+    const json axis = g.g->value("axis_abs", json::object());
+    for (const auto& ak : axis_keys) {
+      arow.push_back(
+          Cell::num(axis.contains(ak.first) ? json_number(axis[ak.first], "median") : kNaN));
+    }
+    axes.rows.push_back(std::move(arow));
+    std::vector<Cell> srow = head;
+    srow.push_back(Cell::num(json_number(*g.g, "n")));
+    srow.push_back(Cell::num(json_number(*g.g, "n_failed")));
+    const json s = g.g->value("success", json::object());
+    for (const std::string& th : thresholds) srow.push_back(Cell::num(100.0 * json_number(s, th)));
+    success.rows.push_back(std::move(srow));
+  }
+  return ctx.table(std::move(axes)) + ctx.table(std::move(success), true);
+}
+
+std::string section_gap(ReportContext& ctx) {
+  Table t;
+  t.id = "gap";
+  t.title = "Sim-vs-real gap";
+  t.caption =
+      "Median error on real frames minus median error on synthetic frames, with its "
+      "95% bootstrap CI, the ratio of mean errors (real / sim), and the p-values of "
+      "the two-sample Kolmogorov-Smirnov and Mann-Whitney U tests. A positive "
+      "difference means the method does worse on real data.";
+  t.columns = {{"Method", "method"}, {"Range", "range"}, {"Protocol", "protocol"}};
+  if (ctx.model.multi_run()) t.columns.push_back({"Run", "run"});
+  t.columns.insert(t.columns.end(), {{"Metric", "metric"},
+                                     {"median sim", "median_sim", 3},
+                                     {"median real", "median_real", 3},
+                                     {"real - sim", "median_diff", 3, true},
+                                     {"ratio of means", "ratio_of_means", 3},
+                                     {"KS p", "ks_p", 3},
+                                     {"Mann-Whitney p", "mannwhitney_p", 3}});
+  for (const ResultsFolder* run : ctx.model.runs) {
+    for (const json& gap : run->summary["gaps"]) {
+      std::vector<Cell> row{Cell::str(json_string(gap, "method")),
+                            Cell::str(json_string(gap, "range")),
+                            Cell::str(json_string(gap, "protocol"))};
+      if (ctx.model.multi_run()) row.push_back(Cell::str(run->label));
+      const std::string metric = json_string(gap, "metric");
+      row.push_back(Cell::str(metric == "rot_deg"    ? "rotation (°)"
+                              : metric == "trans_cm" ? "translation (cm)"
+                                                     : metric));
+      row.push_back(Cell::num(json_number(gap, "median_sim")));
+      row.push_back(Cell::num(json_number(gap, "median_real")));
+      double lo = kNaN, hi = kNaN;
+      if (gap.contains("median_diff_ci") && gap["median_diff_ci"].is_array() &&
+          gap["median_diff_ci"].size() == 2 && gap["median_diff_ci"][0].is_number() &&
+          gap["median_diff_ci"][1].is_number()) {
+        lo = gap["median_diff_ci"][0].get<double>();
+        hi = gap["median_diff_ci"][1].get<double>();
+      }
+      row.push_back(Cell::num(json_number(gap, "median_diff"), lo, hi));
+      row.push_back(Cell::num(json_number(gap, "ratio_of_means")));
+      for (const char* p : {"ks_p", "mannwhitney_p"}) {
+        Cell c = Cell::num(json_number(gap, p));
+        if (c.value < 0.05) c.css = "sig";
+        row.push_back(c);
+      }
+      t.rows.push_back(std::move(row));
+    }
+  }
+  if (t.rows.empty()) {
+    return "<p class=\"note\">No gap to show: the gap needs the same method and range on both "
+           "synthetic and real data.</p>\n" +
+           ctx.table(std::move(t));
+  }
+  return ctx.table(std::move(t), true);
+}
+
+std::string section_runtime(ReportContext& ctx) {
+  const ReportModel& m = ctx.model;
+  Table t;
+  t.id = "runtime";
+  t.title = "Runtime per method";
+  t.caption = "Wall time of one estimate() call per trial (seconds), as recorded by the validator.";
+  t.columns = {{"Method", "method"}, {"Range", "range"}, {"Domain", "domain"}};
+  if (m.multi_run()) t.columns.push_back({"Run", "run"});
+  t.columns.insert(t.columns.end(), {{"n", "n", 6},
+                                     {"median (s)", "seconds_median", 3},
+                                     {"mean (s)", "seconds_mean", 3},
+                                     {"p95 (s)", "seconds_p95", 3},
+                                     {"max (s)", "seconds_max", 3}});
+  for (const GroupRef& g : m.groups) {
+    if (g.varied()) continue;
+    std::vector<Cell> row{Cell::str(g.method()), Cell::str(g.range()), Cell::str(g.domain())};
+    if (m.multi_run()) row.push_back(Cell::str(g.run));
+    row.push_back(Cell::num(json_number(*g.g, "n") + json_number(*g.g, "n_failed")));
+    for (const char* f : {"median", "mean", "p95", "max"})
+      row.push_back(Cell::num(g.stat("seconds", f)));
+    t.rows.push_back(std::move(row));
+  }
+  std::string html = runtime_figure(ctx) + ctx.table(std::move(t));
+
+  // Stages: time and error after each stage, straight from the records.
+  struct StageAcc {
+    std::vector<double> seconds, rot, trans;
+  };
+  std::map<std::pair<std::string, std::string>, StageAcc> stages;
+  std::vector<std::pair<std::string, std::string>> order;
+  for (const RecordRef& r : m.records) {
+    if (!r.r->contains("stages") || !(*r.r)["stages"].is_array()) continue;
+    const std::string method = m.label(json_string(*r.r, "method"), r.run);
+    for (const json& s : (*r.r)["stages"]) {
+      const auto key = std::make_pair(method, json_string(s, "name"));
+      if (!stages.count(key)) order.push_back(key);
+      StageAcc& acc = stages[key];
+      acc.seconds.push_back(json_number(s, "seconds"));
+      acc.rot.push_back(json_number(s, "rot_err_deg"));
+      acc.trans.push_back(json_number(s, "trans_err_cm"));
+    }
+  }
+  Table st;
+  st.id = "stages";
+  st.title = "Runtime and error per stage";
+  st.caption =
+      "For multi-stage methods (network ladders, search phases): median time of each "
+      "stage and median error after it, over all trials of all ranges.";
+  st.columns = {{"Method", "method"},
+                {"Stage", "stage"},
+                {"n", "n", 6},
+                {"median time (s)", "seconds_median", 3},
+                {"median rot after (°)", "rot_deg_median", 3},
+                {"median trans after (cm)", "trans_cm_median", 3}};
+  auto median_of = [](std::vector<double> v) {
+    v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }), v.end());
+    std::sort(v.begin(), v.end());
+    return sorted_quantile(v, 0.5);
+  };
+  for (const auto& key : order) {
+    const StageAcc& acc = stages[key];
+    st.rows.push_back({Cell::str(key.first), Cell::str(key.second),
+                       Cell::num(static_cast<double>(acc.seconds.size())),
+                       Cell::num(median_of(acc.seconds)), Cell::num(median_of(acc.rot)),
+                       Cell::num(median_of(acc.trans))});
+  }
+  if (!st.rows.empty()) html += ctx.table(std::move(st));
+  return html;
+}
+
+std::string section_provenance(ReportContext& ctx) {
+  std::string html;
+  for (const ResultsFolder* run : ctx.model.runs) {
+    Table t;
+    t.id = "provenance" + (ctx.model.multi_run() ? "_" + run->label : std::string());
+    t.title = "Provenance of " + run->label;
+    t.columns = {{"Field", "field"}, {"Value", "value"}};
+    const json& man = run->manifest;
+    auto add = [&](const std::string& k, const std::string& v) {
+      t.rows.push_back({Cell::str(k), Cell::str(v)});
+    };
+    auto field = [&](const char* key) {
+      if (!man.is_object() || !man.contains(key) || man[key].is_null()) return std::string("–");
+      return man[key].is_string() ? man[key].get<std::string>() : man[key].dump();
+    };
+    add("results folder", fs::absolute(run->dir).lexically_normal().string());
+    add("calibench version (sweep)", field("calibench_version"));
+    add("seed", field("seed"));
+    add("started (UTC)", field("started_utc"));
+    add("finished (UTC)", field("finished_utc"));
+    add("complete", field("complete"));
+    add("shard", field("shard"));
+    add("trials expected", field("n_trials_expected"));
+    add("trials recorded", std::to_string(run->records.size()));
+    add("machine (sweep)", field("machine"));
+    std::set<std::string> protocols;
+    for (const json& g : run->summary["groups"]) protocols.insert(json_string(g, "protocol"));
+    std::string p;
+    for (const std::string& s : protocols) p += (p.empty() ? "" : ", ") + s;
+    add("protocols", p.empty() ? "–" : p);
+    add("summary",
+        run->summary_recomputed ? "recomputed from records.jsonl by the report" : "summary.json");
+    html += ctx.table(std::move(t));
+    if (man.is_object() && man.contains("spec")) {
+      html += "<details><summary>Sweep specification (spec)</summary><pre>" +
+              html_escape(man["spec"].dump(2)) + "</pre></details>\n";
+    }
+    if (run->summary.contains("provenance")) {
+      html += "<details><summary>Summary provenance</summary><pre>" +
+              html_escape(run->summary["provenance"].dump(2)) + "</pre></details>\n";
+    }
+  }
+  html += fmt::format("<p>Report written by calibench {} on {}.</p>\n", html_escape(version()),
+                      html_escape(machine_description()));
+  html +=
+      "<h3>Metric definitions</h3><ul class=\"defs\">"
+      "<li><b>Error transform</b> E = T_est · T_gt<sup>-1</sup>, with T_cam_lidar mapping LiDAR "
+      "points into "
+      "the rectified camera-0 frame (KITTI's Tr).</li>"
+      "<li><b>Rotation error</b>: geodesic angle of R_est R_gt<sup>T</sup>, in degrees.</li>"
+      "<li><b>Translation error</b>: |t_est − t_gt|, in centimetres (the LCCNet convention).</li>"
+      "<li><b>Per-axis errors</b>: x, y, z of E's translation (camera axes) and roll, pitch, yaw "
+      "of R_E with "
+      "R = Rz(yaw) Ry(pitch) Rx(roll), each taken over all trials.</li>"
+      "<li><b>Decalibration</b>: T_init = T_delta · T_gt with T_delta in the camera frame. "
+      "Protocols: "
+      "<i>uniform</i> (each Euler angle in [−R, R], each translation axis in [−T, T]; LCCNet, "
+      "RegNet), "
+      "<i>magnitude</i> (angle in [0, R] and norm in [0, T], random directions; CalibNet_pytorch), "
+      "<i>fixed</i> (exactly R and T, random directions).</li>"
+      "<li><b>Initial error</b>: the same two errors measured for T_init.</li>"
+      "<li><b>Confidence intervals</b>: 95%, bootstrap, as computed by the validator; the gap's "
+      "p-values are "
+      "two-sample Kolmogorov-Smirnov and Mann-Whitney U tests.</li>"
+      "<li><b>Success</b>: rotation and translation errors both under the threshold; failures "
+      "count as misses.</li>"
+      "</ul>\n";
+  return html;
+}
+
+}  // namespace calibench::reports

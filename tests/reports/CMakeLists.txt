@@ -1,0 +1,9 @@
+# Reports: report generation from a small sweep made in the test, the headless-browser check,
+# bad input, and (test_demo) the quick demo end to end through the built `calibench` binary.
+if(TARGET calibench_reports AND TARGET calibench_validate AND TARGET calibench_reference)
+  calibench_test(test_reports SOURCES test_reports.cpp
+    LIBS calibench::reports calibench::validate calibench::reference)
+  if(TARGET calibench)
+    add_dependencies(test_reports calibench)
+  endif()
+endif()

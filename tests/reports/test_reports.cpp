@@ -1,0 +1,451 @@
+// Reports from a small sweep produced here: identity and perturbed-oracle on two synthetic
+// frames written in the test and the three real KITTI frames, two ranges, plus a robustness
+// axis. Checks every section, that table numbers equal the summary's, that figures are valid
+// PNG/SVG, that a headless browser loads every figure, and the bad-input cases.
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "calibench/core/dataset.hpp"
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+#include "calibench/methods/reference.hpp"
+#include "calibench/reports/published.hpp"
+#include "calibench/reports/report.hpp"
+#include "calibench/reports/results.hpp"
+#include "calibench/validate/record.hpp"
+#include "calibench/validate/spec.hpp"
+#include "calibench/validate/summary.hpp"
+#include "calibench/validate/sweep.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace calibench;
+
+namespace {
+
+const fs::path kKitti = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() /
+                     ("calibench-test-reports-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+// A two-frame synthetic sequence: a ground plane, a wall and poles, with a KITTI-like rig.
+fs::path write_synthetic_sequence(const fs::path& dir) {
+  const CameraModel cam = camera_preset("fixture");
+  kitti::Calibration calib;
+  for (auto& P : calib.P) P = cam.P();
+  Mat3 R;
+  R << 0, -1, 0, 0, 0, -1, 1, 0, 0;  // LiDAR (x fwd, y left, z up) -> camera (x right, y down)
+  calib.T_cam_lidar = make_transform(R, Vec3(0.0, -0.08, -0.27));
+  OdometryWriter writer(dir, calib);
+  for (std::size_t f = 0; f < 2; ++f) {
+    PointCloud cloud;
+    const double shift = 1.5 * static_cast<double>(f);
+    for (double x = 3; x < 40; x += 0.25)
+      for (double y = -12; y < 12; y += 0.25)
+        cloud.points.push_back({float(x), float(y), -1.73f, 0.3f});
+    for (double y = -8; y < 8; y += 0.1)
+      for (double z = -1.7; z < 3; z += 0.1)
+        cloud.points.push_back({float(22 - shift), float(y), float(z), 0.6f});
+    for (double py : {-4.0, 3.0, 6.5})
+      for (double z = -1.7; z < 2.5; z += 0.05)
+        cloud.points.push_back({float(9 - shift), float(py), float(z), 0.9f});
+    cv::Mat image(cam.height, cam.width, CV_8UC3, cv::Scalar(200, 170, 130));
+    cv::rectangle(image, cv::Rect(0, cam.height / 2, cam.width, cam.height / 2),
+                  cv::Scalar(90, 90, 90), cv::FILLED);
+    writer.write_frame(f, image, cloud);
+  }
+  writer.write_metadata({0.0, 0.1}, {SE3::Identity(), SE3::Identity()});
+  return dir;
+}
+
+std::string spec_yaml(const fs::path& sim_dir) {
+  return "seed: 7\n"
+         "trials_per_frame: 3\n"
+         "protocols: [uniform]\n"
+         "ranges: [5deg/0.2m, 10deg/0.5m]\n"
+         "datasets:\n"
+         "  - {label: synth, domain: sim, path: " +
+         sim_dir.string() +
+         "}\n"
+         "  - {label: kitti, domain: real, path: " +
+         kKitti.string() +
+         "}\n"
+         "  - {label: kitti-noisy, domain: real, path: " +
+         kKitti.string() +
+         ", frames: [0]}\n"
+         "methods:\n"
+         "  - {name: identity}\n"
+         "  - {name: perturbed-oracle, settings: {rotation_deg: {distribution: halfnormal, sigma: "
+         "0.5},\n"
+         "     translation_cm: {distribution: halfnormal, sigma: 3}, failure_rate: 0.1}}\n"
+         "success_thresholds: [1deg/2.5cm, 2deg/5cm]\n"
+         "robustness: {parameter: range_noise_sigma, values: [0, 0.05], datasets: [kitti-noisy]}\n";
+}
+
+// A complete sweep in `root/sweep` (the datasets in root/synth).
+fs::path make_sweep(const fs::path& root) {
+  methods::register_reference_methods(methods::MethodRegistry::instance());
+  const fs::path sim = write_synthetic_sequence(root / "synth");
+  validate::SweepSpec spec = validate::parse_sweep_spec(YAML::Load(spec_yaml(sim)));
+  validate::SweepSettings settings;
+  settings.threads = 1;
+  const validate::SweepResult r = validate::run_sweep(spec, root / "sweep", settings);
+  EXPECT_TRUE(r.complete);
+  return root / "sweep";
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+bool is_png(const fs::path& p) {
+  const std::string s = slurp(p);
+  return s.size() > 8 && s.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
+}
+
+bool is_svg(const fs::path& p) {
+  const std::string s = slurp(p);
+  const std::size_t root = s.find("<svg");
+  return root != std::string::npos && s.find("</svg>") != std::string::npos &&
+         s.find("xmlns=\"http://www.w3.org/2000/svg\"", root) != std::string::npos;
+}
+
+bool is_jpeg(const fs::path& p) {
+  const std::string s = slurp(p);
+  return s.size() > 3 && static_cast<unsigned char>(s[0]) == 0xFF &&
+         static_cast<unsigned char>(s[1]) == 0xD8;
+}
+
+std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
+  std::vector<std::vector<std::string>> rows;
+  std::ifstream in(p);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::string cell;
+    bool quoted = false;
+    for (char c : line) {
+      if (c == '"')
+        quoted = !quoted;
+      else if (c == ',' && !quoted) {
+        cells.push_back(cell);
+        cell.clear();
+      } else
+        cell += c;
+    }
+    cells.push_back(cell);
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+double cell(const std::vector<std::string>& header, const std::vector<std::string>& row,
+            const std::string& name) {
+  for (std::size_t i = 0; i < header.size(); ++i)
+    if (header[i] == name) return row.at(i).empty() ? std::nan("") : std::stod(row.at(i));
+  ADD_FAILURE() << "no column " << name;
+  return std::nan("");
+}
+
+std::string column(const std::vector<std::string>& header, const std::vector<std::string>& row,
+                   const std::string& name) {
+  for (std::size_t i = 0; i < header.size(); ++i)
+    if (header[i] == name) return row.at(i);
+  return {};
+}
+
+const json* find_group(const json& summary, const std::string& domain, const std::string& method,
+                       const std::string& range) {
+  for (const json& g : summary["groups"]) {
+    if (g["domain"] == domain && g["method"] == method && g["range"] == range &&
+        g["varied_param"].is_null())
+      return &g;
+  }
+  return nullptr;
+}
+
+const char* kSections[] = {"paper",      "distributions", "axes",    "gap",
+                           "robustness", "grid",          "runtime", "provenance"};
+
+}  // namespace
+
+TEST(Published, EveryEntryCitesAListedSource) {
+  const reports::PublishedNumbers p = reports::read_published(reports::default_published_path());
+  ASSERT_GE(p.entries.size(), 8u);
+  const auto lcc = p.for_method("lccnet", "published");
+  ASSERT_EQ(lcc.size(), 1u);
+  EXPECT_DOUBLE_EQ(lcc[0]->trans_cm, 0.297);
+  EXPECT_DOUBLE_EQ(lcc[0]->rot_deg, 0.017);
+  EXPECT_EQ(lcc[0]->range, "20deg/1.5m");
+  for (const auto& e : p.entries) EXPECT_TRUE(p.sources.count(e.source)) << e.source;
+}
+
+TEST(Published, UnknownKeyIsAnErrorNamingTheLine) {
+  const fs::path d = fresh_dir("pub");
+  write_file_atomic(d / "p.yaml",
+                    "sources: {a: A}\nentries:\n  - {method: x, kind: published, range: 1deg/0.1m,"
+                    " rot_deg: 1, trans_cm: 2, source: a, colour: red}\n");
+  try {
+    reports::read_published(d / "p.yaml");
+    FAIL() << "expected DataError";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("colour"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Report, FromSweepHasEverySectionAndTheSummarysNumbers) {
+  const fs::path root = fresh_dir("full");
+  const fs::path sweep = make_sweep(root);
+  reports::ReportSettings settings;
+  settings.results_dir = sweep;
+  settings.out_dir = root / "report";
+  const reports::ReportResult r = reports::write_report(settings);
+  EXPECT_FALSE(r.partial) << (r.warnings.empty() ? "" : r.warnings.front());
+  EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();
+  ASSERT_TRUE(fs::exists(r.html));
+  ASSERT_TRUE(fs::exists(r.markdown));
+  const std::string html = slurp(r.html);
+  for (const char* s : kSections) {
+    EXPECT_NE(html.find(std::string("<section class=\"report\" id=\"") + s + "\""),
+              std::string::npos)
+        << s;
+  }
+  EXPECT_EQ(r.sections.size(), 8u);
+  EXPECT_EQ(html.find("PARTIAL"), std::string::npos);
+  EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org") == std::string::npos
+                                      ? std::string::npos
+                                      : html.find("http://"));
+  EXPECT_EQ(html.find("https://"), std::string::npos)
+      << "the report must not reference the network";
+
+  // Paper table: every number equals the summary's.
+  const json summary = validate::read_summary_json(sweep);
+  const auto csv = read_csv(settings.out_dir / "tables" / "paper.csv");
+  ASSERT_GE(csv.size(), 5u);  // header + 2 methods x 2 ranges
+  const auto& header = csv[0];
+  std::size_t checked = 0;
+  for (std::size_t i = 1; i < csv.size(); ++i) {
+    const auto& row = csv[i];
+    for (const std::string domain : {"sim", "real"}) {
+      const json* g =
+          find_group(summary, domain, column(header, row, "method"), column(header, row, "range"));
+      ASSERT_NE(g, nullptr);
+      EXPECT_EQ(cell(header, row, domain + "_n"), (*g)["n"].get<double>());
+      EXPECT_NEAR(cell(header, row, domain + "_rot_mean_deg"),
+                  (*g)["rot_deg"]["mean"].get<double>(), 1e-9);
+      EXPECT_NEAR(cell(header, row, domain + "_rot_median_deg"),
+                  (*g)["rot_deg"]["median"].get<double>(), 1e-9);
+      EXPECT_NEAR(cell(header, row, domain + "_trans_mean_cm"),
+                  (*g)["trans_cm"]["mean"].get<double>(), 1e-9);
+      EXPECT_NEAR(cell(header, row, domain + "_trans_median_cm"),
+                  (*g)["trans_cm"]["median"].get<double>(), 1e-9);
+      EXPECT_NEAR(cell(header, row, domain + "_rot_mean_deg_ci_lo"),
+                  (*g)["rot_deg"]["mean_ci"][0].get<double>(), 1e-9);
+      EXPECT_NEAR(cell(header, row, domain + "_trans_median_cm_ci_hi"),
+                  (*g)["trans_cm"]["median_ci"][1].get<double>(), 1e-9);
+      ++checked;
+    }
+    if (column(header, row, "method") == "identity") {
+      // identity returns T_init: its error is the initial decalibration, far from zero.
+      EXPECT_GT(cell(header, row, "sim_rot_mean_deg"), 0.5);
+    }
+  }
+  EXPECT_EQ(checked, 8u);
+  // The HTML shows the same numbers (3 significant digits).
+  const json* oracle = find_group(summary, "real", "perturbed-oracle", "10deg/0.5m");
+  ASSERT_NE(oracle, nullptr);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.3g", (*oracle)["trans_cm"]["mean"].get<double>());
+  EXPECT_NE(html.find(buf), std::string::npos) << buf;
+
+  // Gap and success tables carry the summary's rows.
+  EXPECT_EQ(read_csv(settings.out_dir / "tables" / "gap.csv").size() - 1, summary["gaps"].size());
+  const auto success = read_csv(settings.out_dir / "tables" / "success.csv");
+  ASSERT_GE(success.size(), 2u);
+  const json* g0 =
+      find_group(summary, column(success[0], success[1], "domain"),
+                 column(success[0], success[1], "method"), column(success[0], success[1], "range"));
+  ASSERT_NE(g0, nullptr);
+  EXPECT_NEAR(cell(success[0], success[1], "success_2deg/5cm"),
+              100.0 * (*g0)["success"]["2deg/5cm"].get<double>(), 1e-9);
+  // Robustness rows: one per varied group.
+  std::size_t varied = 0;
+  for (const json& g : summary["groups"]) varied += g["varied_param"].is_null() ? 0 : 1;
+  EXPECT_EQ(read_csv(settings.out_dir / "tables" / "robustness.csv").size() - 1, varied);
+  EXPECT_GT(varied, 0u);
+
+  // Figures: PNG and SVG for each, valid files; overlays are JPEGs.
+  ASSERT_GE(r.figures.size(), 12u);
+  for (const fs::path& f : r.figures) {
+    ASSERT_TRUE(fs::exists(f)) << f;
+    if (f.extension() == ".png")
+      EXPECT_TRUE(is_png(f)) << f;
+    else
+      EXPECT_TRUE(is_svg(f)) << f;
+  }
+  // 2 domains x 3 picks x 2 methods x 3 rows.
+  EXPECT_EQ(r.overlay_images.size(), 36u);
+  for (const fs::path& f : r.overlay_images) EXPECT_TRUE(is_jpeg(f)) << f;
+  EXPECT_NE(slurp(r.markdown).find("| Method |"), std::string::npos);
+}
+
+TEST(Report, RendersInHeadlessChromium) {
+  const fs::path chromium = "/usr/bin/chromium";
+  if (!fs::exists(chromium)) GTEST_SKIP() << "Debian's chromium is not installed";
+  const fs::path root = fresh_dir("browser");
+  reports::ReportSettings settings;
+  settings.results_dir = make_sweep(root);
+  settings.out_dir = root / "report";
+  const reports::ReportResult r = reports::write_report(settings);
+  const std::string flags =
+      " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run"
+      " --disable-background-networking --disable-component-update --disable-sync"
+      " --window-size=1400,3000 --user-data-dir=";
+  const std::string url = "file://" + fs::absolute(r.html).string();
+  const fs::path shot = root / "screenshot.png";
+  const std::string shot_cmd = "timeout 120 " + chromium.string() + flags +
+                               (root / "profile1").string() + " --screenshot=" + shot.string() +
+                               " " + url + " > " + (root / "shot.log").string() + " 2>&1";
+  ASSERT_EQ(std::system(shot_cmd.c_str()), 0) << slurp(root / "shot.log");
+  EXPECT_TRUE(is_png(shot));
+  const fs::path dom = root / "dom.html";
+  const std::string dom_cmd = "timeout 120 " + chromium.string() + flags +
+                              (root / "profile2").string() +
+                              " --virtual-time-budget=10000 --dump-dom " + url + " > " +
+                              dom.string() + " 2> " + (root / "dom.log").string();
+  ASSERT_EQ(std::system(dom_cmd.c_str()), 0) << slurp(root / "dom.log");
+  const std::string text = slurp(dom);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(text, m, std::regex("data-check=\"([^\"]*)\"")))
+      << text.substr(0, 500);
+  std::string attr = m[1];
+  attr = std::regex_replace(attr, std::regex("&quot;"), "\"");
+  const json check = json::parse(attr);
+  const std::size_t n_png = static_cast<std::size_t>(
+      std::count_if(r.figures.begin(), r.figures.end(),
+                    [](const fs::path& p) { return p.extension() == ".png"; }));
+  EXPECT_EQ(check["images"].get<std::size_t>(), n_png + r.overlay_images.size());
+  EXPECT_EQ(check["failed"].get<int>(), 0) << check["failed_src"].dump();
+  EXPECT_EQ(check["loaded"], check["images"]);
+  EXPECT_EQ(check["sections"].get<int>(), 8);
+  for (const char* t : {"tbl-paper", "tbl-literature", "tbl-per_axis", "tbl-success", "tbl-gap",
+                        "tbl-robustness", "tbl-runtime", "tbl-provenance"}) {
+    ASSERT_TRUE(check["tables"].contains(t)) << t;
+    EXPECT_GT(check["tables"][t].get<int>(), 0) << t;
+  }
+  EXPECT_EQ(check["tables"]["tbl-paper"].get<int>(), 4);
+  // Keep the screenshot where a person can look at it.
+  fs::copy_file(shot, fs::path(CALIBENCH_BINARY_DIR) / "report-screenshot.png",
+                fs::copy_options::overwrite_existing);
+}
+
+TEST(Report, MissingFolderIsAClearError) {
+  reports::ReportSettings settings;
+  settings.results_dir = fresh_dir("missing") / "no-such-sweep";
+  settings.out_dir = fresh_dir("missing-out");
+  try {
+    reports::write_report(settings);
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("no-such-sweep"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("does not exist"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Report, RunningSweepGivesAPartialReportOfWhatIsComplete) {
+  const fs::path root = fresh_dir("running");
+  const fs::path sweep = make_sweep(root);
+  // As if still running: complete = false, summary not yet written, the last record cut off.
+  json manifest = json::parse(slurp(sweep / "manifest.json"));
+  manifest["complete"] = false;
+  manifest["finished_utc"] = nullptr;
+  write_file_atomic(sweep / "manifest.json", manifest.dump(2));
+  fs::remove(sweep / "summary.json");
+  std::string records = slurp(sweep / "records.jsonl");
+  std::vector<std::string> lines;
+  std::stringstream ss(records);
+  for (std::string l; std::getline(ss, l);) lines.push_back(l);
+  const std::size_t keep = lines.size() / 2;
+  std::string cut;
+  for (std::size_t i = 0; i < keep; ++i) cut += lines[i] + "\n";
+  cut += lines[keep].substr(0, lines[keep].size() / 2);  // half-written line
+  write_file_atomic(sweep / "records.jsonl", cut);
+
+  reports::ReportSettings settings;
+  settings.results_dir = sweep;
+  settings.out_dir = root / "report";
+  const reports::ReportResult r = reports::write_report(settings);
+  EXPECT_TRUE(r.partial);
+  EXPECT_EQ(r.n_records, keep);
+  std::string all;
+  for (const auto& w : r.warnings) all += w + "\n";
+  EXPECT_NE(all.find("still running"), std::string::npos) << all;
+  EXPECT_NE(all.find("line cut off"), std::string::npos) << all;
+  EXPECT_NE(all.find("recomputed"), std::string::npos) << all;
+  const std::string html = slurp(r.html);
+  EXPECT_NE(html.find("PARTIAL"), std::string::npos);
+  EXPECT_NE(slurp(r.markdown).find("PARTIAL"), std::string::npos);
+  // The recomputed statistics are the validator's over the complete records.
+  const auto recs = validate::read_records(sweep);
+  ASSERT_EQ(recs.size(), keep);
+  const json expected = validate::to_json(validate::compute_summary(recs));
+  const auto csv = read_csv(settings.out_dir / "tables" / "paper.csv");
+  ASSERT_GE(csv.size(), 2u);
+  const json* g = find_group(expected, "sim", column(csv[0], csv[1], "method"),
+                             column(csv[0], csv[1], "range"));
+  ASSERT_NE(g, nullptr);
+  EXPECT_NEAR(cell(csv[0], csv[1], "sim_rot_median_deg"), (*g)["rot_deg"]["median"].get<double>(),
+              1e-9);
+}
+
+TEST(Report, EmptyFolderStillGivesAPartialReport) {
+  const fs::path root = fresh_dir("empty");
+  fs::create_directories(root / "sweep");
+  reports::ReportSettings settings;
+  settings.results_dir = root / "sweep";
+  settings.out_dir = root / "report";
+  const reports::ReportResult r = reports::write_report(settings);
+  EXPECT_TRUE(r.partial);
+  EXPECT_EQ(r.n_records, 0u);
+  std::string all;
+  for (const auto& w : r.warnings) all += w + "\n";
+  EXPECT_NE(all.find("manifest.json is missing"), std::string::npos) << all;
+  EXPECT_NE(all.find("records.jsonl is missing"), std::string::npos) << all;
+  const std::string html = slurp(r.html);
+  for (const char* s : kSections)
+    EXPECT_NE(html.find(std::string("id=\"") + s + "\""), std::string::npos) << s;
+}
+
+TEST(Report, CompareTwoRunsSideBySide) {
+  const fs::path root = fresh_dir("compare");
+  const fs::path a = make_sweep(root / "a");
+  const fs::path b = root / "b" / "sweep";
+  fs::create_directories(b.parent_path());
+  fs::copy(a, b, fs::copy_options::recursive);
+  reports::ReportSettings settings;
+  settings.results_dir = a;
+  settings.compare_dirs = {b};
+  settings.out_dir = root / "report";
+  settings.visual_grid = false;
+  const reports::ReportResult r = reports::write_report(settings);
+  const auto csv = read_csv(settings.out_dir / "tables" / "paper.csv");
+  EXPECT_EQ(csv.size(), 9u);  // 2 runs x 2 methods x 2 ranges + header
+  EXPECT_EQ(csv[0][3], "run");
+  EXPECT_NE(slurp(r.html).find("sweep-2"), std::string::npos);
+}
