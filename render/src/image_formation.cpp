@@ -28,15 +28,42 @@ Eigen::Vector3f Sky::radiance(const Eigen::Vector3f& d) const {
 
 namespace {
 
-/// Two Gaussian numbers from a 64-bit hash (Box-Muller), deterministic per pixel.
-inline void gauss2(std::uint64_t h, float& a, float& b) {
-  const std::uint64_t h2 = splitmix64(h);
-  const double u1 = (static_cast<double>(h >> 11) + 0.5) * 0x1.0p-53;
-  const double u2 = static_cast<double>(h2 >> 11) * 0x1.0p-53;
-  const double r = std::sqrt(-2.0 * std::log(u1));
-  a = static_cast<float>(r * std::cos(2.0 * M_PI * u2));
-  b = static_cast<float>(r * std::sin(2.0 * M_PI * u2));
+/// Standard normal quantiles at (i + 0.5) / 65536: a 16-bit uniform indexes a Gaussian draw.
+/// Cheaper than Box-Muller per pixel and as deterministic (tails truncated at 4.3 sigma).
+const std::vector<float>& gaussian_table() {
+  static const std::vector<float> table = [] {
+    std::vector<float> t(65536);
+    for (int i = 0; i < 65536; ++i) {
+      // Inverse CDF by bisection on erfc (once, at start-up).
+      const double p = (i + 0.5) / 65536.0;
+      double lo = -10, hi = 10;
+      for (int k = 0; k < 40; ++k) {
+        const double mid = 0.5 * (lo + hi);
+        (0.5 * std::erfc(-mid / std::sqrt(2.0)) < p ? lo : hi) = mid;
+      }
+      t[static_cast<std::size_t>(i)] = static_cast<float>(0.5 * (lo + hi));
+    }
+    return t;
+  }();
+  return table;
 }
+
+/// Display encoding of the tone-mapped value d in [0, 1], indexed by sqrt(d): the table is
+/// dense where the gamma curve is steep.
+struct GammaTable {
+  static constexpr int kSize = 4096;
+  explicit GammaTable(double gamma) {
+    for (int i = 0; i < kSize; ++i) {
+      const double u = static_cast<double>(i) / (kSize - 1);
+      lut[i] = static_cast<unsigned char>(std::lround(255.0 * std::pow(u * u, 1.0 / gamma)));
+    }
+  }
+  unsigned char operator()(float d) const {
+    const float u = std::sqrt(std::min(1.f, std::max(0.f, d)));
+    return lut[static_cast<int>(u * (kSize - 1) + 0.5f)];
+  }
+  unsigned char lut[kSize];
+};
 
 }  // namespace
 
@@ -46,7 +73,8 @@ cv::Mat develop(const cv::Mat& radiance, const CameraModel& camera, const Render
   const int W = radiance.cols, H = radiance.rows;
   cv::Mat out(H, W, CV_8UC3);
   const float gain = static_cast<float>(std::exp2(s.exposure_ev));
-  const float inv_gamma = static_cast<float>(1.0 / s.gamma);
+  const GammaTable encode(s.gamma);
+  const std::vector<float>& gauss = gaussian_table();
   // Vignetting: brightness falls with the squared distance from the principal point, by
   // `vignetting_strength` at the farthest image corner (a smooth stand-in for cos^4).
   const double far_x = std::max(camera.cx + 0.5, W - 0.5 - camera.cx);
@@ -66,18 +94,16 @@ cv::Mat develop(const cv::Mat& radiance, const CameraModel& camera, const Render
         if (s.sensor_noise) {
           const std::uint64_t h = splitmix64(
               noise_seed ^ (static_cast<std::uint64_t>(y) << 32 | static_cast<std::uint64_t>(x)));
-          float extra;
-          gauss2(h, n[0], n[1]);
-          gauss2(splitmix64(h + 0x632BE59BD9B4E019ULL), n[2], extra);
+          n[0] = gauss[h & 0xFFFFu];
+          n[1] = gauss[(h >> 16) & 0xFFFFu];
+          n[2] = gauss[(h >> 32) & 0xFFFFu];
         }
         for (int c = 0; c < 3; ++c) {
           float e = in[3 * x + c] * v;
           if (s.sensor_noise) e += n[c] * std::sqrt(shot * shot * std::max(e, 0.f) + read * read);
           e = std::max(e, 0.f);
-          float d = s.filmic ? filmic_curve(e) : std::min(e, 1.f);
-          d = std::pow(d, inv_gamma);
-          // BGR output order.
-          o[3 * x + (2 - c)] = static_cast<unsigned char>(std::min(255.f, d * 255.f + 0.5f));
+          const float d = s.filmic ? filmic_curve(e) : std::min(e, 1.f);
+          o[3 * x + (2 - c)] = encode(d);  // BGR output order
         }
       }
     }

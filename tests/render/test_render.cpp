@@ -290,6 +290,8 @@ TEST(Generate, LidarRangesAgreeWithRenderedDepth) {
         ++inst_agree;
     }
   }
+  std::printf("projected %zu, away from edges %zu, depth within 1 cm %zu, masks agree %zu\n",
+              projected, tested, agree, inst_agree);
   ASSERT_GT(projected, 1000u);
   EXPECT_GT(tested, projected / 4) << "too few points away from depth edges to be a test";
   EXPECT_GE(static_cast<double>(agree), 0.99 * tested) << agree << " of " << tested;
