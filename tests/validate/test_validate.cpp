@@ -16,6 +16,7 @@
 #include "calibench/core/random.hpp"
 #include "calibench/methods/builtin.hpp"
 #include "calibench/methods/reference.hpp"
+#include "calibench/validate/generation.hpp"
 #include "calibench/validate/metrics.hpp"
 #include "calibench/validate/record.hpp"
 #include "calibench/validate/robustness.hpp"
@@ -730,6 +731,54 @@ TEST(Sweep, BadSpecsFailBeforeAnyWork) {
       "ranges: [10deg/0.5m]\ndatasets: [{label: d, domain: sim, path: \"mem://a/2\"}, "
       "{label: d, domain: real, path: \"mem://b/2\"}]\nmethods: [identity]\n",
       "used twice");
+}
+
+TEST(Sweep, GeneratedDatasetAndRegenerateRobustnessAxis) {
+  if (!generator_available()) GTEST_SKIP() << "this build has no render module";
+  methods::register_builtin_methods();
+  const fs::path dir = temp_dir("generate");
+  write_file_atomic(dir / "spec.yaml", R"(
+seed: 2
+trials_per_frame: 2
+ranges: [5deg/0.2m]
+datasets:
+  - {label: sim, domain: sim, path: seq, generate: {preset: fixture, frames: 2}}
+methods: [identity, perturbed-oracle]
+robustness: {parameter: ray_drop_rate, values: [0, 0.5], mode: regenerate}
+)");
+  SweepSpec spec = load_sweep_spec(dir / "spec.yaml");
+  SweepSettings settings;
+  settings.threads = 2;
+  const SweepResult r = run_sweep(spec, dir / "out", settings);
+  ASSERT_TRUE(r.complete);
+  EXPECT_EQ(r.n_expected, 2u * 2u * 2u * 2u);
+  // The base sequence and one sequence per value exist; the extrinsic is the same in all, and
+  // dropping half the rays halves the points.
+  const auto base = open_dataset(dir / "seq");
+  const auto v0 = open_dataset(robustness_cache_dir(dir / "seq", RobustnessParam::kRayDropRate, 0));
+  const auto v5 =
+      open_dataset(robustness_cache_dir(dir / "seq", RobustnessParam::kRayDropRate, 0.5));
+  const Frame f0 = v0->load(0), f5 = v5->load(0);
+  EXPECT_TRUE(base->load(0).T_cam_lidar.isApprox(f0.T_cam_lidar, 1e-12));
+  EXPECT_TRUE(f5.T_cam_lidar.isApprox(f0.T_cam_lidar, 1e-12));
+  ASSERT_GT(f0.cloud.size(), 100u);
+  EXPECT_NEAR(static_cast<double>(f5.cloud.size()) / static_cast<double>(f0.cloud.size()), 0.5,
+              0.1);
+  for (const auto& rec : read_records(dir / "out")) {
+    EXPECT_TRUE(rec.T_gt.isApprox(f0.T_cam_lidar, 1e-9)) << rec.key;
+    ASSERT_TRUE(rec.varied_param.has_value());
+  }
+  // A rerun regenerates nothing and runs nothing.
+  EXPECT_EQ(run_sweep(load_sweep_spec(dir / "spec.yaml"), dir / "out", settings).n_run, 0u);
+  // Parameters without a generator field are refused before any work.
+  write_file_atomic(dir / "bad.yaml", R"(
+ranges: [5deg/0.2m]
+datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: fixture, frames: 2}}]
+methods: [identity]
+robustness: {parameter: scene_density, values: [1, 2]}
+)");
+  EXPECT_THROW(load_sweep_spec(dir / "bad.yaml"), ConfigError);
+  EXPECT_FALSE(fs::exists(dir / "seq2"));
 }
 
 // --- real KITTI frames -----------------------------------------------------------------

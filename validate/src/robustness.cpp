@@ -73,8 +73,4 @@ Frame apply_load_time_param(const Frame& frame, RobustnessParam param, double va
   return out;
 }
 
-bool generator_axis_available() {
-  return false;
-}
-
 }  // namespace calibench::validate

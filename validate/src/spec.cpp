@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/validate/generation.hpp"
 
 namespace calibench::validate {
 
@@ -105,7 +106,7 @@ std::vector<DecalibRange> parse_ranges(const YAML::Node& node, const Where& w) {
 DatasetSpec parse_dataset(const YAML::Node& node, const Where& w, const fs::path& base,
                           const std::string& field) {
   require_map(node, w, field);
-  check_keys(node, w, field, {"label", "domain", "path", "frames"});
+  check_keys(node, w, field, {"label", "domain", "path", "frames", "generate"});
   DatasetSpec d;
   if (!node["path"]) throw ConfigError(w.at(node, field) + " needs a 'path'");
   d.path = resolve(base, scalar<std::string>(node["path"], w, field + ".path", "a path"));
@@ -118,6 +119,11 @@ DatasetSpec parse_dataset(const YAML::Node& node, const Where& w, const fs::path
   if (d.domain != "sim" && d.domain != "real")
     throw ConfigError(fmt::format("{} is '{}': expected sim or real",
                                   w.at(node["domain"], field + ".domain"), d.domain));
+  if (const YAML::Node g = node["generate"]) {
+    if (d.domain != "sim")
+      throw ConfigError(w.at(g, field + ".generate") + " belongs to a sim dataset only");
+    d.generate = resolve_generate_settings(yaml_to_json(g), w.at(g, field));
+  }
   if (const YAML::Node f = node["frames"]) {
     if (f.IsSequence()) {
       d.explicit_frames = true;
@@ -181,7 +187,7 @@ MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& 
 
 RobustnessSpec parse_robustness(const YAML::Node& node, const Where& w) {
   require_map(node, w, "robustness");
-  check_keys(node, w, "robustness", {"parameter", "values", "datasets"});
+  check_keys(node, w, "robustness", {"parameter", "values", "datasets", "mode"});
   RobustnessSpec r;
   if (!node["parameter"]) throw ConfigError(w.at(node, "robustness") + " needs a 'parameter'");
   try {
@@ -208,6 +214,24 @@ RobustnessSpec parse_robustness(const YAML::Node& node, const Where& w) {
       if (x >= 1)
         throw ConfigError(w.at(node["values"], "robustness.values") +
                           ": a ray-drop rate must be below 1");
+  r.regenerate = !is_load_time(r.parameter);
+  if (const YAML::Node m = node["mode"]) {
+    const std::string mode = scalar<std::string>(m, w, "robustness.mode", "load or regenerate");
+    if (mode != "load" && mode != "regenerate")
+      throw ConfigError(w.at(m, "robustness.mode") + " must be load or regenerate");
+    r.regenerate = mode == "regenerate";
+  }
+  if (!r.regenerate && !is_load_time(r.parameter))
+    throw ConfigError(
+        fmt::format("{}: '{}' cannot be applied to loaded frames; use mode: "
+                    "regenerate",
+                    w.at(node, "robustness.mode"), to_string(r.parameter)));
+  if (r.regenerate && !has_generator_field(r.parameter))
+    throw ConfigError(fmt::format(
+        "{}: '{}' has no field in the generator's settings (GenerateSettings), so it cannot be "
+        "regenerated{}",
+        w.at(node, "robustness.parameter"), to_string(r.parameter),
+        is_load_time(r.parameter) ? "; use mode: load" : ""));
   if (const YAML::Node d = node["datasets"]) {
     if (!d.IsSequence()) throw ConfigError(w.at(d, "robustness.datasets") + " must be a list");
     for (const auto& l : d)
@@ -433,7 +457,8 @@ json spec_to_json(const SweepSpec& spec) {
     datasets.push_back({{"label", d.label},
                         {"domain", d.domain},
                         {"path", d.path.string()},
-                        {"frames", d.frames}});
+                        {"frames", d.frames},
+                        {"generate", d.generate}});
   j["datasets"] = datasets;
   json methods = json::array();
   for (const auto& m : spec.methods)
@@ -445,7 +470,8 @@ json spec_to_json(const SweepSpec& spec) {
   if (spec.robustness) {
     j["robustness"] = {{"parameter", to_string(spec.robustness->parameter)},
                        {"values", spec.robustness->values},
-                       {"datasets", spec.robustness->datasets}};
+                       {"datasets", spec.robustness->datasets},
+                       {"mode", spec.robustness->regenerate ? "regenerate" : "load"}};
   } else {
     j["robustness"] = nullptr;
   }

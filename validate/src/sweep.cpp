@@ -15,6 +15,7 @@
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/version.hpp"
 #include "calibench/methods/method.hpp"
+#include "calibench/validate/generation.hpp"
 #include "calibench/validate/metrics.hpp"
 #include "calibench/validate/robustness.hpp"
 
@@ -51,7 +52,7 @@ struct Trial {
 bool varies(const SweepSpec& spec, const DatasetSpec& d) {
   if (!spec.robustness) return false;
   const auto& labels = spec.robustness->datasets;
-  if (labels.empty()) return is_load_time(spec.robustness->parameter) || d.domain == "sim";
+  if (labels.empty()) return spec.robustness->regenerate ? !d.generate.is_null() : true;
   return std::find(labels.begin(), labels.end(), d.label) != labels.end();
 }
 
@@ -112,8 +113,12 @@ DatasetOpener default_opener(const DatasetOpener& opener) {
   return [](const fs::path& p) { return open_dataset(p); };
 }
 
-void check_dataset_frames(DatasetSpec& d, const Dataset& ds) {
-  const std::size_t n = ds.size();
+// Whether a dataset is generated before the sweep (it has settings and no finished sequence).
+bool to_generate(const DatasetSpec& d) {
+  return !d.generate.is_null() && !fs::exists(d.path / "manifest.json");
+}
+
+void check_dataset_frames(DatasetSpec& d, std::size_t n) {
   if (d.explicit_frames) {
     for (std::size_t i : d.frames)
       if (i >= n)
@@ -192,6 +197,10 @@ std::uint64_t trial_method_seed(std::uint64_t spec_seed, const std::string& key)
 void check_sweep_spec(SweepSpec& spec, const DatasetOpener& opener_in) {
   const DatasetOpener opener = default_opener(opener_in);
   for (auto& d : spec.datasets) {
+    if (to_generate(d)) {
+      check_dataset_frames(d, generated_frame_count(d.generate));
+      continue;
+    }
     std::unique_ptr<Dataset> ds;
     try {
       ds = opener(d.path);
@@ -201,7 +210,7 @@ void check_sweep_spec(SweepSpec& spec, const DatasetOpener& opener_in) {
       throw DataError(d.path.string(), fmt::format("dataset '{}': {}", d.label, e.what()));
     }
     if (!ds) throw DataError(d.path.string(), fmt::format("dataset '{}' did not open", d.label));
-    check_dataset_frames(d, *ds);
+    check_dataset_frames(d, ds->size());
   }
   const auto& registry = methods::MethodRegistry::instance();
   for (const auto& m : spec.methods) {
@@ -217,12 +226,17 @@ void check_sweep_spec(SweepSpec& spec, const DatasetOpener& opener_in) {
                                     m.label, e.what()));
     }
   }
-  if (spec.robustness && !is_load_time(spec.robustness->parameter)) {
-    if (!generator_axis_available())
+  if (spec.robustness && spec.robustness->regenerate) {
+    if (!generator_available())
       throw ConfigError(fmt::format(
-          "{}: robustness parameter '{}' regenerates synthetic data, which needs the render "
-          "module's generate_sequence; this build has none",
-          spec.source.string(), to_string(spec.robustness->parameter)));
+          "{}: robustness mode 'regenerate' needs the render module's generate_sequence; this "
+          "build has none",
+          spec.source.string()));
+    for (const auto& d : spec.datasets)
+      if (varies(spec, d) && d.generate.is_null())
+        throw ConfigError(fmt::format(
+            "{}: dataset '{}' is on a regenerate robustness axis but has no 'generate' block",
+            spec.source.string(), d.label));
   }
   if (spec.robustness) {
     bool any = false;
@@ -241,7 +255,33 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
                       const ProgressCallback& progress, const DatasetOpener& opener_in) {
   const DatasetOpener opener = default_opener(opener_in);
   check_sweep_spec(spec, opener);
+  // Synthetic data first: missing sequences, then one per value of a regenerate axis.
+  const int gen_threads = settings.threads;
+  for (const auto& d : spec.datasets) {
+    if (d.generate.is_null()) continue;
+    ensure_generated(d.generate, d.path, gen_threads, progress);
+    if (spec.robustness && spec.robustness->regenerate && varies(spec, d))
+      for (double v : spec.robustness->values)
+        ensure_generated(with_generator_param(d.generate, spec.robustness->parameter, v),
+                         robustness_cache_dir(d.path, spec.robustness->parameter, v), gen_threads,
+                         progress);
+  }
   const std::vector<std::unique_ptr<Dataset>> datasets = open_datasets(spec, opener);
+  // Regenerated variants: variant_datasets[d][v], empty for datasets not on the axis.
+  std::vector<std::vector<std::unique_ptr<Dataset>>> variant_datasets(spec.datasets.size());
+  if (spec.robustness && spec.robustness->regenerate)
+    for (std::size_t d = 0; d < spec.datasets.size(); ++d) {
+      if (!varies(spec, spec.datasets[d])) continue;
+      for (double v : spec.robustness->values) {
+        auto ds =
+            opener(robustness_cache_dir(spec.datasets[d].path, spec.robustness->parameter, v));
+        ds->label = spec.datasets[d].label;
+        if (ds->size() != datasets[d]->size())
+          throw DataError(ds->root().string(), fmt::format("has {} frames, the base sequence {}",
+                                                           ds->size(), datasets[d]->size()));
+        variant_datasets[d].push_back(std::move(ds));
+      }
+    }
   const json spec_json = spec_to_json(spec);
 
   std::vector<Trial> trials;
@@ -347,9 +387,13 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
     if (load) {
       try {
         const DatasetSpec& ds = spec.datasets[t.dataset];
-        Frame frame = datasets[t.dataset]->load(ds.frames[t.frame]);
+        const bool regenerated = t.variant >= 0 && spec.robustness->regenerate;
+        const Dataset& source =
+            regenerated ? *variant_datasets[t.dataset][static_cast<std::size_t>(t.variant)]
+                        : *datasets[t.dataset];
+        Frame frame = source.load(ds.frames[t.frame]);
         frame.dataset = ds.label;
-        if (t.variant >= 0)
+        if (t.variant >= 0 && !regenerated)
           frame = apply_load_time_param(
               frame, spec.robustness->parameter, *varied_value(spec, t.variant),
               mix_seed(spec.seed, 0xF4A3E, fnv1a(ds.label + "|" + frame.id)));

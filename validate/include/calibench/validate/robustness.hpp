@@ -10,9 +10,9 @@
 //   range_noise_sigma  Gaussian noise along each LiDAR ray, metres (a point at p moves to
 //                      p * (r + n) / r, r = |p|)
 //   ray_drop_rate      each return is dropped independently with this probability
-// Generator parameters (time_offset_s with ego motion, scene_density) need the synthetic
-// sequence regenerated through the render module's generate_sequence; see
-// generator_axis_available().
+// Generator parameters need the synthetic sequence regenerated through the render module's
+// generate_sequence (generation.hpp): range_noise_sigma, ray_drop_rate and image_noise_sigma
+// map to GenerateSettings fields; time_offset_s and scene_density have none yet.
 #include <cstdint>
 
 #include "calibench/core/frame.hpp"
@@ -24,8 +24,5 @@ namespace calibench::validate {
 /// Throws ConfigError for a generator parameter.
 Frame apply_load_time_param(const Frame& frame, RobustnessParam param, double value,
                             std::uint64_t seed);
-
-/// Whether this build can regenerate synthetic data for generator parameters.
-bool generator_axis_available();
 
 }  // namespace calibench::validate

@@ -13,7 +13,10 @@
 //     - {name: perturbed-oracle, label: oracle, settings: {rotation_deg: {...}}}
 //     - {name: lccnet, weights: ladder.json, settings: {...}}
 //   success_thresholds: [1deg/2.5cm, 2deg/5cm]
-//   robustness: {parameter: range_noise_sigma, values: [0, 0.02], datasets: [sim]}
+//   robustness: {parameter: range_noise_sigma, values: [0, 0.02], datasets: [sim],
+//                mode: load}                      # or regenerate (generator settings)
+// A dataset may carry `generate: {preset: fixture, frames: 3, ...}` (render's GenerateSettings
+// as JSON fields): it is generated into its path before the sweep when missing.
 //
 // Relative paths are relative to the spec file's folder. Unknown keys anywhere are errors.
 #include <cstdint>
@@ -40,6 +43,10 @@ struct DatasetSpec {
   /// Frame selection as written, when it is a range (count 0 = to the end).
   std::size_t first = 0, count = 0, step = 1;
   bool explicit_frames = false;
+  /// Generator settings (`generate:` block, resolved by resolve_generate_settings); null when
+  /// the dataset is read as it is. A dataset with settings is generated into `path` when it
+  /// is missing or incomplete.
+  nlohmann::json generate;
 };
 
 struct MethodSpec {
@@ -79,6 +86,10 @@ struct RobustnessSpec {
   /// Labels of the datasets varied; empty = every dataset (load-time) or every sim dataset
   /// with a `generate` block (generator parameters).
   std::vector<std::string> datasets;
+  /// true: regenerate each value's sequence through GenerateSettings (datasets with a
+  /// `generate` block); false: apply the value to each loaded frame. `mode: regenerate|load`;
+  /// the default is load for load-time parameters.
+  bool regenerate = false;
 };
 
 struct SweepSpec {

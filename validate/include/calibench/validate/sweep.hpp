@@ -39,7 +39,6 @@ struct SweepSettings {
   /// the process had been killed. The folder stays resumable.
   std::size_t abort_after_trials = 0;
   const std::atomic<bool>* cancel = nullptr;  ///< optional; true stops the sweep cleanly
-  std::size_t frame_cache = 0;                ///< frames kept in memory; 0 = 2 per thread
 };
 
 struct SweepResult {

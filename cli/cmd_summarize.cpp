@@ -1,0 +1,136 @@
+// calibench summarize DIR: recompute summary.json from the records and print the paper-style
+// table (method x range; mean and median errors and success rates, sim and real side by side).
+#include <cmath>
+#include <map>
+#include <memory>
+#include <set>
+#include <tuple>
+
+#include <fmt/format.h>
+
+#include "calibench/validate/summary.hpp"
+#include "command.hpp"
+
+namespace calibench::cli {
+namespace {
+
+struct SummarizeOptions {
+  std::string dir;
+  bool no_write = false;
+};
+
+std::string num(double v, int precision) {
+  return std::isfinite(v) ? fmt::format("{:.{}f}", v, precision) : "-";
+}
+
+// One table cell: the successful trials of every dataset of one domain (sim or real) for
+// one (varied value, protocol, method, range), pooled from the records.
+struct Cell {
+  std::vector<double> rot, trans;
+  std::size_t n = 0, n_failed = 0;
+};
+
+int run_summarize(const SummarizeOptions& o) {
+  const validate::Summary summary = validate::summarize_folder(o.dir);
+  if (!o.no_write) validate::write_summary(o.dir, summary);
+  const auto records = validate::read_records(o.dir);
+  // Row key: (varied, protocol, method, range); columns: sim, real.
+  using RowKey = std::tuple<std::string, std::string, std::string, double, std::string>;
+  std::map<RowKey, std::map<std::string, Cell>> rows;
+  std::vector<std::string> thresholds;
+  for (const auto& [label, rate] :
+       summary.groups.empty() ? decltype(summary.groups[0].success){} : summary.groups[0].success)
+    thresholds.push_back(label);
+  for (const auto& r : records) {
+    const RowKey key{validate::varied_label(r.varied_param, r.varied_value), r.protocol, r.method,
+                     -r.range_rot_deg, r.range};
+    Cell& c = rows[key][r.domain];
+    ++c.n;
+    if (!r.ok) {
+      ++c.n_failed;
+      continue;
+    }
+    c.rot.push_back(r.rot_err_deg);
+    c.trans.push_back(r.trans_err_cm);
+  }
+  // Success rates come from the summary's groups (pooled by their trial counts).
+  std::map<std::tuple<std::string, std::string, std::string, std::string, std::string>,
+           std::pair<double, std::size_t>>
+      success;
+  for (const auto& g : summary.groups)
+    for (const auto& [label, rate] : g.success) {
+      auto& s = success[{validate::varied_label(g.varied_param, g.varied_value), g.protocol,
+                         g.method, g.range, g.domain + "|" + label}];
+      s.first += rate * static_cast<double>(g.n);
+      s.second += g.n;
+    }
+
+  fmt::print(
+      "rotation in degrees, translation in cm; success among all trials (failures "
+      "count as unsuccessful)\n\n");
+  fmt::print("{:<10} {:<18} {:<12} | {:^{}} | {:^{}}\n", "protocol", "method", "range", "sim",
+             28 + 8 * thresholds.size(), "real", 28 + 8 * thresholds.size());
+  std::string head = fmt::format("{:>6} {:>13} {:>13}", "n", "rot mean/med", "tr mean/med");
+  for (const auto& t : thresholds) head += fmt::format(" {:>7}", t.substr(0, 7));
+  fmt::print("{:<10} {:<18} {:<12} | {} | {}\n", "", "", "", head, head);
+  std::string last_varied = "\x01";
+  for (const auto& [key, cells] : rows) {
+    const auto& [varied, protocol, method, neg_deg, range] = key;
+    if (varied != last_varied) {
+      if (varied != "-") fmt::print("-- {}\n", varied);
+      last_varied = varied;
+    }
+    std::string line = fmt::format("{:<10} {:<18} {:<12}", protocol, method, range);
+    for (const char* domain : {"sim", "real"}) {
+      const auto it = cells.find(domain);
+      if (it == cells.end()) {
+        line += fmt::format(" | {:>6} {:>13} {:>13}", "-", "", "");
+        for (std::size_t i = 0; i < thresholds.size(); ++i) line += fmt::format(" {:>7}", "");
+        continue;
+      }
+      const Cell& c = it->second;
+      line +=
+          fmt::format(" | {:>6} {:>13} {:>13}", c.n,
+                      num(validate::mean(c.rot), 2) + "/" + num(validate::median(c.rot), 2),
+                      num(validate::mean(c.trans), 1) + "/" + num(validate::median(c.trans), 1));
+      for (const auto& t : thresholds) {
+        const auto s =
+            success.find({varied, protocol, method, range, std::string(domain) + "|" + t});
+        const double rate = s == success.end() || s->second.second == 0
+                                ? NAN
+                                : s->second.first / static_cast<double>(s->second.second);
+        line += fmt::format(" {:>6}%", num(100.0 * rate, 1));
+      }
+    }
+    fmt::print("{}\n", line);
+  }
+  if (!summary.gaps.empty()) {
+    fmt::print("\nsim-vs-real gap (real - sim), pooled over datasets of each domain\n");
+    fmt::print("{:<10} {:<18} {:<12} {:<9} {:>9} {:>9} {:>19} {:>7} {:>9} {:>9}\n", "protocol",
+               "method", "range", "metric", "med sim", "med real", "diff [95% CI]", "ratio", "KS p",
+               "MWU p");
+    for (const auto& g : summary.gaps)
+      fmt::print("{:<10} {:<18} {:<12} {:<9} {:>9} {:>9} {:>19} {:>7} {:>9.2g} {:>9.2g}\n",
+                 g.protocol, g.method, g.range, g.metric, num(g.median_sim, 3),
+                 num(g.median_real, 3),
+                 fmt::format("{} [{}, {}]", num(g.median_diff, 2), num(g.median_diff_ci.first, 2),
+                             num(g.median_diff_ci.second, 2)),
+                 num(g.ratio_of_means, 2), g.ks_p, g.mannwhitney_p);
+  }
+  return 0;
+}
+
+CALIBENCH_COMMAND("summarize",
+                  "Summarise a sweep results folder: writes summary.json and prints the table "
+                  "(method x range, sim and real side by side)",
+                  [](CLI::App& sub) -> std::function<int()> {
+                    auto o = std::make_shared<SummarizeOptions>();
+                    sub.add_option("dir", o->dir, "Sweep results folder")
+                        ->required()
+                        ->check(CLI::ExistingDirectory);
+                    sub.add_flag("--no-write", o->no_write, "Print only; leave summary.json");
+                    return [o] { return run_summarize(*o); };
+                  });
+
+}  // namespace
+}  // namespace calibench::cli
