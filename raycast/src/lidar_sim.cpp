@@ -2,9 +2,10 @@
 // firings of one laser with Embree's COHERENT flag: on a 2-core machine that layout beat
 // 16 lasers at one azimuth by 1.6x and rtcIntersect1 by about 3x (see raycast/README.md).
 //
-// Determinism: every ray draws its random numbers from Rng(mix_seed(seed, laser, firing)) and
-// writes to its own slot; points are then gathered in (laser, firing) order. The output is
-// therefore byte-identical for any thread count and any packet schedule.
+// Determinism: the packets are fixed (laser l, firings 16b .. 16b + 15); each draws its random
+// numbers from Rng(mix_seed(seed, l, 16b)) lane by lane and writes to its rays' own slots;
+// points are then gathered in (laser, firing) order. The output is therefore byte-identical
+// for any thread count and any schedule. (Seeding one Rng per ray cost more than the noise.)
 #include <omp.h>
 
 #include <algorithm>
@@ -23,7 +24,6 @@ namespace calibench::raycast {
 namespace {
 
 constexpr std::size_t kPacket = 16;
-constexpr int kKnots = 257;  // sensor poses per sweep, interpolated linearly in between
 
 enum Status : std::uint8_t { kPoint, kMiss, kGrazing, kRandom, kLowIntensity };
 
@@ -122,29 +122,38 @@ LidarSimulator::LidarSimulator(const World& world, const LidarModel& model,
 }
 
 SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) const {
+  SweepResult result;
+  simulate_into(start_time_s, seed, result);
+  return result;
+}
+
+void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
+                                   SweepResult& result) const {
   const Tables& tb = *tables_;
   const LidarSimSettings& s = settings_;
-  SweepResult result;
+  result.rays = result.hits = result.dropped_random = result.dropped_low_intensity = 0;
+  result.dropped_grazing = result.beyond_range = 0;
   result.start_time_s = start_time_s;
   result.reference_time_s = start_time_s + tb.reference_offset_s;
   result.T_world_lidar_reference = trajectory_.pose_at(result.reference_time_s) * T_vehicle_lidar_;
 
-  // Sensor poses at the knots, as float rotation + translation.
+  // Sensor poses at the start of each packet of firings (times of laser 0) and at the end of
+  // the sweep; each ray's pose is linear in time between its packet's two knots.
   struct Knot {
     Eigen::Matrix3f R;
     Eigen::Vector3f t;
   };
-  std::vector<Knot> knots(kKnots);
-  for (int k = 0; k < kKnots; ++k) {
-    const SE3 T =
-        s.motion_distortion
-            ? trajectory_.pose_at(start_time_s + tb.period_s * k / (kKnots - 1)) * T_vehicle_lidar_
-            : result.T_world_lidar_reference;
-    knots[static_cast<std::size_t>(k)] = {T.linear().cast<float>(), T.translation().cast<float>()};
+  std::vector<Knot> knots(tb.blocks + 1);
+  std::vector<float> knot_times(tb.blocks + 1);
+  for (std::size_t k = 0; k <= tb.blocks; ++k) {
+    knot_times[k] = k < tb.blocks ? tb.time[k * kPacket] : static_cast<float>(tb.period_s);
+    const SE3 T = s.motion_distortion
+                      ? trajectory_.pose_at(start_time_s + knot_times[k]) * T_vehicle_lidar_
+                      : result.T_world_lidar_reference;
+    knots[k] = {T.linear().cast<float>(), T.translation().cast<float>()};
   }
   const Eigen::Matrix3f R_ref_T = result.T_world_lidar_reference.linear().transpose().cast<float>();
   const Eigen::Vector3f t_ref = result.T_world_lidar_reference.translation().cast<float>();
-  const float knot_scale = static_cast<float>((kKnots - 1) / tb.period_s);
 
   const std::size_t rays = tb.lasers * tb.firings;
   const std::size_t packets = tb.lasers * tb.blocks;
@@ -160,6 +169,7 @@ SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) co
 
   const RTCScene rtc = world_.rtc_scene();
   const float cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
+  const float inv_resolution = 1.0f / tb.resolution;
   const float sigma = static_cast<float>(s.range_noise_sigma_m);
   const float alpha = static_cast<float>(s.intensity_attenuation_per_m);
   const float k_exp = static_cast<float>(s.intensity_cos_exponent);
@@ -178,28 +188,51 @@ SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) co
     alignas(64) RTCRayHit16 rh;
     alignas(64) int valid[kPacket];
     alignas(64) float org[3][kPacket], dir[3][kPacket];
+    // The packet's rays in the sensor frame (the last ray repeated into unused lanes).
+    alignas(64) float lx[kPacket], ly[kPacket], lz[kPacket], lt[kPacket];
+    alignas(64) float lox[kPacket], loy[kPacket], loz[kPacket];
     for (std::size_t k = 0; k < kPacket; ++k) {
-      const std::size_t i = base + (k < n ? k : 0);
+      const std::size_t i = base + std::min(k, n - 1);
       valid[k] = k < n ? -1 : 0;
-      float u = tb.time[i] * knot_scale;
-      const int j = std::min(static_cast<int>(u), kKnots - 2);
-      u -= static_cast<float>(j);
-      const Knot& a = knots[static_cast<std::size_t>(j)];
-      const Knot& b = knots[static_cast<std::size_t>(j + 1)];
-      const Eigen::Matrix3f R = (1.0f - u) * a.R + u * b.R;
-      const Eigen::Vector3f p = (1.0f - u) * a.t + u * b.t;
-      const Eigen::Vector3f o = R * Eigen::Vector3f(tb.ox[i], tb.oy[i], tb.oz[i]) + p;
-      const Eigen::Vector3f d = R * Eigen::Vector3f(tb.dx[i], tb.dy[i], tb.dz[i]);
-      for (int c = 0; c < 3; ++c) {
-        org[c][k] = o[c];
-        dir[c][k] = d[c];
-      }
-      rh.ray.org_x[k] = o.x();
-      rh.ray.org_y[k] = o.y();
-      rh.ray.org_z[k] = o.z();
-      rh.ray.dir_x[k] = d.x();
-      rh.ray.dir_y[k] = d.y();
-      rh.ray.dir_z[k] = d.z();
+      lx[k] = tb.dx[i];
+      ly[k] = tb.dy[i];
+      lz[k] = tb.dz[i];
+      lt[k] = tb.time[i];
+      lox[k] = tb.ox[i];
+      loy[k] = tb.oy[i];
+      loz[k] = tb.oz[i];
+    }
+    // Sensor pose per ray, linear between the knots at this packet's start and the next one.
+    const std::size_t block = packet % tb.blocks;
+    const Knot& a = knots[block];
+    const Knot& b = knots[block + 1];
+    const float t0 = knot_times[block];
+    const float inv_dt = 1.0f / std::max(knot_times[block + 1] - t0, 1e-9f);
+    float Ra[9], dR[9];
+    for (int c = 0; c < 9; ++c) {
+      Ra[c] = a.R(c / 3, c % 3);
+      dR[c] = b.R(c / 3, c % 3) - Ra[c];
+    }
+    const float pa[3] = {a.t.x(), a.t.y(), a.t.z()};
+    const float dp[3] = {b.t.x() - pa[0], b.t.y() - pa[1], b.t.z() - pa[2]};
+    for (std::size_t k = 0; k < kPacket; ++k) {  // vectorised by the compiler
+      const float w = (lt[k] - t0) * inv_dt;
+      float R[9];
+      for (int c = 0; c < 9; ++c) R[c] = Ra[c] + w * dR[c];
+      dir[0][k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
+      dir[1][k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
+      dir[2][k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
+      org[0][k] = pa[0] + w * dp[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
+      org[1][k] = pa[1] + w * dp[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
+      org[2][k] = pa[2] + w * dp[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
+    }
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      rh.ray.org_x[k] = org[0][k];
+      rh.ray.org_y[k] = org[1][k];
+      rh.ray.org_z[k] = org[2][k];
+      rh.ray.dir_x[k] = dir[0][k];
+      rh.ray.dir_y[k] = dir[1][k];
+      rh.ray.dir_z[k] = dir[2][k];
       rh.ray.tnear[k] = tb.min_range;
       rh.ray.tfar[k] = tfar;
       rh.ray.time[k] = 0.0f;
@@ -258,7 +291,48 @@ SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) co
       }
     }
 
+    // Incidence and intensity for all 16 lanes at once (branch-free, so it vectorises).
+    alignas(64) float refl[kPacket], retro[kPacket], cos_t[kPacket], inten[kPacket];
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const bool hit = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      const SurfaceInfo& surface = tb.surfaces[hit ? rh.hit.geomID[k] : 0];
+      refl[k] = surface.reflectivity;
+      retro[k] = surface.retro ? 1.0f : 0.0f;
+    }
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
+      const float ng2 = ngx * ngx + ngy * ngy + ngz * ngz;
+      const float dot = ngx * dir[0][k] + ngy * dir[1][k] + ngz * dir[2][k];
+      const float c = std::abs(dot) / std::sqrt(ng2 > 0.0f ? ng2 : 1.0f);
+      cos_t[k] = ng2 > 0.0f ? c : 1.0f;
+      // exp(-alpha r) for alpha r <= ~0.5 by a degree-5 Taylor polynomial (error < 3e-5,
+      // far below the 1/255 intensity step), since libm's expf does not vectorise.
+      const float x = std::min(alpha * rh.ray.tfar[k], 0.5f);
+      const float attenuation =
+          1.0f - x * (1.0f - x * (0.5f - x * (1.0f / 6 - x * (1.0f / 24 - x * (1.0f / 120)))));
+      inten[k] = attenuation;
+    }
+    if (s.intensity_model == IntensityModel::kPhysical) {
+      const bool lambert = k_exp == 1.0f;
+      for (std::size_t k = 0; k < kPacket; ++k) {
+        const float shading = lambert ? cos_t[k] : std::pow(cos_t[k], k_exp);
+        const float diffuse = refl[k] * shading;
+        const float retro_return = retro_gain + (1.0f - retro_gain) * refl[k];
+        inten[k] *= retro[k] > 0.0f ? retro_return : diffuse;
+      }
+    }
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      float v = std::clamp(inten[k], 0.0f, 1.0f);
+      // Round half up by truncation (v >= 0): std::nearbyint and std::floor are library calls
+      // without SSE4.1 and cost more than the rest of the sensor model.
+      if (s.intensity_quantisation)
+        v = static_cast<float>(static_cast<int>(v * 255.0f + 0.5f)) * (1.0f / 255.0f);
+      inten[k] = v;
+    }
+
     PacketCounts pc{};
+    // One random stream per packet (laser, first firing); lanes draw in order.
+    Rng rng(mix_seed(seed, laser, f0));
     for (std::size_t k = 0; k < n; ++k) {
       const std::size_t i = base + k;
       Slot& out = slot_data[i];
@@ -269,29 +343,13 @@ SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) co
       }
       const float r_true = rh.ray.tfar[k];
       const SurfaceInfo& surface = tb.surfaces[rh.hit.geomID[k]];
-      const float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
-      const float ng = std::sqrt(ngx * ngx + ngy * ngy + ngz * ngz);
-      const float cos_theta =
-          ng > 0.0f ? std::abs(ngx * dir[0][k] + ngy * dir[1][k] + ngz * dir[2][k]) / ng : 1.0f;
-      if (s.drop_grazing && cos_theta < cos_grazing) {
+      if (s.drop_grazing && cos_t[k] < cos_grazing) {
         out.status = kGrazing;
         ++pc.status[kGrazing];
         continue;
       }
-      float intensity;
-      const float attenuation = std::exp(-alpha * r_true);
-      if (s.intensity_model == IntensityModel::kRangeOnly) {
-        intensity = attenuation;
-      } else if (surface.retro) {
-        intensity = (retro_gain + (1.0f - retro_gain) * surface.reflectivity) * attenuation;
-      } else {
-        const float shading = k_exp == 1.0f ? cos_theta : std::pow(cos_theta, k_exp);
-        intensity = surface.reflectivity * shading * attenuation;
-      }
-      intensity = std::clamp(intensity, 0.0f, 1.0f);
-      if (s.intensity_quantisation) intensity = std::nearbyint(intensity * 255.0f) / 255.0f;
+      const float intensity = inten[k];
 
-      Rng rng(mix_seed(seed, laser, f0 + k));
       // Draw order is fixed: noise, random drop, low-intensity drop.
       const float noise = s.range_noise ? sigma * static_cast<float>(gauss(rng)) : 0.0f;
       if (s.drop_random_probability > 0.0 && rng.uniform() < s.drop_random_probability) {
@@ -308,7 +366,9 @@ SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) co
         }
       }
       float range = r_true + noise;
-      if (s.range_quantisation) range = std::nearbyint(range / tb.resolution) * tb.resolution;
+      if (s.range_quantisation && range > 0.0f)
+        range = static_cast<float>(static_cast<std::int32_t>(range * inv_resolution + 0.5f)) *
+                tb.resolution;
       if (s.deskew) {
         const Eigen::Vector3f pw(org[0][k] + dir[0][k] * range, org[1][k] + dir[1][k] * range,
                                  org[2][k] + dir[2][k] * range);
@@ -353,12 +413,10 @@ SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) co
       total = offset_data[packets];
       cloud.points.resize(total);
       result.laser.resize(total);
-      if (s.timestamps) cloud.time.resize(total);
-      if (s.ground_truth) {
-        cloud.label.resize(total);
-        cloud.instance.resize(total);
-        cloud.range_true.resize(total);
-      }
+      cloud.time.resize(s.timestamps ? total : 0);
+      cloud.label.resize(s.ground_truth ? total : 0);
+      cloud.instance.resize(s.ground_truth ? total : 0);
+      cloud.range_true.resize(s.ground_truth ? total : 0);
     }
 #pragma omp for schedule(static)
     for (std::size_t p = 0; p < packets; ++p) {
@@ -383,7 +441,6 @@ SweepResult LidarSimulator::simulate(double start_time_s, std::uint64_t seed) co
   }
   result.rays = rays;
   result.hits = rays - result.beyond_range;
-  return result;
 }
 
 }  // namespace calibench::raycast

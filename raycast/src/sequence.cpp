@@ -96,11 +96,11 @@ LidarSequenceResult generate_lidar_sequence(const scenes::Scene& scene,
   std::vector<SE3> poses;
   SE3 T_world_cam0_first = SE3::Identity();
   const SE3 T_lidar_cam = scene.rig.T_cam_lidar.inverse();
+  SweepResult sweep;  // reused: fresh buffers per sweep cost page faults
   for (std::size_t k = 0; k < settings.frames; ++k) {
     const auto t0 = std::chrono::steady_clock::now();
-    const SweepResult sweep =
-        simulator.simulate(start + static_cast<double>(k) * settings.frame_interval_s,
-                           mix_seed(seed, kStreamSweep, k));
+    simulator.simulate_into(start + static_cast<double>(k) * settings.frame_interval_s,
+                            mix_seed(seed, kStreamSweep, k), sweep);
     result.simulate_seconds += seconds_since(t0);
     writer.write_frame(k, cv::Mat(), sweep.cloud);
     if (settings.birds_eye)
@@ -152,9 +152,14 @@ cv::Mat render_birds_eye(const PointCloud& cloud, const BirdsEyeSettings& settin
     const int row = static_cast<int>(std::floor((settings.extent_m - p.x) * scale));
     if (col < 0 || row < 0 || col >= n || row >= n) continue;
     const double v = std::clamp(p.intensity / settings.max_intensity, 0.0, 1.0);
-    auto& g = gray.at<unsigned char>(row, col);
-    g = std::max<unsigned char>(g, static_cast<unsigned char>(40 + 215 * v));
-    mask.at<unsigned char>(row, col) = 255;
+    const auto level = static_cast<unsigned char>(40 + 215 * v);
+    for (int dr = 0; dr < settings.point_px; ++dr)
+      for (int dc = 0; dc < settings.point_px; ++dc) {
+        if (row + dr >= n || col + dc >= n) continue;
+        auto& g = gray.at<unsigned char>(row + dr, col + dc);
+        g = std::max(g, level);
+        mask.at<unsigned char>(row + dr, col + dc) = 255;
+      }
   }
   cv::Mat colour;
   cv::applyColorMap(gray, colour, cv::COLORMAP_TURBO);

@@ -201,7 +201,7 @@ class StreetBuilder {
   void make_materials() {
     Rng rng(mix_seed(seed_, kTextures));
     asphalt_ =
-        material("street/asphalt", {0.07f, 0.07f, 0.075f}, 0.08f, false,
+        material("street/asphalt", {0.07f, 0.07f, 0.075f}, 0.2f, false,
                  texture("street/asphalt", noise_texture(rng, {0.09f, 0.09f, 0.095f}, 0.03f)));
     paint_ = material("street/lane-paint", {0.85f, 0.85f, 0.82f}, 0.55f, true, -1, 0.6f);
     kerb_ = material("street/kerb", {0.5f, 0.5f, 0.48f}, 0.3f, false,

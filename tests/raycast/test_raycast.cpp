@@ -350,7 +350,7 @@ TEST(LidarSim, DropStatisticsMatchTheirSettings) {
         << sweep.cloud.size() << " kept of " << n << ", expected " << keep * n;
     for (const auto& p : sweep.cloud.points) ASSERT_NEAR(p.intensity, I, 1e-4);
   }
-  {  // Grazing: on a ground plane, lasers within 5 deg of the horizon hit at over 85 deg.
+  {  // Grazing: on a ground plane, lasers within 90 deg - max_incidence of the horizon drop.
     const Scene scene5 = single_object_scene(scenes::make_plane(400.0f, 400.0f));
     const World ground(scene5);
     LidarSimSettings s = exact_settings();
@@ -361,9 +361,10 @@ TEST(LidarSim, DropStatisticsMatchTheirSettings) {
     for (auto l : sweep.laser) ++per_laser[l];
     for (std::size_t l = 0; l < 64; ++l) {
       const double el = -model->elevation_rad(l) / kDeg;
-      if (el < 4.9) {
+      const double limit = 90.0 - s.max_incidence_rad / kDeg;  // 2 deg by default
+      if (el < limit - 0.05) {
         EXPECT_EQ(per_laser[l], 0u) << l;
-      } else if (el > 5.1 && 1.73 / std::tan(el * kDeg) < 120.0) {
+      } else if (el > limit + 0.05 && 1.73 / std::tan(el * kDeg) < 120.0) {
         EXPECT_EQ(per_laser[l], model->firings_per_sweep()) << l;
       }
     }

@@ -131,7 +131,7 @@ struct LidarSimSettings {
   double drop_low_intensity_limit = 0.05;  ///< l: points at or above it are always kept
   double drop_low_intensity_zero = 0.5;    ///< z: below l, keep with probability (z/l) I + 1 - z
   bool drop_grazing = true;
-  double max_incidence_rad = 1.4835;  ///< 85 deg: drop hits at a steeper incidence
+  double max_incidence_rad = 1.5359;  ///< 88 deg: drop hits at a steeper incidence
   bool drop_beyond_max_range = true;  ///< hits beyond the model's max range return nothing
 
   // Beam divergence: sub-rays across the footprint; the nearest hit wins (first return).
@@ -170,12 +170,16 @@ class LidarSimulator {
   LidarSimulator(const World& world, const LidarModel& model, const scenes::Trajectory& trajectory,
                  const SE3& T_vehicle_lidar, LidarSimSettings settings = {});
 
-  /// The sweep whose first firing is at `start_time_s`. Randomness comes from
-  /// mix_seed(seed, laser, firing) per ray, so the result is byte-identical for any thread
+  /// The sweep whose first firing is at `start_time_s`. Rays are traced in packets of 16
+  /// consecutive firings of one laser; packet (laser l, firings 16b..16b+15) draws its random
+  /// numbers from Rng(mix_seed(seed, l, 16b)), so the result is byte-identical for any thread
   /// count. Without motion distortion every ray is traced from the reference pose. Points are
   /// in the sensor frame of their firing time (a raw, distorted scan) unless deskew is set,
   /// in which case they are in the sensor frame at the reference time.
   SweepResult simulate(double start_time_s, std::uint64_t seed) const;
+  /// The same into `out`, reusing its buffers: for many sweeps in a row this saves the page
+  /// faults of fresh allocations, which cost as much as the tracing on some machines.
+  void simulate_into(double start_time_s, std::uint64_t seed, SweepResult& out) const;
 
   const LidarSimSettings& settings() const { return settings_; }
   const LidarModel& model() const { return model_; }

@@ -45,9 +45,10 @@ LidarSequenceResult generate_lidar_sequence(const scenes::Scene& scene,
                                             const ProgressCallback& progress = {});
 
 struct BirdsEyeSettings {
-  double extent_m = 60.0;      ///< half width of the square view (m)
+  double extent_m = 40.0;      ///< half width of the square view (m)
   int size_px = 1200;          ///< image width and height
   double max_intensity = 0.6;  ///< intensity mapped to the top of the colour map
+  int point_px = 2;            ///< each point is drawn as a square of this size
 };
 
 /// A top view of a sweep (x up, y left), points coloured by intensity, on black.
