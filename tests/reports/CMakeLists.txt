@@ -3,7 +3,8 @@
 if(TARGET calibench_reports AND TARGET calibench_validate AND TARGET calibench_reference)
   calibench_test(test_reports SOURCES test_reports.cpp
     LIBS calibench::reports calibench::validate calibench::reference)
-  if(TARGET calibench)
-    add_dependencies(test_reports calibench)
-  endif()
+endif()
+if(TARGET calibench)
+  calibench_test(test_demo SOURCES test_demo.cpp TIMEOUT 900)
+  add_dependencies(test_demo calibench)
 endif()
