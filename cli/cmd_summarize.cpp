@@ -69,9 +69,9 @@ int run_summarize(const SummarizeOptions& o) {
       "rotation in degrees, translation in cm; success among all trials (failures "
       "count as unsuccessful)\n\n");
   fmt::print("{:<10} {:<18} {:<12} | {:^{}} | {:^{}}\n", "protocol", "method", "range", "sim",
-             28 + 8 * thresholds.size(), "real", 28 + 8 * thresholds.size());
+             34 + 11 * thresholds.size(), "real", 34 + 11 * thresholds.size());
   std::string head = fmt::format("{:>6} {:>13} {:>13}", "n", "rot mean/med", "tr mean/med");
-  for (const auto& t : thresholds) head += fmt::format(" {:>7}", t.substr(0, 7));
+  for (const auto& t : thresholds) head += fmt::format(" {:>10}", t);
   fmt::print("{:<10} {:<18} {:<12} | {} | {}\n", "", "", "", head, head);
   std::string last_varied = "\x01";
   for (const auto& [key, cells] : rows) {
@@ -85,7 +85,7 @@ int run_summarize(const SummarizeOptions& o) {
       const auto it = cells.find(domain);
       if (it == cells.end()) {
         line += fmt::format(" | {:>6} {:>13} {:>13}", "-", "", "");
-        for (std::size_t i = 0; i < thresholds.size(); ++i) line += fmt::format(" {:>7}", "");
+        for (std::size_t i = 0; i < thresholds.size(); ++i) line += fmt::format(" {:>10}", "");
         continue;
       }
       const Cell& c = it->second;
@@ -99,7 +99,7 @@ int run_summarize(const SummarizeOptions& o) {
         const double rate = s == success.end() || s->second.second == 0
                                 ? NAN
                                 : s->second.first / static_cast<double>(s->second.second);
-        line += fmt::format(" {:>6}%", num(100.0 * rate, 1));
+        line += fmt::format(" {:>9}%", num(100.0 * rate, 1));
       }
     }
     fmt::print("{}\n", line);

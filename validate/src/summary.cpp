@@ -76,6 +76,11 @@ std::vector<InitBin> bin_by_init(const std::vector<double>& init, const std::vec
   return out;
 }
 
+std::vector<double> rounded(std::vector<double> v) {
+  for (double& x : v) x = std::round(x * 1e6) / 1e6;
+  return v;
+}
+
 json hist_json(const Histogram& h) {
   return {{"lo", number(h.lo)}, {"hi", number(h.hi)}, {"counts", h.counts}};
 }
@@ -196,8 +201,12 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
       g.median_diff_ci = bootstrap_median_diff_ci(real, sim, settings.stats);
       const double ms = mean(sim);
       g.ratio_of_means = ms > 0 ? mean(real) / ms : kNaN;
-      g.ks_p = ks_two_sample(sim, real).p_value;
-      g.mannwhitney_p = mann_whitney_u(sim, real).p_value;
+      // The rank tests see the errors rounded to 1e-6 (deg or cm): a point mass such as the
+      // fixed protocol's initial error differs between trials only by rounding noise and by
+      // KITTI's Tr being orthonormal to ~1e-7 only, which would otherwise read as a
+      // "significant" difference of a millionth of a degree.
+      g.ks_p = ks_two_sample(rounded(sim), rounded(real)).p_value;
+      g.mannwhitney_p = mann_whitney_u(rounded(sim), rounded(real)).p_value;
       summary.gaps.push_back(std::move(g));
     }
   }
