@@ -1,0 +1,303 @@
+// LiDAR simulation throughput on the default street and on the ~1M-triangle street: the full
+// simulator with its default effects against bare Embree loops over the same rays (one
+// HDL-64E sweep, 133k rays), single rays and several packet layouts. All loops use every core.
+// The summary printed at the end gives each layout's Mrays/s and its ratio to rtcIntersect1,
+// and the simulator's ratio to the fastest bare loop, plus triangle counts and peak RSS.
+#include <benchmark/benchmark.h>
+#include <omp.h>
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <memory>
+
+#include "calibench/raycast/lidar.hpp"
+#include "calibench/raycast/world.hpp"
+#include "calibench/scenes/scene_file.hpp"
+
+namespace {
+
+using namespace calibench;
+
+struct Setup {
+  std::string name;
+  scenes::Scene scene;
+  std::unique_ptr<raycast::World> world;
+  std::unique_ptr<raycast::LidarModel> model;
+  std::size_t lasers = 0, firings = 0;
+  std::vector<float> ox, oy, oz, dx, dy, dz;  // laser-major, world frame
+  double build_s = 0.0;
+};
+
+const double kSweepStart = 2.0;
+
+Setup& setup(int which) {
+  static std::map<int, std::unique_ptr<Setup>> cache;
+  auto& slot = cache[which];
+  if (slot) return *slot;
+  slot = std::make_unique<Setup>();
+  Setup& s = *slot;
+  s.name = which == 0 ? "street" : "street-1m";
+  s.scene = scenes::load_scene(scenes::resolve_scene_path(s.name));
+  const auto t0 = std::chrono::steady_clock::now();
+  s.world = std::make_unique<raycast::World>(s.scene);
+  s.build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  s.model = raycast::make_lidar("hdl64e");
+  s.lasers = s.model->laser_count();
+  s.firings = s.model->firings_per_sweep();
+  const SE3 T = s.scene.trajectory.pose_at(kSweepStart + 0.05) * s.scene.rig.T_vehicle_lidar;
+  for (std::size_t l = 0; l < s.lasers; ++l)
+    for (std::size_t f = 0; f < s.firings; ++f) {
+      const raycast::BeamRay r = s.model->ray(l, f);
+      const Vec3 o = T * r.origin, d = T.linear() * r.direction;
+      s.ox.push_back(float(o.x()));
+      s.oy.push_back(float(o.y()));
+      s.oz.push_back(float(o.z()));
+      s.dx.push_back(float(d.x()));
+      s.dy.push_back(float(d.y()));
+      s.dz.push_back(float(d.z()));
+    }
+  return s;
+}
+
+void set_counters(benchmark::State& state, const Setup& s, std::size_t hits) {
+  const double rays = double(s.lasers * s.firings);
+  state.counters["Mrays/s"] =
+      benchmark::Counter(rays * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["sweeps/s"] =
+      benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["hit%"] = 100.0 * double(hits) / rays;
+  state.counters["Mtriangles"] = double(s.world->triangle_count()) * 1e-6;
+}
+
+void fill_ray(RTCRay& r, const Setup& s, std::size_t i) {
+  r.org_x = s.ox[i];
+  r.org_y = s.oy[i];
+  r.org_z = s.oz[i];
+  r.dir_x = s.dx[i];
+  r.dir_y = s.dy[i];
+  r.dir_z = s.dz[i];
+  r.tnear = 0.9f;
+  r.tfar = 120.0f;
+  r.time = 0.0f;
+  r.mask = 0xFFFFFFFFu;
+  r.id = 0;
+  r.flags = 0;
+}
+
+// The bare single-ray loop.
+void BM_rtcIntersect1(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t n = s.lasers * s.firings;
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    std::size_t h = 0;
+#pragma omp parallel reduction(+ : h)
+    {
+      const raycast::TracingThreadScope ftz;
+      RTCIntersectContext ctx;
+      rtcInitIntersectContext(&ctx);
+#pragma omp for schedule(dynamic, 1024)
+      for (std::size_t i = 0; i < n; ++i) {
+        RTCRayHit rh;
+        fill_ray(rh.ray, s, i);
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(s.world->rtc_scene(), &ctx, &rh);
+        h += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+      }
+    }
+    hits = h;
+  }
+  set_counters(state, s, hits);
+}
+
+// rtcIntersect1M streams of 64 rays, as Open3D's RaycastingScene traces.
+void BM_rtcIntersect1M(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t n = s.lasers * s.firings;
+  const std::size_t stream = 64;
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    std::size_t h = 0;
+#pragma omp parallel reduction(+ : h)
+    {
+      const raycast::TracingThreadScope ftz;
+      RTCIntersectContext ctx;
+      rtcInitIntersectContext(&ctx);
+      std::vector<RTCRayHit> rh(stream);
+#pragma omp for schedule(dynamic, 16)
+      for (std::size_t b = 0; b < (n + stream - 1) / stream; ++b) {
+        const std::size_t m = std::min(stream, n - b * stream);
+        for (std::size_t k = 0; k < m; ++k) {
+          fill_ray(rh[k].ray, s, b * stream + k);
+          rh[k].hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect1M(s.world->rtc_scene(), &ctx, rh.data(), unsigned(m), sizeof(RTCRayHit));
+        for (std::size_t k = 0; k < m; ++k) h += rh[k].hit.geomID != RTC_INVALID_GEOMETRY_ID;
+      }
+    }
+    hits = h;
+  }
+  set_counters(state, s, hits);
+}
+
+// rtcIntersect16 packets. layout 0: 16 consecutive azimuths of one laser; 1: 16 lasers at one
+// azimuth. coherent: Embree's COHERENT context flag.
+void packets16(benchmark::State& state, bool along_azimuth, bool coherent) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t blocks = along_azimuth ? (s.firings + 15) / 16 : s.firings;
+  const std::size_t groups = along_azimuth ? s.lasers : s.lasers / 16;
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    std::size_t h = 0;
+#pragma omp parallel reduction(+ : h)
+    {
+      const raycast::TracingThreadScope ftz;
+      RTCIntersectContext ctx;
+      rtcInitIntersectContext(&ctx);
+      ctx.flags =
+          coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+#pragma omp for schedule(dynamic, 8)
+      for (std::size_t p = 0; p < groups * blocks; ++p) {
+        alignas(64) RTCRayHit16 rh;
+        alignas(64) int valid[16];
+        for (std::size_t k = 0; k < 16; ++k) {
+          std::size_t i;
+          bool ok;
+          if (along_azimuth) {
+            const std::size_t l = p / blocks, f = (p % blocks) * 16 + k;
+            ok = f < s.firings;
+            i = l * s.firings + (ok ? f : 0);
+          } else {
+            const std::size_t f = p % s.firings, l = (p / s.firings) * 16 + k;
+            ok = true;
+            i = l * s.firings + f;
+          }
+          valid[k] = ok ? -1 : 0;
+          rh.ray.org_x[k] = s.ox[i];
+          rh.ray.org_y[k] = s.oy[i];
+          rh.ray.org_z[k] = s.oz[i];
+          rh.ray.dir_x[k] = s.dx[i];
+          rh.ray.dir_y[k] = s.dy[i];
+          rh.ray.dir_z[k] = s.dz[i];
+          rh.ray.tnear[k] = 0.9f;
+          rh.ray.tfar[k] = 120.0f;
+          rh.ray.time[k] = 0.0f;
+          rh.ray.mask[k] = 0xFFFFFFFFu;
+          rh.ray.id[k] = unsigned(k);
+          rh.ray.flags[k] = 0;
+          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, s.world->rtc_scene(), &ctx, &rh);
+        for (std::size_t k = 0; k < 16; ++k)
+          h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      }
+    }
+    hits = h;
+  }
+  set_counters(state, s, hits);
+}
+
+void BM_packet16_azimuths_coherent(benchmark::State& st) {
+  packets16(st, true, true);
+}
+void BM_packet16_azimuths_incoherent(benchmark::State& st) {
+  packets16(st, true, false);
+}
+void BM_packet16_lasers_coherent(benchmark::State& st) {
+  packets16(st, false, true);
+}
+
+// The full simulator with its default effects (noise, quantisation, intensity, drops, motion
+// distortion, timestamps, ground truth), one ray per beam, including the PointCloud it returns.
+void BM_simulator(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  const raycast::LidarSimulator sim(*s.world, *s.model, s.scene.trajectory,
+                                    s.scene.rig.T_vehicle_lidar, {});
+  std::size_t points = 0;
+  std::uint64_t seed = 1;
+  raycast::SweepResult r;
+  for (auto _ : state) {
+    sim.simulate_into(kSweepStart, seed++, r);
+    points = r.cloud.size();
+    benchmark::DoNotOptimize(r.cloud.points.data());
+  }
+  set_counters(state, s, points);
+  state.counters["points"] = double(points);
+}
+
+// Rates are per CPU-second of the whole process (all threads): this machine is shared, and
+// wall-clock rates under a load of 10+ on 2 cores say more about the neighbours than about
+// the code. On idle cores, N threads give about N times these rates.
+#define LIDAR_BENCH(fn) \
+  BENCHMARK(fn)->Arg(0)->Arg(1)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond)
+LIDAR_BENCH(BM_rtcIntersect1);
+LIDAR_BENCH(BM_rtcIntersect1M);
+LIDAR_BENCH(BM_packet16_lasers_coherent);
+LIDAR_BENCH(BM_packet16_azimuths_incoherent);
+LIDAR_BENCH(BM_packet16_azimuths_coherent);
+LIDAR_BENCH(BM_simulator);
+
+// Captures every run so main() can print the ratios.
+class Capture : public benchmark::ConsoleReporter {
+ public:
+  void ReportRuns(const std::vector<Run>& runs) override {
+    for (const Run& r : runs) {
+      const auto it = r.counters.find("Mrays/s");
+      if (it != r.counters.end()) mrays[r.benchmark_name()] = it->second.value;
+    }
+    ConsoleReporter::ReportRuns(runs);
+  }
+  std::map<std::string, double> mrays;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  Capture reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  std::printf(
+      "\nSummary (%d threads; rates per CPU-second of all threads; one HDL-64E sweep = 133,289 "
+      "rays)\n",
+      omp_get_max_threads());
+  for (int which : {0, 1}) {
+    const std::string suffix = "/" + std::to_string(which) + "/process_time";
+    auto get = [&](const char* n) {
+      const auto it = reporter.mrays.find(std::string(n) + suffix);
+      return it == reporter.mrays.end() ? 0.0 : it->second;
+    };
+    bool ran = false;
+    for (const auto& [name, value] : reporter.mrays)
+      ran = ran || name.find(suffix) != std::string::npos;
+    if (!ran) continue;  // e.g. --benchmark_filter=/0/ for the default scene alone
+    const Setup& s = setup(which);
+    const double single = get("BM_rtcIntersect1");
+    double best = 0.0;
+    std::string best_name;
+    std::printf("%s: %zu triangles, Embree build %.3f s\n", s.name.c_str(),
+                s.world->triangle_count(), s.build_s);
+    for (const char* n : {"BM_rtcIntersect1", "BM_rtcIntersect1M", "BM_packet16_lasers_coherent",
+                          "BM_packet16_azimuths_incoherent", "BM_packet16_azimuths_coherent"}) {
+      const double v = get(n);
+      if (v <= 0.0) continue;
+      std::printf("  %-34s %7.1f Mrays/s  %5.2fx rtcIntersect1\n", n, v,
+                  single > 0 ? v / single : 0.0);
+      if (v > best) {
+        best = v;
+        best_name = n;
+      }
+    }
+    const double sim = get("BM_simulator");
+    if (sim > 0.0)
+      std::printf("  %-34s %7.1f Mrays/s  %6.1f sweeps/s  %5.1f%% of the best bare loop (%s)\n",
+                  "BM_simulator", sim, sim * 1e6 / double(s.lasers * s.firings),
+                  best > 0 ? 100.0 * sim / best : 0.0, best_name.c_str());
+  }
+  struct rusage usage {};
+  getrusage(RUSAGE_SELF, &usage);
+  std::printf("peak RSS (scenes benchmarked above, worlds built): %.0f MiB\n",
+              double(usage.ru_maxrss) / 1024.0);
+  return 0;
+}
