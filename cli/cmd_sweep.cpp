@@ -1,5 +1,7 @@
 // calibench sweep SPEC.yaml --out DIR [--shard K/N] [--threads T]
 // Runs (or resumes) a decalibration sweep; see validate/include/calibench/validate/spec.hpp.
+#include <atomic>
+#include <csignal>
 #include <memory>
 
 #include <fmt/format.h>
@@ -14,6 +16,12 @@
 namespace calibench::cli {
 namespace {
 
+// Ctrl-C asks the sweep to stop after the trials in flight; what is recorded stays recorded.
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_interrupt(int) {
+  g_interrupted = true;
+}
+
 struct SweepOptions {
   std::string spec, out, shard;
   int threads = validate::SweepSettings{}.threads;
@@ -26,6 +34,9 @@ int run_sweep_command(const SweepOptions& o) {
   settings.threads = o.threads;
   if (!o.shard.empty()) settings.shard = validate::Shard::parse(o.shard);
   validate::SweepSpec spec = validate::load_sweep_spec(o.spec);  // every check before work
+  settings.cancel = &g_interrupted;
+  std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
   ProgressBar bar("sweep", !o.quiet);
   const validate::SweepResult r =
       validate::run_sweep(std::move(spec), o.out, settings, bar.callback());
@@ -35,7 +46,8 @@ int run_sweep_command(const SweepOptions& o) {
              r.n_run, r.n_skipped, r.n_failed);
   fmt::print("records  {}\nsummary  {}\n", r.records_path.string(), r.summary_path.string());
   if (!r.complete) {
-    fmt::print("incomplete: run the same command again to resume\n");
+    fmt::print("{}: run the same command again to resume\n",
+               g_interrupted ? "interrupted" : "incomplete");
     return 1;
   }
   return 0;

@@ -259,12 +259,21 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
   const int gen_threads = settings.threads;
   for (const auto& d : spec.datasets) {
     if (d.generate.is_null()) continue;
-    ensure_generated(d.generate, d.path, gen_threads, progress);
+    const auto generate = [&](const json& settings_json, const fs::path& dir) {
+      try {
+        ensure_generated(settings_json, dir, gen_threads, progress);
+      } catch (const ConfigError& e) {
+        throw ConfigError(fmt::format(
+            "dataset '{}': cannot generate or reuse the sequence in {} ({}); a sequence written "
+            "with other settings must be removed, or the dataset's path changed",
+            d.label, dir.string(), e.what()));
+      }
+    };
+    generate(d.generate, d.path);
     if (spec.robustness && spec.robustness->regenerate && varies(spec, d))
       for (double v : spec.robustness->values)
-        ensure_generated(with_generator_param(d.generate, spec.robustness->parameter, v),
-                         robustness_cache_dir(d.path, spec.robustness->parameter, v), gen_threads,
-                         progress);
+        generate(with_generator_param(d.generate, spec.robustness->parameter, v),
+                 robustness_cache_dir(d.path, spec.robustness->parameter, v));
   }
   const std::vector<std::unique_ptr<Dataset>> datasets = open_datasets(spec, opener);
   // Regenerated variants: variant_datasets[d][v], empty for datasets not on the axis.
