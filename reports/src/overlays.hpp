@@ -17,10 +17,10 @@
 namespace calibench::reports {
 
 struct OverlayStyle {
-  int width_px = 480;         ///< output width; the image is scaled, the camera with it
+  int width_px = 620;         ///< output width; the image is scaled, the camera with it
   double max_depth_m = 50.0;  ///< depth colour scale (core's log-depth turbo): far end, metres
-  double image_dim = 0.65;    ///< the photo is darkened so the points stand out
-  int point_radius_px = 1;
+  double image_dim = 0.8;     ///< the photo is darkened so the points stand out
+  int point_radius_px = 0;    ///< 0: single pixels, so misalignment stays visible
 };
 
 /// Image of `frame` with its cloud projected by T_cam_lidar (scaled to style.width_px).

@@ -16,9 +16,11 @@ namespace {
 const char* kDomainColor[] = {"#0072B2", "#D55E00", "#009E73"};
 
 std::string domain_color(const ReportModel& m, const std::string& domain) {
-  const auto i = static_cast<std::size_t>(std::find(m.domains.begin(), m.domains.end(), domain) -
-                                          m.domains.begin());
-  return kDomainColor[std::min<std::size_t>(i, 2)];
+  // Fixed per domain, so "real" is the same colour in every report.
+  if (domain == "sim") return kDomainColor[0];
+  if (domain == "real") return kDomainColor[1];
+  (void)m;
+  return kDomainColor[2];
 }
 
 std::string domain_title(const std::string& d) {

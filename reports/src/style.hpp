@@ -46,7 +46,7 @@ table.grid { border-collapse: separate; border-spacing: 4px; }
 table.grid th { font-weight: 600; font-size: 12.5px; text-align: center; vertical-align: bottom; }
 table.grid th.rowh { text-align: right; padding-right: 6px; vertical-align: middle; white-space: nowrap; }
 table.grid td { vertical-align: top; text-align: center; }
-table.grid img { width: 100%; max-width: 480px; min-width: 200px; display: block; border-radius: 3px; }
+table.grid img { width: 100%; max-width: 620px; min-width: 200px; display: block; border-radius: 3px; }
 table.grid td.missing { color: var(--muted); background: var(--soft); min-width: 200px; }
 .cap { font-size: 11.5px; color: var(--muted); }
 .sub { font-weight: 400; color: var(--muted); font-size: 11px; }

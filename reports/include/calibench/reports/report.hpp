@@ -24,7 +24,7 @@ struct ReportSettings {
   fs::path out_dir;                    ///< written (created when missing)
   fs::path published_path;             ///< literature numbers; empty = the repository's copy
   std::string title = "calibench report";
-  int grid_cell_width_px = 480;  ///< width of one visual-grid cell (pixels)
+  int grid_cell_width_px = 620;  ///< width of one visual-grid cell (pixels)
   int max_grid_methods = 8;      ///< columns of the visual grid at most
   bool visual_grid = true;       ///< load frames and draw the projection grid
   GnuplotSettings gnuplot;
