@@ -82,6 +82,9 @@ std::string encode_exr(const cv::Mat& image, ExrCompression compression) {
   const int channels = img.channels();
   Imf::Header header(img.cols, img.rows);
   header.compression() = imf_compression(compression);
+  // Deflate level 1: ground truth is written at frame rate, and level 1 costs a fraction of
+  // the default's time for files a few percent larger.
+  header.zipCompressionLevel() = 1;
   const char* names3[] = {"B", "G", "R"};
   Imf::FrameBuffer fb;
   const std::size_t xs = sizeof(float) * static_cast<std::size_t>(channels);

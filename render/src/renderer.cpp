@@ -403,7 +403,8 @@ RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, 
               const float gloss = 1.f - roughness_[h.object];
               if (gloss > 0.05f && s.sky) {
                 const float c = std::max(0.f, -nn.dot(r.direction));
-                const float f = 0.04f + 0.96f * std::pow(1.f - c, 5.f);
+                const float m = 1.f - c, m2 = m * m;
+                const float f = 0.04f + 0.96f * m2 * m2 * m;
                 const Vector3f refl = r.direction + 2.f * c * nn;
                 L += gloss * gloss * f * sky_.radiance(refl.normalized()).cwiseMin(4.f) *
                      sky_intensity_;

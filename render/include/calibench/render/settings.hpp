@@ -27,7 +27,7 @@ struct RenderSettings {
   double haze_distance_m = 450.0;  ///< distance at which haze reaches 63% (1/e)
 
   // Camera response.
-  double exposure_ev = -0.3;  ///< exposure compensation, stops (2^ev multiplies radiance)
+  double exposure_ev = -0.6;  ///< exposure compensation, stops (2^ev multiplies radiance)
   double gamma = 2.2;         ///< display gamma (1: linear output)
   bool filmic = true;         ///< filmic (ACES-like) tone curve; off: clamp
 
