@@ -423,6 +423,35 @@ TEST(LidarSim, MotionDistortionAndDeskew) {
   EXPECT_LT(max_diff, 2e-3);  // the simulator's deskew switch agrees
 }
 
+// Beam divergence: sub-rays on the footprint edge make thin objects catch more beams, and the
+// nearest sub-ray return wins, so no range grows.
+TEST(LidarSim, BeamDivergenceSubRays) {
+  Scene scene = room();
+  scenes::Mesh pole = scenes::make_cylinder(0.02f, 6.0f, 16);
+  pole.transform(make_transform(Vec3(Vec3::Zero()), Vec3(8.0, 0.0, -2.0)));
+  scene.objects.push_back({"pole", std::move(pole), 0, SemanticClass::kPole, 9});
+  const World world(scene);
+  const auto model = make_lidar("vlp16");  // 3 mrad divergence: 2.4 cm footprint at 8 m
+  const auto trajectory = scenes::Trajectory::stationary(SE3::Identity());
+  LidarSimSettings s = exact_settings();
+  const SweepResult one =
+      LidarSimulator(world, *model, trajectory, SE3::Identity(), s).simulate(0.0, 1);
+  s.sub_rays = 9;
+  const SweepResult nine =
+      LidarSimulator(world, *model, trajectory, SE3::Identity(), s).simulate(0.0, 1);
+  ASSERT_EQ(one.cloud.size(), model->rays_per_sweep());  // inside the room every ray returns
+  ASSERT_EQ(nine.cloud.size(), one.cloud.size());
+  std::size_t pole_one = 0, pole_nine = 0;
+  for (std::size_t i = 0; i < one.cloud.size(); ++i) {
+    ASSERT_LE(nine.cloud.range_true[i], one.cloud.range_true[i] + 1e-4f);
+    pole_one += one.cloud.instance[i] == 9;
+    pole_nine += nine.cloud.instance[i] == 9;
+  }
+  EXPECT_GT(pole_one, 0u);
+  // The 4 cm pole widens by the 2.4 cm footprint: about 1.6x as many beams see it.
+  EXPECT_GT(static_cast<double>(pole_nine), 1.2 * static_cast<double>(pole_one));
+}
+
 std::string read_bytes(const fs::path& p) {
   return read_file(p);
 }
@@ -459,8 +488,9 @@ TEST(LidarSim, ByteIdenticalWhateverTheThreadCount) {
   fs::remove_all(dir);
 }
 
-// The street sweep looks like a real one: intensity contrast on paint and signs, shadows.
-TEST(LidarSim, StreetSweepHasIntensityContrastAndShadows) {
+// The street sweep has KITTI-like intensity contrast: bright retro-reflective paint and signs
+// on dark asphalt; some rays miss (sky) or drop.
+TEST(LidarSim, StreetSweepHasIntensityContrast) {
   const Scene scene = scenes::load_scene(scenes::resolve_scene_path("street"));
   const World world(scene);
   const auto model = make_lidar("hdl64e");
