@@ -27,9 +27,9 @@ constexpr std::size_t kPacket = 16;
 
 enum Status : std::uint8_t { kPoint, kMiss, kGrazing, kRandom, kLowIntensity };
 
-struct Slot {
+struct Slot {  // 28 bytes: the time is read back from the model's table
   float x, y, z, intensity;
-  float range_true, time;
+  float range_true;
   std::uint32_t instance;
   std::uint16_t label;
   std::uint8_t status;
@@ -52,6 +52,7 @@ struct LidarSimulator::Tables {
   std::size_t lasers = 0, firings = 0, blocks = 0;
   // Per ray (index laser * firings + firing), in the sensor frame.
   std::vector<float> dx, dy, dz, ox, oy, oz, time;
+  bool has_origins = false;  // any beam origin off the sensor centre (else ox.. are all 0)
   double period_s = 0.1;
   double reference_offset_s = 0.05;
   float min_range = 0.0f, max_range = 120.0f, resolution = 0.002f;
@@ -96,6 +97,7 @@ LidarSimulator::LidarSimulator(const World& world, const LidarModel& model,
       t.oy[i] = static_cast<float>(r.origin.y());
       t.oz[i] = static_cast<float>(r.origin.z());
       t.time[i] = static_cast<float>(r.time_s);
+      t.has_origins = t.has_origins || r.origin.squaredNorm() > 0.0;
     }
   t.period_s = model.sweep_period_s();
   // The reference time is when the head faces forward (the camera trigger in KITTI).
@@ -198,9 +200,18 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
       ly[k] = tb.dy[i];
       lz[k] = tb.dz[i];
       lt[k] = tb.time[i];
-      lox[k] = tb.ox[i];
-      loy[k] = tb.oy[i];
-      loz[k] = tb.oz[i];
+    }
+    if (tb.has_origins) {
+      for (std::size_t k = 0; k < kPacket; ++k) {
+        const std::size_t i = base + std::min(k, n - 1);
+        lox[k] = tb.ox[i];
+        loy[k] = tb.oy[i];
+        loz[k] = tb.oz[i];
+      }
+    } else {
+      std::fill(lox, lox + kPacket, 0.0f);
+      std::fill(loy, loy + kPacket, 0.0f);
+      std::fill(loz, loz + kPacket, 0.0f);
     }
     // Sensor pose per ray, linear between the knots at this packet's start and the next one.
     const std::size_t block = packet % tb.blocks;
@@ -377,13 +388,12 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
         out.y = p.y();
         out.z = p.z();
       } else {
-        out.x = tb.ox[i] + tb.dx[i] * range;
-        out.y = tb.oy[i] + tb.dy[i] * range;
-        out.z = tb.oz[i] + tb.dz[i] * range;
+        out.x = lox[k] + lx[k] * range;
+        out.y = loy[k] + ly[k] * range;
+        out.z = loz[k] + lz[k] * range;
       }
       out.intensity = intensity;
       out.range_true = r_true;
-      out.time = tb.time[i];
       out.instance = surface.instance;
       out.label = surface.label;
       out.status = kPoint;
@@ -429,7 +439,7 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
         if (in.status != kPoint) continue;
         cloud.points[o] = {in.x, in.y, in.z, in.intensity};
         result.laser[o] = static_cast<std::uint16_t>(laser);
-        if (s.timestamps) cloud.time[o] = in.time;
+        if (s.timestamps) cloud.time[o] = tb.time[laser * tb.firings + f0 + k];
         if (s.ground_truth) {
           cloud.label[o] = in.label;
           cloud.instance[o] = in.instance;
