@@ -34,21 +34,36 @@ Eigen::Vector3f Sky::radiance(const Eigen::Vector3f& d) const {
 
 namespace {
 
+/// Inverse of the standard normal CDF (Acklam's rational approximation, relative error
+/// below 1.2e-9), for building the table below.
+double normal_quantile(double p) {
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
+                             1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+                             6.680131188771972e+01, -1.328068155288572e+01};
+  static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+                             -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
+  static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+                             3.754408661907416e+00};
+  const double lo = 0.02425;
+  if (p < lo) {
+    const double q = std::sqrt(-2 * std::log(p));
+    return (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+           ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+  }
+  if (p > 1 - lo) return -normal_quantile(1 - p);
+  const double q = p - 0.5, r = q * q;
+  return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
+         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
+}
+
 /// Standard normal quantiles at (i + 0.5) / 65536: a 16-bit uniform indexes a Gaussian draw.
 /// Cheaper than Box-Muller per pixel and as deterministic (tails truncated at 4.3 sigma).
 const std::vector<float>& gaussian_table() {
   static const std::vector<float> table = [] {
     std::vector<float> t(65536);
-    for (int i = 0; i < 65536; ++i) {
-      // Inverse CDF by bisection on erfc (once, at start-up).
-      const double p = (i + 0.5) / 65536.0;
-      double lo = -10, hi = 10;
-      for (int k = 0; k < 40; ++k) {
-        const double mid = 0.5 * (lo + hi);
-        (0.5 * std::erfc(-mid / std::sqrt(2.0)) < p ? lo : hi) = mid;
-      }
-      t[static_cast<std::size_t>(i)] = static_cast<float>(0.5 * (lo + hi));
-    }
+    for (int i = 0; i < 65536; ++i)
+      t[static_cast<std::size_t>(i)] = static_cast<float>(normal_quantile((i + 0.5) / 65536.0));
     return t;
   }();
   return table;

@@ -514,6 +514,29 @@ TEST(Textures, NoiseIsBoundedAndDeterministic) {
   EXPECT_THROW(parse_pattern("marble"), ConfigError);
 }
 
+TEST(ImageFormation, SensorNoiseHasTheConfiguredSigma) {
+  // Constant radiance through a linear camera (no tone curve, gamma 1, no vignetting): the
+  // output's standard deviation is sqrt(shot^2 * e + read^2) in [0, 1] units.
+  RenderSettings s = flat_settings(1);
+  s.sensor_noise = true;
+  s.shot_noise = 0.02;
+  s.read_noise = 0.01;
+  const float e = 0.3f;
+  const cv::Mat radiance(200, 300, CV_32FC3, cv::Scalar(e, e, e));
+  const CameraModel cam = parse_camera_spec("300,200,200,200,149.5,99.5");
+  const cv::Mat out = develop(radiance, cam, s, 99, 2);
+  cv::Scalar mean, sd;
+  cv::meanStdDev(out.reshape(1), mean, sd);
+  const double expected = std::sqrt(0.02 * 0.02 * e + 0.01 * 0.01) * 255.0;
+  // 180k samples: the sample sigma is within 1% of the truth at many sigmas; 3% allows for
+  // the 8-bit quantisation (adds 1/12 level^2 of variance).
+  EXPECT_NEAR(sd[0], std::sqrt(expected * expected + 1.0 / 12.0), 0.03 * expected);
+  EXPECT_NEAR(mean[0], e * 255.0, 0.05);
+  // Same seed, same image; another seed, another image.
+  EXPECT_EQ(cv::norm(out, develop(radiance, cam, s, 99, 1), cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(out, develop(radiance, cam, s, 98, 1), cv::NORM_INF), 0.0);
+}
+
 TEST(Exr, RoundTripIsExactForEveryCompression) {
   cv::Mat depth(7, 5, CV_32F), normals(7, 5, CV_32FC3);
   cv::randu(depth, 0.0, 100.0);
