@@ -399,9 +399,9 @@ RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, 
               const float sky_w = 0.5f + 0.5f * up + ground_bounce * (0.5f - 0.5f * up);
               const float nds = std::max(0.f, sc.ndots[static_cast<std::size_t>(i)]);
               L = a.cwiseProduct(sun_e * nds + sky_e * sky_w);
-              // Glossy materials (car paint, glass) reflect the sky: Schlick's Fresnel.
+              // Glossy materials (roughness below 0.55) reflect the sky: Schlick's Fresnel.
               const float gloss = 1.f - roughness_[h.object];
-              if (gloss > 0.05f && s.sky) {
+              if (gloss > 0.45f && s.sky) {  // car paint, glass, signs; not matte surfaces
                 const float c = std::max(0.f, -nn.dot(r.direction));
                 const float m = 1.f - c, m2 = m * m;
                 const float f = 0.04f + 0.96f * m2 * m2 * m;

@@ -211,6 +211,30 @@ TEST(RenderAnalytic, CheckerboardCornersLandWhereTheCameraModelPredicts) {
   EXPECT_LT(max_err, 0.1) << "pixels";
 }
 
+TEST(RenderAnalytic, MotionBlurSmearsEdgesButNotTheGroundTruth) {
+  const scenes::Scene scene = wall_scene(5.0, "checker");
+  const raycast::World world(scene);
+  const CameraModel cam = camera_preset("fixture");
+  // The camera slides along world y at 10 m/s; the image is taken at t = 0.
+  const PoseAt pose = [](double t) { return camera_looking_along_x(Vec3(0, 10.0 * t, 0)); };
+  RenderSettings s = flat_settings(1);
+  const RenderOutput sharp = Renderer(world, s).render(cam, pose, 0.0, 1, 1);
+  s.motion_blur = true;
+  s.exposure_time_s = 0.02;  // 20 cm of travel: ~7 px at 5 m
+  s.motion_samples = 8;
+  const RenderOutput blurred = Renderer(world, s).render(cam, pose, 0.0, 1, 1);
+  auto intermediate = [](const cv::Mat& img) {
+    cv::Mat g;
+    cv::cvtColor(img, g, cv::COLOR_BGR2GRAY);
+    return cv::countNonZero((g > 30) & (g < 180));
+  };
+  EXPECT_LT(intermediate(sharp.image), cam.width * cam.height / 50);
+  EXPECT_GT(intermediate(blurred.image), 4 * intermediate(sharp.image) + 100);
+  // Ground truth comes from the pixel centres at the image time, blur or not.
+  EXPECT_EQ(cv::norm(sharp.depth, blurred.depth, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(sharp.instance, blurred.instance, cv::NORM_INF), 0.0);
+}
+
 TEST(RenderAnalytic, ShadowsAndShadingDarkenAndLight) {
   // A wall lit by a sun behind the camera, and a small box casting a shadow on it.
   scenes::Scene scene = wall_scene(10.0, "plain");
