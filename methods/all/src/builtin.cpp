@@ -13,6 +13,9 @@
 #if CALIBENCH_HAVE_CALIBNET
 #include "calibench/calibnet/calibnet.hpp"
 #endif
+#if CALIBENCH_HAVE_LCCNET
+#include "calibench/lccnet/lccnet.hpp"
+#endif
 #if CALIBENCH_HAVE_CALIB_ANYTHING
 #include "calibench/calib_anything/calib_anything.hpp"
 #endif
@@ -30,6 +33,9 @@ void register_builtin_methods() {
 #endif
 #if CALIBENCH_HAVE_CALIBNET
     calibnet::register_calibnet_method(MethodRegistry::instance());
+#endif
+#if CALIBENCH_HAVE_LCCNET
+    lccnet::register_lccnet_method(MethodRegistry::instance());
 #endif
 #if CALIBENCH_HAVE_CALIB_ANYTHING
     calib_anything::register_calib_anything_method(MethodRegistry::instance());

@@ -26,6 +26,8 @@ struct Architecture {
   std::function<std::shared_ptr<CalibrationNet>(const std::string& preset)> create;
   /// The input pipeline the preset expects (input size, depth encoding, ...).
   std::function<PreprocessSettings(const std::string& preset)> preprocess;
+  /// The loss needs LossTarget::lidar_gt (a depth image projected with T_gt; CalibNet).
+  bool needs_gt_depth = false;
   /// Optional: load the RGB branch from an ImageNet ResNet-18 file (torchvision keys).
   std::function<PretrainedReport(CalibrationNet& net, const fs::path& file)> load_rgb_pretrained;
   /// Optional: load the authors' published checkpoint into a network of this architecture.

@@ -1,0 +1,82 @@
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+#include "calibench/lccnet/lccnet.hpp"
+#include "calibench/learning/architecture.hpp"
+#include "calibench/learning/learned_method.hpp"
+
+namespace calibench::lccnet {
+
+namespace {
+
+bool starts_with(const std::string& s, const std::string& prefix) {
+  return s.rfind(prefix, 0) == 0;
+}
+
+learning::PretrainedReport load_rgb(learning::CalibrationNet& net, const fs::path& file) {
+  const learning::StateDict state = learning::read_state_dict(file);
+  return learning::apply_state_dict(net, state, learning::torchvision_resnet_map("rgb."), true,
+                                    "rgb.", file.string());
+}
+
+learning::PretrainedReport load_official(learning::CalibrationNet& net, const fs::path& file) {
+  const learning::StateDict state = learning::read_state_dict(file);
+  return learning::apply_state_dict(net, state, official_key_map(), true, "", file.string());
+}
+
+}  // namespace
+
+learning::KeyMap official_key_map() {
+  return [](const std::string& key_in) -> std::optional<std::string> {
+    std::string key = key_in;
+    if (starts_with(key, "module.")) key = key.substr(7);  // saved from nn.DataParallel
+    const std::string rgb_prefix = "net_encoder.encoder.";
+    if (starts_with(key, rgb_prefix)) {
+      const std::string rest = key.substr(rgb_prefix.size());
+      if (starts_with(rest, "fc.")) return std::nullopt;  // ImageNet classifier, unused
+      return "rgb." + rest;
+    }
+    if (starts_with(key, "conv1_lidar.")) return "lidar.conv1." + key.substr(12);
+    if (starts_with(key, "bn1_lidar.")) return "lidar.bn1." + key.substr(10);
+    for (int n = 1; n <= 4; ++n) {
+      const std::string p = fmt::format("layer{}_lidar.", n);
+      if (starts_with(key, p)) return fmt::format("lidar.layer{}.", n) + key.substr(p.size());
+    }
+    for (int k = 0; k <= 4; ++k) {
+      const std::string p =
+          fmt::format("conv6_{}.0.", k);  // myconv = Sequential(Conv2d, LeakyReLU)
+      if (starts_with(key, p)) return fmt::format("aggregation{}.", k) + key.substr(p.size());
+    }
+    const std::pair<const char*, const char*> heads[] = {{"fc1_trasl.", "fc_translation1."},
+                                                         {"fc1_rot.", "fc_rotation1."},
+                                                         {"fc2_trasl.", "fc_translation2."},
+                                                         {"fc2_rot.", "fc_rotation2."},
+                                                         {"fc1.", "fc1."}};
+    for (const auto& [theirs, ours] : heads) {
+      if (starts_with(key, theirs)) return ours + key.substr(std::string(theirs).size());
+    }
+    return std::nullopt;  // layers of other feature levels (conv5_*, ...) are not used at md=4/1/32
+  };
+}
+
+void register_lccnet_method(methods::MethodRegistry& registry) {
+  learning::Architecture arch;
+  arch.name = "lccnet";
+  arch.description = "LCCNet (Lv et al. 2021): ResNet-18 branches, cost volume, quaternion head";
+  arch.create = [](const std::string& preset) -> std::shared_ptr<learning::CalibrationNet> {
+    return std::make_shared<LCCNetImpl>(LCCNetConfig::preset_config(preset));
+  };
+  arch.preprocess = [](const std::string& preset) {
+    const LCCNetConfig c = LCCNetConfig::preset_config(preset);
+    learning::PreprocessSettings s;
+    s.input_width = c.input_width;
+    s.input_height = c.input_height;
+    return s;
+  };
+  arch.load_rgb_pretrained = load_rgb;
+  arch.load_official = load_official;
+  learning::ArchitectureRegistry::instance().add(arch);
+  learning::register_learned_method(registry, "lccnet", arch.description);
+}
+
+}  // namespace calibench::lccnet

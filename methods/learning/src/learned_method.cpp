@@ -1,0 +1,111 @@
+#include "calibench/learning/learned_method.hpp"
+
+#include <fmt/format.h>
+
+#include "calibench/core/error.hpp"
+#include "calibench/learning/architecture.hpp"
+#include "calibench/learning/device.hpp"
+
+namespace calibench::learning {
+
+LearnedMethodSettings LearnedMethodSettings::from_yaml(const YAML::Node& config,
+                                                       const std::string& method) {
+  LearnedMethodSettings s;
+  if (!config || config.IsNull()) {
+    throw ConfigError(
+        fmt::format("method '{}': config needs 'weights: PATH' (a checkpoint or a "
+                    "ladder manifest)",
+                    method));
+  }
+  if (!config.IsMap()) throw ConfigError(fmt::format("method '{}': config must be a map", method));
+  try {
+    for (const auto& kv : config) {
+      const std::string key = kv.first.as<std::string>();
+      if (key == "weights") {
+        s.weights = kv.second.as<std::string>();
+      } else if (key == "preset") {
+        s.preset = kv.second.as<std::string>();
+      } else if (key == "device") {
+        s.device = kv.second.as<std::string>();
+      } else if (key == "threads") {
+        s.threads = kv.second.as<int>();
+      } else if (key == "min_lidar_pixels") {
+        s.min_lidar_pixels = kv.second.as<std::size_t>();
+      } else {
+        throw ConfigError(
+            fmt::format("method '{}': unknown config key '{}' (known: weights, "
+                        "preset, device, threads, min_lidar_pixels)",
+                        method, key));
+      }
+    }
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(fmt::format("method '{}': bad config value: {}", method, e.what()));
+  }
+  if (s.weights.empty())
+    throw ConfigError(fmt::format("method '{}': 'weights' is required", method));
+  if (s.threads < 0) throw ConfigError(fmt::format("method '{}': threads must be >= 0", method));
+  return s;
+}
+
+YAML::Node LearnedMethodSettings::to_yaml() const {
+  YAML::Node n;
+  n["weights"] = weights;
+  if (!preset.empty()) n["preset"] = preset;
+  n["device"] = device;
+  n["threads"] = threads;
+  n["min_lidar_pixels"] = min_lidar_pixels;
+  return n;
+}
+
+LearnedMethod::LearnedMethod(std::string architecture, LearnedMethodSettings settings)
+    : architecture_(std::move(architecture)), settings_(std::move(settings)) {
+  set_torch_threads(settings_.threads);
+  estimator_ = std::make_shared<Estimator>(Estimator::load(
+      settings_.weights, select_device(settings_.device), architecture_, settings_.preset));
+}
+
+methods::Estimate LearnedMethod::estimate(const Frame& frame, const SE3& T_init,
+                                          const methods::Context& context) {
+  methods::Estimate est;
+  est.T_est = T_init;
+  SE3 T = T_init;
+  for (std::size_t k = 0; k < estimator_->n_stages(); ++k) {
+    if (context.cancelled()) {
+      est.ok = false;
+      est.converged = false;
+      est.failure_reason = "cancelled";
+      return est;
+    }
+    const StageOutput stage = estimator_->run_stage(k, frame, T);
+    if (stage.n_lidar_pixels < settings_.min_lidar_pixels) {
+      est.ok = false;
+      est.converged = false;
+      est.failure_reason =
+          fmt::format("stage {}: only {} projected LiDAR pixels (need {})", stage.name,
+                      stage.n_lidar_pixels, settings_.min_lidar_pixels);
+      return est;
+    }
+    T = stage.T_est;
+    est.stages.push_back({stage.name, stage.T_est, stage.seconds});
+    est.diagnostics[fmt::format("stage{}_preprocess_s", k + 1)] = stage.preprocess_seconds;
+    est.diagnostics[fmt::format("stage{}_network_s", k + 1)] = stage.network_seconds;
+    est.diagnostics[fmt::format("stage{}_lidar_pixels", k + 1)] =
+        static_cast<double>(stage.n_lidar_pixels);
+  }
+  est.T_est = T;
+  est.iterations = static_cast<int>(estimator_->n_stages());
+  return est;
+}
+
+void register_learned_method(methods::MethodRegistry& registry, const std::string& architecture,
+                             const std::string& description) {
+  registry.add(architecture, description, [architecture](const YAML::Node& config) {
+    if (!ArchitectureRegistry::instance().has(architecture)) {
+      throw ConfigError("method '" + architecture + "': its architecture is not registered");
+    }
+    return std::make_unique<LearnedMethod>(architecture,
+                                           LearnedMethodSettings::from_yaml(config, architecture));
+  });
+}
+
+}  // namespace calibench::learning

@@ -1,0 +1,389 @@
+#include "calibench/learning/trainer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
+#include "calibench/core/version.hpp"
+#include "calibench/learning/architecture.hpp"
+#include "calibench/learning/device.hpp"
+#include "calibench/learning/pretrained.hpp"
+
+namespace calibench::learning {
+
+namespace {
+
+constexpr std::uint64_t kTorchSeedStream = 0x70c4;
+constexpr const char* kCsvHeader =
+    "epoch,learning_rate,train_loss,val_loss,val_rot_deg_mean,val_rot_deg_median,"
+    "val_trans_cm_mean,val_trans_cm_median,seconds,data_wait_fraction,samples_per_second";
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double mean(const std::vector<double>& v) {
+  if (v.empty()) return 0.0;
+  double s = 0.0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+double learning_rate_at(const TrainSettings& s, int epoch) {
+  switch (s.schedule) {
+    case LrSchedule::kConstant:
+      return s.learning_rate;
+    case LrSchedule::kStep: {
+      int passed = 0;
+      for (int m : s.milestones) passed += epoch >= m ? 1 : 0;
+      return s.learning_rate * std::pow(s.lr_gamma, passed);
+    }
+    case LrSchedule::kCosine: {
+      const double x = s.epochs <= 1 ? 0.0 : static_cast<double>(epoch) / (s.epochs - 1);
+      return s.min_learning_rate +
+             0.5 * (s.learning_rate - s.min_learning_rate) * (1.0 + std::cos(M_PI * x));
+    }
+  }
+  return s.learning_rate;
+}
+
+void check_job(const TrainJob& job) {
+  const auto& s = job.settings;
+  if (job.out.empty()) throw ConfigError("train: no output checkpoint path given");
+  if (job.train.empty()) throw ConfigError("train: no training data given");
+  if (s.epochs <= 0) throw ConfigError("train: epochs must be at least 1");
+  if (s.batch_size == 0) throw ConfigError("train: batch size must be at least 1");
+  if (!(s.learning_rate > 0.0)) throw ConfigError("train: learning rate must be positive");
+  if (s.weight_decay < 0.0) throw ConfigError("train: weight decay must be >= 0");
+  if (s.grad_clip_norm < 0.0) throw ConfigError("train: grad_clip_norm must be >= 0");
+  if (s.workers < 1) throw ConfigError("train: at least one loading worker is needed");
+  if (!(job.range.max_rotation_rad > 0.0) && !(job.range.max_translation_m > 0.0)) {
+    throw ConfigError("train: the decalibration range is zero");
+  }
+  if (!job.rgb_pretrained.empty() && !job.init_weights.empty()) {
+    throw ConfigError("train: give either rgb_pretrained or init_weights, not both");
+  }
+}
+
+std::string csv_row(const EpochStats& e) {
+  return fmt::format("{},{:.6g},{:.6f},{:.6f},{:.4f},{:.4f},{:.4f},{:.4f},{:.2f},{:.4f},{:.3f}",
+                     e.epoch, e.learning_rate, e.train_loss, e.val_loss, e.val.rot_deg_mean,
+                     e.val.rot_deg_median, e.val.trans_cm_mean, e.val.trans_cm_median, e.seconds,
+                     e.data_wait_fraction, e.samples_per_second);
+}
+
+fs::path csv_path(const fs::path& checkpoint) {
+  return checkpoint.string() + ".csv";
+}
+
+/// Keep the header and the rows of epochs <= done (a crash between checkpoint and log, or a
+/// log written past the checkpoint, must not leave duplicate or orphan rows).
+void truncate_csv(const fs::path& file, int done) {
+  std::string kept = std::string(kCsvHeader) + "\n";
+  if (fs::exists(file)) {
+    std::istringstream in(read_file(file));
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      const int epoch = std::atoi(line.substr(0, line.find(',')).c_str());
+      if (epoch >= 1 && epoch <= done) kept += line + "\n";
+    }
+  }
+  write_file_atomic(file, kept);
+}
+
+}  // namespace
+
+std::string to_string(LrSchedule schedule) {
+  switch (schedule) {
+    case LrSchedule::kConstant:
+      return "constant";
+    case LrSchedule::kStep:
+      return "step";
+    case LrSchedule::kCosine:
+      return "cosine";
+  }
+  return "?";
+}
+
+LrSchedule parse_lr_schedule(const std::string& name) {
+  if (name == "constant") return LrSchedule::kConstant;
+  if (name == "step") return LrSchedule::kStep;
+  if (name == "cosine") return LrSchedule::kCosine;
+  throw ConfigError("unknown LR schedule '" + name + "': expected constant, step or cosine");
+}
+
+std::string TrainSettings::to_json() const {
+  nlohmann::json j = {{"epochs", epochs},
+                      {"batch_size", batch_size},
+                      {"learning_rate", learning_rate},
+                      {"weight_decay", weight_decay},
+                      {"schedule", learning::to_string(schedule)},
+                      {"milestones", milestones},
+                      {"lr_gamma", lr_gamma},
+                      {"min_learning_rate", min_learning_rate},
+                      {"grad_clip_norm", grad_clip_norm},
+                      {"workers", workers},
+                      {"prefetch_batches", prefetch_batches},
+                      {"max_train_samples", max_train_samples},
+                      {"max_val_samples", max_val_samples},
+                      {"seed", seed},
+                      {"device", device},
+                      {"threads", threads},
+                      {"augment", augment},
+                      {"loss_points", loss_points},
+                      {"validation_epoch", validation_epoch}};
+  return j.dump();
+}
+
+double rotation_error_deg(const SE3& T_est, const SE3& T_gt) {
+  return rotation_distance(T_est.rotation(), T_gt.rotation()) * 180.0 / M_PI;
+}
+
+double translation_error_cm(const SE3& T_est, const SE3& T_gt) {
+  return (T_est.translation() - T_gt.translation()).norm() * 100.0;
+}
+
+ErrorSummary summarize_errors(const std::vector<double>& rot_deg,
+                              const std::vector<double>& trans_cm) {
+  ErrorSummary e;
+  e.n = rot_deg.size();
+  e.rot_deg_mean = mean(rot_deg);
+  e.rot_deg_median = median(rot_deg);
+  e.trans_cm_mean = mean(trans_cm);
+  e.trans_cm_median = median(trans_cm);
+  return e;
+}
+
+Evaluation evaluate_network(CalibrationNet& net, const CalibrationDataset& data,
+                            const LoaderSettings& loader_settings, std::uint64_t epoch,
+                            const torch::Device& device) {
+  const bool was_training = net.is_training();
+  net.eval();
+  torch::NoGradGuard no_grad;
+  LoaderSettings ls = loader_settings;
+  ls.shuffle = false;
+  ls.drop_last = false;
+  BatchLoader loader(data, ls, epoch);
+  std::vector<double> rot, trans, rot0, trans0;
+  double loss_sum = 0.0;
+  std::size_t n = 0;
+  while (auto batch = loader.next()) {
+    const Batch b = batch->to(device);
+    const Prediction pred = net.forward(b.rgb, b.lidar);
+    const LossTerms loss = net.loss(pred, b.target);
+    loss_sum += loss.total.item<double>() * static_cast<double>(b.size());
+    const auto t_cpu = pred.translation.to(torch::kCPU);
+    const auto q_cpu = pred.rotation.to(torch::kCPU);
+    for (std::size_t i = 0; i < b.size(); ++i) {
+      const auto ii = static_cast<std::int64_t>(i);
+      const SE3 T_est = correction_to_se3(t_cpu[ii], q_cpu[ii]) * b.T_init[i];
+      rot.push_back(rotation_error_deg(T_est, b.T_gt[i]));
+      trans.push_back(translation_error_cm(T_est, b.T_gt[i]));
+      rot0.push_back(rotation_error_deg(b.T_init[i], b.T_gt[i]));
+      trans0.push_back(translation_error_cm(b.T_init[i], b.T_gt[i]));
+    }
+    n += b.size();
+  }
+  if (was_training) net.train();
+  Evaluation ev;
+  ev.errors = summarize_errors(rot, trans);
+  ev.initial = summarize_errors(rot0, trans0);
+  ev.loss = n == 0 ? 0.0 : loss_sum / static_cast<double>(n);
+  return ev;
+}
+
+TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) {
+  check_job(job);
+  const TrainSettings& s = job.settings;
+  const Architecture& arch = ArchitectureRegistry::instance().get(job.architecture);
+  check_preset(arch, job.preset);
+  const torch::Device device = select_device(s.device);
+  set_torch_threads(s.threads);
+
+  TrainingDataSettings data_settings;
+  data_settings.range = job.range;
+  data_settings.protocol = job.protocol;
+  data_settings.seed = s.seed;
+  data_settings.augment = s.augment;
+  data_settings.loss_points = s.loss_points;
+  data_settings.gt_depth = arch.needs_gt_depth;
+  data_settings.preprocess = arch.preprocess(job.preset);
+  const CalibrationDataset train_data(job.train, data_settings);
+  std::unique_ptr<CalibrationDataset> val_data;
+  if (!job.val.empty()) {
+    TrainingDataSettings v = data_settings;
+    v.augment = false;
+    val_data = std::make_unique<CalibrationDataset>(job.val, v);
+  }
+
+  // Same seed, same initial weights.
+  torch::manual_seed(mix_seed(s.seed, kTorchSeedStream));
+  std::shared_ptr<CalibrationNet> net = arch.create(job.preset);
+  net->to(device);
+  torch::optim::Adam optimizer(
+      net->parameters(), torch::optim::AdamOptions(s.learning_rate).weight_decay(s.weight_decay));
+
+  TrainResult result;
+  result.checkpoint = job.out;
+  CheckpointMeta& meta = result.meta;
+  const int in_w = data_settings.preprocess.input_width;
+  const int in_h = data_settings.preprocess.input_height;
+  bool resumed = false;
+  if (job.resume && fs::exists(metadata_path(job.out))) {
+    const CheckpointMeta old = read_checkpoint_meta(job.out);
+    std::string why;
+    if (old.range.label() != job.range.label()) why += " range " + old.range.label();
+    if (old.protocol != job.protocol) why += " protocol " + calibench::to_string(old.protocol);
+    if (old.seed != s.seed) why += fmt::format(" seed {}", old.seed);
+    if (!why.empty()) {
+      throw ConfigError(fmt::format(
+          "--resume: {} was trained with{}; this run asks for range {}, "
+          "protocol {}, seed {}",
+          job.out.string(), why, job.range.label(), calibench::to_string(job.protocol), s.seed));
+    }
+    meta = load_checkpoint(job.out, *net, in_w, in_h, &optimizer);
+    result.start_epoch = meta.epochs_done;
+    resumed = true;
+  } else if (!job.init_weights.empty()) {
+    load_checkpoint(job.init_weights, *net, in_w, in_h);
+  } else if (!job.rgb_pretrained.empty()) {
+    if (!arch.load_rgb_pretrained) {
+      throw ConfigError("architecture '" + arch.name + "' has no pretrained RGB loader");
+    }
+    arch.load_rgb_pretrained(*net, job.rgb_pretrained);
+  }
+  if (!resumed) {
+    meta = CheckpointMeta{};
+    meta.architecture = arch.name;
+    meta.preset = job.preset;
+    meta.input_width = in_w;
+    meta.input_height = in_h;
+    meta.range = job.range;
+    meta.protocol = job.protocol;
+    meta.seed = s.seed;
+    meta.training_data = train_data.describe();
+    if (val_data) meta.validation_data = val_data->describe();
+  }
+  meta.epochs_planned = s.epochs;
+  meta.calibench_version = calibench::version();
+  meta.torch_version = TORCH_VERSION;
+  meta.settings_json = s.to_json();
+  truncate_csv(csv_path(job.out), result.start_epoch);
+  if (result.start_epoch >= s.epochs) {
+    result.already_complete = true;
+    return result;
+  }
+
+  LoaderSettings train_loader;
+  train_loader.batch_size = s.batch_size;
+  train_loader.workers = s.workers;
+  train_loader.queue_batches = s.prefetch_batches;
+  train_loader.shuffle = true;
+  train_loader.drop_last = train_data.size() >= s.batch_size;
+  train_loader.max_samples = s.max_train_samples;
+  LoaderSettings val_loader = train_loader;
+  val_loader.shuffle = false;
+  val_loader.drop_last = false;
+  val_loader.max_samples = s.max_val_samples;
+
+  const std::size_t n_train = s.max_train_samples > 0
+                                  ? std::min(s.max_train_samples, train_data.size())
+                                  : train_data.size();
+  const std::size_t batches_per_epoch =
+      train_loader.drop_last ? n_train / s.batch_size : (n_train + s.batch_size - 1) / s.batch_size;
+  const std::size_t total_batches = batches_per_epoch * static_cast<std::size_t>(s.epochs);
+  std::string last_val = "val -";
+
+  if (val_data && !resumed) {
+    const Evaluation ev = evaluate_network(*net, *val_data, val_loader, s.validation_epoch, device);
+    meta.initial = ev.initial;
+    meta.final_errors = ev.initial;
+  }
+
+  for (int epoch = result.start_epoch; epoch < s.epochs; ++epoch) {
+    const auto start = std::chrono::steady_clock::now();
+    const double lr = learning_rate_at(s, epoch);
+    for (auto& group : optimizer.param_groups()) {
+      static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+    }
+    torch::manual_seed(mix_seed(s.seed, kTorchSeedStream, static_cast<std::uint64_t>(epoch) + 1));
+    net->train();
+    BatchLoader loader(train_data, train_loader, static_cast<std::uint64_t>(epoch));
+    double loss_sum = 0.0;
+    std::size_t samples = 0, batch_index = 0;
+    while (auto batch = loader.next()) {
+      const Batch b = batch->to(device);
+      const Prediction pred = net->forward(b.rgb, b.lidar);
+      const LossTerms loss = net->loss(pred, b.target);
+      optimizer.zero_grad();
+      loss.total.backward();
+      if (s.grad_clip_norm > 0.0)
+        torch::nn::utils::clip_grad_norm_(net->parameters(), s.grad_clip_norm);
+      optimizer.step();
+      const double l = loss.total.item<double>();
+      if (!std::isfinite(l)) {
+        throw Error(fmt::format("train: the loss became {} in epoch {} (lower the learning rate)",
+                                l, epoch + 1));
+      }
+      loss_sum += l * static_cast<double>(b.size());
+      samples += b.size();
+      ++batch_index;
+      if (callbacks.progress) {
+        callbacks.progress(static_cast<std::size_t>(epoch) * batches_per_epoch + batch_index,
+                           total_batches,
+                           fmt::format("epoch {}/{} loss {:.4f} {}", epoch + 1, s.epochs,
+                                       loss_sum / static_cast<double>(samples), last_val));
+      }
+    }
+    const double train_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EpochStats stats;
+    stats.epoch = epoch + 1;
+    stats.learning_rate = lr;
+    stats.train_loss = samples == 0 ? 0.0 : loss_sum / static_cast<double>(samples);
+    stats.data_wait_fraction = train_seconds > 0.0 ? loader.wait_seconds() / train_seconds : 0.0;
+    stats.samples_per_second =
+        train_seconds > 0.0 ? static_cast<double>(samples) / train_seconds : 0.0;
+    if (val_data) {
+      const Evaluation ev =
+          evaluate_network(*net, *val_data, val_loader, s.validation_epoch, device);
+      stats.val_loss = ev.loss;
+      stats.val = ev.errors;
+      meta.final_errors = ev.errors;
+      last_val = fmt::format("val {:.2f}deg/{:.1f}cm", ev.errors.rot_deg_median,
+                             ev.errors.trans_cm_median);
+    }
+    stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    meta.epochs_done = epoch + 1;
+    meta.created_utc = utc_now();
+    save_checkpoint(job.out, *net, meta, &optimizer);
+    append_line(csv_path(job.out), csv_row(stats));
+    result.epochs.push_back(stats);
+    if (callbacks.on_epoch) callbacks.on_epoch(stats);
+  }
+  return result;
+}
+
+}  // namespace calibench::learning

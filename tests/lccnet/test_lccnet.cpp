@@ -1,0 +1,313 @@
+// LCCNet: layer shapes, the correlation against loops, the loss, a short training run that
+// must lower the validation error (catches sign and frame errors), official-key loading.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <filesystem>
+
+#include "../learning/synthetic_scene.hpp"
+#include "calibench/core/error.hpp"
+#include "calibench/lccnet/lccnet.hpp"
+#include "calibench/learning/learning.hpp"
+
+namespace fs = std::filesystem;
+using namespace calibench;
+using namespace calibench::learning;
+using calibench::lccnet::LCCNetConfig;
+using calibench::lccnet::LCCNetImpl;
+
+namespace {
+
+fs::path temp_dir(const std::string& name) {
+  static std::atomic<int> counter{0};
+  const fs::path dir =
+      fs::temp_directory_path() / ("calibench_lccnet_" + name + "_" + std::to_string(::getpid()) +
+                                   "_" + std::to_string(counter++));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+void register_once() {
+  static bool done = false;
+  if (!done) lccnet::register_lccnet_method(methods::MethodRegistry::instance());
+  done = true;
+}
+
+std::vector<int64_t> shape(const torch::Tensor& t) {
+  return t.sizes().vec();
+}
+
+}  // namespace
+
+TEST(LCCNet, ShapesThroughEveryLayerAtTiny) {
+  torch::manual_seed(0);
+  LCCNetImpl net(LCCNetConfig::preset_config("tiny"));
+  net.eval();
+  const auto trace = net.trace(torch::randn({2, 3, 64, 128}), torch::rand({2, 1, 64, 128}));
+  std::map<std::string, std::vector<int64_t>> expected = {{"rgb.conv1", {2, 8, 32, 64}},
+                                                          {"rgb.layer1", {2, 8, 16, 32}},
+                                                          {"rgb.layer2", {2, 16, 8, 16}},
+                                                          {"rgb.layer3", {2, 32, 4, 8}},
+                                                          {"rgb.layer4", {2, 64, 2, 4}},
+                                                          {"lidar.conv1", {2, 8, 32, 64}},
+                                                          {"lidar.layer1", {2, 8, 16, 32}},
+                                                          {"lidar.layer2", {2, 16, 8, 16}},
+                                                          {"lidar.layer3", {2, 32, 4, 8}},
+                                                          {"lidar.layer4", {2, 64, 2, 4}},
+                                                          {"correlation", {2, 81, 2, 4}},
+                                                          {"aggregation0", {2, 81 + 16, 2, 4}},
+                                                          {"aggregation1", {2, 81 + 32, 2, 4}},
+                                                          {"aggregation2", {2, 81 + 44, 2, 4}},
+                                                          {"aggregation3", {2, 81 + 52, 2, 4}},
+                                                          {"aggregation4", {2, 81 + 56, 2, 4}},
+                                                          {"flatten", {2, 137 * 8}},
+                                                          {"fc1", {2, 32}},
+                                                          {"translation", {2, 3}},
+                                                          {"rotation", {2, 4}}};
+  ASSERT_EQ(trace.size(), expected.size());
+  for (const auto& [name, t] : trace) {
+    ASSERT_TRUE(expected.count(name)) << name;
+    EXPECT_EQ(shape(t), expected[name]) << name;
+  }
+  const auto q = trace.back().second;
+  EXPECT_TRUE(torch::allclose(q.norm(2, 1), torch::ones({2}), 1e-5, 1e-6));
+  // forward() agrees with trace().
+  torch::manual_seed(1);
+  const auto rgb = torch::randn({1, 3, 64, 128}), lidar = torch::rand({1, 1, 64, 128});
+  const auto p = net.forward(rgb, lidar);
+  const auto tr = net.trace(rgb, lidar);
+  EXPECT_TRUE(torch::allclose(p.translation, tr[tr.size() - 2].second));
+  // Paper and small presets: the 1/32 feature map and the FC input size.
+  EXPECT_EQ(LCCNetImpl(LCCNetConfig::preset_config("small")).fc1->weight.size(1),
+            (81 + 64 + 64 + 48 + 32 + 16) * 4 * 8);
+  EXPECT_THROW(LCCNetConfig::preset_config("huge"), ConfigError);
+}
+
+TEST(LCCNet, CorrelationMatchesNaiveLoops) {
+  torch::manual_seed(2);
+  for (int md : {1, 4}) {
+    const auto f1 = torch::randn({2, 5, 6, 7}, torch::kDouble);
+    const auto f2 = torch::randn({2, 5, 6, 7}, torch::kDouble);
+    const auto c = lccnet::correlation(f1, f2, md);
+    const int D = 2 * md + 1;
+    ASSERT_EQ(shape(c), (std::vector<int64_t>{2, D * D, 6, 7}));
+    auto a = f1.accessor<double, 4>(), b = f2.accessor<double, 4>();
+    auto out = c.accessor<double, 4>();
+    double worst = 0.0;
+    for (int n = 0; n < 2; ++n)
+      for (int dy = -md; dy <= md; ++dy)
+        for (int dx = -md; dx <= md; ++dx)
+          for (int y = 0; y < 6; ++y)
+            for (int x = 0; x < 7; ++x) {
+              double sum = 0.0;
+              const int y2 = y + dy, x2 = x + dx;
+              if (y2 >= 0 && y2 < 6 && x2 >= 0 && x2 < 7) {
+                for (int ch = 0; ch < 5; ++ch) sum += a[n][ch][y][x] * b[n][ch][y2][x2];
+              }
+              const int k = (dy + md) * D + (dx + md);
+              worst = std::max(worst, std::abs(out[n][k][y][x] - sum / 5.0));
+            }
+    EXPECT_LT(worst, 1e-12) << "md " << md;
+  }
+}
+
+TEST(LCCNet, LossIsZeroAtGroundTruthAndGrowsWithError) {
+  LCCNetImpl net(LCCNetConfig::preset_config("tiny"));
+  LossTarget target;
+  torch::Tensor t, q;
+  se3_to_correction(make_transform(Vec3(0.05, -0.1, 0.02), Vec3(0.3, -0.1, 0.2)), t, q);
+  target.translation = t.to(torch::kFloat).view({1, 3});
+  target.rotation = q.to(torch::kFloat).view({1, 4});
+  target.points = {torch::randn({200, 3}) * 5.0 + torch::tensor({0.0f, 0.0f, 15.0f})};
+  Prediction at_gt{target.translation.clone(), target.rotation.clone(), {}};
+  EXPECT_NEAR(net.loss(at_gt, target).total.item<double>(), 0.0, 1e-6);
+  double previous = 0.0;
+  for (double e : {0.01, 0.05, 0.1, 0.3}) {
+    // Error in rotation and translation together.
+    const SE3 T_err = make_transform(Vec3(e, -e, 0.5 * e), Vec3(e, 0.0, -e));
+    torch::Tensor te, qe;
+    se3_to_correction(T_err * make_transform(Vec3(0.05, -0.1, 0.02), Vec3(0.3, -0.1, 0.2)), te, qe);
+    Prediction p{te.to(torch::kFloat).view({1, 3}), qe.to(torch::kFloat).view({1, 4}), {}};
+    const auto terms = net.loss(p, target);
+    const double l = terms.total.item<double>();
+    EXPECT_GT(l, previous) << "error " << e;
+    EXPECT_GT(terms.parts.at("rotation").item<double>(), 0.0);
+    EXPECT_GT(terms.parts.at("point").item<double>(), 0.0);
+    previous = l;
+  }
+  // The quaternion sign does not matter.
+  Prediction flipped{target.translation.clone(), -target.rotation.clone(), {}};
+  EXPECT_NEAR(net.loss(flipped, target).total.item<double>(), 0.0, 1e-6);
+}
+
+TEST(LCCNet, ShortTrainingRunLowersValidationError) {
+  register_once();
+  torch::set_num_threads(1);
+  const fs::path dir = temp_dir("train");
+  TrainJob job;
+  job.architecture = "lccnet";
+  job.preset = "tiny";
+  // Four scenes, each seen many times with fresh decalibrations; validation uses the same
+  // scenes with other (fixed) decalibrations. The image never moves, so the network has to
+  // read the decalibration from the LiDAR image against it: labels with a wrong sign or frame
+  // would make T_corr * T_init worse than T_init.
+  std::vector<Frame> scenes = synthetic::make_frames(11, 4), train, val;
+  for (int copy = 0; copy < 12; ++copy) train.insert(train.end(), scenes.begin(), scenes.end());
+  for (int copy = 0; copy < 3; ++copy) val.insert(val.end(), scenes.begin(), scenes.end());
+  job.train = {std::make_shared<FrameListDataset>(train, "train")};
+  job.val = {std::make_shared<FrameListDataset>(val, "val")};
+  job.range = DecalibRange::from_deg_m(10, 0.2);
+  job.settings.epochs = 20;
+  job.settings.batch_size = 8;
+  job.settings.learning_rate = 1e-3;
+  job.settings.schedule = LrSchedule::kConstant;
+  job.settings.device = "cpu";
+  job.settings.workers = 1;
+  job.settings.loss_points = 256;
+  job.settings.seed = 5;
+  job.out = dir / "tiny.pt";
+  const TrainResult r = train_network(job, {});
+  const auto& init = r.meta.initial;
+  const auto& fin = r.meta.final_errors;
+  std::cout << "initial " << init.rot_deg_median << " deg " << init.trans_cm_median << " cm; final "
+            << fin.rot_deg_median << " deg " << fin.trans_cm_median << " cm; "
+            << r.epochs.back().samples_per_second << " samples/s\n";
+  // Rotation must improve clearly. Translation (0.2 m) is barely learned in so few steps; it
+  // must at least not diverge.
+  EXPECT_LT(fin.rot_deg_median, 0.7 * init.rot_deg_median);
+  EXPECT_LT(fin.trans_cm_median, 1.1 * init.trans_cm_median);
+  fs::remove_all(dir);
+}
+
+TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
+  register_once();
+  // The key names of IIPCVLAB/LCCNet's models/LCCNet.py (md = 4, use_feat_from = 1,
+  // ResNet-18), written out independently here with its shape formulas, wrapped as its
+  // checkpoints are: {"state_dict": ..., "epoch": ...}. The file is built at the tiny widths
+  // (w = 8 instead of 64) to keep the test fast; the paper's shapes are checked below.
+  const int64_t w = 8;
+  StateDict official;
+  auto add = [&](const std::string& k, std::vector<int64_t> s) {
+    official.emplace_back(k, torch::randn(s));
+  };
+  auto add_bn = [&](const std::string& p, int64_t c) {
+    add(p + ".weight", {c});
+    add(p + ".bias", {c});
+    add(p + ".running_mean", {c});
+    official.emplace_back(p + ".running_var", torch::rand({c}) + 0.5);
+    official.emplace_back(p + ".num_batches_tracked", torch::tensor(int64_t{7}));
+  };
+  auto add_resnet = [&](const std::string& conv1, const std::string& bn1,
+                        const std::string& layer_fmt, int64_t in_channels) {
+    add(conv1 + ".weight", {w, in_channels, 7, 7});
+    add_bn(bn1, w);
+    int64_t in = w;
+    for (int layer = 1; layer <= 4; ++layer) {
+      const int64_t c = w << (layer - 1);
+      std::string name = layer_fmt;
+      name.replace(name.find('#'), 1, std::to_string(layer));
+      for (int b = 0; b < 2; ++b) {
+        const std::string p = name + "." + std::to_string(b);
+        add(p + ".conv1.weight", {c, b == 0 ? in : c, 3, 3});
+        add_bn(p + ".bn1", c);
+        add(p + ".conv2.weight", {c, c, 3, 3});
+        add_bn(p + ".bn2", c);
+        if (b == 0 && layer > 1) {
+          add(p + ".downsample.0.weight", {c, in, 1, 1});
+          add_bn(p + ".downsample.1", c);
+        }
+      }
+      in = c;
+    }
+  };
+  add_resnet("net_encoder.encoder.conv1", "net_encoder.encoder.bn1", "net_encoder.encoder.layer#",
+             3);
+  add("net_encoder.encoder.fc.weight", {1000, 8 * w});
+  add("net_encoder.encoder.fc.bias", {1000});
+  add_resnet("conv1_lidar", "bn1_lidar", "layer#_lidar", 1);
+  const int64_t widths[] = {16, 16, 12, 8, 4};  // 128/128/96/64/32 at the paper size
+  int64_t in = 81;
+  for (int k = 0; k < 5; ++k) {
+    add("conv6_" + std::to_string(k) + ".0.weight", {widths[k], in, 3, 3});
+    add("conv6_" + std::to_string(k) + ".0.bias", {widths[k]});
+    in += widths[k];
+  }
+  // fc1 takes (81 + sum of widths) x (H / 32) x (W / 32): 64 x 128 -> 2 x 4.
+  add("fc1.weight", {32, in * 2 * 4});
+  add("fc1.bias", {32});
+  add("fc1_trasl.weight", {16, 32});
+  add("fc1_trasl.bias", {16});
+  add("fc1_rot.weight", {16, 32});
+  add("fc1_rot.bias", {16});
+  add("fc2_trasl.weight", {3, 16});
+  add("fc2_trasl.bias", {3});
+  add("fc2_rot.weight", {4, 16});
+  add("fc2_rot.bias", {4});
+  const fs::path dir = temp_dir("official");
+  write_state_dict(dir / "kitti_iter1.tar", official, "state_dict");
+
+  const Architecture& arch = ArchitectureRegistry::instance().get("lccnet");
+  {
+    // The paper network has the official shapes: fc1 is Linear(529 * 8 * 16, 512) at 256 x 512.
+    LCCNetImpl paper(LCCNetConfig::preset_config("paper"));
+    EXPECT_EQ(shape(paper.fc1->weight), (std::vector<int64_t>{512, 529 * 8 * 16}));
+    EXPECT_EQ(shape(paper.aggregation[4]->weight),
+              (std::vector<int64_t>{32, 81 + 128 + 128 + 96 + 64, 3, 3}));
+    EXPECT_EQ(shape(paper.lidar->conv1->weight), (std::vector<int64_t>{64, 1, 7, 7}));
+  }
+  auto net = arch.create("tiny");
+  const PretrainedReport report = arch.load_official(*net, dir / "kitti_iter1.tar");
+  EXPECT_TRUE(report.missing.empty());
+  EXPECT_TRUE(report.unexpected.empty());
+  EXPECT_EQ(report.ignored.size(), 2u);  // the ImageNet classifier
+  auto& l = static_cast<LCCNetImpl&>(*net);
+  auto get = [&](const std::string& key) {
+    for (const auto& kv : official)
+      if (kv.first == key) return kv.second;
+    return torch::Tensor();
+  };
+  EXPECT_TRUE(torch::equal(l.aggregation[2]->weight, get("conv6_2.0.weight")));
+  EXPECT_TRUE(torch::equal(l.lidar->layer3->named_parameters()["1.conv2.weight"],
+                           get("layer3_lidar.1.conv2.weight")));
+  EXPECT_TRUE(torch::equal(l.rgb->bn1->running_mean, get("net_encoder.encoder.bn1.running_mean")));
+  EXPECT_TRUE(torch::equal(l.fc_rotation2->bias, get("fc2_rot.bias")));
+
+  // The RGB branch alone from a torchvision file (the same ResNet keys without the prefix).
+  StateDict tv;
+  for (const auto& [k, t] : official) {
+    const std::string p = "net_encoder.encoder.";
+    if (k.rfind(p, 0) == 0) tv.emplace_back(k.substr(p.size()), t * 2.0);
+  }
+  write_state_dict(dir / "resnet18.pth", tv);
+  const PretrainedReport rgb = arch.load_rgb_pretrained(*net, dir / "resnet18.pth");
+  EXPECT_TRUE(rgb.missing.empty());
+  EXPECT_TRUE(torch::equal(l.rgb->conv1->weight, get("net_encoder.encoder.conv1.weight") * 2.0));
+  fs::remove_all(dir);
+}
+
+TEST(LCCNet, RegisteredMethodEstimatesFromACheckpoint) {
+  register_once();
+  const fs::path dir = temp_dir("method");
+  auto net = ArchitectureRegistry::instance().get("lccnet").create("tiny");
+  CheckpointMeta meta;
+  meta.architecture = "lccnet";
+  meta.preset = "tiny";
+  meta.input_width = 128;
+  meta.input_height = 64;
+  meta.range = DecalibRange::from_deg_m(10, 1.0);
+  save_checkpoint(dir / "w.pt", *net, meta);
+  YAML::Node config;
+  config["weights"] = (dir / "w.pt").string();
+  config["device"] = "cpu";
+  auto method = methods::MethodRegistry::instance().create("lccnet", config);
+  const Frame frame = synthetic::make_frame(3, 0);
+  const methods::Estimate e = methods::run_method(*method, frame, frame.T_cam_lidar, {});
+  ASSERT_TRUE(e.ok) << e.failure_reason;
+  ASSERT_EQ(e.stages.size(), 1u);
+  EXPECT_TRUE(e.T_est.matrix().allFinite());
+  // A checkpoint of another preset is refused.
+  config["preset"] = "small";
+  EXPECT_THROW(methods::MethodRegistry::instance().create("lccnet", config), DataError);
+  fs::remove_all(dir);
+}

@@ -1,0 +1,1 @@
+calibench_test(test_learning SOURCES test_learning.cpp LIBS calibench::learning)
