@@ -221,8 +221,12 @@ std::string sweep_spec(const DemoPlan& plan, const SimData& data, const std::str
   for (std::size_t i = 0; i < data.heldout.size(); ++i)
     s += fmt::format("  - {{label: sim-heldout-{:02d}, domain: sim, path: {}}}\n", i,
                      yaml_path(data.heldout[i]));
-  if (!kitti.empty())
+  if (!kitti.empty()) {
     s += fmt::format("  - {{label: kitti-object, domain: real, path: {}}}\n", yaml_path(kitti));
+    // One real frame again, for a small robustness study: LiDAR range noise.
+    s += fmt::format("  - {{label: kitti-range-noise, domain: real, path: {}, frames: [0]}}\n",
+                     yaml_path(kitti));
+  }
   s += "methods:\n  - {name: identity}\n";
   // The known-answer reference: ground truth disturbed by a known error (0.3 deg, 2 cm scale),
   // so the report shows what an accurate method looks like next to the real ones.
@@ -245,6 +249,10 @@ std::string sweep_spec(const DemoPlan& plan, const SimData& data, const std::str
         plan.calib_anything_samples);
   }
   s += "success_thresholds: [1deg/2.5cm, 2deg/5cm]\n";
+  if (!kitti.empty()) {
+    s += "robustness: {parameter: range_noise_sigma, values: [0, 0.03, 0.1], datasets: "
+         "[kitti-range-noise]}\n";
+  }
   return s;
 }
 

@@ -66,7 +66,9 @@ FigureScript box_figure(const ReportModel& m, const std::string& metric, const s
     const double x =
         static_cast<double>(cat_index[m.label(g.method(), g.run) + "\\n" + g.range()]) - 0.35 +
         width * (di + 0.5);
-    auto floor_log = [](double v) { return std::isnan(v) ? v : std::max(v, 1e-4); };
+    // Log axis: zero errors are drawn at a floor well below the data (times are microseconds).
+    const double floor = metric == "seconds" ? 1e-7 : 1e-4;
+    auto floor_log = [floor](double v) { return std::isnan(v) ? v : std::max(v, floor); };
     by_domain[g.domain()].push_back(
         {x, floor_log(g.stat(metric, "p25")), floor_log(g.stat(metric, "p5")),
          floor_log(g.stat(metric, "p95")), floor_log(g.stat(metric, "p75")),
@@ -267,7 +269,7 @@ std::string section_robustness(ReportContext& ctx) {
   t.id = "robustness";
   t.title = "Robustness: median error against the varied parameter";
   t.columns = {{"Parameter", "varied_param"},
-               {"Value", "varied_value", 4},
+               {"Value", "varied_value", 3},
                {"Method", "method"},
                {"Domain", "domain"},
                {"Range", "range"},

@@ -267,7 +267,7 @@ std::string section_runtime(ReportContext& ctx) {
     if (g.varied()) continue;
     std::vector<Cell> row{Cell::str(g.method()), Cell::str(g.range()), Cell::str(g.domain())};
     if (m.multi_run()) row.push_back(Cell::str(g.run));
-    row.push_back(Cell::num(json_number(*g.g, "n") + json_number(*g.g, "n_failed")));
+    row.push_back(Cell::num(json_number(*g.g, "n")));  // every trial, failed ones included
     for (const char* f : {"median", "mean", "p95", "max"})
       row.push_back(Cell::num(g.stat("seconds", f)));
     t.rows.push_back(std::move(row));
