@@ -466,6 +466,23 @@ TEST(Generate, PerSequenceExtrinsicVariationStaysInItsRange) {
   EXPECT_GT(rotation_distance(a.T_cam_lidar().linear(), b.T_cam_lidar().linear()), 1e-4);
 }
 
+TEST(Generate, PerFrameSceneVariationChangesTheStreetReproducibly) {
+  GenerateSettings s = generate_preset("fixture");
+  s.scene_variation = SceneVariation::kPerFrame;
+  s.frames = 2;
+  s.seed = 11;
+  s.lidar_firings = 300;
+  const SequenceGenerator gen(s);
+  const GeneratedFrame a = gen.frame(0, 1), b = gen.frame(1, 1);
+  // Different streets (and suns): the instance layouts differ, not just the noise.
+  EXPECT_GT(cv::countNonZero(a.render.instance != b.render.instance), a.image.total() / 10);
+  // Frame 1 again, from a fresh generator: identical.
+  const SequenceGenerator again(s);
+  const GeneratedFrame b2 = again.frame(1, 2);
+  EXPECT_EQ(cv::norm(b.image, b2.image, cv::NORM_INF), 0.0);
+  EXPECT_EQ(b.cloud.size(), b2.cloud.size());
+}
+
 // ---------------------------------------------------------------------------------------------
 // Bad input
 
