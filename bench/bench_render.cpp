@@ -1,4 +1,5 @@
-// Camera renderer and whole-frame generation benchmarks, on the default street scene.
+// Camera renderer and whole-frame generation benchmarks, on the ~1M-triangle street
+// (scenes/presets/street-1m.yaml; the whole-frame benchmark uses the default street).
 //
 //   BM_BarePrimaryRtc16   baseline: coherent 4x4 rtcIntersect16 packets straight into Embree,
 //                         depth only, 1242x375 (the "bare primary rays" figure)
@@ -13,6 +14,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <thread>
@@ -41,7 +43,9 @@ struct Setup {
 Setup& setup() {
   static Setup* s = [] {
     auto* st = new Setup;
-    st->scene = scenes::load_scene(scenes::resolve_scene_path("street"));
+    // The ~1M-triangle street of the figures; CALIBENCH_BENCH_SCENE picks another.
+    const char* name = std::getenv("CALIBENCH_BENCH_SCENE");
+    st->scene = scenes::load_scene(scenes::resolve_scene_path(name ? name : "street-1m"));
     st->world = std::make_unique<raycast::World>(st->scene);
     const SE3 T_lidar = st->scene.trajectory.pose_at(st->scene.trajectory.start_time() + 0.05) *
                         st->scene.rig.T_vehicle_lidar;
