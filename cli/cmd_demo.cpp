@@ -10,6 +10,7 @@
 #include <optional>
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
@@ -74,8 +75,8 @@ DemoPlan make_plan(bool quick) {
     p.max_train_samples = 8;
     p.train_range = "10deg/0.5m";
     p.ranges = {"5deg/0.2m", "10deg/0.5m"};
-    p.trials_per_frame = 2;
-    p.calib_anything_samples = 150;
+    p.trials_per_frame = 1;
+    p.calib_anything_samples = 100;
   } else {
     p.mode = "full";
     p.minutes = 15;
@@ -227,27 +228,45 @@ std::string sweep_spec(const DemoPlan& plan, const SimData& data, const std::str
     s += fmt::format("  - {{label: kitti-range-noise, domain: real, path: {}, frames: [0]}}\n",
                      yaml_path(kitti));
   }
-  s += "methods:\n  - {name: identity}\n";
+  s += "methods:\n";
+  // Each method goes in only when this calibench has it and it accepts its settings, so a
+  // module that is missing or changed costs a line of output, not the demo.
+  auto add = [&](const std::string& name, const std::string& settings,
+                 const std::string& weights_path) {
+    if (!methods::MethodRegistry::instance().has(name)) {
+      fmt::print("  {}: not built into this calibench, left out of the sweep\n", name);
+      return;
+    }
+    try {
+      YAML::Node config = settings.empty() ? YAML::Node(YAML::NodeType::Map) : YAML::Load(settings);
+      if (!weights_path.empty())
+        config["weights"] = fs::absolute(weights_path).lexically_normal().string();
+      methods::MethodRegistry::instance().create(name, config);
+    } catch (const std::exception& e) {
+      fmt::print("  {}: left out of the sweep ({})\n", name, e.what());
+      return;
+    }
+    s += "  - {name: " + name;
+    if (!settings.empty()) s += ", settings: " + settings;
+    if (!weights_path.empty()) s += ", weights: " + yaml_path(weights_path);
+    s += "}\n";
+  };
+  add("identity", "", "");
   // The known-answer reference: ground truth disturbed by a known error (0.3 deg, 2 cm scale),
   // so the report shows what an accurate method looks like next to the real ones.
-  if (methods::MethodRegistry::instance().has("perturbed-oracle")) {
-    s += "  - {name: perturbed-oracle, settings: {rotation_deg: {distribution: halfnormal, sigma: "
-         "0.3}, "
-         "translation_cm: {distribution: halfnormal, sigma: 2.0}}}\n";
-  }
+  add("perturbed-oracle",
+      "{rotation_deg: {distribution: halfnormal, sigma: 0.3}, translation_cm: {distribution: "
+      "halfnormal, sigma: 2.0}}",
+      "");
   for (const std::string& m : kLearned) {
     auto it = weights.find(m);
-    if (it != weights.end())
-      s += fmt::format("  - {{name: {}, weights: {}}}\n", m, yaml_path(it->second));
+    if (it != weights.end()) add(m, "", it->second.string());
   }
-  if (methods::MethodRegistry::instance().has("calib-anything")) {
-    // The public code's shrinking random rounds with fewer samples: seconds, not minutes, per
-    // frame.
-    s += fmt::format(
-        "  - {{name: calib-anything, settings: {{search: {{schedule: random-rounds, "
-        "rounds_samples: {}}}}}}}\n",
-        plan.calib_anything_samples);
-  }
+  // The public code's shrinking random rounds with fewer samples: seconds, not minutes, per frame.
+  add("calib-anything",
+      fmt::format("{{search: {{schedule: random-rounds, rounds_samples: {}}}}}",
+                  plan.calib_anything_samples),
+      "");
   s += "success_thresholds: [1deg/2.5cm, 2deg/5cm]\n";
   if (!kitti.empty()) {
     s += "robustness: {parameter: range_noise_sigma, values: [0, 0.03, 0.1], datasets: "
