@@ -47,6 +47,7 @@ struct DemoPlan {
   std::string mode;                   ///< "quick" or "full"
   int minutes = 15;                   ///< promised upper bound on 2 cores
   std::string generate_preset;        ///< render preset of the synthetic sequences
+  std::string camera;                 ///< camera preset override (empty: the preset's)
   std::size_t train_sequences = 0;    ///< training sequences (seeds 101, 102, ...)
   std::size_t train_frames = 0;       ///< frames per training sequence
   std::size_t heldout_sequences = 0;  ///< held-out sequences (seeds 901, 902, ...)
@@ -80,7 +81,8 @@ DemoPlan make_plan(bool quick) {
   } else {
     p.mode = "full";
     p.minutes = 15;
-    p.generate_preset = "fixture";
+    p.generate_preset = "default";  // KITTI-like rig (HDL-64E) ...
+    p.camera = "half";              // ... with a half-size KITTI camera to keep rendering short
     p.train_sequences = 2;
     p.train_frames = 8;
     p.heldout_sequences = 2;
@@ -121,6 +123,7 @@ SimData generate_data(const DemoPlan& plan, const fs::path& work, const DemoOpti
   auto generate = [&](const std::string& name, std::uint64_t seed, std::size_t frames) {
     render::GenerateSettings s = render::generate_preset(plan.generate_preset);
     s.frames = frames;
+    if (!plan.camera.empty()) s.camera = plan.camera;
     s.seed = seed;
     s.out_dir = work / "data" / name;
     s.resume = true;  // an earlier demo's data is kept and completed
