@@ -592,7 +592,11 @@ GenerateResult generate_sequence(const GenerateSettings& settings,
   const bool has_manifest = fs::exists(dir / kManifest);
   if (settings.resume && has_manifest) {
     const nlohmann::json old = read_manifest(dir);
-    const std::string diff = first_difference(old.at("settings"), settings_to_json(settings));
+    // The frame count may grow: frames do not depend on how many follow them.
+    nlohmann::json before = old.at("settings"), now = settings_to_json(settings);
+    before.erase("frames");
+    now.erase("frames");
+    const std::string diff = first_difference(before, now);
     if (!diff.empty())
       throw ConfigError(fmt::format(
           "generate --resume: settings differ from {} at '{}'; use the same options, or --force",
