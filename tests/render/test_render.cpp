@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -130,6 +131,7 @@ const Shared& shared() {
     sh->dir = temp_dir("shared");
     sh->settings = fixture_settings(sh->dir);
     sh->result = generate_sequence(sh->settings);
+    std::atexit([] { fs::remove_all(temp_dir("shared")); });
     return sh;
   }();
   return *instance;
