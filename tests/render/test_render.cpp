@@ -388,6 +388,7 @@ TEST(Generate, SameSeedSameFilesAndRegenerateFrameK) {
     ASSERT_TRUE(fs::exists(s.out_dir / rel)) << rel;
     EXPECT_TRUE(file_bytes(e.path()) == file_bytes(s.out_dir / rel)) << rel;
   }
+  fs::remove_all(s.out_dir);
   // Frame 1 alone, from the manifest.
   const fs::path one = temp_dir("regenerated");
   regenerate_frame_to(sh.dir, 1, one);
