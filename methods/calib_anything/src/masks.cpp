@@ -117,6 +117,46 @@ MaskSet masks_from_binary(const std::vector<cv::Mat>& masks) {
   return out;
 }
 
+void cut_large_masks_to_edge_band(MaskSet& masks, double min_fraction) {
+  const double area = static_cast<double>(masks.labels.total());
+  for (std::size_t k = 0; k < masks.size(); ++k) {
+    const int n_white = masks.pixel_count[k];
+    if (n_white <= 0 || n_white < min_fraction * area) continue;
+    const int id = static_cast<int>(k) + 1;
+    cv::Mat inside(masks.labels.size(), CV_8U, cv::Scalar(0));
+    for (int v = 0; v < inside.rows; ++v) {
+      const cv::Vec4b* src = masks.labels.ptr<cv::Vec4b>(v);
+      uchar* dst = inside.ptr<uchar>(v);
+      for (int u = 0; u < inside.cols; ++u)
+        for (int c = 0; c < 4; ++c)
+          if (src[u][c] == id) dst[u] = 255;
+    }
+    // Chessboard distance to the nearest pixel outside the mask; the image border is not an
+    // edge (as np.gradient in processed_mask.py).
+    cv::Mat distance;
+    cv::distanceTransform(inside, distance, cv::DIST_C, 3, CV_32F);
+    const float margin = static_cast<float>(30.0 + area / n_white);
+    int kept = 0;
+    for (int v = 0; v < inside.rows; ++v) {
+      cv::Vec4b* px = masks.labels.ptr<cv::Vec4b>(v);
+      const float* d = distance.ptr<float>(v);
+      for (int u = 0; u < inside.cols; ++u) {
+        for (int c = 0; c < 4; ++c) {
+          if (px[u][c] != id) continue;
+          if (d[u] <= margin) {
+            ++kept;
+          } else {  // drop this id from the pixel's list, keeping the list packed
+            for (int c2 = c; c2 < 3; ++c2) px[u][c2] = px[u][c2 + 1];
+            px[u][3] = 0;
+          }
+          break;
+        }
+      }
+    }
+    masks.pixel_count[k] = kept;
+  }
+}
+
 cv::Mat segment_image(const cv::Mat& image_bgr, const SegmenterSettings& s) {
   if (image_bgr.empty() || image_bgr.type() != CV_8UC3) {
     throw Error("calib-anything: the built-in segmenter needs an 8-bit BGR image");
@@ -283,6 +323,7 @@ std::vector<std::string> SamMaskLibrary::frame_ids() const {
 
 MaskSet SamMasks::masks(const Frame& frame) const {
   MaskSet set = library_->get(frame.id);
+  if (edge_band_) cut_large_masks_to_edge_band(set);
   if (set.width() != frame.camera.width || set.height() != frame.camera.height) {
     throw Error(fmt::format("SAM masks of frame '{}' are {}x{} but the camera is {}x{}", frame.id,
                             set.width(), set.height(), frame.camera.width, frame.camera.height));
@@ -292,7 +333,9 @@ MaskSet SamMasks::masks(const Frame& frame) const {
 
 MaskSet BuiltinSegmenterMasks::masks(const Frame& frame) const {
   if (frame.image.empty()) throw Error("frame has no image to segment");
-  return masks_from_regions(segment_image(frame.image, settings_), settings_.max_masks);
+  MaskSet set = masks_from_regions(segment_image(frame.image, settings_), settings_.max_masks);
+  if (settings_.edge_band) cut_large_masks_to_edge_band(set);
+  return set;
 }
 
 MaskSet GroundTruthMasks::masks(const Frame& frame) const {
@@ -305,7 +348,8 @@ MaskSet GroundTruthMasks::masks(const Frame& frame) const {
 std::shared_ptr<const MaskProvider> make_mask_provider(const CalibAnythingSettings& settings) {
   switch (settings.masks) {
     case MaskSource::kSam:
-      return std::make_shared<SamMasks>(SamMaskLibrary::load(settings.sam_dir));
+      return std::make_shared<SamMasks>(SamMaskLibrary::load(settings.sam_dir),
+                                        settings.sam_edge_band);
     case MaskSource::kGroundTruth:
       return std::make_shared<GroundTruthMasks>();
     case MaskSource::kBuiltin:

@@ -10,6 +10,39 @@
 namespace calibench::calib_anything {
 namespace {
 
+// The camera model's projection written out for one pose (offset folded into t, distortion
+// looked up once), rounded to the nearest pixel as the public code's cvRound. Both evaluators
+// use it, so they see the same pixels.
+class PixelProjector {
+ public:
+  PixelProjector(const CameraModel& camera, const Mat3& R, const Vec3& t)
+      : camera_(camera), R_(R), t_(t + camera.offset), distorted_(camera.has_distortion()) {}
+  bool operator()(const LabelledPoint& p, int& u, int& v) const {
+    const Vec3 q = R_ * Vec3(p.x, p.y, p.z) + t_;
+    if (!(q.z() > 1e-6)) return false;
+    double x = q.x() / q.z(), y = q.y() / q.z();
+    if (distorted_) {
+      double xd, yd;
+      camera_.distort(x, y, xd, yd);
+      x = xd;
+      y = yd;
+    }
+    const double px = camera_.fx * x + camera_.cx, py = camera_.fy * y + camera_.cy;
+    // The range test first keeps the integer conversion safe.
+    if (!(px > -0.5 && px < camera_.width - 0.5 && py > -0.5 && py < camera_.height - 0.5))
+      return false;
+    u = static_cast<int>(std::lround(px));
+    v = static_cast<int>(std::lround(py));
+    return u >= 0 && v >= 0 && u < camera_.width && v < camera_.height;
+  }
+
+ private:
+  const CameraModel& camera_;
+  Mat3 R_;
+  Vec3 t_;
+  bool distorted_;
+};
+
 // What one frame contributes: either rejected, or the weighted means over its masks.
 struct FrameScore {
   bool valid = false;
@@ -136,9 +169,10 @@ FrameScore evaluate_frame_fast(const ScoreFrame& f, const ScoreSettings& s, cons
   ws.pixel.assign(n_points, -1);
   std::size_t in_image = 0, in_band = 0;
   const int width = f.camera.width;
+  const PixelProjector project(f.camera, R, t);
   for (std::size_t i = 0; i < n_points; i += stride) {
     int u, v;
-    if (!project_to_pixel(f.camera, R, t, f.points[i], u, v)) continue;
+    if (!project(f.points[i], u, v)) continue;
     ws.pixel[i] = v * width + u;
     ++in_image;
     if (in_bottom_band(f, s, v)) ++in_band;
@@ -208,9 +242,10 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
   std::vector<std::vector<float>> normals(n_masks), intensity(n_masks);
   std::vector<std::unordered_map<int, int>> segments(n_masks);
   std::size_t in_image = 0, in_band = 0;
+  const PixelProjector project(f.camera, R, t);
   for (const LabelledPoint& p : f.points) {
     int u, v;
-    if (!project_to_pixel(f.camera, R, t, p, u, v)) continue;
+    if (!project(p, u, v)) continue;
     ++in_image;
     if (in_bottom_band(f, s, v)) ++in_band;
     const cv::Vec4b ids = f.masks.labels.at<cv::Vec4b>(v, u);
@@ -265,16 +300,7 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
 
 bool project_to_pixel(const CameraModel& camera, const Mat3& R, const Vec3& t,
                       const LabelledPoint& p, int& u, int& v) {
-  const Vec3 q = R * Vec3(p.x, p.y, p.z) + t;
-  Eigen::Vector2d uv;
-  if (!camera.project(q, uv, 1e-6)) return false;
-  // Nearest pixel, as the public code's cvRound; the range test keeps the cast safe.
-  if (!(uv.x() > -0.5 && uv.x() < camera.width - 0.5 && uv.y() > -0.5 &&
-        uv.y() < camera.height - 0.5))
-    return false;
-  u = static_cast<int>(std::lround(uv.x()));
-  v = static_cast<int>(std::lround(uv.y()));
-  return u >= 0 && v >= 0 && u < camera.width && v < camera.height;
+  return PixelProjector(camera, R, t)(p, u, v);
 }
 
 ScoreFrame make_score_frame(const CameraModel& camera, MaskSet masks, const PreparedCloud& cloud,

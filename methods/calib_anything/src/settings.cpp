@@ -119,7 +119,10 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
   auto& sc = s.score;
   auto& se = s.search;
   apply(
-      node, "", {{"masks", set_enum(s.masks, kMaskSources)}, {"sam_dir", set(s.sam_dir)}},
+      node, "",
+      {{"masks", set_enum(s.masks, kMaskSources)},
+       {"sam_dir", set(s.sam_dir)},
+       {"sam_edge_band", set(s.sam_edge_band)}},
       {{"segmenter",
         [&](const YAML::Node& n) {
           apply(n, "segmenter",
@@ -128,7 +131,8 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
                  {"min_size", set(seg.min_size)},
                  {"min_area_fraction", set(seg.min_area_fraction)},
                  {"merge_color_distance", set(seg.merge_color_distance)},
-                 {"max_masks", set(seg.max_masks)}});
+                 {"max_masks", set(seg.max_masks)},
+                 {"edge_band", set(seg.edge_band)}});
         }},
        {"preprocess",
         [&](const YAML::Node& n) {
@@ -223,6 +227,7 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   YAML::Node n;
   n["masks"] = to_string(s.masks);
   if (!s.sam_dir.empty()) n["sam_dir"] = s.sam_dir;
+  n["sam_edge_band"] = s.sam_edge_band;
   YAML::Node seg;
   seg["sigma"] = s.segmenter.sigma;
   seg["k"] = s.segmenter.k;
@@ -230,6 +235,7 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   seg["min_area_fraction"] = s.segmenter.min_area_fraction;
   seg["merge_color_distance"] = s.segmenter.merge_color_distance;
   seg["max_masks"] = s.segmenter.max_masks;
+  seg["edge_band"] = s.segmenter.edge_band;
   n["segmenter"] = seg;
   const auto& p = s.preprocess;
   YAML::Node pre;

@@ -36,6 +36,11 @@ MaskSet masks_from_regions(const cv::Mat& regions, int max_masks = 255);
 /// beyond 255 are dropped; a pixel keeps the first four masks that cover it (public code).
 MaskSet masks_from_binary(const std::vector<cv::Mat>& masks);
 
+/// The public code's processed_mask.py: every mask covering at least `min_fraction` of the
+/// image keeps only its pixels within 30 + H*W / area pixels (chessboard distance) of its
+/// boundary, so large regions (road, sky, walls) score their edges, where misalignment shows.
+void cut_large_masks_to_edge_band(MaskSet& masks, double min_fraction = 0.02);
+
 /// Built-in segmenter (see SegmenterSettings): CV_32S region ids from 1, every pixel labelled.
 cv::Mat segment_image(const cv::Mat& image_bgr, const SegmenterSettings& settings);
 
@@ -73,12 +78,14 @@ class SamMaskLibrary {
 
 class SamMasks : public MaskProvider {
  public:
-  explicit SamMasks(std::shared_ptr<const SamMaskLibrary> library) : library_(std::move(library)) {}
+  SamMasks(std::shared_ptr<const SamMaskLibrary> library, bool edge_band)
+      : library_(std::move(library)), edge_band_(edge_band) {}
   std::string name() const override { return "sam"; }
   MaskSet masks(const Frame& frame) const override;
 
  private:
   std::shared_ptr<const SamMaskLibrary> library_;
+  bool edge_band_;
 };
 
 class BuiltinSegmenterMasks : public MaskProvider {

@@ -26,6 +26,9 @@ struct SegmenterSettings {
   double min_area_fraction = 0.002;  ///< regions smaller than this share of the image merge
   double merge_color_distance = 18.0;  ///< merge neighbours whose mean Lab colours are closer
   int max_masks = 255;                 ///< as the public code: at most 255 masks
+  /// Cut large regions to a band along their edges, as the public code's processed_mask.py
+  /// does to SAM masks (see cut_large_masks_to_edge_band).
+  bool edge_band = true;
 };
 
 /// Point-cloud preprocessing (paper section 3.2, public code ProcessPointcloud/Segment_pc).
@@ -86,7 +89,7 @@ struct ScoreSettings {
   /// rejected before any mask statistics are gathered.
   double bottom_band_min_ratio = 0.1;
   /// Early rejection: a pose projecting fewer points than this share of T_init's is rejected.
-  double min_projected_ratio = 0.25;
+  double min_projected_ratio = 0.6;
 };
 
 enum class Schedule {
@@ -131,7 +134,8 @@ struct SearchSettings {
 
 struct CalibAnythingSettings {
   MaskSource masks = MaskSource::kBuiltin;
-  std::string sam_dir;  ///< folder of SAM masks (masks: sam), one sub-folder per frame id
+  std::string sam_dir;         ///< folder of SAM masks (masks: sam), one sub-folder per frame id
+  bool sam_edge_band = false;  ///< apply processed_mask.py's edge band to raw SAM masks
   SegmenterSettings segmenter;
   PreprocessSettings preprocess;
   ScoreSettings score;
