@@ -606,17 +606,17 @@ GenerateResult generate_sequence(const GenerateSettings& settings,
     throw ConfigError(fmt::format(
         "generate --resume: '{}' has no manifest.json, so it is not a sequence to resume",
         dir.string()));
-  } else if (settings.force) {
-    remove_previous(dir);
-  } else if (non_empty_dir(dir)) {
+  } else if (!settings.force && non_empty_dir(dir)) {
     throw ConfigError(fmt::format(
         "generate: output folder '{}' exists and is not empty; pass --resume to continue it or "
         "--force to overwrite it",
         dir.string()));
   }
-  fs::create_directories(dir);
-
+  // Everything is resolved (scene, camera, LiDAR) before the folder is touched, so bad
+  // settings leave it as it was.
   const SequenceGenerator gen(settings);
+  if (settings.force && !settings.resume) remove_previous(dir);
+  fs::create_directories(dir);
   write_file_atomic(dir / kManifest, make_manifest(gen, started, false).dump(2) + "\n");
 
   GenerateResult result;

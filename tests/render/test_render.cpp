@@ -508,6 +508,7 @@ TEST(Generate, InvalidCameraSpecificationsGiveClearErrors) {
   s.camera = "nonsense";
   s.out_dir = temp_dir("bad_camera");
   EXPECT_THROW(generate_sequence(s), ConfigError);
+  EXPECT_FALSE(fs::exists(s.out_dir)) << "bad settings must not create the output folder";
   EXPECT_THROW(generate_preset("huge"), ConfigError);
   s = generate_preset("fixture");
   s.frames = 0;
