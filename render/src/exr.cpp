@@ -1,5 +1,7 @@
 #include "calibench/render/exr.hpp"
 
+#include "calibench/core/kitti.hpp"
+
 #include <cstring>
 #include <vector>
 
@@ -111,36 +113,9 @@ void write_exr_atomic(const std::filesystem::path& path, const cv::Mat& image,
   write_file_atomic(path, encode_exr(image, compression));
 }
 
+// Reading is core's job (the dataset readers use it too); one implementation serves both.
 cv::Mat read_exr(const std::filesystem::path& path) {
-  try {
-    Imf::InputFile file(path.string().c_str(), /*numThreads=*/0);
-    const Imath::Box2i dw = file.header().dataWindow();
-    const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
-    const Imf::ChannelList& ch = file.header().channels();
-    const bool colour = ch.findChannel("R") && ch.findChannel("G") && ch.findChannel("B");
-    const bool grey = ch.findChannel("Y") != nullptr;
-    if (!colour && !grey)
-      throw DataError(path.string(), "EXR has neither a Y nor R, G, B channels");
-    const int channels = colour ? 3 : 1;
-    cv::Mat out(h, w, channels == 3 ? CV_32FC3 : CV_32FC1);
-    const std::size_t xs = sizeof(float) * static_cast<std::size_t>(channels);
-    const std::size_t ys = xs * static_cast<std::size_t>(w);
-    // The frame buffer is addressed by absolute data-window coordinates.
-    char* base = reinterpret_cast<char*>(out.ptr<float>(0)) -
-                 static_cast<std::ptrdiff_t>(dw.min.x * xs + dw.min.y * ys);
-    Imf::FrameBuffer fb;
-    const char* names3[] = {"B", "G", "R"};
-    for (int c = 0; c < channels; ++c)
-      fb.insert(channels == 1 ? "Y" : names3[c],
-                Imf::Slice(Imf::FLOAT, base + sizeof(float) * c, xs, ys));
-    file.setFrameBuffer(fb);
-    file.readPixels(dw.min.y, dw.max.y);
-    return out;
-  } catch (const Error&) {
-    throw;
-  } catch (const std::exception& e) {
-    throw DataError(path.string(), fmt::format("cannot read EXR: {}", e.what()));
-  }
+  return kitti::read_exr(path);
 }
 
 }  // namespace calibench::render
