@@ -6,10 +6,14 @@
 //   BM_BarePrimaryWorld   the same pixels through World::intersect (hit completion included)
 //   BM_Render             full image at 1 spp: textures, sun + sky shading, shadow rays,
 //                         camera response and noise, plus depth/normal/mask buffers
+//   BM_Encode             the ground-truth encoders on one rendered frame, per format
 //   BM_WholeFrame         image + HDL-64E sweep + all ground truth, encoded and written
 //
-// Ratios against the rtcIntersect16 baseline are reported as counters (x_bare) in the same
-// run, so machines can be compared by ratio. Figures are recorded in render/README.md.
+// Each benchmark takes the thread count as its last argument (1, and 2 = this machine's cores).
+// Ratios against the rtcIntersect16 baseline of the same thread count are reported as counters
+// in the same run: x_bare on wall time, x_bare_cpu on process CPU time (CPU-seconds per frame,
+// all threads: steadier than wall time on a shared machine). load1 is the 1-minute load
+// average when the benchmark finished. Figures are recorded in render/README.md.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
@@ -21,6 +25,11 @@
 #include <vector>
 
 #include <embree3/rtcore.h>
+#include <time.h>
+
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
 
 #include "calibench/core/camera.hpp"
 #include "calibench/raycast/world.hpp"
@@ -55,18 +64,54 @@ Setup& setup() {
   return *s;
 }
 
-double g_bare_ms = 0;  // baseline of this run, for the ratios
+// Baselines of this run, by thread count, for the ratios.
+std::map<int, double> g_bare_ms, g_bare_cpu_ms;
 
-template <typename F>
-double time_ms(F&& f) {
-  const auto t0 = std::chrono::steady_clock::now();
-  f();
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+double process_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
-void record_bare(benchmark::State& state, double ms) {
+double load_average() {
+  std::ifstream f("/proc/loadavg");
+  double load = -1;
+  f >> load;
+  return load;
+}
+
+/// Wall and process-CPU milliseconds of the iterations so far.
+struct Timer {
+  double wall_ms = 0, cpu_ms = 0;
+  int n = 0;
+  template <typename F>
+  void run(F&& f) {
+    const double c0 = process_cpu_ms();
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    wall_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    cpu_ms += process_cpu_ms() - c0;
+    ++n;
+  }
+};
+
+int thread_arg(const benchmark::State& state, int index) {
+  const auto t = static_cast<int>(state.range(index));
+  return t > 0 ? t : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+void record(benchmark::State& state, const Timer& t, int threads) {
+  const double ms = t.wall_ms / t.n, cpu = t.cpu_ms / t.n;
   state.counters["ms/frame"] = ms;
-  if (g_bare_ms > 0) state.counters["x_bare"] = ms / g_bare_ms;
+  state.counters["cpu_ms/frame"] = cpu;
+  state.counters["fps"] = 1e3 / ms;
+  state.counters["threads"] = threads;
+  state.counters["load1"] = load_average();
+  if (g_bare_ms.count(threads)) {
+    state.counters["x_bare"] = ms / g_bare_ms[threads];
+    state.counters["x_bare_cpu"] = cpu / g_bare_cpu_ms[threads];
+  }
 }
 
 /// One band of 4 image rows in 4x4 tiles, each tile one coherent rtcIntersect16 packet.
@@ -109,14 +154,13 @@ std::size_t trace_band_rtc16(const Setup& s, int band) {
 void BM_BarePrimaryRtc16(benchmark::State& state) {
   const Setup& s = setup();
   const int bands = (s.camera.height + 3) / 4;
-  const int nthreads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int nthreads = thread_arg(state, 0);
   std::size_t hits = 0;
-  double total = 0;
-  int n = 0;
+  Timer timer;
   for (auto _ : state) {
     std::atomic<int> next{0};
     std::atomic<std::size_t> hit_count{0};
-    total += time_ms([&] {
+    timer.run([&] {
       auto work = [&] {
         raycast::TracingThreadScope ftz;
         std::size_t h = 0;
@@ -129,51 +173,91 @@ void BM_BarePrimaryRtc16(benchmark::State& state) {
       for (auto& t : pool) t.join();
     });
     hits = hit_count;
-    ++n;
   }
-  g_bare_ms = total / n;
+  g_bare_ms[nthreads] = timer.wall_ms / timer.n;
+  g_bare_cpu_ms[nthreads] = timer.cpu_ms / timer.n;
+  record(state, timer, nthreads);
   const double rays = static_cast<double>(s.camera.width) * s.camera.height;
-  state.counters["ms/frame"] = g_bare_ms;
-  state.counters["Mrays/s"] = rays * 1e-3 / g_bare_ms;
-  state.counters["fps"] = 1e3 / g_bare_ms;
+  state.counters["Mrays/s"] = rays * 1e-3 / g_bare_ms[nthreads];
+  state.counters["Mrays/cpu_s"] = rays * 1e-3 / g_bare_cpu_ms[nthreads];
   state.counters["hit_frac"] = static_cast<double>(hits) / rays;
   state.counters["triangles"] = static_cast<double>(s.world->triangle_count());
-  state.counters["threads"] = nthreads;
 }
 
 void BM_BarePrimaryWorld(benchmark::State& state) {
   Setup& s = setup();
+  const int nthreads = thread_arg(state, 0);
   const render::Renderer renderer(*s.world);
   cv::Mat depth;
-  double total = 0;
-  int n = 0;
-  for (auto _ : state) {
-    total += time_ms([&] { renderer.trace_depth_only(s.camera, s.T_world_cam, depth, 0); });
-    ++n;
-  }
-  record_bare(state, total / n);
+  Timer timer;
+  for (auto _ : state)
+    timer.run([&] { renderer.trace_depth_only(s.camera, s.T_world_cam, depth, nthreads); });
+  record(state, timer, nthreads);
 }
 
 void BM_Render(benchmark::State& state) {
   Setup& s = setup();
   render::RenderSettings settings;
   settings.shadows = state.range(0) != 0;
+  const int nthreads = thread_arg(state, 1);
   const render::Renderer renderer(*s.world, settings);
-  double total = 0, trace = 0, shade = 0, develop = 0;
-  int n = 0;
+  double trace = 0, shade = 0, develop = 0;
+  Timer timer;
+  // Frame after frame into the same buffers, as a renderer in a loop would.
+  const render::PoseAt pose = [&](double) { return s.T_world_cam; };
+  render::RenderOutput out;
   for (auto _ : state) {
-    render::RenderOutput out;
-    total += time_ms([&] { out = renderer.render(s.camera, s.T_world_cam, 1, 0); });
+    timer.run([&] { renderer.render(s.camera, pose, 0.0, 1, out, nthreads); });
     trace += out.timings.trace_s * 1e3;
     shade += out.timings.shade_s * 1e3;
     develop += out.timings.develop_s * 1e3;
-    ++n;
   }
-  record_bare(state, total / n);
-  state.counters["fps"] = 1e3 * n / total;
-  state.counters["trace_ms"] = trace / n;
-  state.counters["shade_ms"] = shade / n;
-  state.counters["develop_ms"] = develop / n;
+  record(state, timer, nthreads);
+  state.counters["trace_ms"] = trace / timer.n;
+  state.counters["shade_ms"] = shade / timer.n;
+  state.counters["develop_ms"] = develop / timer.n;
+}
+
+/// Encoders of the ground truth on one rendered 1242x375 frame of the 1M-triangle street:
+/// arg 0 selects depth EXR, normals EXR, a 16-bit mask PNG or the 8-bit image PNG; arg 1 the
+/// variant (EXR: none, zip, rle, piz; PNG: OpenCV's default, level 1, level 1 + RLE
+/// strategy, level 0). Single-threaded, as each frame's encoding is in generation.
+void BM_Encode(benchmark::State& state) {
+  Setup& s = setup();
+  static const render::RenderOutput frame = [&] {
+    render::RenderOutput out = render::Renderer(*s.world).render(s.camera, s.T_world_cam, 1, 0);
+    // CALIBENCH_BENCH_IMAGE=file.png keeps the frame, to look at.
+    if (const char* path = std::getenv("CALIBENCH_BENCH_IMAGE")) cv::imwrite(path, out.image);
+    return out;
+  }();
+  const int what = static_cast<int>(state.range(0)), variant = static_cast<int>(state.range(1));
+  const render::ExrCompression exr[] = {render::ExrCompression::kNone, render::ExrCompression::kZip,
+                                        render::ExrCompression::kRle, render::ExrCompression::kPiz};
+  const std::vector<int> png[] = {
+      {},
+      {cv::IMWRITE_PNG_COMPRESSION, 1},
+      {cv::IMWRITE_PNG_COMPRESSION, 1, cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_RLE},
+      {cv::IMWRITE_PNG_COMPRESSION, 0}};
+  std::size_t bytes = 0;
+  Timer timer;
+  for (auto _ : state)
+    timer.run([&] {
+      if (what < 2) {
+        bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
+      } else {
+        std::vector<unsigned char> buf;
+        cv::imencode(".png", what == 2 ? frame.instance : frame.image, buf, png[variant]);
+        bytes = buf.size();
+      }
+    });
+  state.SetLabel(
+      what < 2
+          ? std::string(what == 0 ? "depth exr " : "normals exr ") + render::to_string(exr[variant])
+          : std::string(what == 2 ? "instance png " : "image png ") + std::to_string(variant));
+  state.counters["ms"] = timer.wall_ms / timer.n;
+  state.counters["cpu_ms"] = timer.cpu_ms / timer.n;
+  state.counters["MB"] = static_cast<double>(bytes) * 1e-6;
+  state.counters["load1"] = load_average();
 }
 
 void BM_WholeFrame(benchmark::State& state) {
@@ -181,19 +265,22 @@ void BM_WholeFrame(benchmark::State& state) {
   const fs::path dir = fs::temp_directory_path() / "calibench_bench_render";
   render::GenerateSettings settings;
   settings.frames = static_cast<std::size_t>(state.range(0));
+  settings.threads = thread_arg(state, 1);
   settings.out_dir = dir;
   settings.force = true;
   render::GenerateResult r;
   double frames = 0, seconds = 0;
   render::FrameTimings sum;
+  Timer timer;
   for (auto _ : state) {
-    r = render::generate_sequence(settings);
+    timer.run([&] { r = render::generate_sequence(settings); });
     frames += static_cast<double>(r.frames_written);
     seconds += r.seconds;
     sum += r.timings;
   }
   fs::remove_all(dir);
   state.counters["frames/s"] = frames / seconds;
+  state.counters["cpu_ms/frame"] = timer.cpu_ms / frames;
   const double per = 1e3 / frames;  // thread-ms per frame
   state.counters["lidar_ms"] = sum.lidar_s * per;
   state.counters["trace_ms"] = sum.trace_s * per;
@@ -202,12 +289,34 @@ void BM_WholeFrame(benchmark::State& state) {
   state.counters["encode_ms"] = sum.encode_s * per;
   state.counters["write_ms"] = sum.write_s * per;
   state.counters["threads"] = r.threads;
+  state.counters["load1"] = load_average();
 }
 
 }  // namespace
 
-BENCHMARK(BM_BarePrimaryRtc16)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_BarePrimaryWorld)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Render)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_WholeFrame)->Arg(20)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+// Thread counts: 1, and 0 = all hardware threads (2 on the development machine).
+BENCHMARK(BM_BarePrimaryRtc16)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_BarePrimaryWorld)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Render)
+    ->ArgsProduct({{1, 0}, {1, 0}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
+BENCHMARK(BM_Encode)
+    ->ArgsProduct({{0, 1}, {0, 1, 2, 3}})
+    ->Args({2, 0})
+    ->Args({2, 1})
+    ->Args({2, 2})
+    ->Args({3, 0})
+    ->Args({3, 1})
+    ->Args({3, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_WholeFrame)
+    ->Args({20, 1})
+    ->Args({20, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime()
+    ->Iterations(1);
 BENCHMARK_MAIN();

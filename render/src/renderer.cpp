@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <mutex>
 #include <thread>
 
 #include <opencv2/imgproc.hpp>
@@ -22,6 +23,8 @@ using scenes::SemanticClass;
 namespace {
 
 constexpr int kTile = 4;  // 4x4 pixels = one 16-ray packet
+/// Material names of the procedural street (scenes/src/street.cpp).
+constexpr const char* kStreetPrefix = "street/";
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) {
@@ -111,6 +114,22 @@ std::shared_ptr<const ImageTexture> to_image_texture(const cv::Mat& bgr) {
   return std::make_shared<const ImageTexture>(lin);
 }
 
+/// True when some vertex normal differs from its triangle's face normal: only then is the
+/// shading normal worth interpolating (flat quads and boxes shade with the face normal).
+bool has_smooth_normals(const scenes::Mesh& mesh) {
+  if (mesh.normals.size() != mesh.vertices.size() || mesh.normals.empty()) return false;
+  for (const auto& tri : mesh.triangles) {
+    const Vector3f& a = mesh.vertices[tri[0]];
+    const Vector3f face = (mesh.vertices[tri[1]] - a).cross(mesh.vertices[tri[2]] - a);
+    const float len = face.norm();
+    if (!(len > 0.f)) continue;
+    for (int k = 0; k < 3; ++k)
+      if (mesh.normals[tri[k]].dot(face) < 0.99999f * len * mesh.normals[tri[k]].norm())
+        return true;
+  }
+  return false;
+}
+
 inline Vector3f to_f(const Vec3& v) {
   return v.cast<float>();
 }
@@ -130,19 +149,34 @@ struct Pass {
   bool shade = false;
 };
 
-/// Scratch buffers of one thread.
+/// What shading keeps of one primary ray (a band's rays in tile order).
+struct RayRecord {
+  Vector3f direction;  // world, unit
+  float t;             // hit distance; infinity for a miss
+  Vector3f ng;         // geometric normal, unit, facing the ray
+  Vector3f ns;         // shading normal, same side as ng
+  Vector3f albedo;
+  Eigen::Vector2f uv;  // mesh texture coordinates (image textures only)
+  float sun_cos;       // max(0, ns . sun) times sun visibility
+  std::uint32_t object;
+};
+
+/// Scratch buffers of one thread, sized once per render (no allocation per band).
 struct Scratch {
-  std::vector<Ray> rays;
-  std::vector<Hit> hits;
-  std::vector<Eigen::Vector3d> dirs_cam;  // unit directions in the camera frame
-  std::vector<Ray> shadow_rays;
+  std::vector<RayRecord> rays;
+  std::vector<float> dir_z;  // camera-frame z of each primary direction (depth = t * dir_z)
+  std::vector<Vector3f> shadow_origin;
   std::vector<int> shadow_owner;
-  std::vector<std::uint8_t> shadow_hit;
-  std::vector<Vector3f> albedo, normal;
-  std::vector<float> ndots;
   double trace_s = 0, shade_s = 0;
   std::size_t rays_traced = 0, shadow_traced = 0;
 };
+
+RTCIntersectContext coherent_context() {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  return context;
+}
 
 }  // namespace
 
@@ -157,14 +191,17 @@ Texture resolve_texture(const scenes::Scene& scene, std::uint32_t object_index) 
       mat.texture >= 0 && mat.texture < static_cast<int>(scene.textures.size())
           ? &scene.textures[static_cast<std::size_t>(mat.texture)]
           : nullptr;
-  // Procedural patterns, named by the material (the procedural street's "street/asphalt",
-  // "street/facade-2", ...), win over the scene's image textures: they carry detail at every
-  // scale and filter it by the pixel footprint. Other image textures are used as they are.
+  // The procedural street's own materials ("street/asphalt", "street/facade-2", ...) are drawn
+  // with the procedural pattern their name gives: it carries detail at every scale and filters
+  // it by the pixel footprint, where the street's small image textures are stand-ins. Any
+  // other material with an image texture shows that image, whatever its name.
   Pattern p;
   float scale = 1.f;
-  if (pattern_from_name(mat.name, p, scale)) {
+  const bool street_material = starts_with(mat.name, kStreetPrefix);
+  const bool has_image = tex && !tex->image.empty();
+  if ((street_material || !has_image) && pattern_from_name(mat.name, p, scale)) {
     t.pattern = p;
-  } else if (tex && !tex->image.empty()) {
+  } else if (has_image) {
     t.pattern = Pattern::kImage;
     t.albedo = Vector3f(0.5f, 0.5f, 0.5f);  // the image alone sets the colour
   } else if (tex && pattern_from_name(tex->name, p, scale)) {
@@ -189,8 +226,39 @@ Texture resolve_texture(const scenes::Scene& scene, std::uint32_t object_index) 
   return t;
 }
 
+/// Pixel-centre directions (row-major) of one camera, and the camera they belong to.
+struct Renderer::DirectionCache {
+  struct Table {
+    CameraModel camera;
+    std::vector<Vector3f> directions;
+  };
+  std::mutex mutex;
+  std::shared_ptr<const Table> table;
+
+  static bool same_rays(const CameraModel& a, const CameraModel& b) {
+    return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy &&
+           a.cx == b.cx && a.cy == b.cy && a.distortion == b.distortion;
+  }
+  std::shared_ptr<const Table> get(const CameraModel& camera) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    if (!table || !same_rays(table->camera, camera)) {
+      auto t = std::make_shared<Table>();
+      t->camera = camera;
+      t->directions.resize(static_cast<std::size_t>(camera.width) * camera.height);
+      for (int y = 0; y < camera.height; ++y)
+        for (int x = 0; x < camera.width; ++x)
+          t->directions[static_cast<std::size_t>(y) * camera.width + x] =
+              camera.ray_direction(x, y).cast<float>();
+      table = std::move(t);
+    }
+    return table;
+  }
+};
+
 Renderer::Renderer(const raycast::World& world, RenderSettings settings)
-    : world_(world), settings_(std::move(settings)) {
+    : world_(world),
+      settings_(std::move(settings)),
+      directions_(std::make_shared<DirectionCache>()) {
   settings_.validate();
   const scenes::Scene& scene = world.scene();
   sky_.sun_direction = to_f(scene.sun.direction).normalized();
@@ -200,18 +268,24 @@ Renderer::Renderer(const raycast::World& world, RenderSettings settings)
   sun_intensity_ = scene.sun.intensity;
   sky_intensity_ = scene.sky.intensity;
   std::map<int, std::shared_ptr<const ImageTexture>> images;
-  textures_.reserve(scene.objects.size());
+  objects_.reserve(scene.objects.size());
   for (std::uint32_t i = 0; i < scene.objects.size(); ++i) {
-    Texture t = resolve_texture(scene, i);
-    if (t.pattern == Pattern::kImage) {
-      const int ti = scene.materials[static_cast<std::size_t>(scene.objects[i].material)].texture;
-      auto& img = images[ti];
-      if (!img) img = to_image_texture(scene.textures[static_cast<std::size_t>(ti)].image);
-      t.image = img;
+    const scenes::Object& obj = scene.objects[i];
+    const scenes::Material& mat = scene.materials[static_cast<std::size_t>(obj.material)];
+    ObjectLook look;
+    look.texture = resolve_texture(scene, i);
+    if (look.texture.pattern == Pattern::kImage) {
+      auto& img = images[mat.texture];
+      if (!img) img = to_image_texture(scene.textures[static_cast<std::size_t>(mat.texture)].image);
+      look.texture.image = img;
+      look.uv = obj.mesh.uvs.size() == obj.mesh.vertices.size() && !obj.mesh.uvs.empty();
     }
-    textures_.push_back(std::move(t));
-    roughness_.push_back(
-        scene.materials[static_cast<std::size_t>(scene.objects[i].material)].roughness);
+    look.albedo = mat.albedo;
+    look.gloss = 1.f - mat.roughness;
+    look.instance = static_cast<std::uint16_t>(std::min<std::uint32_t>(obj.instance, 65535u));
+    look.semantic = static_cast<std::uint16_t>(obj.semantic);
+    look.smooth_normals = has_smooth_normals(obj.mesh);
+    objects_.push_back(std::move(look));
   }
 }
 
@@ -223,6 +297,13 @@ RenderOutput Renderer::render(const CameraModel& camera, const SE3& T_world_cam,
 
 RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double time_s,
                               std::uint64_t noise_seed, int threads) const {
+  RenderOutput out;
+  render(camera, pose_at, time_s, noise_seed, out, threads);
+  return out;
+}
+
+void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double time_s,
+                      std::uint64_t noise_seed, RenderOutput& out, int threads) const {
   camera.validate();
   const RenderSettings& s = settings_;
   const int W = camera.width, H = camera.height;
@@ -248,12 +329,17 @@ RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, 
   const int image_samples = single ? 1 : n * n * time_samples;
   const float sample_weight = 1.0f / static_cast<float>(image_samples);
 
-  RenderOutput out;
-  out.depth = cv::Mat::zeros(H, W, CV_32F);
-  out.normals = cv::Mat::zeros(H, W, CV_32FC3);
-  out.instance = cv::Mat::zeros(H, W, CV_16U);
-  out.semantic = cv::Mat::zeros(H, W, CV_16U);
-  cv::Mat radiance = cv::Mat::zeros(H, W, CV_32FC3);
+  // The ground-truth pass writes every pixel (zeros where rays miss), and a single pass
+  // every radiance pixel; several passes accumulate into zeros.
+  out.depth.create(H, W, CV_32F);
+  out.normals.create(H, W, CV_32FC3);
+  out.instance.create(H, W, CV_16U);
+  out.semantic.create(H, W, CV_16U);
+  out.radiance.create(H, W, CV_32FC3);
+  if (!single) out.radiance.setTo(cv::Scalar::all(0));
+  out.rays = out.shadow_rays = 0;
+  out.timings = {};
+  cv::Mat& radiance = out.radiance;
 
   const int tiles_x = (W + kTile - 1) / kTile;
   const int bands = (H + kTile - 1) / kTile;
@@ -269,6 +355,10 @@ RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, 
   const float tfar = static_cast<float>(s.max_distance_m);
   const float bias = static_cast<float>(s.shadow_bias_m);
   const float ground_bounce = static_cast<float>(s.ground_bounce);
+  const bool cast_shadows = s.shading && s.shadows;
+  const RTCScene rtc = world_.rtc_scene();
+  const scenes::Scene& scene = world_.scene();
+  const std::shared_ptr<const DirectionCache::Table> centres = directions_->get(camera);
 
   std::vector<Scratch> scratch(static_cast<std::size_t>(nthreads));
   std::atomic<int> next_band{0};
@@ -276,149 +366,215 @@ RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, 
 
   auto worker = [&](int tid) {
     raycast::TracingThreadScope ftz;
+    RTCIntersectContext context = coherent_context();
     Scratch& sc = scratch[static_cast<std::size_t>(tid)];
     sc.rays.resize(static_cast<std::size_t>(band_rays));
-    sc.hits.resize(static_cast<std::size_t>(band_rays));
-    sc.dirs_cam.resize(static_cast<std::size_t>(band_rays));
-    sc.albedo.resize(static_cast<std::size_t>(band_rays));
-    sc.normal.resize(static_cast<std::size_t>(band_rays));
-    sc.ndots.resize(static_cast<std::size_t>(band_rays));
+    sc.dir_z.resize(static_cast<std::size_t>(band_rays));
+    sc.shadow_origin.reserve(static_cast<std::size_t>(band_rays));
+    sc.shadow_owner.reserve(static_cast<std::size_t>(band_rays));
+    alignas(64) RTCRayHit16 packet;
+    alignas(64) RTCRay16 shadow;
+    alignas(64) int valid[16];
     for (int band = next_band++; band < bands; band = next_band++) {
       const int y0 = band * kTile;
       for (const Pass& pass : passes) {
+        // Primary rays: one coherent rtcIntersect16 packet per 4x4 tile, straight into
+        // Embree; lanes past the image edge are masked off.
         auto ts = Clock::now();
         const Eigen::Matrix3d R = pass.T_world_cam.linear();
+        const Eigen::Matrix3f Rf = R.cast<float>(), Rt = Rf.transpose();
         const Vector3f origin = to_f(pass.T_world_cam * centre);
-        for (int i = 0; i < band_rays; ++i) {
-          int x, y;
-          tile_pixel(i, y0, x, y);
-          // Rays past the image edge duplicate the last pixel (their results are dropped).
-          x = std::min(x, W - 1);
-          y = std::min(y, H - 1);
-          const Eigen::Vector3d d = camera.ray_direction(x + pass.ox, y + pass.oy);
-          sc.dirs_cam[static_cast<std::size_t>(i)] = d;
-          Ray& r = sc.rays[static_cast<std::size_t>(i)];
-          r.origin = origin;
-          r.direction = (R * d).cast<float>();
-          r.tnear = 0.0f;
-          r.tfar = tfar;
+        const bool at_centres = pass.ox == 0.0 && pass.oy == 0.0;
+        for (int tile = 0; tile < tiles_x; ++tile) {
+          for (int k = 0; k < kTile * kTile; ++k) {
+            const int x = std::min(tile * kTile + k % kTile, W - 1);
+            const int y = std::min(y0 + k / kTile, H - 1);
+            valid[k] = tile * kTile + k % kTile < W && y0 + k / kTile < H ? -1 : 0;
+            const Vector3f d =
+                at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
+                           : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
+            const Vector3f dw = Rf * d;
+            RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
+            r.direction = dw;
+            sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
+            packet.ray.org_x[k] = origin.x();
+            packet.ray.org_y[k] = origin.y();
+            packet.ray.org_z[k] = origin.z();
+            packet.ray.dir_x[k] = dw.x();
+            packet.ray.dir_y[k] = dw.y();
+            packet.ray.dir_z[k] = dw.z();
+            packet.ray.tnear[k] = 0.0f;
+            packet.ray.tfar[k] = tfar;
+            packet.ray.time[k] = 0.0f;
+            packet.ray.mask[k] = 0xFFFFFFFFu;
+            packet.ray.id[k] = static_cast<unsigned>(k);
+            packet.ray.flags[k] = 0;
+            packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+            packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+          }
+          rtcIntersect16(valid, rtc, &context, &packet);
+          // Hit completion, only what shading and the ground truth need.
+          for (int k = 0; k < kTile * kTile; ++k) {
+            const int i = tile * kTile * kTile + k;
+            RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+            const std::uint32_t object = packet.hit.geomID[k];
+            if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
+              r.object = Hit::kNone;
+              r.t = std::numeric_limits<float>::infinity();
+              if (valid[k] && pass.ground_truth) {
+                const int x = tile * kTile + k % kTile, y = y0 + k / kTile;
+                out.depth.ptr<float>(y)[x] = 0.f;
+                float* np = out.normals.ptr<float>(y) + 3 * x;
+                np[0] = np[1] = np[2] = 0.f;
+                out.instance.ptr<std::uint16_t>(y)[x] = 0;
+                out.semantic.ptr<std::uint16_t>(y)[x] = 0;
+              }
+              continue;
+            }
+            r.object = object;
+            r.t = packet.ray.tfar[k];
+            Vector3f ng(packet.hit.Ng_x[k], packet.hit.Ng_y[k], packet.hit.Ng_z[k]);
+            const float len = ng.norm();
+            ng = len > 0.f ? Vector3f(ng / len) : Vector3f::UnitZ();
+            if (ng.dot(r.direction) > 0.f) ng = -ng;
+            r.ng = ng;
+            r.ns = ng;
+            const ObjectLook& look = objects_[object];
+            if (look.smooth_normals || look.uv) {
+              const scenes::Mesh& mesh = scene.objects[object].mesh;
+              const auto& tri = mesh.triangles[packet.hit.primID[k]];
+              const float u = packet.hit.u[k], v = packet.hit.v[k], w0 = 1.f - u - v;
+              if (look.smooth_normals) {
+                const Vector3f sn =
+                    w0 * mesh.normals[tri[0]] + u * mesh.normals[tri[1]] + v * mesh.normals[tri[2]];
+                const float sl = sn.norm();
+                if (sl > 0.f) r.ns = sn.dot(ng) < 0.f ? Vector3f(-sn / sl) : Vector3f(sn / sl);
+              }
+              if (look.uv)  // texture coordinates only for image textures
+                r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
+            }
+          }
         }
-        world_.intersect(sc.rays.data(), sc.hits.data(), sc.rays.size(),
-                         raycast::Coherence::kCoherent);
-        sc.rays_traced += sc.rays.size();
+        sc.rays_traced += static_cast<std::size_t>(W * std::min(kTile, H - y0));
         sc.trace_s += seconds_since(ts);
 
+        // Ground truth, textures and the shadow rays that lit surfaces need.
         ts = Clock::now();
-        sc.shadow_rays.clear();
+        sc.shadow_origin.clear();
         sc.shadow_owner.clear();
         for (int i = 0; i < band_rays; ++i) {
+          RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+          if (r.object == Hit::kNone) continue;
           int x, y;
           tile_pixel(i, y0, x, y);
-          if (x >= W || y >= H) continue;
-          const Hit& h = sc.hits[static_cast<std::size_t>(i)];
-          const Ray& r = sc.rays[static_cast<std::size_t>(i)];
-          if (!h.valid()) continue;
-          const Vector3f ng = h.facing(r.direction);
+          const ObjectLook& look = objects_[r.object];
           if (pass.ground_truth) {
-            const Eigen::Vector3d& dc = sc.dirs_cam[static_cast<std::size_t>(i)];
-            out.depth.at<float>(y, x) = static_cast<float>(h.t * dc.z());
-            const Eigen::Vector3f nc = (R.transpose().cast<float>() * ng).normalized();
-            out.normals.at<cv::Vec3f>(y, x) = cv::Vec3f(nc.x(), nc.y(), nc.z());
-            const raycast::ObjectInfo& info = world_.object(h.object);
-            out.instance.at<std::uint16_t>(y, x) =
-                static_cast<std::uint16_t>(std::min<std::uint32_t>(info.instance, 65535u));
-            out.semantic.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(info.semantic);
+            out.depth.ptr<float>(y)[x] = r.t * sc.dir_z[static_cast<std::size_t>(i)];
+            const Vector3f nc = (Rt * r.ng).normalized();
+            float* np = out.normals.ptr<float>(y) + 3 * x;
+            np[0] = nc.x();
+            np[1] = nc.y();
+            np[2] = nc.z();
+            out.instance.ptr<std::uint16_t>(y)[x] = look.instance;
+            out.semantic.ptr<std::uint16_t>(y)[x] = look.semantic;
           }
           if (!pass.shade) continue;
-          Vector3f ns = h.normal_shading;
-          if (ns.dot(ng) < 0.f) ns = -ns;
-          const Vector3f p = r.origin + h.t * r.direction;
+          const Vector3f p = origin + r.t * r.direction;
           if (s.textures) {
             SurfacePoint sp;
             sp.position = p;
-            sp.normal = ng;
-            sp.uv = h.uv;
-            sp.has_uv = true;
-            const float cosv = std::max(0.1f, std::abs(ng.dot(r.direction)));
-            sp.footprint_m = h.t / (fx * static_cast<float>(n)) / cosv;
-            sc.albedo[static_cast<std::size_t>(i)] = evaluate(textures_[h.object], sp);
+            sp.normal = r.ng;
+            sp.has_uv = look.uv;
+            sp.uv = r.uv;
+            const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
+            sp.footprint_m = r.t / (fx * static_cast<float>(n)) / cosv;
+            r.albedo = evaluate(look.texture, sp);
           } else {
-            sc.albedo[static_cast<std::size_t>(i)] = world_.material(h.object).albedo;
+            r.albedo = look.albedo;
           }
-          sc.normal[static_cast<std::size_t>(i)] = ns;
-          const float nds = s.shading ? ns.dot(sun) : 0.f;
-          sc.ndots[static_cast<std::size_t>(i)] = nds;
-          if (s.shading && s.shadows && nds > 0.f && ng.dot(sun) > 0.f) {
-            Ray sr;
-            sr.origin = p + ng * (bias + 1e-4f * h.t);
-            sr.direction = sun;
-            sr.tnear = 0.0f;
-            sr.tfar = std::numeric_limits<float>::infinity();
-            sc.shadow_rays.push_back(sr);
+          const float nds = s.shading ? r.ns.dot(sun) : 0.f;
+          r.sun_cos = std::max(0.f, nds);
+          // A surface facing away from the sun (by its geometric normal) is in its own shadow.
+          if (cast_shadows && r.ng.dot(sun) <= 0.f) r.sun_cos = 0.f;
+          if (cast_shadows && r.sun_cos > 0.f) {
+            sc.shadow_origin.push_back(p + r.ng * (bias + 1e-4f * r.t));
             sc.shadow_owner.push_back(i);
           }
         }
         sc.shade_s += seconds_since(ts);
         if (!pass.shade) continue;
 
+        // Shadow rays toward the sun, compacted and in tile order: coherent packets of 16.
         ts = Clock::now();
-        sc.shadow_hit.assign(sc.shadow_rays.size(), 0);
-        if (!sc.shadow_rays.empty())
-          world_.occluded(sc.shadow_rays.data(), sc.shadow_hit.data(), sc.shadow_rays.size(),
-                          raycast::Coherence::kCoherent);
-        sc.shadow_traced += sc.shadow_rays.size();
+        const std::size_t n_shadow = sc.shadow_owner.size();
+        for (std::size_t start = 0; start < n_shadow; start += 16) {
+          const std::size_t m = std::min<std::size_t>(16, n_shadow - start);
+          for (std::size_t k = 0; k < 16; ++k) {
+            const Vector3f& o = sc.shadow_origin[start + (k < m ? k : 0)];
+            valid[k] = k < m ? -1 : 0;
+            shadow.org_x[k] = o.x();
+            shadow.org_y[k] = o.y();
+            shadow.org_z[k] = o.z();
+            shadow.dir_x[k] = sun.x();
+            shadow.dir_y[k] = sun.y();
+            shadow.dir_z[k] = sun.z();
+            shadow.tnear[k] = 0.0f;
+            shadow.tfar[k] = std::numeric_limits<float>::infinity();
+            shadow.time[k] = 0.0f;
+            shadow.mask[k] = 0xFFFFFFFFu;
+            shadow.id[k] = static_cast<unsigned>(k);
+            shadow.flags[k] = 0;
+          }
+          rtcOccluded16(valid, rtc, &context, &shadow);
+          for (std::size_t k = 0; k < m; ++k)  // Embree sets tfar to -inf when blocked
+            if (shadow.tfar[k] < 0.0f)
+              sc.rays[static_cast<std::size_t>(sc.shadow_owner[start + k])].sun_cos = 0.f;
+        }
+        sc.shadow_traced += n_shadow;
         sc.trace_s += seconds_since(ts);
 
+        // Lighting: sun + sky (+ Fresnel sky reflection on glossy materials), haze.
         ts = Clock::now();
-        // Sun visibility: 1 unless a shadow ray was blocked (or the surface faces away).
-        for (std::size_t k = 0; k < sc.shadow_owner.size(); ++k)
-          if (sc.shadow_hit[k]) sc.ndots[static_cast<std::size_t>(sc.shadow_owner[k])] = 0.f;
-        if (s.shadows && s.shading)  // lit pixels that got no shadow ray face away from the sun
-          for (int i = 0; i < band_rays; ++i) {
-            const Hit& h = sc.hits[static_cast<std::size_t>(i)];
-            if (h.valid() &&
-                h.facing(sc.rays[static_cast<std::size_t>(i)].direction).dot(sun) <= 0.f)
-              sc.ndots[static_cast<std::size_t>(i)] = 0.f;
-          }
         for (int i = 0; i < band_rays; ++i) {
           int x, y;
           tile_pixel(i, y0, x, y);
           if (x >= W || y >= H) continue;
-          const Hit& h = sc.hits[static_cast<std::size_t>(i)];
-          const Ray& r = sc.rays[static_cast<std::size_t>(i)];
+          const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
           Vector3f L;
-          if (!h.valid()) {
+          if (r.object == Hit::kNone) {
             L = s.sky ? Vector3f(sky_.radiance(r.direction) * sky_intensity_) : Vector3f::Zero();
+          } else if (!s.shading) {
+            L = r.albedo;
           } else {
-            const Vector3f& a = sc.albedo[static_cast<std::size_t>(i)];
-            if (!s.shading) {
-              L = a;
-            } else {
-              const Vector3f& nn = sc.normal[static_cast<std::size_t>(i)];
-              const float up = nn.z();
-              const float sky_w = 0.5f + 0.5f * up + ground_bounce * (0.5f - 0.5f * up);
-              const float nds = std::max(0.f, sc.ndots[static_cast<std::size_t>(i)]);
-              L = a.cwiseProduct(sun_e * nds + sky_e * sky_w);
-              // Glossy materials (roughness below 0.55) reflect the sky: Schlick's Fresnel.
-              const float gloss = 1.f - roughness_[h.object];
-              if (gloss > 0.45f && s.sky) {  // car paint, glass, signs; not matte surfaces
-                const float c = std::max(0.f, -nn.dot(r.direction));
-                const float m = 1.f - c, m2 = m * m;
-                const float f = 0.04f + 0.96f * m2 * m2 * m;
-                const Vector3f refl = r.direction + 2.f * c * nn;
-                L += gloss * gloss * f * sky_.radiance(refl.normalized()).cwiseMin(4.f) *
-                     sky_intensity_;
-              }
-            }
-            if (s.haze) {
-              const float f = 1.f - std::exp(-h.t * haze_k);
-              L = L * (1.f - f) + haze_colour * f;
+            const Vector3f& nn = r.ns;
+            const float up = nn.z();
+            const float sky_w = 0.5f + 0.5f * up + ground_bounce * (0.5f - 0.5f * up);
+            L = r.albedo.cwiseProduct(sun_e * r.sun_cos + sky_e * sky_w);
+            // Glossy materials (roughness below 0.55) reflect the sky: Schlick's Fresnel.
+            const float gloss = objects_[r.object].gloss;
+            if (gloss > 0.45f && s.sky) {  // car paint, glass, signs; not matte surfaces
+              const float c = std::max(0.f, -nn.dot(r.direction));
+              const float m = 1.f - c, m2 = m * m;
+              const float f = 0.04f + 0.96f * m2 * m2 * m;
+              const Vector3f refl = r.direction + 2.f * c * nn;
+              L += gloss * gloss * f * sky_.radiance(refl.normalized()).cwiseMin(4.f) *
+                   sky_intensity_;
             }
           }
-          cv::Vec3f& acc = radiance.at<cv::Vec3f>(y, x);
-          acc[0] += sample_weight * L.x();
-          acc[1] += sample_weight * L.y();
-          acc[2] += sample_weight * L.z();
+          if (r.object != Hit::kNone && s.haze) {
+            const float f = 1.f - std::exp(-r.t * haze_k);
+            L = L * (1.f - f) + haze_colour * f;
+          }
+          float* acc = radiance.ptr<float>(y) + 3 * x;
+          if (single) {
+            acc[0] = L.x();
+            acc[1] = L.y();
+            acc[2] = L.z();
+          } else {
+            acc[0] += sample_weight * L.x();
+            acc[1] += sample_weight * L.y();
+            acc[2] += sample_weight * L.z();
+          }
         }
         sc.shade_s += seconds_since(ts);
       }
@@ -428,7 +584,8 @@ RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, 
     worker(0);
   } else {
     std::vector<std::thread> pool;
-    for (int t = 0; t < nthreads; ++t) pool.emplace_back(worker, t);
+    for (int t = 1; t < nthreads; ++t) pool.emplace_back(worker, t);
+    worker(0);
     for (auto& th : pool) th.join();
   }
   const double wall = seconds_since(t0);
@@ -447,7 +604,6 @@ RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, 
   const auto td = Clock::now();
   out.image = develop(radiance, camera, s, noise_seed, nthreads);
   out.timings.develop_s = seconds_since(td);
-  return out;
 }
 
 std::size_t Renderer::trace_depth_only(const CameraModel& camera, const SE3& T_world_cam,

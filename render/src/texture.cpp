@@ -306,25 +306,57 @@ Eigen::Vector3f ImageTexture::sample(float u, float v) const {
   return mix(mix(at(x0, y0), at(x0 + 1, y0), ax), mix(at(x0, y0 + 1), at(x0 + 1, y0 + 1), ax), ay);
 }
 
-float value_noise(float x, float y, std::uint32_t seed) {
+namespace {
+
+/// Values at the lattice points of 2D value noise: a 256 x 256 table of hash values, shifted
+/// by a per-seed offset. Four table reads per sample instead of seven hashes (textures are the
+/// largest part of shading). The pattern repeats every 256 lattice cells, 30 m or more at the
+/// finest octave of any texture here, and octaves of one fbm use different offsets.
+struct Lattice {
+  static constexpr std::uint32_t kSize = 256;
+  float value[kSize * kSize];
+  Lattice() {
+    for (std::uint32_t i = 0; i < kSize * kSize; ++i) value[i] = unit(hash(i ^ 0x5bd1e995u));
+  }
+};
+const Lattice kLattice;
+
+inline float lattice_noise(float x, float y, std::uint32_t seed) {
+  constexpr std::uint32_t m = Lattice::kSize - 1;
   const float fx = std::floor(x), fy = std::floor(y);
-  const auto ix = static_cast<std::int32_t>(fx), iy = static_cast<std::int32_t>(fy);
+  const std::uint32_t h = hash(seed);
+  const auto ix = static_cast<std::uint32_t>(static_cast<std::int32_t>(fx)) + (h & m);
+  const auto iy = static_cast<std::uint32_t>(static_cast<std::int32_t>(fy)) + ((h >> 8) & m);
   const float tx = smooth(x - fx), ty = smooth(y - fy);
-  const float a = unit(hash(ix, iy, seed)), b = unit(hash(ix + 1, iy, seed));
-  const float c = unit(hash(ix, iy + 1, seed)), d = unit(hash(ix + 1, iy + 1, seed));
-  return lerp(lerp(a, b, tx), lerp(c, d, tx), ty);
+  const float* r0 = kLattice.value + (iy & m) * Lattice::kSize;
+  const float* r1 = kLattice.value + ((iy + 1u) & m) * Lattice::kSize;
+  const std::uint32_t x0 = ix & m, x1 = (ix + 1u) & m;
+  return lerp(lerp(r0[x0], r0[x1], tx), lerp(r1[x0], r1[x1], tx), ty);
 }
 
+}  // namespace
+
+float value_noise(float x, float y, std::uint32_t seed) {
+  return lattice_noise(x, y, seed);
+}
+
+// 3D noise hashes its lattice, hash(ix, iy, iz, seed), with the inner hashes shared between
+// corners.
 float value_noise(float x, float y, float z, std::uint32_t seed) {
   const float fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
-  const auto ix = static_cast<std::int32_t>(fx), iy = static_cast<std::int32_t>(fy),
-             iz = static_cast<std::int32_t>(fz);
+  const auto ix = static_cast<std::uint32_t>(static_cast<std::int32_t>(fx));
+  const auto iy = static_cast<std::uint32_t>(static_cast<std::int32_t>(fy));
+  const auto iz = static_cast<std::uint32_t>(static_cast<std::int32_t>(fz));
   const float tx = smooth(x - fx), ty = smooth(y - fy), tz = smooth(z - fz);
+  const std::uint32_t hs = hash(seed);
+  const std::uint32_t hy0 = hash(iy ^ hs), hy1 = hash((iy + 1u) ^ hs);
+  const std::uint32_t h00 = hash(ix ^ hy0), h10 = hash((ix + 1u) ^ hy0);
+  const std::uint32_t h01 = hash(ix ^ hy1), h11 = hash((ix + 1u) ^ hy1);
   float v[2];
-  for (int k = 0; k < 2; ++k) {
-    const float a = unit(hash(ix, iy, iz + k, seed)), b = unit(hash(ix + 1, iy, iz + k, seed));
-    const float c = unit(hash(ix, iy + 1, iz + k, seed));
-    const float d = unit(hash(ix + 1, iy + 1, iz + k, seed));
+  for (std::uint32_t k = 0; k < 2; ++k) {
+    const std::uint32_t zk = iz + k;
+    const float a = unit(hash(zk ^ h00)), b = unit(hash(zk ^ h10));
+    const float c = unit(hash(zk ^ h01)), d = unit(hash(zk ^ h11));
     v[k] = lerp(lerp(a, b, tx), lerp(c, d, tx), ty);
   }
   return lerp(v[0], v[1], tz);
@@ -335,7 +367,8 @@ float fbm(float x, float y, int octaves, float footprint, std::uint32_t seed) {
   for (int i = 0; i < octaves; ++i) {
     const float k = detail(1.0f / freq, footprint);
     if (k <= 0.f) break;
-    sum += amp * k * (value_noise(x * freq, y * freq, seed + static_cast<std::uint32_t>(i)) - 0.5f);
+    sum +=
+        amp * k * (lattice_noise(x * freq, y * freq, seed + static_cast<std::uint32_t>(i)) - 0.5f);
     norm += amp;
     amp *= 0.5f;
     freq *= 2.03f;

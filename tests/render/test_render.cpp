@@ -213,6 +213,94 @@ TEST(RenderAnalytic, CheckerboardCornersLandWhereTheCameraModelPredicts) {
   EXPECT_LT(max_err, 0.1) << "pixels";
 }
 
+TEST(RenderAnalytic, SceneImageTextureLandsWhereTheCameraModelPredicts) {
+  // A 64x64 image in four quadrants (top-left red, top-right green, bottom-left blue,
+  // bottom-right white) on a 2 m x 4 m plane from a scene file. The plane's UVs run in metres
+  // along its edges, so the image repeats every metre. The material's name starts with a
+  // procedural pattern's word ("facade"), which must not override the scene's image.
+  const fs::path dir = temp_dir("image_texture");
+  fs::create_directories(dir);
+  cv::Mat tex(64, 64, CV_8UC3);
+  const cv::Vec3b red(0, 0, 255), green(0, 255, 0), blue(255, 0, 0), white(255, 255, 255);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x)
+      tex.at<cv::Vec3b>(y, x) = y < 32 ? (x < 32 ? red : green) : (x < 32 ? blue : white);
+  ASSERT_TRUE(cv::imwrite((dir / "quadrants.png").string(), tex));
+  write_file_atomic(dir / "poster.yaml", R"(name: poster
+textures:
+  - {name: quadrants, file: quadrants.png}
+materials:
+  - {name: facade-poster, albedo: [0.3, 0.3, 0.3], texture: quadrants}
+objects:
+  - name: poster
+    primitive: {type: plane, size: [2, 4]}
+    material: facade-poster
+    class: traffic-sign
+    position: [5, 0, 0]
+    rotation_deg: [0, -90, 0]
+)");
+  const scenes::Scene scene = scenes::load_scene(dir / "poster.yaml");
+  ASSERT_EQ(resolve_texture(scene, 0).pattern, Pattern::kImage);
+  const raycast::World world(scene);
+  const CameraModel cam = camera_preset("half");  // with the P2 offset
+  const SE3 T_world_cam = camera_looking_along_x(Vec3(0, 0.1, -0.05));
+  const RenderOutput out = Renderer(world, flat_settings(1)).render(cam, T_world_cam, 1, 1);
+  const SE3 T_cam_world = T_world_cam.inverse();
+
+  // World point of texture coordinate (s, t) on the plane, from its mesh: vertex 0 has UV
+  // (0, 0), vertex 1 (w, 0) and vertex 3 (0, h).
+  const scenes::Mesh& mesh = scene.objects[0].mesh;
+  ASSERT_EQ(mesh.uvs.size(), mesh.vertices.size());
+  const Vec3 p0 = mesh.vertices[0].cast<double>();
+  const Vec3 eu = (mesh.vertices[1] - mesh.vertices[0]).cast<double>() / mesh.uvs[1].x();
+  const Vec3 ev = (mesh.vertices[3] - mesh.vertices[0]).cast<double>() / mesh.uvs[3].y();
+  auto pixel_of = [&](double s, double t, Eigen::Vector2d& uv) {
+    return cam.project(Vec3(T_cam_world * Vec3(p0 + s * eu + t * ev)), uv);
+  };
+  auto colour_at = [&](const Eigen::Vector2d& uv) {
+    return out.image.at<cv::Vec3b>(static_cast<int>(std::lround(uv.y())),
+                                   static_cast<int>(std::lround(uv.x())));
+  };
+  auto near = [](const cv::Vec3b& a, const cv::Vec3b& b) {
+    return cv::norm(cv::Vec3i(a) - cv::Vec3i(b), cv::NORM_INF) <= 2;
+  };
+  int checked = 0;
+  for (int period_u = 0; period_u < 2; ++period_u)
+    for (int period_v = 0; period_v < 4; ++period_v) {
+      // Quadrant centres: exactly the quadrant's colour (flat settings: linear output).
+      const cv::Vec3b expected[2][2] = {{red, green}, {blue, white}};
+      for (int qv = 0; qv < 2; ++qv)
+        for (int qu = 0; qu < 2; ++qu) {
+          Eigen::Vector2d uv;
+          ASSERT_TRUE(pixel_of(period_u + 0.25 + 0.5 * qu, period_v + 0.25 + 0.5 * qv, uv));
+          if (!cam.in_image(uv.x(), uv.y())) continue;
+          EXPECT_TRUE(near(colour_at(uv), expected[qv][qu]))
+              << "period " << period_u << "," << period_v << " quadrant " << qu << "," << qv
+              << " at " << uv.transpose() << ": " << colour_at(uv);
+          ++checked;
+        }
+      // The red | green edge at s = period + 0.5 lies where the camera model puts it: 2 px to
+      // its left is red, 2 px to its right green (the texel is 1.1 px here).
+      Eigen::Vector2d edge;
+      ASSERT_TRUE(pixel_of(period_u + 0.5, period_v + 0.25, edge));
+      if (!cam.in_image(edge.x() - 3, edge.y()) || !cam.in_image(edge.x() + 3, edge.y())) continue;
+      // The direction in which s grows in the image, from a point further along s.
+      Eigen::Vector2d ahead;
+      ASSERT_TRUE(pixel_of(period_u + 0.6, period_v + 0.25, ahead));
+      const Eigen::Vector2d step = (ahead - edge).normalized() * 2.0;
+      EXPECT_TRUE(near(colour_at(edge - step), red)) << colour_at(edge - step);
+      EXPECT_TRUE(near(colour_at(edge + step), green)) << colour_at(edge + step);
+      checked += 2;
+    }
+  EXPECT_GE(checked, 20);
+  // The same scene with the material renamed to the procedural street's convention keeps the
+  // procedural pattern (the street's own small image textures are only stand-ins).
+  scenes::Scene street = scene;
+  street.materials[0].name = "street/facade-1";
+  EXPECT_EQ(resolve_texture(street, 0).pattern, Pattern::kFacade);
+  fs::remove_all(dir);
+}
+
 TEST(RenderAnalytic, MotionBlurSmearsEdgesButNotTheGroundTruth) {
   const scenes::Scene scene = wall_scene(5.0, "checker");
   const raycast::World world(scene);

@@ -7,10 +7,13 @@
 // camera-0 frame, then into the world with T_world_cam. Depth is z in the image camera's own
 // frame (camera-0 coordinates plus CameraModel::offset), the same z that project() divides by.
 //
-// Primary rays go to World::intersect in 4x4 pixel tiles (16 consecutive rays = one coherent
-// rtcIntersect16 packet); shadow rays toward the sun likewise go in tile order.
+// Primary rays go straight to Embree in 4x4 pixel tiles (one coherent rtcIntersect16 packet
+// each); hits are completed only as far as shading needs (shading normals only for meshes
+// with smooth vertex normals, UVs only for image textures). Shadow rays toward the sun are
+// compacted in tile order and traced as coherent rtcOccluded16 packets.
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -38,6 +41,7 @@ struct RenderOutput {
   cv::Mat normals;   ///< CV_32FC3 unit normals in the camera frame, facing the camera; 0 if none
   cv::Mat instance;  ///< CV_16U instance ids (0 = background / stuff)
   cv::Mat semantic;  ///< CV_16U semantic classes (SemanticKITTI numbering)
+  cv::Mat radiance;  ///< CV_32FC3 linear RGB scene radiance, before the camera response
   std::size_t rays = 0;         ///< primary rays traced
   std::size_t shadow_rays = 0;  ///< shadow rays traced
   RenderTimings timings;
@@ -46,9 +50,10 @@ struct RenderOutput {
 /// The camera pose as a function of time: T_world_cam (rectified camera-0 frame).
 using PoseAt = std::function<SE3(double time_s)>;
 
-/// The texture a scene object is drawn with: its image texture when the material has one,
-/// a procedural pattern named by the material or texture name ("facade", "checker", ...),
-/// else the pattern of its semantic class (road: asphalt, building: facade, ...).
+/// The texture a scene object is drawn with: the material's image texture when it has one
+/// (except the procedural street's "street/..." materials, drawn with the procedural pattern
+/// their name gives), else a procedural pattern named by the material or texture name
+/// ("facade", "checker", ...), else the pattern of its semantic class (road: asphalt, ...).
 Texture resolve_texture(const scenes::Scene& scene, std::uint32_t object_index);
 
 class Renderer {
@@ -61,6 +66,12 @@ class Renderer {
   /// does not depend on it.
   RenderOutput render(const CameraModel& camera, const PoseAt& T_world_cam, double time_s,
                       std::uint64_t noise_seed, int threads = 0) const;
+  /// The same, into `out`, reusing its buffers when they already have the camera's size (a
+  /// loop over frames then allocates nothing after the first: fresh pages cost a page fault
+  /// each, a fifth of a frame's time on a VM). Every buffer is overwritten, so `out` must not
+  /// share data that the caller still needs.
+  void render(const CameraModel& camera, const PoseAt& T_world_cam, double time_s,
+              std::uint64_t noise_seed, RenderOutput& out, int threads = 0) const;
   /// A static camera.
   RenderOutput render(const CameraModel& camera, const SE3& T_world_cam, std::uint64_t noise_seed,
                       int threads = 0) const;
@@ -79,8 +90,20 @@ class Renderer {
   Sky sky_;
   float sun_intensity_ = 3.0f;
   float sky_intensity_ = 1.0f;
-  std::vector<Texture> textures_;  // per object
-  std::vector<float> roughness_;   // per object
+  /// What shading needs of a scene object, resolved once.
+  struct ObjectLook {
+    Texture texture;
+    Eigen::Vector3f albedo{0.5f, 0.5f, 0.5f};  ///< material albedo (textures off)
+    float gloss = 0;                           ///< 1 - roughness
+    std::uint16_t instance = 0, semantic = 0;  ///< for the ground-truth masks
+    bool smooth_normals = false;  ///< vertex normals differ from face normals: interpolate them
+    bool uv = false;              ///< an image texture on a mesh with texture coordinates
+  };
+  std::vector<ObjectLook> objects_;  // per scene object
+  /// Camera-frame unit ray directions of the pixel centres, from CameraModel::ray_direction,
+  /// for the last camera rendered (computed once, then read every frame; thread-safe).
+  struct DirectionCache;
+  std::shared_ptr<DirectionCache> directions_;
 };
 
 }  // namespace calibench::render
