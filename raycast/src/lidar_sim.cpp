@@ -3,9 +3,15 @@
 // 16 lasers at one azimuth by 1.6x and rtcIntersect1 by about 3x (see raycast/README.md).
 //
 // Determinism: the packets are fixed (laser l, firings 16b .. 16b + 15); each draws its random
-// numbers from Rng(mix_seed(seed, l, 16b)) lane by lane and writes to its rays' own slots;
-// points are then gathered in (laser, firing) order. The output is therefore byte-identical
-// for any thread count and any schedule. (Seeding one Rng per ray cost more than the noise.)
+// numbers from Rng(mix_seed(seed, l, 16b)) lane by lane and writes its points, compacted,
+// into its own range of ray indices in a staging buffer; the runs are then copied to their
+// places in (laser, firing) order. The output is therefore byte-identical for any thread count
+// and any schedule. (Seeding one Rng per ray cost more than the noise.)
+//
+// Speed: the per-lane work is written as branch-free loops over the 16 lanes, compiled with
+// -fno-math-errno -fno-trapping-math (raycast/CMakeLists.txt) so that they vectorise; only the
+// random draws go lane by lane. The staging round trip replaced a per-ray slot array and a
+// per-ray gather; an OpenMP `ordered` hand-over without staging cost more in futex waits.
 #include <omp.h>
 
 #include <algorithm>
@@ -24,16 +30,11 @@ namespace calibench::raycast {
 namespace {
 
 constexpr std::size_t kPacket = 16;
+// Packets per work item: 512 rays, so the ordered hand-over happens 5 times per laser and the
+// staging buffer stays in L1/L2.
+constexpr std::size_t kTaskPackets = 32;
 
 enum Status : std::uint8_t { kPoint, kMiss, kGrazing, kRandom, kLowIntensity };
-
-struct Slot {  // 28 bytes: the time is read back from the model's table
-  float x, y, z, intensity;
-  float range_true;
-  std::uint32_t instance;
-  std::uint16_t label;
-  std::uint8_t status;
-};
 
 struct SurfaceInfo {
   float reflectivity;
@@ -43,12 +44,11 @@ struct SurfaceInfo {
 };
 
 struct PacketCounts {
-  std::uint32_t status[5];
+  std::size_t status[5];
 };
 
-}  // namespace
-
-struct LidarSimulator::Tables {
+/// The model's rays and the scene's surfaces, computed once per simulator.
+struct SweepTables {
   std::size_t lasers = 0, firings = 0, blocks = 0;
   // Per ray (index laser * firings + firing), in the sensor frame.
   std::vector<float> dx, dy, dz, ox, oy, oz, time;
@@ -59,6 +59,345 @@ struct LidarSimulator::Tables {
   float tan_half_divergence = 0.0f;
   std::vector<SurfaceInfo> surfaces;  // per scene object
 };
+
+/// The sensor pose at the first firing of a packet (row-major R, then p).
+struct Knot {
+  float R[9];
+  float p[3];
+  float time;   ///< since the sweep start
+  bool moving;  ///< differs from the next knot (else the packet's pose is constant)
+};
+
+/// Everything a packet needs, set up once per sweep.
+struct PacketContext {
+  const SweepTables* tb = nullptr;
+  const LidarSimSettings* s = nullptr;
+  const Knot* knots = nullptr;
+  RTCScene rtc = nullptr;
+  std::uint64_t seed = 0;
+  float cos_grazing = 0.0f, inv_resolution = 0.0f, sigma = 0.0f, alpha = 0.0f, k_exp = 1.0f;
+  float retro_gain = 0.0f, tfar = 0.0f;
+  float R_ref_T[9] = {}, t_ref[3] = {};  // deskew: world -> sensor frame at the reference time
+};
+
+/// Where the sweep's points go (null for a channel that is off).
+struct Output {
+  LidarPoint* points;
+  std::uint16_t* laser;
+  float* time;
+  std::uint16_t* label;
+  std::uint32_t* instance;
+  float* range_true;
+};
+
+/// The points of every work item, compacted within the item's own range of ray indices,
+/// before they are copied to their place in the output.
+struct Staging {
+  std::vector<LidarPoint> points;
+  std::vector<float> time, range_true;
+  std::vector<std::uint16_t> label;
+  std::vector<std::uint32_t> instance;
+
+  void reserve(std::size_t capacity) {
+    if (points.size() >= capacity) return;
+    points.resize(capacity);
+    time.resize(capacity);
+    range_true.resize(capacity);
+    label.resize(capacity);
+    instance.resize(capacity);
+  }
+  void copy_to(const Output& out, std::size_t from, std::size_t n, std::size_t to,
+               std::uint16_t laser) const {
+    std::copy_n(&points[from], n, out.points + to);
+    std::fill_n(out.laser + to, n, laser);
+    if (out.time) std::copy_n(&time[from], n, out.time + to);
+    if (out.label) std::copy_n(&label[from], n, out.label + to);
+    if (out.instance) std::copy_n(&instance[from], n, out.instance + to);
+    if (out.range_true) std::copy_n(&range_true[from], n, out.range_true + to);
+  }
+};
+
+/// Traces packet (laser, block) and writes its points to `out` from index `o` on, advancing
+/// `o` past them. Lanes are processed in
+/// arrays of 16 with branch-free code wherever no random number is drawn, so the compiler
+/// vectorises it; the draws go lane by lane in a fixed order.
+void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, Staging& out,
+                  std::size_t& o, PacketCounts& counts) {
+  const SweepTables& tb = *c.tb;
+  const LidarSimSettings& s = *c.s;
+  const std::size_t f0 = block * kPacket;
+  const std::size_t n = std::min(kPacket, tb.firings - f0);
+  const std::size_t base = laser * tb.firings + f0;
+
+  // The packet's rays in the sensor frame (the last ray repeated into unused lanes).
+  alignas(64) float lx[kPacket], ly[kPacket], lz[kPacket], lt[kPacket];
+  alignas(64) float lox[kPacket], loy[kPacket], loz[kPacket];
+  alignas(64) int valid[kPacket];
+  if (n == kPacket) {
+    std::copy_n(&tb.dx[base], kPacket, lx);
+    std::copy_n(&tb.dy[base], kPacket, ly);
+    std::copy_n(&tb.dz[base], kPacket, lz);
+    std::copy_n(&tb.time[base], kPacket, lt);
+    if (tb.has_origins) {
+      std::copy_n(&tb.ox[base], kPacket, lox);
+      std::copy_n(&tb.oy[base], kPacket, loy);
+      std::copy_n(&tb.oz[base], kPacket, loz);
+    }
+  } else {
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const std::size_t i = base + std::min(k, n - 1);
+      lx[k] = tb.dx[i];
+      ly[k] = tb.dy[i];
+      lz[k] = tb.dz[i];
+      lt[k] = tb.time[i];
+      lox[k] = tb.ox[i];
+      loy[k] = tb.oy[i];
+      loz[k] = tb.oz[i];
+    }
+  }
+  if (!tb.has_origins) {
+    std::fill_n(lox, kPacket, 0.0f);
+    std::fill_n(loy, kPacket, 0.0f);
+    std::fill_n(loz, kPacket, 0.0f);
+  }
+  for (std::size_t k = 0; k < kPacket; ++k) valid[k] = k < n ? -1 : 0;
+
+  // Sensor pose per ray, linear between the knots at this packet's start and the next one;
+  // constant where the two are equal.
+  alignas(64) float org[3][kPacket], dir[3][kPacket];
+  const Knot& a = c.knots[block];
+  if (!a.moving) {
+    const float* R = a.R;
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      dir[0][k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
+      dir[1][k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
+      dir[2][k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
+      org[0][k] = a.p[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
+      org[1][k] = a.p[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
+      org[2][k] = a.p[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
+    }
+  } else {
+    const Knot& b = c.knots[block + 1];
+    const float t0 = a.time;
+    const float inv_dt = 1.0f / std::max(b.time - t0, 1e-9f);
+    float dR[9];
+    for (int i = 0; i < 9; ++i) dR[i] = b.R[i] - a.R[i];
+    const float dp[3] = {b.p[0] - a.p[0], b.p[1] - a.p[1], b.p[2] - a.p[2]};
+    for (std::size_t k = 0; k < kPacket; ++k) {  // vectorised by the compiler
+      const float w = (lt[k] - t0) * inv_dt;
+      float R[9];
+      for (int i = 0; i < 9; ++i) R[i] = a.R[i] + w * dR[i];
+      dir[0][k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
+      dir[1][k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
+      dir[2][k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
+      org[0][k] = a.p[0] + w * dp[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
+      org[1][k] = a.p[1] + w * dp[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
+      org[2][k] = a.p[2] + w * dp[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
+    }
+  }
+
+  alignas(64) RTCRayHit16 rh;
+  for (std::size_t k = 0; k < kPacket; ++k) {
+    rh.ray.org_x[k] = org[0][k];
+    rh.ray.org_y[k] = org[1][k];
+    rh.ray.org_z[k] = org[2][k];
+    rh.ray.dir_x[k] = dir[0][k];
+    rh.ray.dir_y[k] = dir[1][k];
+    rh.ray.dir_z[k] = dir[2][k];
+    rh.ray.tnear[k] = tb.min_range;
+    rh.ray.tfar[k] = c.tfar;
+    rh.ray.time[k] = 0.0f;
+    rh.ray.mask[k] = 0xFFFFFFFFu;
+    rh.ray.id[k] = static_cast<unsigned>(k);
+    rh.ray.flags[k] = 0;
+    rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+  }
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  rtcIntersect16(valid, c.rtc, &context, &rh);
+
+  // Beam divergence: sub-rays on the edge of the footprint; the nearest hit is the return.
+  for (int sub = 1; sub < s.sub_rays; ++sub) {
+    alignas(64) RTCRayHit16 sr;
+    const float angle =
+        6.28318530718f * static_cast<float>(sub - 1) / static_cast<float>(s.sub_rays - 1);
+    const float ca = std::cos(angle) * tb.tan_half_divergence;
+    const float sa = std::sin(angle) * tb.tan_half_divergence;
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const Eigen::Vector3f d(dir[0][k], dir[1][k], dir[2][k]);
+      const Eigen::Vector3f helper =
+          std::abs(d.z()) < 0.9f ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f::UnitX();
+      const Eigen::Vector3f e1 = d.cross(helper).normalized();
+      const Eigen::Vector3f e2 = d.cross(e1);
+      const Eigen::Vector3f ds = (d + ca * e1 + sa * e2).normalized();
+      sr.ray.org_x[k] = org[0][k];
+      sr.ray.org_y[k] = org[1][k];
+      sr.ray.org_z[k] = org[2][k];
+      sr.ray.dir_x[k] = ds.x();
+      sr.ray.dir_y[k] = ds.y();
+      sr.ray.dir_z[k] = ds.z();
+      sr.ray.tnear[k] = tb.min_range;
+      sr.ray.tfar[k] = c.tfar;
+      sr.ray.time[k] = 0.0f;
+      sr.ray.mask[k] = 0xFFFFFFFFu;
+      sr.ray.id[k] = static_cast<unsigned>(k);
+      sr.ray.flags[k] = 0;
+      sr.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      sr.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect16(valid, c.rtc, &context, &sr);
+    for (std::size_t k = 0; k < n; ++k) {
+      if (sr.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+      if (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID && sr.ray.tfar[k] >= rh.ray.tfar[k]) continue;
+      // The range is the sub-ray's, measured along the central beam direction.
+      rh.ray.tfar[k] = sr.ray.tfar[k];
+      rh.hit.geomID[k] = sr.hit.geomID[k];
+      rh.hit.primID[k] = sr.hit.primID[k];
+      rh.hit.Ng_x[k] = sr.hit.Ng_x[k];
+      rh.hit.Ng_y[k] = sr.hit.Ng_y[k];
+      rh.hit.Ng_z[k] = sr.hit.Ng_z[k];
+    }
+  }
+
+  // What each lane hit, its incidence and intensity, for all 16 lanes at once (branch-free).
+  alignas(64) float refl[kPacket], retro[kPacket], cos_t[kPacket], inten[kPacket];
+  alignas(64) float r_true[kPacket];
+  alignas(64) std::uint32_t instance[kPacket];
+  alignas(64) std::uint16_t label[kPacket];
+  alignas(64) std::uint8_t hit[kPacket];
+  for (std::size_t k = 0; k < kPacket; ++k) {
+    const bool h = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+    const SurfaceInfo& surface = tb.surfaces[h ? rh.hit.geomID[k] : 0];
+    hit[k] = h ? 1 : 0;
+    refl[k] = surface.reflectivity;
+    retro[k] = surface.retro ? 1.0f : 0.0f;
+    label[k] = surface.label;
+    instance[k] = surface.instance;
+    r_true[k] = h ? rh.ray.tfar[k] : 0.0f;
+  }
+  const float alpha = c.alpha, retro_gain = c.retro_gain;
+  for (std::size_t k = 0; k < kPacket; ++k) {
+    const float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
+    const float ng2 = ngx * ngx + ngy * ngy + ngz * ngz;
+    const float dot = ngx * dir[0][k] + ngy * dir[1][k] + ngz * dir[2][k];
+    const float cosine = std::abs(dot) / std::sqrt(ng2 > 0.0f ? ng2 : 1.0f);
+    cos_t[k] = ng2 > 0.0f ? cosine : 1.0f;
+    // exp(-alpha r) for alpha r <= ~0.5 by a degree-5 Taylor polynomial (error < 3e-5,
+    // far below the 1/255 intensity step), since libm's expf does not vectorise.
+    const float x = std::min(alpha * r_true[k], 0.5f);
+    const float attenuation =
+        1.0f - x * (1.0f - x * (0.5f - x * (1.0f / 6 - x * (1.0f / 24 - x * (1.0f / 120)))));
+    inten[k] = attenuation;
+  }
+  if (s.intensity_model == IntensityModel::kPhysical) {
+    alignas(64) float shading[kPacket];
+    if (c.k_exp == 1.0f)
+      std::copy_n(cos_t, kPacket, shading);
+    else
+      for (std::size_t k = 0; k < kPacket; ++k) shading[k] = std::pow(cos_t[k], c.k_exp);
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const float diffuse = refl[k] * shading[k];
+      const float retro_return = retro_gain + (1.0f - retro_gain) * refl[k];
+      inten[k] *= retro[k] > 0.0f ? retro_return : diffuse;
+    }
+  }
+  if (s.intensity_quantisation)
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      // Round half up by truncation (v >= 0): std::nearbyint and std::floor are library
+      // calls without SSE4.1 and cost more than the rest of the sensor model.
+      const float v = std::clamp(inten[k], 0.0f, 1.0f);
+      inten[k] = static_cast<float>(static_cast<int>(v * 255.0f + 0.5f)) * (1.0f / 255.0f);
+    }
+  else
+    for (std::size_t k = 0; k < kPacket; ++k) inten[k] = std::clamp(inten[k], 0.0f, 1.0f);
+
+  // The random draws, lane by lane from one stream per packet (laser, first firing), in a
+  // fixed order: noise, random drop, low-intensity drop.
+  alignas(64) float noise[kPacket] = {};
+  alignas(64) std::uint8_t status[kPacket];
+  {
+    const detail::Ziggurat& gauss = detail::Ziggurat::instance();
+    const double low_l = s.drop_low_intensity_limit, low_z = s.drop_low_intensity_zero;
+    Rng rng(mix_seed(c.seed, laser, f0));
+    for (std::size_t k = 0; k < n; ++k) {
+      if (!hit[k]) {
+        status[k] = kMiss;
+        continue;
+      }
+      if (s.drop_grazing && cos_t[k] < c.cos_grazing) {
+        status[k] = kGrazing;
+        continue;
+      }
+      if (s.range_noise) noise[k] = c.sigma * static_cast<float>(gauss(rng));
+      if (s.drop_random_probability > 0.0 && rng.uniform() < s.drop_random_probability) {
+        status[k] = kRandom;
+        continue;
+      }
+      if (s.drop_low_intensity && inten[k] < low_l) {
+        const double keep = (low_z / low_l) * inten[k] + (1.0 - low_z);
+        if (rng.uniform() >= keep) {
+          status[k] = kLowIntensity;
+          continue;
+        }
+      }
+      status[k] = kPoint;
+    }
+  }
+
+  // Measured range and the point in the sensor frame, for all lanes (branch-free).
+  alignas(64) float range[kPacket], px[kPacket], py[kPacket], pz[kPacket];
+  const float inv_resolution = c.inv_resolution, resolution = tb.resolution;
+  for (std::size_t k = 0; k < kPacket; ++k) range[k] = r_true[k] + noise[k];
+  if (s.range_quantisation)
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const float q =
+          static_cast<float>(static_cast<std::int32_t>(range[k] * inv_resolution + 0.5f)) *
+          resolution;
+      range[k] = range[k] > 0.0f ? q : range[k];
+    }
+  if (!s.deskew) {
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      px[k] = lox[k] + lx[k] * range[k];
+      py[k] = loy[k] + ly[k] * range[k];
+      pz[k] = loz[k] + lz[k] * range[k];
+    }
+  } else {
+    // In the sensor frame at the reference time, through the world frame.
+    float M[9], t[3];
+    std::copy_n(c.R_ref_T, 9, M);
+    std::copy_n(c.t_ref, 3, t);
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const float qx = org[0][k] + dir[0][k] * range[k] - t[0];
+      const float qy = org[1][k] + dir[1][k] * range[k] - t[1];
+      const float qz = org[2][k] + dir[2][k] * range[k] - t[2];
+      px[k] = M[0] * qx + M[1] * qy + M[2] * qz;
+      py[k] = M[3] * qx + M[4] * qy + M[5] * qz;
+      pz[k] = M[6] * qx + M[7] * qy + M[8] * qz;
+    }
+  }
+
+  // Compaction: every lane is written at the next free place, which advances for points only.
+  LidarPoint* points = out.points.data();
+  float* times = out.time.data();
+  float* ranges = out.range_true.data();
+  std::uint16_t* labels = out.label.data();
+  std::uint32_t* instances = out.instance.data();
+  for (std::size_t k = 0; k < n; ++k) {
+    points[o] = {px[k], py[k], pz[k], inten[k]};
+    times[o] = lt[k];
+    ranges[o] = r_true[k];
+    labels[o] = label[k];
+    instances[o] = instance[k];
+    ++counts.status[status[k]];
+    o += status[k] == kPoint ? 1 : 0;
+  }
+}
+
+}  // namespace
+
+struct LidarSimulator::Tables : SweepTables {};
 
 LidarSimulator::LidarSimulator(const World& world, const LidarModel& model,
                                const scenes::Trajectory& trajectory, const SE3& T_vehicle_lidar,
@@ -140,287 +479,88 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   result.T_world_lidar_reference = trajectory_.pose_at(result.reference_time_s) * T_vehicle_lidar_;
 
   // Sensor poses at the start of each packet of firings (times of laser 0) and at the end of
-  // the sweep; each ray's pose is linear in time between its packet's two knots.
-  struct Knot {
-    Eigen::Matrix3f R;
-    Eigen::Vector3f t;
-  };
+  // the sweep; each ray's pose is linear in time between its packet's two knots. Where the
+  // knots of a packet are equal (no motion distortion, or the vehicle stands still) the pose is
+  // applied as a constant.
   std::vector<Knot> knots(tb.blocks + 1);
-  std::vector<float> knot_times(tb.blocks + 1);
   for (std::size_t k = 0; k <= tb.blocks; ++k) {
-    knot_times[k] = k < tb.blocks ? tb.time[k * kPacket] : static_cast<float>(tb.period_s);
-    const SE3 T = s.motion_distortion
-                      ? trajectory_.pose_at(start_time_s + knot_times[k]) * T_vehicle_lidar_
-                      : result.T_world_lidar_reference;
-    knots[k] = {T.linear().cast<float>(), T.translation().cast<float>()};
+    const float time = k < tb.blocks ? tb.time[k * kPacket] : static_cast<float>(tb.period_s);
+    const SE3 T = s.motion_distortion ? trajectory_.pose_at(start_time_s + time) * T_vehicle_lidar_
+                                      : result.T_world_lidar_reference;
+    Knot& knot = knots[k];
+    knot.time = time;
+    for (int c = 0; c < 9; ++c) knot.R[c] = static_cast<float>(T.linear()(c / 3, c % 3));
+    for (int c = 0; c < 3; ++c) knot.p[c] = static_cast<float>(T.translation()(c));
   }
+  for (std::size_t k = 0; k < tb.blocks; ++k) {
+    knots[k].moving = false;
+    for (int c = 0; c < 9; ++c) knots[k].moving |= knots[k].R[c] != knots[k + 1].R[c];
+    for (int c = 0; c < 3; ++c) knots[k].moving |= knots[k].p[c] != knots[k + 1].p[c];
+  }
+
+  PacketContext ctx;
+  ctx.tb = &tb;
+  ctx.s = &s;
+  ctx.knots = knots.data();
+  ctx.rtc = world_.rtc_scene();
+  ctx.seed = seed;
+  ctx.cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
+  ctx.inv_resolution = 1.0f / tb.resolution;
+  ctx.sigma = static_cast<float>(s.range_noise_sigma_m);
+  ctx.alpha = static_cast<float>(s.intensity_attenuation_per_m);
+  ctx.k_exp = static_cast<float>(s.intensity_cos_exponent);
+  ctx.retro_gain = static_cast<float>(s.retro_gain);
+  ctx.tfar = s.drop_beyond_max_range ? tb.max_range : std::numeric_limits<float>::infinity();
   const Eigen::Matrix3f R_ref_T = result.T_world_lidar_reference.linear().transpose().cast<float>();
   const Eigen::Vector3f t_ref = result.T_world_lidar_reference.translation().cast<float>();
+  for (int c = 0; c < 9; ++c) ctx.R_ref_T[c] = R_ref_T(c / 3, c % 3);
+  for (int c = 0; c < 3; ++c) ctx.t_ref[c] = t_ref(c);
 
+  // Work items: runs of up to kTaskPackets packets of one laser, in (laser, firing) order.
+  // Each is traced into the staging buffer, compacted within its own range of ray indices;
+  // then the items' point counts give each its place in the output, and the runs are copied
+  // there. The points land in (laser, firing) order whatever the thread count, with two
+  // barriers per sweep and no other synchronisation.
+  const std::size_t tasks_per_laser = (tb.blocks + kTaskPackets - 1) / kTaskPackets;
+  const std::size_t tasks = tb.lasers * tasks_per_laser;
   const std::size_t rays = tb.lasers * tb.firings;
-  const std::size_t packets = tb.lasers * tb.blocks;
-  thread_local std::vector<Slot> slots;
-  thread_local std::vector<PacketCounts> counts;
-  thread_local std::vector<std::size_t> offsets;
-  slots.resize(rays);
-  counts.resize(packets);
-  offsets.resize(packets + 1);
-  Slot* slot_data = slots.data();
-  PacketCounts* count_data = counts.data();
-  std::size_t* offset_data = offsets.data();
-
-  const RTCScene rtc = world_.rtc_scene();
-  const float cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
-  const float inv_resolution = 1.0f / tb.resolution;
-  const float sigma = static_cast<float>(s.range_noise_sigma_m);
-  const float alpha = static_cast<float>(s.intensity_attenuation_per_m);
-  const float k_exp = static_cast<float>(s.intensity_cos_exponent);
-  const float retro_gain = static_cast<float>(s.retro_gain);
-  const double low_l = s.drop_low_intensity_limit, low_z = s.drop_low_intensity_zero;
-  const float tfar =
-      s.drop_beyond_max_range ? tb.max_range : std::numeric_limits<float>::infinity();
-  const detail::Ziggurat& gauss = detail::Ziggurat::instance();
-  const int threads = s.threads > 0 ? s.threads : omp_get_num_procs();
-
-  auto trace_packet = [&](std::size_t packet) {
-    const std::size_t laser = packet / tb.blocks;
-    const std::size_t f0 = (packet % tb.blocks) * kPacket;
-    const std::size_t n = std::min(kPacket, tb.firings - f0);
-    const std::size_t base = laser * tb.firings + f0;
-    alignas(64) RTCRayHit16 rh;
-    alignas(64) int valid[kPacket];
-    alignas(64) float org[3][kPacket], dir[3][kPacket];
-    // The packet's rays in the sensor frame (the last ray repeated into unused lanes).
-    alignas(64) float lx[kPacket], ly[kPacket], lz[kPacket], lt[kPacket];
-    alignas(64) float lox[kPacket], loy[kPacket], loz[kPacket];
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      const std::size_t i = base + std::min(k, n - 1);
-      valid[k] = k < n ? -1 : 0;
-      lx[k] = tb.dx[i];
-      ly[k] = tb.dy[i];
-      lz[k] = tb.dz[i];
-      lt[k] = tb.time[i];
-    }
-    if (tb.has_origins) {
-      for (std::size_t k = 0; k < kPacket; ++k) {
-        const std::size_t i = base + std::min(k, n - 1);
-        lox[k] = tb.ox[i];
-        loy[k] = tb.oy[i];
-        loz[k] = tb.oz[i];
-      }
-    } else {
-      std::fill(lox, lox + kPacket, 0.0f);
-      std::fill(loy, loy + kPacket, 0.0f);
-      std::fill(loz, loz + kPacket, 0.0f);
-    }
-    // Sensor pose per ray, linear between the knots at this packet's start and the next one.
-    const std::size_t block = packet % tb.blocks;
-    const Knot& a = knots[block];
-    const Knot& b = knots[block + 1];
-    const float t0 = knot_times[block];
-    const float inv_dt = 1.0f / std::max(knot_times[block + 1] - t0, 1e-9f);
-    float Ra[9], dR[9];
-    for (int c = 0; c < 9; ++c) {
-      Ra[c] = a.R(c / 3, c % 3);
-      dR[c] = b.R(c / 3, c % 3) - Ra[c];
-    }
-    const float pa[3] = {a.t.x(), a.t.y(), a.t.z()};
-    const float dp[3] = {b.t.x() - pa[0], b.t.y() - pa[1], b.t.z() - pa[2]};
-    for (std::size_t k = 0; k < kPacket; ++k) {  // vectorised by the compiler
-      const float w = (lt[k] - t0) * inv_dt;
-      float R[9];
-      for (int c = 0; c < 9; ++c) R[c] = Ra[c] + w * dR[c];
-      dir[0][k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
-      dir[1][k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
-      dir[2][k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
-      org[0][k] = pa[0] + w * dp[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
-      org[1][k] = pa[1] + w * dp[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
-      org[2][k] = pa[2] + w * dp[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
-    }
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      rh.ray.org_x[k] = org[0][k];
-      rh.ray.org_y[k] = org[1][k];
-      rh.ray.org_z[k] = org[2][k];
-      rh.ray.dir_x[k] = dir[0][k];
-      rh.ray.dir_y[k] = dir[1][k];
-      rh.ray.dir_z[k] = dir[2][k];
-      rh.ray.tnear[k] = tb.min_range;
-      rh.ray.tfar[k] = tfar;
-      rh.ray.time[k] = 0.0f;
-      rh.ray.mask[k] = 0xFFFFFFFFu;
-      rh.ray.id[k] = static_cast<unsigned>(k);
-      rh.ray.flags[k] = 0;
-      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-      rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-    }
-    RTCIntersectContext context;
-    rtcInitIntersectContext(&context);
-    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    rtcIntersect16(valid, rtc, &context, &rh);
-
-    // Beam divergence: sub-rays on the edge of the footprint; the nearest hit is the return.
-    for (int sub = 1; sub < s.sub_rays; ++sub) {
-      alignas(64) RTCRayHit16 sr;
-      const float angle =
-          6.28318530718f * static_cast<float>(sub - 1) / static_cast<float>(s.sub_rays - 1);
-      const float ca = std::cos(angle) * tb.tan_half_divergence;
-      const float sa = std::sin(angle) * tb.tan_half_divergence;
-      for (std::size_t k = 0; k < kPacket; ++k) {
-        const Eigen::Vector3f d(dir[0][k], dir[1][k], dir[2][k]);
-        const Eigen::Vector3f helper =
-            std::abs(d.z()) < 0.9f ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f::UnitX();
-        const Eigen::Vector3f e1 = d.cross(helper).normalized();
-        const Eigen::Vector3f e2 = d.cross(e1);
-        const Eigen::Vector3f ds = (d + ca * e1 + sa * e2).normalized();
-        sr.ray.org_x[k] = org[0][k];
-        sr.ray.org_y[k] = org[1][k];
-        sr.ray.org_z[k] = org[2][k];
-        sr.ray.dir_x[k] = ds.x();
-        sr.ray.dir_y[k] = ds.y();
-        sr.ray.dir_z[k] = ds.z();
-        sr.ray.tnear[k] = tb.min_range;
-        sr.ray.tfar[k] = tfar;
-        sr.ray.time[k] = 0.0f;
-        sr.ray.mask[k] = 0xFFFFFFFFu;
-        sr.ray.id[k] = static_cast<unsigned>(k);
-        sr.ray.flags[k] = 0;
-        sr.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        sr.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-      }
-      rtcIntersect16(valid, rtc, &context, &sr);
-      for (std::size_t k = 0; k < n; ++k) {
-        if (sr.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
-        if (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID && sr.ray.tfar[k] >= rh.ray.tfar[k])
-          continue;
-        // The range is the sub-ray's, measured along the central beam direction.
-        rh.ray.tfar[k] = sr.ray.tfar[k];
-        rh.hit.geomID[k] = sr.hit.geomID[k];
-        rh.hit.primID[k] = sr.hit.primID[k];
-        rh.hit.Ng_x[k] = sr.hit.Ng_x[k];
-        rh.hit.Ng_y[k] = sr.hit.Ng_y[k];
-        rh.hit.Ng_z[k] = sr.hit.Ng_z[k];
-      }
-    }
-
-    // Incidence and intensity for all 16 lanes at once (branch-free, so it vectorises).
-    alignas(64) float refl[kPacket], retro[kPacket], cos_t[kPacket], inten[kPacket];
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      const bool hit = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-      const SurfaceInfo& surface = tb.surfaces[hit ? rh.hit.geomID[k] : 0];
-      refl[k] = surface.reflectivity;
-      retro[k] = surface.retro ? 1.0f : 0.0f;
-    }
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      const float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
-      const float ng2 = ngx * ngx + ngy * ngy + ngz * ngz;
-      const float dot = ngx * dir[0][k] + ngy * dir[1][k] + ngz * dir[2][k];
-      const float c = std::abs(dot) / std::sqrt(ng2 > 0.0f ? ng2 : 1.0f);
-      cos_t[k] = ng2 > 0.0f ? c : 1.0f;
-      // exp(-alpha r) for alpha r <= ~0.5 by a degree-5 Taylor polynomial (error < 3e-5,
-      // far below the 1/255 intensity step), since libm's expf does not vectorise.
-      const float x = std::min(alpha * rh.ray.tfar[k], 0.5f);
-      const float attenuation =
-          1.0f - x * (1.0f - x * (0.5f - x * (1.0f / 6 - x * (1.0f / 24 - x * (1.0f / 120)))));
-      inten[k] = attenuation;
-    }
-    if (s.intensity_model == IntensityModel::kPhysical) {
-      const bool lambert = k_exp == 1.0f;
-      for (std::size_t k = 0; k < kPacket; ++k) {
-        const float shading = lambert ? cos_t[k] : std::pow(cos_t[k], k_exp);
-        const float diffuse = refl[k] * shading;
-        const float retro_return = retro_gain + (1.0f - retro_gain) * refl[k];
-        inten[k] *= retro[k] > 0.0f ? retro_return : diffuse;
-      }
-    }
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      float v = std::clamp(inten[k], 0.0f, 1.0f);
-      // Round half up by truncation (v >= 0): std::nearbyint and std::floor are library calls
-      // without SSE4.1 and cost more than the rest of the sensor model.
-      if (s.intensity_quantisation)
-        v = static_cast<float>(static_cast<int>(v * 255.0f + 0.5f)) * (1.0f / 255.0f);
-      inten[k] = v;
-    }
-
-    PacketCounts pc{};
-    // One random stream per packet (laser, first firing); lanes draw in order.
-    Rng rng(mix_seed(seed, laser, f0));
-    for (std::size_t k = 0; k < n; ++k) {
-      const std::size_t i = base + k;
-      Slot& out = slot_data[i];
-      if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) {
-        out.status = kMiss;
-        ++pc.status[kMiss];
-        continue;
-      }
-      const float r_true = rh.ray.tfar[k];
-      const SurfaceInfo& surface = tb.surfaces[rh.hit.geomID[k]];
-      if (s.drop_grazing && cos_t[k] < cos_grazing) {
-        out.status = kGrazing;
-        ++pc.status[kGrazing];
-        continue;
-      }
-      const float intensity = inten[k];
-
-      // Draw order is fixed: noise, random drop, low-intensity drop.
-      const float noise = s.range_noise ? sigma * static_cast<float>(gauss(rng)) : 0.0f;
-      if (s.drop_random_probability > 0.0 && rng.uniform() < s.drop_random_probability) {
-        out.status = kRandom;
-        ++pc.status[kRandom];
-        continue;
-      }
-      if (s.drop_low_intensity && intensity < low_l) {
-        const double keep = (low_z / low_l) * intensity + (1.0 - low_z);
-        if (rng.uniform() >= keep) {
-          out.status = kLowIntensity;
-          ++pc.status[kLowIntensity];
-          continue;
-        }
-      }
-      float range = r_true + noise;
-      if (s.range_quantisation && range > 0.0f)
-        range = static_cast<float>(static_cast<std::int32_t>(range * inv_resolution + 0.5f)) *
-                tb.resolution;
-      if (s.deskew) {
-        const Eigen::Vector3f pw(org[0][k] + dir[0][k] * range, org[1][k] + dir[1][k] * range,
-                                 org[2][k] + dir[2][k] * range);
-        const Eigen::Vector3f p = R_ref_T * (pw - t_ref);
-        out.x = p.x();
-        out.y = p.y();
-        out.z = p.z();
-      } else {
-        out.x = lox[k] + lx[k] * range;
-        out.y = loy[k] + ly[k] * range;
-        out.z = loz[k] + lz[k] * range;
-      }
-      out.intensity = intensity;
-      out.range_true = r_true;
-      out.instance = surface.instance;
-      out.label = surface.label;
-      out.status = kPoint;
-      ++pc.status[kPoint];
-    }
-    count_data[packet] = pc;
+  thread_local Staging staging;  // of the calling thread, shared by its OpenMP team
+  thread_local std::vector<std::size_t> task_points, task_offsets;
+  staging.reserve(rays);
+  task_points.resize(tasks);
+  task_offsets.resize(tasks);
+  Staging& stage = staging;
+  std::size_t* points_of = task_points.data();
+  std::size_t* offset_of = task_offsets.data();
+  auto task_range = [&](std::size_t task, std::size_t& laser, std::size_t& b0, std::size_t& b1) {
+    laser = task / tasks_per_laser;
+    b0 = (task % tasks_per_laser) * kTaskPackets;
+    b1 = std::min(b0 + kTaskPackets, tb.blocks);
   };
 
   PointCloud& cloud = result.cloud;
   std::size_t total = 0;
-#pragma omp parallel num_threads(threads)
+  std::size_t miss = 0, grazing = 0, random = 0, low = 0;
+  const int threads = s.threads > 0 ? s.threads : omp_get_max_threads();
+#pragma omp parallel num_threads(threads) reduction(+ : miss, grazing, random, low)
   {
     const TracingThreadScope ftz;
-#pragma omp for schedule(dynamic, 8)
-    for (std::size_t p = 0; p < packets; ++p) trace_packet(p);
+    PacketCounts counts{};
+#pragma omp for schedule(dynamic, 1)
+    for (std::size_t task = 0; task < tasks; ++task) {
+      std::size_t laser, b0, b1;
+      task_range(task, laser, b0, b1);
+      const std::size_t first = laser * tb.firings + b0 * kPacket;
+      std::size_t o = first;
+      for (std::size_t b = b0; b < b1; ++b) trace_packet(ctx, laser, b, stage, o, counts);
+      points_of[task] = o - first;
+    }
 #pragma omp single
     {
-      offset_data[0] = 0;
-      for (std::size_t p = 0; p < packets; ++p) {
-        const PacketCounts& c = count_data[p];
-        offset_data[p + 1] = offset_data[p] + c.status[kPoint];
-        result.beyond_range += c.status[kMiss];
-        result.dropped_grazing += c.status[kGrazing];
-        result.dropped_random += c.status[kRandom];
-        result.dropped_low_intensity += c.status[kLowIntensity];
+      for (std::size_t task = 0; task < tasks; ++task) {
+        offset_of[task] = total;
+        total += points_of[task];
       }
-      total = offset_data[packets];
       cloud.points.resize(total);
       result.laser.resize(total);
       cloud.time.resize(s.timestamps ? total : 0);
@@ -428,27 +568,28 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
       cloud.instance.resize(s.ground_truth ? total : 0);
       cloud.range_true.resize(s.ground_truth ? total : 0);
     }
+    const Output output{cloud.points.data(),
+                        result.laser.data(),
+                        s.timestamps ? cloud.time.data() : nullptr,
+                        s.ground_truth ? cloud.label.data() : nullptr,
+                        s.ground_truth ? cloud.instance.data() : nullptr,
+                        s.ground_truth ? cloud.range_true.data() : nullptr};
 #pragma omp for schedule(static)
-    for (std::size_t p = 0; p < packets; ++p) {
-      const std::size_t laser = p / tb.blocks;
-      const std::size_t f0 = (p % tb.blocks) * kPacket;
-      const std::size_t n = std::min(kPacket, tb.firings - f0);
-      std::size_t o = offset_data[p];
-      for (std::size_t k = 0; k < n; ++k) {
-        const Slot& in = slot_data[laser * tb.firings + f0 + k];
-        if (in.status != kPoint) continue;
-        cloud.points[o] = {in.x, in.y, in.z, in.intensity};
-        result.laser[o] = static_cast<std::uint16_t>(laser);
-        if (s.timestamps) cloud.time[o] = tb.time[laser * tb.firings + f0 + k];
-        if (s.ground_truth) {
-          cloud.label[o] = in.label;
-          cloud.instance[o] = in.instance;
-          cloud.range_true[o] = in.range_true;
-        }
-        ++o;
-      }
+    for (std::size_t task = 0; task < tasks; ++task) {
+      std::size_t laser, b0, b1;
+      task_range(task, laser, b0, b1);
+      stage.copy_to(output, laser * tb.firings + b0 * kPacket, points_of[task], offset_of[task],
+                    static_cast<std::uint16_t>(laser));
     }
+    miss += counts.status[kMiss];
+    grazing += counts.status[kGrazing];
+    random += counts.status[kRandom];
+    low += counts.status[kLowIntensity];
   }
+  result.beyond_range = miss;
+  result.dropped_grazing = grazing;
+  result.dropped_random = random;
+  result.dropped_low_intensity = low;
   result.rays = rays;
   result.hits = rays - result.beyond_range;
 }

@@ -145,7 +145,8 @@ struct LidarSimSettings {
   // Ground truth channels.
   bool ground_truth = true;  ///< fill label, instance and range_true
 
-  int threads = 0;  ///< 0 = all hardware threads. Output does not depend on it.
+  /// 0 = OpenMP's default (OMP_NUM_THREADS, else all cores). The output does not depend on it.
+  int threads = 0;
 };
 
 /// One simulated sweep.
