@@ -4,11 +4,13 @@
 // score over the same candidate poses, in the same run.
 //
 // The direct evaluation builds each mask's point lists and sums its N x N normal Gram matrix
-// as the public code does (O(N^2) per mask), one pose at a time per thread. It is slow enough
-// that by default it runs on every CALIBENCH_CA_BASELINE_STRIDE-th candidate pose (default 25)
-// plus every stage's best pose, and its time is scaled to all candidates; set the stride to 1
-// for the complete baseline. Scores of the fast and direct evaluation are compared on every
-// pose the baseline evaluates (counter max_score_diff) and the best-pose scores must agree.
+// as the public code does (O(N^2) per mask), one pose at a time per thread. The baseline
+// evaluates it over the SAME candidate poses the fast search scored: every one of them by
+// default, in the order the search produced them. CALIBENCH_CA_BASELINE_STRIDE=k (> 1) takes
+// every k-th candidate instead, and then both sides are timed on exactly that subset (the fast
+// evaluator re-scores the subset); nothing is scaled. Scores of the two evaluators are
+// compared on every pose of the baseline set (max_score_diff, validity_mismatch), and the
+// best pose of the set must be the same pose with the same score under both (best_same_pose).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -57,7 +59,7 @@ void run(benchmark::State& state, const Frame& frame, ca::MaskSource masks) {
                                                 calibench::DecalibProtocol::kUniformPerAxis, 1);
   const SE3 T_init = sampler.perturb(frame.T_cam_lidar, 0);
   const double rot = 10 * kDeg, trans = 0.5;
-  const int stride = env_int("CALIBENCH_CA_BASELINE_STRIDE", 25);
+  const int stride = env_int("CALIBENCH_CA_BASELINE_STRIDE", 1);
   for (auto _ : state) {
     const double t0 = now_s();
     const auto provider = ca::make_mask_provider(s);
@@ -69,53 +71,74 @@ void run(benchmark::State& state, const Frame& frame, ca::MaskSource masks) {
     const double t_prepare = now_s() - t0;
     const ca::Scorer scorer(std::move(problem.frames), s.score, s.search.threads);
     std::vector<SE3> candidates;
+    std::vector<ca::Score> fast_scores;
     std::mutex mutex;
     const ca::BatchEvaluator fast = [&](const std::vector<SE3>& poses, int st) {
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        candidates.insert(candidates.end(), poses.begin(), poses.end());
-      }
-      return scorer.evaluate_batch(poses, false, st);
+      std::vector<ca::Score> scores = scorer.evaluate_batch(poses, false, st);
+      std::lock_guard<std::mutex> lock(mutex);
+      candidates.insert(candidates.end(), poses.begin(), poses.end());
+      fast_scores.insert(fast_scores.end(), scores.begin(), scores.end());
+      return scores;
     };
     const double t1 = now_s(), c1 = cpu_s();
     const ca::SearchResult result =
         ca::search_extrinsic(T_init, rot, trans, s.search, 7, fast, nullptr);
     const double t_search = now_s() - t1, c_search = cpu_s() - c1;
 
-    // Baseline: the direct evaluation over (a stride of) the same candidate poses.
-    std::vector<SE3> sample;
-    for (std::size_t k = 0; k < candidates.size(); k += stride) sample.push_back(candidates[k]);
-    for (const auto& st : result.stages) sample.push_back(st.T_best);
+    // The baseline set: all candidates (stride 1) or every stride-th one.
+    std::vector<SE3> set;
+    std::vector<ca::Score> set_fast;
+    for (std::size_t k = 0; k < candidates.size(); k += stride) {
+      set.push_back(candidates[k]);
+      set_fast.push_back(fast_scores[k]);
+    }
     const double t2 = now_s(), c2 = cpu_s();
-    const std::vector<ca::Score> direct = scorer.evaluate_batch(sample, true);
-    const double t_direct_sample = now_s() - t2, c_direct_sample = cpu_s() - c2;
-    const std::vector<ca::Score> again = scorer.evaluate_batch(sample, false);
+    const std::vector<ca::Score> direct = scorer.evaluate_batch(set, true);
+    const double t_direct = now_s() - t2, c_direct = cpu_s() - c2;
+    // The fast side timed on the same set: the search itself when the set is every candidate
+    // (its time includes generating the poses), else the fast evaluator re-scoring the subset.
+    double t_fast = t_search, c_fast = c_search;
+    if (stride > 1) {
+      const double t3 = now_s(), c3 = cpu_s();
+      set_fast = scorer.evaluate_batch(set, false);
+      t_fast = now_s() - t3;
+      c_fast = cpu_s() - c3;
+    }
     double max_diff = 0.0;
     int validity_mismatch = 0;
-    for (std::size_t k = 0; k < sample.size(); ++k) {
-      if (direct[k].valid != again[k].valid) ++validity_mismatch;
-      if (direct[k].valid && again[k].valid)
-        max_diff = std::max(max_diff, std::abs(direct[k].value - again[k].value));
+    std::size_t best_fast = set.size(), best_direct = set.size();
+    for (std::size_t k = 0; k < set.size(); ++k) {
+      if (direct[k].valid != set_fast[k].valid) ++validity_mismatch;
+      if (direct[k].valid && set_fast[k].valid)
+        max_diff = std::max(max_diff, std::abs(direct[k].value - set_fast[k].value));
+      if (set_fast[k].valid &&
+          (best_fast == set.size() || set_fast[k].objective > set_fast[best_fast].objective))
+        best_fast = k;
+      if (direct[k].valid &&
+          (best_direct == set.size() || direct[k].objective > direct[best_direct].objective))
+        best_direct = k;
     }
-    const double best_direct = direct.back().value;
-    const double t_direct = t_direct_sample * static_cast<double>(candidates.size()) /
-                            static_cast<double>(sample.size());
+    const bool have_best = best_fast < set.size() && best_direct < set.size();
+    // The search's answer scored directly.
+    const ca::Score final_direct = scorer.evaluate_direct(result.T_best);
     const SE3& T_gt = frame.T_cam_lidar;
     state.SetIterationTime(t_prepare + t_search);
     state.counters["seconds"] = t_prepare + t_search;
     state.counters["prepare_s"] = t_prepare;
     state.counters["search_s"] = t_search;
     state.counters["poses"] = static_cast<double>(candidates.size());
-    state.counters["baseline_poses"] = static_cast<double>(sample.size());
-    state.counters["baseline_search_s"] = t_direct;
-    state.counters["speedup"] = t_direct / t_search;
-    const double scale =
-        static_cast<double>(candidates.size()) / static_cast<double>(sample.size());
-    state.counters["search_cpu_s"] = c_search;
-    state.counters["baseline_search_cpu_s"] = c_direct_sample * scale;
-    state.counters["speedup_cpu"] = c_direct_sample * scale / c_search;
+    state.counters["baseline_poses"] = static_cast<double>(set.size());
+    state.counters["fast_set_s"] = t_fast;
+    state.counters["baseline_set_s"] = t_direct;
+    state.counters["speedup"] = t_direct / t_fast;
+    state.counters["fast_set_cpu_s"] = c_fast;
+    state.counters["baseline_set_cpu_s"] = c_direct;
+    state.counters["speedup_cpu"] = c_direct / c_fast;
     state.counters["best_score"] = result.best.value;
-    state.counters["best_score_direct"] = best_direct;
+    state.counters["best_score_direct"] = final_direct.value;
+    state.counters["set_best_fast"] = have_best ? set_fast[best_fast].value : std::nan("");
+    state.counters["set_best_direct"] = have_best ? direct[best_direct].value : std::nan("");
+    state.counters["best_same_pose"] = have_best && best_fast == best_direct ? 1 : 0;
     state.counters["max_score_diff"] = max_diff;
     state.counters["validity_mismatch"] = validity_mismatch;
     state.counters["rot_err_deg"] =

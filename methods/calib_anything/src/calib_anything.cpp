@@ -109,8 +109,9 @@ methods::Estimate CalibAnythingMethod::estimate(const Frame& frame, const SE3& T
   const BatchEvaluator evaluate = [&scorer](const std::vector<SE3>& poses, int stride) {
     return scorer.evaluate_batch(poses, false, stride);
   };
-  const SearchResult result = search_extrinsic(T_init, rot, trans, settings_.search, context.seed,
-                                               evaluate, context.cancel);
+  const SearchResult result =
+      search_extrinsic(T_init, rot, trans, settings_.search, context.seed, evaluate, context.cancel,
+                       static_cast<int>(scorer.frames().size()));
   if (!result.best.valid) {
     return failure(T_init,
                    "no candidate pose projects enough points into the masks to be "

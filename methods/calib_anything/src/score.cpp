@@ -49,6 +49,7 @@ struct FrameScore {
   double normal = 0, intensity = 0, segment = 0;
   int masks_scored = 0;
   std::size_t points_in_image = 0;
+  std::size_t points_scored = 0;
 };
 
 // Per-mask sums, the same in both evaluators.
@@ -76,6 +77,7 @@ FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_ima
   f.points_in_image = points_in_image;
   double w = 0, ws = 0;
   for (const MaskScore& m : masks) {
+    f.points_scored += static_cast<std::size_t>(m.weight);
     f.normal += m.weight * m.normal;
     f.intensity += m.weight * m.intensity;
     w += m.weight;
@@ -112,7 +114,10 @@ Score combine(const std::vector<FrameScore>& frames, const ScoreSettings& s) {
     out.masks_scored += f.masks_scored;
     ++out.frames_valid;
   }
-  for (const FrameScore& f : frames) out.points_in_image += f.points_in_image;
+  for (const FrameScore& f : frames) {
+    out.points_in_image += f.points_in_image;
+    out.points_scored += f.points_scored;
+  }
   if (out.frames_valid == 0) return out;
   out.normal /= out.frames_valid;
   out.intensity /= out.frames_valid;

@@ -29,6 +29,7 @@ struct Searcher {
   SearchResult result;
   SE3 current;
   Score current_score;
+  double margin = 0.0;  // min_improvement / frames
 
   bool cancelled() const { return cancel != nullptr && cancel->load(); }
 
@@ -66,7 +67,9 @@ struct Searcher {
     for (std::size_t k = 0; k < scores.size(); ++k) {
       if (better(scores[k], best == scores.size() ? current_score : scores[best])) best = k;
     }
-    if (best < scores.size() && better(scores[best], current_score)) {
+    // Move only on a gain beyond the noise margin (min_improvement / frames).
+    if (best < scores.size() && better(scores[best], current_score) &&
+        (!current_score.valid || scores[best].objective > current_score.objective + margin)) {
       current = poses[order[best]];
       current_score = scores[best];
     }
@@ -112,9 +115,10 @@ std::vector<Vec6> rotation_grid(int half_steps, double step_rad) {
 SearchResult search_extrinsic(const SE3& T_init, double rotation_range_rad,
                               double translation_range_m, const SearchSettings& s,
                               std::uint64_t seed, const BatchEvaluator& evaluate,
-                              const std::atomic<bool>* cancel) {
+                              const std::atomic<bool>* cancel, int frames) {
   Searcher search{evaluate, s, cancel, {}, T_init, {}};
   search.current_score = evaluate({T_init}, 1).front();
+  search.margin = s.min_improvement / std::max(1, frames);
   search.result.initial = search.current_score;
   search.result.evaluations = 1;
   if (s.schedule == Schedule::kPaper) {

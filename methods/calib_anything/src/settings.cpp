@@ -189,6 +189,7 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
                  {"rounds_stop_rotation_deg", set(se.rounds_stop_rotation_deg)},
                  {"pyramid_stride", set(se.pyramid_stride)},
                  {"pyramid_keep", set(se.pyramid_keep)},
+                 {"min_improvement", set(se.min_improvement)},
                  {"threads", set(se.threads)}});
         }}});
   check(s.masks != MaskSource::kSam || !s.sam_dir.empty(), "masks: sam needs sam_dir: PATH");
@@ -220,6 +221,7 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
         "search: pyramid_stride and "
         "pyramid_keep must be >= 1");
   check(se.threads >= 0, "search.threads must be >= 0");
+  check(se.min_improvement >= 0.0, "search.min_improvement must be >= 0");
   return s;
 }
 
@@ -287,6 +289,7 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   se["rounds_stop_rotation_deg"] = e.rounds_stop_rotation_deg;
   se["pyramid_stride"] = e.pyramid_stride;
   se["pyramid_keep"] = e.pyramid_keep;
+  se["min_improvement"] = e.min_improvement;
   se["threads"] = e.threads;
   n["search"] = se;
   return n;

@@ -57,6 +57,7 @@ struct Score {
   double normal = 0.0, intensity = 0.0, segment = 0.0;  ///< mean over valid frames
   int masks_scored = 0;
   std::size_t points_in_image = 0;
+  std::size_t points_scored = 0;  ///< points in scored masks (a point in two masks counts twice)
   int frames_valid = 0;
 };
 

@@ -44,11 +44,12 @@ struct SearchResult {
 
 /// Runs the schedule in `settings` from T_init over +-rotation_range_rad / +-translation_range_m.
 /// Random samples are drawn from `seed` (calibench::Rng), so results are reproducible; ties
-/// go to the earliest candidate, so they do not depend on the number of threads.
+/// go to the earliest candidate, so they do not depend on the number of threads. `frames` is
+/// the number of frames the evaluator scores jointly (it divides settings.min_improvement).
 SearchResult search_extrinsic(const SE3& T_init, double rotation_range_rad,
                               double translation_range_m, const SearchSettings& settings,
                               std::uint64_t seed, const BatchEvaluator& evaluate,
-                              const std::atomic<bool>* cancel = nullptr);
+                              const std::atomic<bool>* cancel = nullptr, int frames = 1);
 
 /// Rotation-only grid of (2 n + 1)^3 corrections, +-n steps of `step_rad` per axis.
 std::vector<Vec6> rotation_grid(int half_steps, double step_rad);

@@ -21,11 +21,11 @@ enum class MaskSource {
 /// KITTI-sized images (1242x375) to give a few dozen object-level regions, as SAM does.
 struct SegmenterSettings {
   double sigma = 0.8;                ///< Gaussian pre-smoothing of the graph segmentation (pixels)
-  double k = 800.0;                  ///< scale parameter: larger gives larger regions
+  double k = 150.0;                  ///< scale parameter: larger gives larger regions
   int min_size = 400;                ///< minimum region size inside the graph segmentation (pixels)
-  double min_area_fraction = 0.002;  ///< regions smaller than this share of the image merge
-  double merge_color_distance = 18.0;  ///< merge neighbours whose mean Lab colours are closer
-  int max_masks = 255;                 ///< as the public code: at most 255 masks
+  double min_area_fraction = 0.001;  ///< regions smaller than this share of the image merge
+  double merge_color_distance = 8.0;  ///< merge neighbours whose mean Lab colours are closer
+  int max_masks = 255;                ///< as the public code: at most 255 masks
   /// Cut large regions to a band along their edges, as the public code's processed_mask.py
   /// does to SAM masks (see cut_large_masks_to_edge_band).
   bool edge_band = true;
@@ -129,6 +129,12 @@ struct SearchSettings {
   /// 1 turns it off (identical scores to the direct evaluation).
   int pyramid_stride = 1;
   int pyramid_keep = 64;
+  /// A stage moves to its best candidate only when that beats the current pose's objective by
+  /// more than this divided by the number of frames scored jointly (0: any gain, as the
+  /// paper). On a single real frame the score is nearly flat along some directions
+  /// (translation along the optical axis: < 0.001 over 0.3 m) and gains below ~0.003 are
+  /// noise; without the margin the random rounds drift along them (see README, "Real frames").
+  double min_improvement = 0.003;
   int threads = 0;  ///< OpenMP threads (0: all cores)
 };
 
