@@ -8,6 +8,9 @@
 //                         camera response and noise, plus depth/normal/mask buffers
 //   BM_Encode             the ground-truth encoders on one rendered frame, per format
 //   BM_WholeFrame         image + HDL-64E sweep + all ground truth, encoded and written
+//                         (args: frames, threads, EXR compression 1 = zip, 0 = none);
+//                         cpu_frames/s = threads / CPU-seconds per frame, the rate the
+//                         machine would reach if the process had its cores to itself
 //
 // Each benchmark takes the thread count as its last argument (1, and 2 = this machine's cores).
 // Ratios against the rtcIntersect16 baseline of the same thread count are reported as counters
@@ -206,6 +209,7 @@ void BM_Render(benchmark::State& state) {
   // Frame after frame into the same buffers, as a renderer in a loop would.
   const render::PoseAt pose = [&](double) { return s.T_world_cam; };
   render::RenderOutput out;
+  renderer.render(s.camera, pose, 0.0, 1, out, nthreads);  // untimed: buffers, direction table
   for (auto _ : state) {
     timer.run([&] { renderer.render(s.camera, pose, 0.0, 1, out, nthreads); });
     trace += out.timings.trace_s * 1e3;
@@ -266,6 +270,7 @@ void BM_WholeFrame(benchmark::State& state) {
   render::GenerateSettings settings;
   settings.frames = static_cast<std::size_t>(state.range(0));
   settings.threads = thread_arg(state, 1);
+  settings.exr_compression = state.range(2) != 0 ? "zip" : "none";  // depth and normals EXR
   settings.out_dir = dir;
   settings.force = true;
   render::GenerateResult r;
@@ -279,17 +284,28 @@ void BM_WholeFrame(benchmark::State& state) {
     sum += r.timings;
   }
   fs::remove_all(dir);
+  // The sequence's one-off setup (scene generation, Embree build), timed alone and taken out
+  // of the per-frame CPU time.
+  Timer setup_timer;
+  setup_timer.run([&] { const render::SequenceGenerator gen(settings); });
+  timer.cpu_ms -= setup_timer.cpu_ms * timer.n;
+  state.counters["setup_cpu_ms"] = setup_timer.cpu_ms;
   state.counters["frames/s"] = frames / seconds;
-  state.counters["cpu_ms/frame"] = timer.cpu_ms / frames;
-  const double per = 1e3 / frames;  // thread-ms per frame
+  // Stage times are thread-seconds of wall time; on a loaded machine every stage stretches,
+  // so the *_ms counters are scaled to the process CPU time per frame (their sum = cpu_ms).
+  const double cpu_per_frame = timer.cpu_ms / frames;
+  const double per = cpu_per_frame / std::max(1e-12, sum.total());
+  state.counters["cpu_ms/frame"] = cpu_per_frame;
   state.counters["lidar_ms"] = sum.lidar_s * per;
   state.counters["trace_ms"] = sum.trace_s * per;
   state.counters["shade_ms"] = sum.shade_s * per;
   state.counters["develop_ms"] = sum.develop_s * per;
   state.counters["encode_ms"] = sum.encode_s * per;
   state.counters["write_ms"] = sum.write_s * per;
+  state.counters["cpu_frames/s"] = 1e3 * settings.threads / cpu_per_frame;
   state.counters["threads"] = r.threads;
   state.counters["load1"] = load_average();
+  state.SetLabel("exr " + settings.exr_compression);
 }
 
 }  // namespace
@@ -313,8 +329,9 @@ BENCHMARK(BM_Encode)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_WholeFrame)
-    ->Args({20, 1})
-    ->Args({20, 0})
+    ->Args({20, 1, 1})
+    ->Args({20, 0, 1})
+    ->Args({20, 0, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MeasureProcessCPUTime()

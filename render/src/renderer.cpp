@@ -255,10 +255,59 @@ struct Renderer::DirectionCache {
   }
 };
 
+/// Up to kSize sets of output buffers; a set is free again when the pool holds the only
+/// reference to each of its Mats (the caller has dropped its RenderOutput).
+struct Renderer::BufferPool {
+  static constexpr std::size_t kSize = 4;
+  std::mutex mutex;
+  std::vector<RenderOutput> sets;
+
+  static bool released(const cv::Mat& m) {
+    // The reference count is changed atomically by other threads: read it the same way.
+    return m.u == nullptr || CV_XADD(&m.u->refcount, 0) == 1;
+  }
+  static bool released(const RenderOutput& o) {
+    return released(o.depth) && released(o.normals) && released(o.instance) &&
+           released(o.semantic) && released(o.radiance);
+  }
+  static RenderOutput share(const RenderOutput& o) {
+    RenderOutput out;
+    out.depth = o.depth;
+    out.normals = o.normals;
+    out.instance = o.instance;
+    out.semantic = o.semantic;
+    out.radiance = o.radiance;
+    return out;
+  }
+  /// Buffers for a W x H frame: a released set of that size, else a new set (pooled while the
+  /// pool has room). render() sizes them.
+  RenderOutput take(int W, int H) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    for (const RenderOutput& set : sets)
+      if (set.depth.cols == W && set.depth.rows == H && released(set)) return share(set);
+    if (sets.size() == kSize) {
+      // Replace a released set of another size, if any; else the caller gets its own.
+      auto it = std::find_if(sets.begin(), sets.end(),
+                             [](const RenderOutput& set) { return released(set); });
+      if (it == sets.end()) return {};
+      sets.erase(it);
+    }
+    RenderOutput set;
+    set.depth.create(H, W, CV_32F);
+    set.normals.create(H, W, CV_32FC3);
+    set.instance.create(H, W, CV_16U);
+    set.semantic.create(H, W, CV_16U);
+    set.radiance.create(H, W, CV_32FC3);
+    sets.push_back(set);
+    return share(set);
+  }
+};
+
 Renderer::Renderer(const raycast::World& world, RenderSettings settings)
     : world_(world),
       settings_(std::move(settings)),
-      directions_(std::make_shared<DirectionCache>()) {
+      directions_(std::make_shared<DirectionCache>()),
+      buffers_(std::make_shared<BufferPool>()) {
   settings_.validate();
   const scenes::Scene& scene = world.scene();
   sky_.sun_direction = to_f(scene.sun.direction).normalized();
@@ -297,7 +346,7 @@ RenderOutput Renderer::render(const CameraModel& camera, const SE3& T_world_cam,
 
 RenderOutput Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double time_s,
                               std::uint64_t noise_seed, int threads) const {
-  RenderOutput out;
+  RenderOutput out = buffers_->take(camera.width, camera.height);
   render(camera, pose_at, time_s, noise_seed, out, threads);
   return out;
 }

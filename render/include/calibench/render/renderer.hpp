@@ -63,7 +63,9 @@ class Renderer {
 
   /// Render the view at `time_s`; motion blur (when on) samples the pose over the shutter.
   /// `noise_seed` seeds the sensor noise. `threads` = 0 uses all hardware threads; the result
-  /// does not depend on it.
+  /// does not depend on it. The buffers come from a small pool that the renderer keeps: those
+  /// of an earlier frame whose caller has released every one of them are reused, so a loop
+  /// over frames does not pay for fresh pages (a page fault each) frame after frame.
   RenderOutput render(const CameraModel& camera, const PoseAt& T_world_cam, double time_s,
                       std::uint64_t noise_seed, int threads = 0) const;
   /// The same, into `out`, reusing its buffers when they already have the camera's size (a
@@ -104,6 +106,9 @@ class Renderer {
   /// for the last camera rendered (computed once, then read every frame; thread-safe).
   struct DirectionCache;
   std::shared_ptr<DirectionCache> directions_;
+  /// Ground-truth and radiance buffers of earlier frames (see render()).
+  struct BufferPool;
+  std::shared_ptr<BufferPool> buffers_;
 };
 
 }  // namespace calibench::render
