@@ -23,12 +23,18 @@ namespace {
 /// An Imf::OStream into a std::string.
 class MemoryOStream final : public Imf::OStream {
  public:
-  MemoryOStream() : Imf::OStream("memory") {}
+  /// `expected` bytes are reserved up front: no reallocation and copy as the file grows
+  /// (untouched reserved pages cost nothing).
+  explicit MemoryOStream(std::size_t expected) : Imf::OStream("memory") { data_.reserve(expected); }
   void write(const char c[], int n) override {
-    const std::size_t end = pos_ + static_cast<std::size_t>(n);
-    if (end > data_.size()) data_.resize(end);
-    std::memcpy(&data_[pos_], c, static_cast<std::size_t>(n));
-    pos_ = end;
+    const std::size_t count = static_cast<std::size_t>(n);
+    if (pos_ == data_.size()) {
+      data_.append(c, count);  // the usual case: at the end
+    } else {
+      if (pos_ + count > data_.size()) data_.resize(pos_ + count);
+      std::memcpy(&data_[pos_], c, count);
+    }
+    pos_ += count;
   }
   uint64_t tellp() override { return pos_; }
   void seekp(uint64_t pos) override { pos_ = static_cast<std::size_t>(pos); }
@@ -97,7 +103,9 @@ std::string encode_exr(const cv::Mat& image, ExrCompression compression) {
     header.channels().insert(name, Imf::Channel(Imf::FLOAT));
     fb.insert(name, Imf::Slice(Imf::FLOAT, base + sizeof(float) * c, xs, ys));
   }
-  MemoryOStream stream;
+  // Uncompressed pixels, line offsets and the header: a bound for every compression here.
+  MemoryOStream stream(ys * static_cast<std::size_t>(img.rows) +
+                       16 * static_cast<std::size_t>(img.rows) + 65536);
   try {
     Imf::OutputFile file(stream, header, /*numThreads=*/0);
     file.setFrameBuffer(fb);
