@@ -227,6 +227,26 @@ void BM_simulator(benchmark::State& state) {
   state.counters["points"] = double(points);
 }
 
+// The simulator with every effect off (no noise, quantisation, drops, motion, timestamps or
+// ground truth): what tracing, intensity and output cost without the sensor model.
+void BM_simulator_no_effects(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  raycast::LidarSimSettings settings;
+  settings.range_noise = settings.range_quantisation = settings.intensity_quantisation = false;
+  settings.drop_low_intensity = settings.drop_grazing = settings.drop_beyond_max_range = false;
+  settings.motion_distortion = settings.timestamps = settings.ground_truth = false;
+  const raycast::LidarSimulator sim(*s.world, *s.model, s.scene.trajectory,
+                                    s.scene.rig.T_vehicle_lidar, settings);
+  std::size_t points = 0;
+  raycast::SweepResult r;
+  for (auto _ : state) {
+    sim.simulate_into(kSweepStart, 1, r);
+    points = r.cloud.size();
+    benchmark::DoNotOptimize(r.cloud.points.data());
+  }
+  set_counters(state, s, points);
+}
+
 // Rates are per CPU-second of the whole process (all threads): this machine is shared, and
 // wall-clock rates under a load of 10+ on 2 cores say more about the neighbours than about
 // the code. On idle cores, N threads give about N times these rates.
@@ -238,6 +258,7 @@ LIDAR_BENCH(BM_packet16_lasers_coherent);
 LIDAR_BENCH(BM_packet16_azimuths_incoherent);
 LIDAR_BENCH(BM_packet16_azimuths_coherent);
 LIDAR_BENCH(BM_simulator);
+LIDAR_BENCH(BM_simulator_no_effects);
 
 // Captures every run so main() can print the ratios.
 class Capture : public benchmark::ConsoleReporter {

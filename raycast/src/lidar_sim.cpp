@@ -15,7 +15,9 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <memory>
 
 #include <fmt/format.h>
 
@@ -117,12 +119,12 @@ struct Staging {
   }
 };
 
-/// Traces packet (laser, block) and writes its points to `out` from index `o` on, advancing
-/// `o` past them. Lanes are processed in
+/// Traces packet (laser, block) and writes its points to `out` from index `next` on, advancing
+/// `next` past them. Lanes are processed in
 /// arrays of 16 with branch-free code wherever no random number is drawn, so the compiler
 /// vectorises it; the draws go lane by lane in a fixed order.
 void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, Staging& out,
-                  std::size_t& o, PacketCounts& counts) {
+                  std::size_t& next, PacketCounts& counts) {
   const SweepTables& tb = *c.tb;
   const LidarSimSettings& s = *c.s;
   const std::size_t f0 = block * kPacket;
@@ -319,31 +321,44 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   alignas(64) std::uint8_t status[kPacket];
   {
     const detail::Ziggurat& gauss = detail::Ziggurat::instance();
+    const bool range_noise = s.range_noise, drop_grazing = s.drop_grazing;
+    const bool drop_low = s.drop_low_intensity;
+    const double p_random = s.drop_random_probability;
     const double low_l = s.drop_low_intensity_limit, low_z = s.drop_low_intensity_zero;
+    const float sigma = c.sigma, cos_grazing = c.cos_grazing;
+    std::size_t n_miss = 0, n_grazing = 0, n_random = 0, n_low = 0;
     Rng rng(mix_seed(c.seed, laser, f0));
     for (std::size_t k = 0; k < n; ++k) {
       if (!hit[k]) {
         status[k] = kMiss;
+        ++n_miss;
         continue;
       }
-      if (s.drop_grazing && cos_t[k] < c.cos_grazing) {
+      if (drop_grazing && cos_t[k] < cos_grazing) {
         status[k] = kGrazing;
+        ++n_grazing;
         continue;
       }
-      if (s.range_noise) noise[k] = c.sigma * static_cast<float>(gauss(rng));
-      if (s.drop_random_probability > 0.0 && rng.uniform() < s.drop_random_probability) {
+      if (range_noise) noise[k] = sigma * static_cast<float>(gauss(rng));
+      if (p_random > 0.0 && rng.uniform() < p_random) {
         status[k] = kRandom;
+        ++n_random;
         continue;
       }
-      if (s.drop_low_intensity && inten[k] < low_l) {
+      if (drop_low && inten[k] < low_l) {
         const double keep = (low_z / low_l) * inten[k] + (1.0 - low_z);
         if (rng.uniform() >= keep) {
           status[k] = kLowIntensity;
+          ++n_low;
           continue;
         }
       }
       status[k] = kPoint;
     }
+    counts.status[kMiss] += n_miss;
+    counts.status[kGrazing] += n_grazing;
+    counts.status[kRandom] += n_random;
+    counts.status[kLowIntensity] += n_low;
   }
 
   // Measured range and the point in the sensor frame, for all lanes (branch-free).
@@ -379,6 +394,8 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   }
 
   // Compaction: every lane is written at the next free place, which advances for points only.
+  const std::size_t first = next;
+  std::size_t o = first;
   LidarPoint* points = out.points.data();
   float* times = out.time.data();
   float* ranges = out.range_true.data();
@@ -390,9 +407,10 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
     ranges[o] = r_true[k];
     labels[o] = label[k];
     instances[o] = instance[k];
-    ++counts.status[status[k]];
     o += status[k] == kPoint ? 1 : 0;
   }
+  counts.status[kPoint] += o - first;
+  next = o;
 }
 
 }  // namespace
@@ -517,10 +535,13 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   for (int c = 0; c < 3; ++c) ctx.t_ref[c] = t_ref(c);
 
   // Work items: runs of up to kTaskPackets packets of one laser, in (laser, firing) order.
-  // Each is traced into the staging buffer, compacted within its own range of ray indices;
-  // then the items' point counts give each its place in the output, and the runs are copied
-  // there. The points land in (laser, firing) order whatever the thread count, with two
-  // barriers per sweep and no other synchronisation.
+  // Each is traced into the staging buffer, compacted within its own range of ray indices.
+  // An item's place in the output is the sum of the point counts of the items before it:
+  // once an item is traced and its place is known, its run is copied there and the next
+  // item's place follows. Whichever of the two events comes second does the copy (an atomic
+  // flag per item decides), so no thread ever waits, the run is usually copied while it is
+  // still in the cache, and the points land in (laser, firing) order whatever the thread
+  // count or schedule.
   const std::size_t tasks_per_laser = (tb.blocks + kTaskPackets - 1) / kTaskPackets;
   const std::size_t tasks = tb.lasers * tasks_per_laser;
   const std::size_t rays = tb.lasers * tb.firings;
@@ -529,63 +550,77 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   staging.reserve(rays);
   task_points.resize(tasks);
   task_offsets.resize(tasks);
-  Staging& stage = staging;
-  std::size_t* points_of = task_points.data();
-  std::size_t* offset_of = task_offsets.data();
-  auto task_range = [&](std::size_t task, std::size_t& laser, std::size_t& b0, std::size_t& b1) {
-    laser = task / tasks_per_laser;
-    b0 = (task % tasks_per_laser) * kTaskPackets;
-    b1 = std::min(b0 + kTaskPackets, tb.blocks);
-  };
+  const std::unique_ptr<std::atomic<std::uint8_t>[]> task_state(
+      new std::atomic<std::uint8_t>[tasks]);
+  for (std::size_t t = 0; t < tasks; ++t) task_state[t].store(0, std::memory_order_relaxed);
+  constexpr std::uint8_t kTraced = 1, kPlaced = 2;
+  task_offsets[0] = 0;
+  task_state[0].store(kPlaced, std::memory_order_relaxed);
 
   PointCloud& cloud = result.cloud;
-  std::size_t total = 0;
+  // Sized for every ray to return and cut to the real count at the end (the buffers are
+  // reused from sweep to sweep, so this initialises only the margin).
+  cloud.points.resize(rays);
+  result.laser.resize(rays);
+  cloud.time.resize(s.timestamps ? rays : 0);
+  cloud.label.resize(s.ground_truth ? rays : 0);
+  cloud.instance.resize(s.ground_truth ? rays : 0);
+  cloud.range_true.resize(s.ground_truth ? rays : 0);
+  const Output output{cloud.points.data(),
+                      result.laser.data(),
+                      s.timestamps ? cloud.time.data() : nullptr,
+                      s.ground_truth ? cloud.label.data() : nullptr,
+                      s.ground_truth ? cloud.instance.data() : nullptr,
+                      s.ground_truth ? cloud.range_true.data() : nullptr};
+  const Staging& stage = staging;
+  std::size_t* points_of = task_points.data();
+  std::size_t* offset_of = task_offsets.data();
+  auto first_ray = [&](std::size_t task) {
+    return (task / tasks_per_laser) * tb.firings +
+           (task % tasks_per_laser) * kTaskPackets * kPacket;
+  };
+  // Copies item `task` (traced, place known) and every later item that is ready in turn.
+  auto place_from = [&](std::size_t task) {
+    for (;;) {
+      stage.copy_to(output, first_ray(task), points_of[task], offset_of[task],
+                    static_cast<std::uint16_t>(task / tasks_per_laser));
+      if (task + 1 == tasks) return;
+      offset_of[task + 1] = offset_of[task] + points_of[task];
+      ++task;
+      if (!(task_state[task].fetch_or(kPlaced, std::memory_order_acq_rel) & kTraced)) return;
+    }
+  };
+
   std::size_t miss = 0, grazing = 0, random = 0, low = 0;
   const int threads = s.threads > 0 ? s.threads : omp_get_max_threads();
+  Staging& trace_stage = staging;
 #pragma omp parallel num_threads(threads) reduction(+ : miss, grazing, random, low)
   {
     const TracingThreadScope ftz;
     PacketCounts counts{};
 #pragma omp for schedule(dynamic, 1)
     for (std::size_t task = 0; task < tasks; ++task) {
-      std::size_t laser, b0, b1;
-      task_range(task, laser, b0, b1);
-      const std::size_t first = laser * tb.firings + b0 * kPacket;
+      const std::size_t laser = task / tasks_per_laser;
+      const std::size_t b0 = (task % tasks_per_laser) * kTaskPackets;
+      const std::size_t b1 = std::min(b0 + kTaskPackets, tb.blocks);
+      const std::size_t first = first_ray(task);
       std::size_t o = first;
-      for (std::size_t b = b0; b < b1; ++b) trace_packet(ctx, laser, b, stage, o, counts);
+      for (std::size_t b = b0; b < b1; ++b) trace_packet(ctx, laser, b, trace_stage, o, counts);
       points_of[task] = o - first;
-    }
-#pragma omp single
-    {
-      for (std::size_t task = 0; task < tasks; ++task) {
-        offset_of[task] = total;
-        total += points_of[task];
-      }
-      cloud.points.resize(total);
-      result.laser.resize(total);
-      cloud.time.resize(s.timestamps ? total : 0);
-      cloud.label.resize(s.ground_truth ? total : 0);
-      cloud.instance.resize(s.ground_truth ? total : 0);
-      cloud.range_true.resize(s.ground_truth ? total : 0);
-    }
-    const Output output{cloud.points.data(),
-                        result.laser.data(),
-                        s.timestamps ? cloud.time.data() : nullptr,
-                        s.ground_truth ? cloud.label.data() : nullptr,
-                        s.ground_truth ? cloud.instance.data() : nullptr,
-                        s.ground_truth ? cloud.range_true.data() : nullptr};
-#pragma omp for schedule(static)
-    for (std::size_t task = 0; task < tasks; ++task) {
-      std::size_t laser, b0, b1;
-      task_range(task, laser, b0, b1);
-      stage.copy_to(output, laser * tb.firings + b0 * kPacket, points_of[task], offset_of[task],
-                    static_cast<std::uint16_t>(laser));
+      if (task_state[task].fetch_or(kTraced, std::memory_order_acq_rel) & kPlaced) place_from(task);
     }
     miss += counts.status[kMiss];
     grazing += counts.status[kGrazing];
     random += counts.status[kRandom];
     low += counts.status[kLowIntensity];
   }
+  const std::size_t total = offset_of[tasks - 1] + points_of[tasks - 1];
+  cloud.points.resize(total);
+  result.laser.resize(total);
+  cloud.time.resize(s.timestamps ? total : 0);
+  cloud.label.resize(s.ground_truth ? total : 0);
+  cloud.instance.resize(s.ground_truth ? total : 0);
+  cloud.range_true.resize(s.ground_truth ? total : 0);
   result.beyond_range = miss;
   result.dropped_grazing = grazing;
   result.dropped_random = random;
