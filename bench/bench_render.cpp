@@ -16,7 +16,9 @@
 // Ratios against the rtcIntersect16 baseline of the same thread count are reported as counters
 // in the same run: x_bare on wall time, x_bare_cpu on process CPU time (CPU-seconds per frame,
 // all threads: steadier than wall time on a shared machine). load1 is the 1-minute load
-// average when the benchmark finished. Figures are recorded in render/README.md.
+// average when the benchmark finished. BM_Render also times a bare frame before each render
+// (x_bare_interleaved, x_bare_cpu_interleaved): the steadiest ratio on a loaded machine.
+// Figures are recorded in render/README.md.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
@@ -154,29 +156,30 @@ std::size_t trace_band_rtc16(const Setup& s, int band) {
   return hits;
 }
 
+/// One bare frame: every band of the image on `nthreads` threads. Returns the hits.
+std::size_t bare_frame(const Setup& s, int nthreads) {
+  const int bands = (s.camera.height + 3) / 4;
+  std::atomic<int> next{0};
+  std::atomic<std::size_t> hit_count{0};
+  auto work = [&] {
+    raycast::TracingThreadScope ftz;
+    std::size_t h = 0;
+    for (int b = next++; b < bands; b = next++) h += trace_band_rtc16(s, b);
+    hit_count += h;
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < nthreads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  return hit_count;
+}
+
 void BM_BarePrimaryRtc16(benchmark::State& state) {
   const Setup& s = setup();
-  const int bands = (s.camera.height + 3) / 4;
   const int nthreads = thread_arg(state, 0);
   std::size_t hits = 0;
   Timer timer;
-  for (auto _ : state) {
-    std::atomic<int> next{0};
-    std::atomic<std::size_t> hit_count{0};
-    timer.run([&] {
-      auto work = [&] {
-        raycast::TracingThreadScope ftz;
-        std::size_t h = 0;
-        for (int b = next++; b < bands; b = next++) h += trace_band_rtc16(s, b);
-        hit_count += h;
-      };
-      std::vector<std::thread> pool;
-      for (int t = 1; t < nthreads; ++t) pool.emplace_back(work);
-      work();
-      for (auto& t : pool) t.join();
-    });
-    hits = hit_count;
-  }
+  for (auto _ : state) timer.run([&] { hits = bare_frame(s, nthreads); });
   g_bare_ms[nthreads] = timer.wall_ms / timer.n;
   g_bare_cpu_ms[nthreads] = timer.cpu_ms / timer.n;
   record(state, timer, nthreads);
@@ -210,13 +213,21 @@ void BM_Render(benchmark::State& state) {
   const render::PoseAt pose = [&](double) { return s.T_world_cam; };
   render::RenderOutput out;
   renderer.render(s.camera, pose, 0.0, 1, out, nthreads);  // untimed: buffers, direction table
+  // A bare frame before each render, timed apart: x_bare_cpu_interleaved compares the two under
+  // the same machine state (on a shared machine the CPU time per frame drifts with the load on
+  // the other hardware thread of the core).
+  Timer bare;
   for (auto _ : state) {
+    bare.run([&] { bare_frame(s, nthreads); });
     timer.run([&] { renderer.render(s.camera, pose, 0.0, 1, out, nthreads); });
     trace += out.timings.trace_s * 1e3;
     shade += out.timings.shade_s * 1e3;
     develop += out.timings.develop_s * 1e3;
   }
   record(state, timer, nthreads);
+  state.counters["bare_cpu_ms"] = bare.cpu_ms / bare.n;
+  state.counters["x_bare_interleaved"] = timer.wall_ms / bare.wall_ms;
+  state.counters["x_bare_cpu_interleaved"] = timer.cpu_ms / bare.cpu_ms;
   state.counters["trace_ms"] = trace / timer.n;
   state.counters["shade_ms"] = shade / timer.n;
   state.counters["develop_ms"] = develop / timer.n;
