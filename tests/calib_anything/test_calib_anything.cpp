@@ -11,6 +11,7 @@
 #include "calibench/calib_anything/calib_anything.hpp"
 #include "calibench/calib_anything/preprocess.hpp"
 #include "calibench/calib_anything/test_scene.hpp"
+#include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"
 
@@ -354,4 +355,44 @@ TEST(CalibAnythingSettings, UnknownKeysAreRejectedAndSettingsRoundTrip) {
   const ca::CalibAnythingSettings again = ca::settings_from_yaml(ca::settings_to_yaml(s));
   EXPECT_EQ(again.search.schedule, ca::Schedule::kRandomRounds);
   EXPECT_EQ(again.score.code_weights.mask_count, s.score.code_weights.mask_count);
+}
+
+// Real KITTI object frames (same calibration): scored jointly with the built-in segmenter, no
+// pose on a rotation grid (+-4 deg in 2 deg steps) or a translation grid (+-0.2 m in 0.1 m
+// steps) around the KITTI calibration scores above it. (Each frame alone does not have this
+// property: see the README's diagnosis.)
+TEST(CalibAnythingRealKitti, JointScoreIsMaximalAtTheCalibration) {
+  const fs::path root = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
+  if (!fs::exists(root)) GTEST_SKIP() << "no " << root;
+  const auto dataset = calibench::open_dataset(root);
+  std::vector<Frame> frames;
+  for (std::size_t k = 0; k < dataset->size(); ++k) frames.push_back(dataset->load(k));
+  ASSERT_GE(frames.size(), 3u);
+  std::vector<const Frame*> all;
+  for (const Frame& f : frames) all.push_back(&f);
+  const SE3& T_gt = frames[0].T_cam_lidar;
+  const ca::CalibAnythingSettings s;  // defaults: built-in segmenter, paper score
+  const auto provider = ca::make_mask_provider(s);
+  ca::Problem problem = ca::prepare_problem(all, T_gt, 5 * kDeg, 0.2, s, *provider);
+  ASSERT_EQ(problem.failure, "");
+  const ca::Scorer scorer(std::move(problem.frames), s.score);
+  const ca::Score at_gt = scorer.evaluate(T_gt);
+  ASSERT_TRUE(at_gt.valid);
+  std::vector<SE3> poses;
+  for (const auto& v : ca::rotation_grid(2, 2 * kDeg))
+    poses.push_back(ca::delta_transform(v) * T_gt);
+  for (int i = -2; i <= 2; ++i)
+    for (int j = -2; j <= 2; ++j)
+      for (int k = -2; k <= 2; ++k) {
+        ca::Vec6 v = ca::Vec6::Zero();
+        v << 0, 0, 0, 0.1 * i, 0.1 * j, 0.1 * k;
+        poses.push_back(ca::delta_transform(v) * T_gt);
+      }
+  const std::vector<ca::Score> scores = scorer.evaluate_batch(poses);
+  for (std::size_t k = 0; k < poses.size(); ++k) {
+    if (!scores[k].valid) continue;
+    EXPECT_LE(scores[k].objective, at_gt.objective + 1e-12)
+        << "pose " << k << ": " << rot_err_deg(poses[k], T_gt) << " deg, "
+        << trans_err_cm(poses[k], T_gt) << " cm";
+  }
 }
