@@ -33,8 +33,10 @@ int run_inspect(const InspectOptions& o) {
              to_string(s.layout), s.n_frames);
   if (s.frames.size() < s.n_frames)
     fmt::print(" ({} read, evenly spaced; --frames 0 reads all)", s.frames.size());
+  // A LiDAR-only sequence: the share in the image is that of calib.txt's camera.
+  if (!s.has_images) fmt::print("\nimages   none (LiDAR-only; the camera of calib.txt)");
   fmt::print("\n\n{:<28} {:>9} {:>9} {:>7}  {:<10} {}\n", "frame", "points", "in image", "share",
-             "image", "extras");
+             s.has_images ? "image" : "camera", "extras");
   for (const FrameSummary& f : s.frames) {
     if (!f.error.empty()) {
       fmt::print("{:<28} FAILED: {}\n", f.id, f.error);

@@ -120,7 +120,9 @@ class KittiDataset : public Dataset {
     frame.timestamp = f.timestamp;
     frame.cloud = kitti::read_velodyne_bin(f.scan);
     cv::Size size;
-    if (options.image) {
+    if (!has_images()) {
+      size = lidar_only_image_size(f);
+    } else if (options.image) {
       if (!is_file(f.image)) throw DataError(f.image.string(), "image not found");
       frame.image = cv::imread(f.image.string(), cv::IMREAD_COLOR);
       if (frame.image.empty())
@@ -130,7 +132,7 @@ class KittiDataset : public Dataset {
       size = kitti::image_size(f.image);
     }
     const kitti::Calibration calib = calibration(f);
-    check_image_size(calib, f, size);
+    if (has_images()) check_image_size(calib, f, size);
     frame.camera = calib.camera2(size.width, size.height);
     frame.T_cam_lidar = calib.T_cam_lidar;
     if (options.ground_truth_extras && !f.side_root.empty()) load_side_files(f, size, frame);
@@ -144,6 +146,10 @@ class KittiDataset : public Dataset {
 
  protected:
   virtual kitti::Calibration calibration(const FrameFiles& f) const = 0;
+  /// The camera's image size for a dataset without images (see Dataset::has_images()).
+  virtual cv::Size lidar_only_image_size(const FrameFiles& f) const {
+    throw DataError(f.image.string(), "image not found");
+  }
   /// The file whose camera the image is compared with (for the warning's text).
   virtual std::string calibration_source(const FrameFiles& f) const = 0;
 
@@ -245,6 +251,10 @@ class OdometryDataset : public KittiDataset {
         warn(times_path.string(),
              fmt::format("has {} lines for {} scans in velodyne/", times.size(), stems.size()));
     }
+    // LiDAR-only: no PNG at all in image_2/ (a missing or empty folder). A sequence with some
+    // images and not others is not LiDAR-only: its missing images stay errors.
+    has_images_ = false;
+    if (is_dir(dir / "image_2")) has_images_ = !list_stems(dir / "image_2", ".png").empty();
     for (std::size_t i = 0; i < stems.size(); ++i) {
       FrameFiles f;
       f.id = f.stem = stems[i];
@@ -256,13 +266,29 @@ class OdometryDataset : public KittiDataset {
     }
   }
 
+  bool has_images() const override { return has_images_; }
+
  protected:
   kitti::Calibration calibration(const FrameFiles&) const override { return calib_; }
   std::string calibration_source(const FrameFiles&) const override { return calib_path_.string(); }
+  cv::Size lidar_only_image_size(const FrameFiles&) const override {
+    if (calib_.width > 0 && calib_.height > 0) return {calib_.width, calib_.height};
+    // The size that centres P2's principal point (pixel centres at integer coordinates).
+    const double cx = calib_.P[2](0, 2), cy = calib_.P[2](1, 2);
+    const int width = static_cast<int>(std::lround(2.0 * cx + 1.0));
+    const int height = static_cast<int>(std::lround(2.0 * cy + 1.0));
+    if (width < 1 || height < 1)
+      throw DataError(calib_path_.string(), 0, "P2",
+                      fmt::format("principal point ({}, {}) gives no image size for this "
+                                  "LiDAR-only sequence; add 'S_rect_02: W H'",
+                                  cx, cy));
+    return {width, height};
+  }
 
  private:
   fs::path calib_path_;
   kitti::Calibration calib_;
+  bool has_images_ = true;
 };
 
 class ObjectDataset : public KittiDataset {

@@ -32,6 +32,7 @@ DatasetSummary summarize_dataset(const Dataset& dataset, const DatasetSummarySet
   summary.root = dataset.root();
   summary.label = dataset.label;
   summary.n_frames = dataset.size();
+  summary.has_images = dataset.has_images();
   const std::vector<std::size_t> indices = spread_indices(dataset.size(), settings.max_frames);
   LoadOptions options;
   options.image = settings.read_images;

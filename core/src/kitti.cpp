@@ -229,6 +229,19 @@ Calibration read_odometry_calib(const fs::path& path) {
   const auto Tr = file.get_3x4("Tr");
   check_finite_matrix(path, file, "Tr", Tr);
   calib.T_cam_lidar = from_3x4(Tr);
+  // Not in KITTI's files: an optional image_2 size (as raw's S_rect_02), which LiDAR-only
+  // sequences written by `calibench generate-lidar` carry since they have no image to measure.
+  if (file.has("S_rect_02")) {
+    const auto& size = file.get("S_rect_02", 2);
+    int line = 0;
+    for (const auto& [key, entry] : file.entries)
+      if (key == "S_rect_02") line = entry.line;
+    if (!(size[0] >= 1.0 && size[1] >= 1.0 && size[0] < 1e6 && size[1] < 1e6))
+      throw DataError(path.string(), line, "S_rect_02",
+                      fmt::format("expected a positive image size, got {} {}", size[0], size[1]));
+    calib.width = static_cast<int>(std::lround(size[0]));
+    calib.height = static_cast<int>(std::lround(size[1]));
+  }
   return calib;
 }
 

@@ -115,6 +115,16 @@ LidarSequenceResult generate_lidar_sequence(const scenes::Scene& scene,
     if (progress) progress(k + 1, settings.frames, fmt::format("frame {}", k));
   }
   writer.write_metadata(times, poses);
+  {
+    // No image tells the camera's size, so calib.txt states it (read by open_dataset; KITTI
+    // tools that look up P0..P3 and Tr ignore the extra key).
+    const kitti::Calibration calib = kitti_calibration(scene.rig.T_cam_lidar);
+    const fs::path calib_path = out_dir / "calib.txt";
+    write_file_atomic(calib_path,
+                      read_file(calib_path) + fmt::format("S_rect_02: {:.12e} {:.12e}\n",
+                                                          static_cast<double>(calib.width),
+                                                          static_cast<double>(calib.height)));
+  }
 
   nlohmann::json manifest = {
       {"calibench_version", version()},

@@ -477,6 +477,8 @@ TEST(KittiLayouts, OpeningIsLazy) {
   fs::create_directories(seq / "velodyne");
   for (int i = 0; i < 4500; ++i)
     std::ofstream(seq / "velodyne" / (OdometryWriter::frame_name(i) + ".bin"));
+  // One image, so that the sequence is not LiDAR-only and the missing ones are errors.
+  write_image_atomic(seq / "image_2" / "000000.png", cv::Mat(2, 2, CV_8UC3, cv::Scalar::all(0)));
   const auto d = open_dataset(seq);
   EXPECT_EQ(d->size(), 4500u);
   EXPECT_EQ(d->frame_id(4499), "004499");

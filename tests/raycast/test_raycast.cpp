@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <numeric>
@@ -233,6 +234,70 @@ TEST(LidarSim, WallAtKnownDistance) {
       if (model->ray(l, f).direction.x() * model->max_range_m() > d) ++forward;
   EXPECT_NEAR(static_cast<double>(sweep.cloud.size()), static_cast<double>(forward), 16.0);
   for (const auto& p : sweep.cloud.points) ASSERT_NEAR(p.x, d, 1e-4);
+}
+
+// Shadows: a box between the sensor and a wall leaves no return on the wall inside its
+// geometric shadow (the central projection of its front face from the sensor onto the wall),
+// every ray into that cone returns from the box's front face, and the wall returns all around
+// the shadow.
+TEST(LidarSim, OccluderCastsItsGeometricShadowOnAWall) {
+  const double D = 20.0;                      // the wall's face, x = D
+  const double x0 = 8.0, hy = 1.0, hz = 1.0;  // the box: front face x = x0, |y|, |z| <= h
+  // 400 m wide and high: every ray with x > 0 that reaches x = D within 120 m hits it.
+  scenes::Mesh wall = scenes::make_box({1.0f, 400.0f, 400.0f});
+  wall.transform(make_transform(Vec3(Vec3::Zero()), Vec3(D + 0.5, 0, 0)));
+  Scene scene = single_object_scene(std::move(wall), 0.5f, SemanticClass::kBuilding);  // id 3
+  scenes::Mesh box = scenes::make_box({1.0f, float(2 * hy), float(2 * hz)});
+  box.transform(make_transform(Vec3(Vec3::Zero()), Vec3(x0 + 0.5, 0, 0)));
+  scene.objects.push_back({"box", std::move(box), 0, SemanticClass::kCar, 7});
+  const World world(scene);
+  const auto model = make_lidar("hdl64e");  // +2 to -24.8 deg: the shadow's lower half is seen
+  const auto trajectory = scenes::Trajectory::stationary(SE3::Identity());
+  const SweepResult sweep =
+      LidarSimulator(world, *model, trajectory, SE3::Identity(), exact_settings()).simulate(0, 1);
+
+  // A direction (1, a, b) per metre of x meets the front face iff |a| <= hy/x0, |b| <= hz/x0.
+  const double ay = hy / x0, bz = hz / x0, eps = 1e-4;
+  std::size_t cone_rays = 0;
+  for (std::size_t l = 0; l < model->laser_count(); ++l)
+    for (std::size_t f = 0; f < model->firings_per_sweep(); ++f) {
+      const Vec3 d = model->ray(l, f).direction;
+      if (d.x() > 0 && std::abs(d.y() / d.x()) < ay && std::abs(d.z() / d.x()) < bz) ++cone_rays;
+    }
+  ASSERT_GT(cone_rays, 500u);
+  std::size_t on_box = 0, left = 0, right = 0, below = 0;
+  for (std::size_t i = 0; i < sweep.cloud.size(); ++i) {
+    const auto& p = sweep.cloud.points[i];
+    const double a = p.y / p.x, b = p.z / p.x;
+    if (sweep.cloud.instance[i] == 7) {
+      ++on_box;
+      ASSERT_NEAR(p.x, x0, 1e-4);  // only the front face is visible from the sensor
+      ASSERT_LE(std::abs(a), ay + eps);
+      ASSERT_LE(std::abs(b), bz + eps);
+      continue;
+    }
+    ASSERT_EQ(sweep.cloud.instance[i], 3u);
+    ASSERT_NEAR(p.x, D, 1e-4);
+    // On the wall the shadow is |y| <= hy D / x0 = 2.5 m, |z| <= hz D / x0 = 2.5 m.
+    ASSERT_FALSE(std::abs(a) < ay - eps && std::abs(b) < bz - eps)
+        << "a wall return inside the shadow at y " << p.y << ", z " << p.z;
+    // Returns right around the shadow: within 1 m of its edges.
+    const double ys = hy * D / x0, zs = hz * D / x0;
+    if (std::abs(p.z) < zs && p.y > ys && p.y < ys + 1.0) ++left;
+    if (std::abs(p.z) < zs && p.y < -ys && p.y > -ys - 1.0) ++right;
+    if (std::abs(p.y) < ys && p.z < -zs && p.z > -zs - 1.0) ++below;
+  }
+  // Every ray into the cone returned from the box (boundary rays may go either way).
+  EXPECT_NEAR(static_cast<double>(on_box), static_cast<double>(cone_rays), 8.0);
+  EXPECT_GT(left, 100u);
+  EXPECT_GT(right, 100u);
+  EXPECT_GT(below, 100u);
+  // And every other ray towards the wall reached it: nothing else is lost.
+  std::size_t forward = 0;
+  for (std::size_t l = 0; l < model->laser_count(); ++l)
+    for (std::size_t f = 0; f < model->firings_per_sweep(); ++f)
+      if (model->ray(l, f).direction.x() * model->max_range_m() > D) ++forward;
+  EXPECT_NEAR(static_cast<double>(sweep.cloud.size()), static_cast<double>(forward), 16.0);
 }
 
 // Recover the 64 elevations from the points alone (cluster atan2(z, r_xy)) and compare them to
@@ -528,8 +593,6 @@ TEST(Sequence, WritesAKittiOdometrySequence) {
        {"velodyne/000000.bin", "velodyne/000001.bin", "velodyne_labels/000001.bin", "calib.txt",
         "times.txt", "poses.txt", "manifest.json", "birds_eye/000000.png"})
     EXPECT_TRUE(fs::exists(dir / f)) << f;
-  // A LiDAR-only sequence has no image_2/, so read it with the KITTI readers directly
-  // (open_dataset wants images; `calibench generate` writes full sequences).
   PointCloud cloud = kitti::read_velodyne_bin(dir / "velodyne/000001.bin");
   kitti::read_velodyne_labels(dir / "velodyne_labels/000001.bin", cloud);
   EXPECT_GT(cloud.size(), 80000u);
@@ -551,6 +614,97 @@ TEST(Sequence, WritesAKittiOdometrySequence) {
   EXPECT_NEAR(poses[1].translation().z(), 0.8, 0.01);
   const cv::Mat bev = cv::imread((dir / "birds_eye/000000.png").string());
   EXPECT_EQ(bev.cols, BirdsEyeSettings{}.size_px);
+
+  // The LiDAR-only sequence opens as a dataset: frames with an empty image, the camera of
+  // calib.txt at the size it states, the scans and labels as written, the times.
+  const auto dataset = open_dataset(dir);
+  ASSERT_EQ(dataset->layout(), DatasetLayout::kOdometry);
+  EXPECT_FALSE(dataset->has_images());
+  ASSERT_EQ(dataset->size(), 2u);
+  const Frame frame = dataset->load(1);
+  EXPECT_TRUE(frame.image.empty());
+  EXPECT_EQ(frame.camera.width, 1242);
+  EXPECT_EQ(frame.camera.height, 375);
+  EXPECT_TRUE(frame.camera.P().isApprox(calib.P[2], 1e-12));
+  EXPECT_LT((frame.T_cam_lidar.matrix() - scene.rig.T_cam_lidar.matrix()).norm(), 1e-6);
+  EXPECT_NEAR(frame.timestamp, kitti::read_times(dir / "times.txt")[1], 1e-12);
+  ASSERT_EQ(frame.cloud.size(), cloud.size());
+  EXPECT_EQ(std::memcmp(frame.cloud.points.data(), cloud.points.data(),
+                        cloud.size() * sizeof(LidarPoint)),
+            0);
+  EXPECT_EQ(frame.cloud.label, cloud.label);
+  EXPECT_EQ(frame.cloud.range_true, cloud.range_true);
+  EXPECT_TRUE(dataset->warnings().empty());
+  // What `calibench inspect` prints: every frame loads, and the forward camera sees a share
+  // of the points (the HDL-64E covers 360 degrees, the camera about 80).
+  const DatasetSummary summary = summarize_dataset(*dataset);
+  EXPECT_FALSE(summary.has_images);
+  EXPECT_EQ(summary.n_failed, 0u);
+  ASSERT_EQ(summary.frames.size(), 2u);
+  EXPECT_GT(summary.frames[0].fraction_in_image, 0.05);
+  EXPECT_LT(summary.frames[0].fraction_in_image, 0.5);
+  EXPECT_EQ(summary.frames[0].width, 1242);
+  fs::remove_all(dir);
+}
+
+// A LiDAR-only sequence without a stated image size (as KITTI's velodyne-only download: P2 and
+// Tr only) gets the camera at the size that centres the principal point; a sequence with some
+// images is not LiDAR-only, and a missing image stays an error.
+TEST(Sequence, LidarOnlyWithoutImageSizeAndMixedSequences) {
+  const fs::path dir = temp_dir("lidar_only");
+  kitti::Calibration calib;
+  for (int i = 0; i < 4; ++i)
+    calib.P[i] << 721.5377, 0, 609.5593, 44.85728 * (i == 2), 0, 721.5377, 172.854, 0, 0, 0, 1, 0;
+  calib.T_cam_lidar = make_transform(Vec3(0.01, -0.02, 0.03), Vec3(0.27, -0.08, -0.06));
+  PointCloud cloud;
+  cloud.points = {{10.0f, 0.0f, 0.0f, 0.5f}, {0.0f, 5.0f, 1.0f, 0.25f}, {-8.0f, 1.0f, 0.0f, 1.0f}};
+  {
+    const OdometryWriter writer(dir / "lidar", calib);
+    writer.write_frame(0, cv::Mat(), cloud);
+    writer.write_frame(1, cv::Mat(), cloud);
+    writer.write_metadata({0.0, 0.1}, {});
+  }
+  fs::remove_all(dir / "lidar" / "image_2");  // the folder may be missing as well as empty
+  const auto dataset = open_dataset(dir / "lidar");
+  EXPECT_FALSE(dataset->has_images());
+  const Frame frame = dataset->load(0, LoadOptions{});
+  EXPECT_TRUE(frame.image.empty());
+  EXPECT_EQ(frame.camera.width, 1220);  // 2 * 609.5593 + 1, rounded
+  EXPECT_EQ(frame.camera.height, 347);  // 2 * 172.854 + 1, rounded
+  EXPECT_NEAR(frame.camera.cx, 609.5593, 1e-9);
+  EXPECT_LT((frame.T_cam_lidar.matrix() - calib.T_cam_lidar.matrix()).norm(), 1e-12);
+  ASSERT_EQ(frame.cloud.size(), 3u);
+  EXPECT_EQ(frame.cloud.points[1].y, 5.0f);
+  EXPECT_DOUBLE_EQ(dataset->load(1).timestamp, 0.1);
+
+  {
+    const OdometryWriter writer(dir / "mixed", calib);
+    writer.write_frame(0, cv::Mat(40, 60, CV_8UC3, cv::Scalar(1, 2, 3)), cloud);
+    writer.write_frame(1, cv::Mat(), cloud);
+    writer.write_metadata({0.0, 0.1}, {});
+  }
+  const auto mixed = open_dataset(dir / "mixed");
+  EXPECT_TRUE(mixed->has_images());
+  EXPECT_EQ(mixed->load(0).image.cols, 60);
+  try {
+    mixed->load(1);
+    ADD_FAILURE() << "a missing image in a sequence with images must throw";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("image not found"), std::string::npos) << e.what();
+  }
+
+  // A bad stated size names the file, line and key.
+  write_file_atomic(dir / "lidar" / "calib.txt",
+                    read_file(dir / "lidar" / "calib.txt") + "S_rect_02: 0 375\n");
+  try {
+    open_dataset(dir / "lidar");
+    ADD_FAILURE() << "S_rect_02 of 0 must throw";
+  } catch (const DataError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("calib.txt"), std::string::npos) << what;
+    EXPECT_NE(what.find("S_rect_02"), std::string::npos) << what;
+    EXPECT_NE(what.find(":6"), std::string::npos) << what;
+  }
   fs::remove_all(dir);
 }
 

@@ -43,6 +43,12 @@ class Dataset {
   virtual Frame load(std::size_t index, const LoadOptions& options = {}) const = 0;
   /// Non-fatal problems noticed while loading (e.g. image size disagrees with calibration).
   virtual std::vector<DatasetWarning> warnings() const = 0;
+  /// False for a LiDAR-only sequence (velodyne/, calib.txt, times.txt and no image_2/ images,
+  /// as `calibench generate-lidar` and KITTI's velodyne-only download give): its frames have an
+  /// empty image and the camera of calib.txt at the size that calib.txt states (S_rect_02), else
+  /// at the size that centres P2's principal point (KITTI's P2 then gives about 1219x345
+  /// instead of 1242x375).
+  virtual bool has_images() const { return true; }
   /// A human-readable label, by default the directory name.
   std::string label;
 };
@@ -67,7 +73,7 @@ struct FrameSummary {
   std::size_t n_points = 0;
   std::size_t n_in_image = 0;  ///< points projecting into image_2 with the ground truth
   double fraction_in_image = 0.0;
-  int width = 0, height = 0;  ///< image size
+  int width = 0, height = 0;  ///< image size (the camera's, for a LiDAR-only dataset)
   double timestamp = 0.0;
   bool has_labels = false;        ///< velodyne_labels present
   bool has_ground_truth = false;  ///< depth_2 (simulator) present
@@ -79,6 +85,7 @@ struct DatasetSummary {
   fs::path root;
   std::string label;
   std::size_t n_frames = 0;          ///< frames in the dataset
+  bool has_images = true;            ///< false for a LiDAR-only sequence
   std::vector<FrameSummary> frames;  ///< the frames read
   std::size_t n_failed = 0;          ///< frames read that failed to load
   double mean_points = 0.0;          ///< over the frames that loaded

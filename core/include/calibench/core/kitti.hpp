@@ -54,7 +54,8 @@ struct Calibration {
   }
 };
 
-/// Odometry calib.txt: P0..P3 and Tr (LiDAR -> rectified camera 0).
+/// Odometry calib.txt: P0..P3 and Tr (LiDAR -> rectified camera 0), and the image_2 size from
+/// an optional `S_rect_02: W H` line (not in KITTI's files; LiDAR-only sequences carry it).
 Calibration read_odometry_calib(const fs::path& path);
 /// Object calib/NNNNNN.txt: P0..P3, R0_rect, Tr_velo_to_cam; T_cam_lidar = R0_rect * Tr.
 Calibration read_object_calib(const fs::path& path);
