@@ -261,6 +261,20 @@ struct Renderer::BufferPool {
   static constexpr std::size_t kSize = 4;
   std::mutex mutex;
   std::vector<RenderOutput> sets;
+  std::vector<std::unique_ptr<Scratch>> scratch;  // per-thread ray records of finished renders
+
+  std::unique_ptr<Scratch> take_scratch() {
+    const std::lock_guard<std::mutex> lock(mutex);
+    if (scratch.empty()) return std::make_unique<Scratch>();
+    std::unique_ptr<Scratch> sc = std::move(scratch.back());
+    scratch.pop_back();
+    return sc;
+  }
+  void give_back(std::vector<std::unique_ptr<Scratch>>& used) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    for (auto& sc : used)
+      if (scratch.size() < 2 * kSize) scratch.push_back(std::move(sc));
+  }
 
   static bool released(const cv::Mat& m) {
     // The reference count is changed atomically by other threads: read it the same way.
@@ -409,14 +423,19 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   const scenes::Scene& scene = world_.scene();
   const std::shared_ptr<const DirectionCache::Table> centres = directions_->get(camera);
 
-  std::vector<Scratch> scratch(static_cast<std::size_t>(nthreads));
+  std::vector<std::unique_ptr<Scratch>> scratch(static_cast<std::size_t>(nthreads));
+  for (auto& sc : scratch) {
+    sc = buffers_->take_scratch();
+    sc->trace_s = sc->shade_s = 0;
+    sc->rays_traced = sc->shadow_traced = 0;
+  }
   std::atomic<int> next_band{0};
   const auto t0 = Clock::now();
 
   auto worker = [&](int tid) {
     raycast::TracingThreadScope ftz;
     RTCIntersectContext context = coherent_context();
-    Scratch& sc = scratch[static_cast<std::size_t>(tid)];
+    Scratch& sc = *scratch[static_cast<std::size_t>(tid)];
     sc.rays.resize(static_cast<std::size_t>(band_rays));
     sc.dir_z.resize(static_cast<std::size_t>(band_rays));
     sc.shadow_origin.reserve(static_cast<std::size_t>(band_rays));
@@ -639,12 +658,13 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   }
   const double wall = seconds_since(t0);
   double trace = 0, shade = 0;
-  for (const Scratch& sc : scratch) {
-    trace += sc.trace_s;
-    shade += sc.shade_s;
-    out.rays += sc.rays_traced;
-    out.shadow_rays += sc.shadow_traced;
+  for (const auto& sc : scratch) {
+    trace += sc->trace_s;
+    shade += sc->shade_s;
+    out.rays += sc->rays_traced;
+    out.shadow_rays += sc->shadow_traced;
   }
+  buffers_->give_back(scratch);
   // Split the wall time of the parallel part in the proportion of the threads' busy time.
   const double busy = std::max(1e-12, trace + shade);
   out.timings.trace_s = wall * trace / busy;

@@ -106,7 +106,8 @@ class Renderer {
   /// for the last camera rendered (computed once, then read every frame; thread-safe).
   struct DirectionCache;
   std::shared_ptr<DirectionCache> directions_;
-  /// Ground-truth and radiance buffers of earlier frames (see render()).
+  /// Ground-truth and radiance buffers of earlier frames (see render()), and the per-thread
+  /// ray records of finished renders.
   struct BufferPool;
   std::shared_ptr<BufferPool> buffers_;
 };
