@@ -408,7 +408,8 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   const int bands = (H + kTile - 1) / kTile;
   const int band_rays = tiles_x * kTile * kTile;
   const int nthreads = std::min(resolve_threads(threads), bands);
-  const float fx = static_cast<float>(camera.fx);
+  // Width of a sample's footprint per metre of distance, head-on: 1 / (fx * n).
+  const float footprint_per_m = 1.0f / (static_cast<float>(camera.fx) * static_cast<float>(n));
   const Vec3 centre = camera.center();
   const Vector3f sun = sky_.sun_direction;
   const Vector3f sun_e = sky_.sun_colour * sun_intensity_;
@@ -538,7 +539,7 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
           const ObjectLook& look = objects_[r.object];
           if (pass.ground_truth) {
             out.depth.ptr<float>(y)[x] = r.t * sc.dir_z[static_cast<std::size_t>(i)];
-            const Vector3f nc = (Rt * r.ng).normalized();
+            const Vector3f nc = Rt * r.ng;  // a rotation of a unit vector
             float* np = out.normals.ptr<float>(y) + 3 * x;
             np[0] = nc.x();
             np[1] = nc.y();
@@ -555,7 +556,7 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
             sp.has_uv = look.uv;
             sp.uv = r.uv;
             const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
-            sp.footprint_m = r.t / (fx * static_cast<float>(n)) / cosv;
+            sp.footprint_m = r.t * footprint_per_m / cosv;
             r.albedo = evaluate(look.texture, sp);
           } else {
             r.albedo = look.albedo;
