@@ -2,6 +2,9 @@
 //   [--lidar hdl64e] [--camera kitti-p2] [--preset fixture] [--resume|--force]
 // Built only when the render module is (it needs the scenes and raycast modules).
 #if __has_include("calibench/render/generate.hpp")
+#include <memory>
+#include <optional>
+
 #include <fmt/format.h>
 
 #include "calibench/core/decalibration.hpp"
@@ -22,6 +25,7 @@ struct GenerateOptions {
   int lidar_firings = -1, supersampling = 0, threads = 0;
   bool seed_given = false, resume = false, force = false, quiet = false;
   bool no_noise = false, no_shadows = false, motion_blur = false;
+  std::optional<double> time_offset_s, density, defocus_sigma_px;
 };
 
 int run_generate(const GenerateOptions& o) {
@@ -47,6 +51,12 @@ int run_generate(const GenerateOptions& o) {
   if (o.no_noise) s.render.sensor_noise = false;
   if (o.no_shadows) s.render.shadows = false;
   if (o.motion_blur) s.render.motion_blur = true;
+  if (o.time_offset_s) s.camera_time_offset_s = *o.time_offset_s;
+  if (o.density) s.scene_density = *o.density;
+  if (o.defocus_sigma_px) {
+    s.render.defocus_blur = *o.defocus_sigma_px > 0;
+    s.render.defocus_sigma_px = *o.defocus_sigma_px;
+  }
   s.resume = o.resume;
   s.force = o.force;
   s.threads = o.threads;
@@ -111,6 +121,13 @@ CALIBENCH_COMMAND(
       sub.add_flag("--no-noise", o->no_noise, "No sensor noise in the images");
       sub.add_flag("--no-shadows", o->no_shadows, "No shadow rays");
       sub.add_flag("--motion-blur", o->motion_blur, "Motion blur over the shutter time");
+      sub.add_option("--camera-time-offset", o->time_offset_s,
+                     "Camera-LiDAR sync error (s): the image is taken this long after the "
+                     "head faces forward; calib, times and poses stay nominal");
+      sub.add_option("--density", o->density,
+                     "Street density 0..3 (cars, poles, trees, signs), replacing the scene's");
+      sub.add_option("--defocus-blur", o->defocus_sigma_px,
+                     "Optical blur: Gaussian PSF sigma in pixels (0 = sharp)");
       sub.add_option("--threads", o->threads, "Worker threads (0 = all cores)");
       auto* resume = sub.add_flag("--resume", o->resume, "Continue an interrupted run");
       auto* force = sub.add_flag("--force", o->force, "Overwrite an existing sequence");

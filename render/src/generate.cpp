@@ -121,6 +121,8 @@ void visit_generate_fields(S& s, F&& f) {
   f("sun_elevation_max_deg", s.sun_elevation_max_deg);
   f("extrinsic_rotation_deg", s.extrinsic_rotation_deg);
   f("extrinsic_translation_m", s.extrinsic_translation_m);
+  f("camera_time_offset_s", s.camera_time_offset_s);
+  f("scene_density", s.scene_density);
   f("exr_compression", s.exr_compression);
   f("preset", s.preset);
 }
@@ -213,6 +215,9 @@ void GenerateSettings::validate() const {
     fail("extrinsic_rotation_deg", "in [0, 45]");
   if (!(extrinsic_translation_m >= 0 && extrinsic_translation_m <= 2))
     fail("extrinsic_translation_m", "in [0, 2]");
+  if (!(std::abs(camera_time_offset_s) <= 1.0)) fail("camera_time_offset_s", "in [-1, 1] s");
+  if (!(std::isfinite(scene_density) && scene_density <= 3))
+    fail("scene_density", "in [0, 3] (negative: the scene file's own)");
   if (resume && force) throw ConfigError("generate: --resume and --force exclude each other");
   if (threads < 0) fail("threads", ">= 0");
   if (!lidar_sim.ground_truth || !lidar_sim.timestamps)
@@ -353,7 +358,10 @@ std::uint64_t scene_seed(const GenerateSettings& s, std::size_t k) {
 }
 
 scenes::Scene load_varied_scene(const GenerateSettings& s, const fs::path& path, std::size_t k) {
-  scenes::Scene scene = scenes::load_scene(path, scene_seed(s, k));
+  scenes::SceneOverrides overrides;
+  overrides.seed = scene_seed(s, k);
+  if (s.scene_density >= 0) overrides.street_density = s.scene_density;
+  scenes::Scene scene = scenes::load_scene(path, overrides);
   if (s.scene_variation != SceneVariation::kNone) {
     const std::size_t idx = s.scene_variation == SceneVariation::kPerFrame ? k + 1 : 0;
     Rng rng(mix_seed(s.seed, kStreamSun, idx));
@@ -463,7 +471,7 @@ GeneratedFrame SequenceGenerator::frame(std::size_t k, int threads) const {
   const SE3 T_lidar_cam = T_vehicle_lidar_ * T_cam_lidar_.inverse();
   const PoseAt pose_at = [&](double t) { return trajectory.pose_at(t) * T_lidar_cam; };
   f.T_world_cam = pose_at(f.image_time_s);
-  f.render = w->renderer.render(camera_, pose_at, f.image_time_s,
+  f.render = w->renderer.render(camera_, pose_at, f.image_time_s + settings_.camera_time_offset_s,
                                 mix_seed(settings_.seed, kStreamNoise, k), n);
   f.image = f.render.image;
   f.timings.trace_s = f.render.timings.trace_s;

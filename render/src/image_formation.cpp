@@ -5,6 +5,8 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/imgproc.hpp>
+
 #include "calibench/core/error.hpp"
 #include "calibench/core/random.hpp"
 
@@ -88,9 +90,17 @@ struct GammaTable {
 
 }  // namespace
 
-cv::Mat develop(const cv::Mat& radiance, const CameraModel& camera, const RenderSettings& s,
+cv::Mat develop(const cv::Mat& radiance_in, const CameraModel& camera, const RenderSettings& s,
                 std::uint64_t noise_seed, int threads) {
-  if (radiance.type() != CV_32FC3) throw Error("develop: expected a CV_32FC3 radiance image");
+  if (radiance_in.type() != CV_32FC3) throw Error("develop: expected a CV_32FC3 radiance image");
+  cv::Mat radiance;  // a new buffer when blurred: the caller's radiance stays as it was
+  if (s.defocus_blur && s.defocus_sigma_px > 0) {
+    const int half = static_cast<int>(std::ceil(3.0 * s.defocus_sigma_px));
+    cv::GaussianBlur(radiance_in, radiance, cv::Size(2 * half + 1, 2 * half + 1),
+                     s.defocus_sigma_px, s.defocus_sigma_px, cv::BORDER_REFLECT);
+  } else {
+    radiance = radiance_in;
+  }
   const int W = radiance.cols, H = radiance.rows;
   cv::Mat out(H, W, CV_8UC3);
   const float gain = static_cast<float>(std::exp2(s.exposure_ev));

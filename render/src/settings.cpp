@@ -1,5 +1,7 @@
 #include "calibench/render/settings.hpp"
 
+#include <cmath>
+
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -31,6 +33,8 @@ void visit_fields(S& s, F&& f) {
   f("read_noise", s.read_noise);
   f("vignetting", s.vignetting);
   f("vignetting_strength", s.vignetting_strength);
+  f("defocus_blur", s.defocus_blur);
+  f("defocus_sigma_px", s.defocus_sigma_px);
   f("motion_blur", s.motion_blur);
   f("exposure_time_s", s.exposure_time_s);
   f("motion_samples", s.motion_samples);
@@ -54,6 +58,8 @@ void RenderSettings::validate() const {
   require(shot_noise >= 0, "shot_noise", ">= 0");
   require(read_noise >= 0, "read_noise", ">= 0");
   require(vignetting_strength >= 0 && vignetting_strength <= 1, "vignetting_strength", "in [0, 1]");
+  require(std::isfinite(defocus_sigma_px) && defocus_sigma_px >= 0 && defocus_sigma_px <= 20,
+          "defocus_sigma_px", "in [0, 20] pixels");
   require(exposure_time_s >= 0, "exposure_time_s", ">= 0");
   require(motion_samples >= 1 && motion_samples <= 64, "motion_samples", "in [1, 64]");
   require(max_distance_m > 0, "max_distance_m", "> 0");

@@ -427,6 +427,14 @@ void read_rig(const Reader& r, const YAML::Node& n, SensorRig& rig) {
 
 Scene parse_scene(const std::string& yaml_text, const fs::path& source,
                   std::uint64_t seed_override) {
+  SceneOverrides overrides;
+  overrides.seed = seed_override;
+  return parse_scene(yaml_text, source, overrides);
+}
+
+Scene parse_scene(const std::string& yaml_text, const fs::path& source,
+                  const SceneOverrides& overrides) {
+  const std::uint64_t seed_override = overrides.seed;
   const Reader r(source);
   YAML::Node root;
   try {
@@ -447,13 +455,24 @@ Scene parse_scene(const std::string& yaml_text, const fs::path& source,
   if (root["textures"]) read_textures(r, root["textures"], scene);
   if (root["materials"]) read_materials(r, root["materials"], scene);
   if (root["street"]) {
-    const StreetSettings street = read_street(r, root["street"]);
+    StreetSettings street = read_street(r, root["street"]);
+    if (overrides.street_density) {
+      const double d = *overrides.street_density;
+      if (!std::isfinite(d) || d < 0.0 || d > 3.0)
+        throw ConfigError(
+            fmt::format("{}: street density override {} must be in [0, 3]", source.string(), d));
+      street.density = d;
+    }
     try {
       generate_street(scene, street, scene.seed);
     } catch (const ConfigError& e) {
       r.fail(root["street"], "street", e.what());
     }
-  }
+  } else if (overrides.street_density)
+    throw ConfigError(fmt::format(
+        "{}: a street density override needs a procedural 'street:' block, which this scene "
+        "lacks",
+        source.string()));
   if (root["objects"]) read_objects(r, root["objects"], scene);
   if (root["sun"]) read_sun(r, root["sun"], scene.sun);
   if (root["sky"]) read_sky(r, root["sky"], scene.sky);
@@ -465,8 +484,14 @@ Scene parse_scene(const std::string& yaml_text, const fs::path& source,
 }
 
 Scene load_scene(const fs::path& path, std::uint64_t seed_override) {
+  SceneOverrides overrides;
+  overrides.seed = seed_override;
+  return load_scene(path, overrides);
+}
+
+Scene load_scene(const fs::path& path, const SceneOverrides& overrides) {
   if (!fs::exists(path)) throw DataError(path.string(), "scene file does not exist");
-  return parse_scene(read_file(path), path, seed_override);
+  return parse_scene(read_file(path), path, overrides);
 }
 
 fs::path presets_dir() {

@@ -67,6 +67,14 @@ struct GenerateSettings {
   /// translation axis uniform in +-translation (camera frame). Zero: the rig as it is.
   double extrinsic_rotation_deg = 0.0;
   double extrinsic_translation_m = 0.0;
+  /// Camera-LiDAR synchronisation error (s): the image (and its depth, normal and mask ground
+  /// truth) is taken this long after the moment the spinning head faces forward, while
+  /// times.txt, poses.txt and calib.txt record the nominal values, as a rig with an unknown
+  /// trigger offset would. With ego motion the scan then no longer lines up with the image.
+  double camera_time_offset_s = 0.0;
+  /// Density of the procedural street (0..3: cars, poles, trees, signs), replacing the scene
+  /// file's `street.density`; negative keeps the file's own.
+  double scene_density = -1.0;
   bool resume = false;  ///< continue an interrupted run in out_dir (settings must match)
   bool force = false;   ///< overwrite an existing sequence in out_dir
   int threads = 0;      ///< 0 = all hardware threads; files do not depend on it

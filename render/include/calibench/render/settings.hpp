@@ -39,6 +39,10 @@ struct RenderSettings {
   // Lens effects.
   bool vignetting = true;
   double vignetting_strength = 0.35;  ///< brightness lost at the image corner (0..1)
+  /// Optical (defocus) blur: a Gaussian point-spread function on the linear radiance, before
+  /// sensor noise, as a lens out of focus would give.
+  bool defocus_blur = false;
+  double defocus_sigma_px = 1.0;  ///< PSF standard deviation (pixels)
   bool motion_blur = false;
   double exposure_time_s = 0.004;  ///< shutter time for motion blur, centred on the image time
   int motion_samples = 4;          ///< time samples across the shutter (per pixel)
