@@ -18,8 +18,15 @@ class Ziggurat {
   }
 
   double operator()(Rng& rng) const {
+    return sample(static_cast<std::uint32_t>(rng.next() >> 32), rng);
+  }
+
+  /// The same with the first candidate's 32 bits given (from a counter-based hash, say);
+  /// further draws, if that candidate is not accepted, come from `rng`.
+  double sample(std::uint32_t first_bits, Rng& rng) const {
+    std::uint32_t bits = first_bits;
     for (;;) {
-      const auto hz = static_cast<std::int32_t>(static_cast<std::uint32_t>(rng.next() >> 32));
+      const auto hz = static_cast<std::int32_t>(bits);
       const std::uint32_t iz = static_cast<std::uint32_t>(hz) & 127u;
       const std::int64_t mag = hz < 0 ? -static_cast<std::int64_t>(hz) : hz;
       const double x = hz * w_[iz];
@@ -35,8 +42,14 @@ class Ziggurat {
       }
       // The wedge between the rectangle and the density.
       if (f_[iz] + rng.uniform() * (f_[iz - 1] - f_[iz]) < std::exp(-0.5 * x * x)) return x;
+      bits = static_cast<std::uint32_t>(rng.next() >> 32);  // rejected: a new candidate
     }
   }
+
+  /// The rectangle test in 32 bits: candidate bits b (hz = b as int32) are accepted at once
+  /// when |hz| < k32()[b & 127] (|hz| as uint32), with the value hz * w()[b & 127].
+  const std::uint32_t* k32() const { return k32_; }
+  const double* w() const { return w_; }
 
  private:
   static constexpr double kR = 3.442619855899;       // start of the tail
@@ -65,11 +78,13 @@ class Ziggurat {
       f_[i] = std::exp(-0.5 * d * d);
       w_[i] = d / m;
     }
+    for (int i = 0; i < 128; ++i) k32_[i] = static_cast<std::uint32_t>(k_[i]);
   }
 
   std::int64_t k_[128];
   double w_[128];
   double f_[128];
+  std::uint32_t k32_[128];  // k_ (< 2^31) in 32 bits
 };
 
 }  // namespace calibench::raycast::detail

@@ -2,16 +2,20 @@
 // firings of one laser with Embree's COHERENT flag: on a 2-core machine that layout beat
 // 16 lasers at one azimuth by 1.6x and rtcIntersect1 by about 3x (see raycast/README.md).
 //
-// Determinism: the packets are fixed (laser l, firings 16b .. 16b + 15); each draws its random
-// numbers from Rng(mix_seed(seed, l, 16b)) lane by lane and writes its points, compacted,
-// into its own range of ray indices in a staging buffer; the runs are then copied to their
-// places in (laser, firing) order. The output is therefore byte-identical for any thread count
-// and any schedule. (Seeding one Rng per ray cost more than the noise.)
+// Determinism: the packets are fixed (laser l, firings 16b .. 16b + 15); lane k of a packet
+// draws its random numbers from SplitMix64(key + 2k phi) (and + (2k + 1) phi for the random
+// drop), key = mix_seed(seed, l, 16b): counter-based, so no lane depends on another's draws.
+// Work items of 32 packets are traced into a small per-thread buffer and copied to their
+// place in (laser, firing) order as soon as the point counts before them are known (else they
+// wait in a staging buffer). The output is therefore byte-identical for any thread count and
+// any schedule (tested with 1, 2 and 3 threads).
 //
 // Speed: the per-lane work is written as branch-free loops over the 16 lanes, compiled with
-// -fno-math-errno -fno-trapping-math (raycast/CMakeLists.txt) so that they vectorise; only the
-// random draws go lane by lane. The staging round trip replaced a per-ray slot array and a
-// per-ray gather; an OpenMP `ordered` hand-over without staging cost more in futex waits.
+// -fno-math-errno -fno-trapping-math (raycast/CMakeLists.txt) so that they vectorise. Removed
+// on the way (see raycast/README.md): a per-ray slot array and a per-ray gather into the
+// output, an xoshiro stream per packet drawn lane by lane with branches, and the product
+// with a pose that does not change over the packet. An OpenMP `ordered` hand-over cost more in
+// futex waits than it saved; an AVX2 clone of the packet code gained under 2%.
 #include <omp.h>
 
 #include <algorithm>
@@ -107,6 +111,13 @@ struct Staging {
     range_true.resize(capacity);
     label.resize(capacity);
     instance.resize(capacity);
+  }
+  void copy_within(Staging& dst, std::size_t from, std::size_t n, std::size_t to) const {
+    std::copy_n(&points[from], n, &dst.points[to]);
+    std::copy_n(&time[from], n, &dst.time[to]);
+    std::copy_n(&label[from], n, &dst.label[to]);
+    std::copy_n(&instance[from], n, &dst.instance[to]);
+    std::copy_n(&range_true[from], n, &dst.range_true[to]);
   }
   void copy_to(const Output& out, std::size_t from, std::size_t n, std::size_t to,
                std::uint16_t laser) const {
@@ -315,50 +326,59 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   else
     for (std::size_t k = 0; k < kPacket; ++k) inten[k] = std::clamp(inten[k], 0.0f, 1.0f);
 
-  // The random draws, lane by lane from one stream per packet (laser, first firing), in a
-  // fixed order: noise, random drop, low-intensity drop.
-  alignas(64) float noise[kPacket] = {};
+  // The random draws: counter-based, one SplitMix64 value per lane from the packet's key
+  // mix_seed(seed, laser, first firing) and the lane, so that no lane waits for another's
+  // draws and the drop tests need no branches. Its high 32 bits are the ziggurat's candidate
+  // (whose rectangle test accepts 98.8% at once; the rest finish from an Rng of their own),
+  // the low 32 bits the low-intensity drop's uniform; the random drop, off by default, draws
+  // a second value.
+  alignas(64) float noise[kPacket];
   alignas(64) std::uint8_t status[kPacket];
   {
     const detail::Ziggurat& gauss = detail::Ziggurat::instance();
     const bool range_noise = s.range_noise, drop_grazing = s.drop_grazing;
-    const bool drop_low = s.drop_low_intensity;
+    const bool drop_low = s.drop_low_intensity, drop_random = s.drop_random_probability > 0.0;
     const double p_random = s.drop_random_probability;
-    const double low_l = s.drop_low_intensity_limit, low_z = s.drop_low_intensity_zero;
+    const float low_l = static_cast<float>(s.drop_low_intensity_limit);
+    const float low_slope =
+        static_cast<float>(s.drop_low_intensity_zero / s.drop_low_intensity_limit);
+    const float low_floor = static_cast<float>(1.0 - s.drop_low_intensity_zero);
     const float sigma = c.sigma, cos_grazing = c.cos_grazing;
-    std::size_t n_miss = 0, n_grazing = 0, n_random = 0, n_low = 0;
-    Rng rng(mix_seed(c.seed, laser, f0));
+    const std::uint64_t key = mix_seed(c.seed, laser, f0);
+    std::size_t n_status[5] = {};
     for (std::size_t k = 0; k < n; ++k) {
-      if (!hit[k]) {
-        status[k] = kMiss;
-        ++n_miss;
-        continue;
+      const std::uint64_t v = splitmix64(key + 2 * k * 0x9E3779B97F4A7C15ULL);
+      const float u_low = static_cast<float>(static_cast<std::uint32_t>(v) >> 8) * 0x1.0p-24f;
+      const bool grazing = drop_grazing && cos_t[k] < cos_grazing;
+      const bool low = drop_low && inten[k] < low_l && u_low >= low_slope * inten[k] + low_floor;
+      bool random = false;
+      if (drop_random) {
+        const std::uint64_t w = splitmix64(key + (2 * k + 1) * 0x9E3779B97F4A7C15ULL);
+        random = static_cast<double>(w >> 11) * 0x1.0p-53 < p_random;
       }
-      if (drop_grazing && cos_t[k] < cos_grazing) {
-        status[k] = kGrazing;
-        ++n_grazing;
-        continue;
-      }
-      if (range_noise) noise[k] = sigma * static_cast<float>(gauss(rng));
-      if (p_random > 0.0 && rng.uniform() < p_random) {
-        status[k] = kRandom;
-        ++n_random;
-        continue;
-      }
-      if (drop_low && inten[k] < low_l) {
-        const double keep = (low_z / low_l) * inten[k] + (1.0 - low_z);
-        if (rng.uniform() >= keep) {
-          status[k] = kLowIntensity;
-          ++n_low;
-          continue;
+      const std::uint8_t st = !hit[k]   ? kMiss
+                              : grazing ? kGrazing
+                              : random  ? kRandom
+                              : low     ? kLowIntensity
+                                        : kPoint;
+      status[k] = st;
+      ++n_status[st];
+      noise[k] = 0.0f;
+      if (range_noise && st == kPoint) {
+        // The ziggurat's rectangle test, then the wedge or tail if needed.
+        const auto bits = static_cast<std::uint32_t>(v >> 32);
+        const auto hz = static_cast<std::int32_t>(bits);
+        const std::uint32_t iz = bits & 127u;
+        const std::uint32_t mag = hz < 0 ? 0u - bits : bits;
+        if (mag < gauss.k32()[iz]) {
+          noise[k] = sigma * static_cast<float>(static_cast<double>(hz) * gauss.w()[iz]);
+        } else {
+          Rng rng(mix_seed(key, 0x5E11u, k));
+          noise[k] = sigma * static_cast<float>(gauss.sample(bits, rng));
         }
       }
-      status[k] = kPoint;
     }
-    counts.status[kMiss] += n_miss;
-    counts.status[kGrazing] += n_grazing;
-    counts.status[kRandom] += n_random;
-    counts.status[kLowIntensity] += n_low;
+    for (int i = 1; i < 5; ++i) counts.status[i] += n_status[i];
   }
 
   // Measured range and the point in the sensor frame, for all lanes (branch-free).
@@ -579,15 +599,18 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
     return (task / tasks_per_laser) * tb.firings +
            (task % tasks_per_laser) * kTaskPackets * kPacket;
   };
-  // Copies item `task` (traced, place known) and every later item that is ready in turn.
-  auto place_from = [&](std::size_t task) {
+  // Copies item `task` (traced, place known) from `source` at `from`, then every later item
+  // that is ready in turn, from the staging buffer.
+  auto place_from = [&](std::size_t task, const Staging& source, std::size_t from) {
+    source.copy_to(output, from, points_of[task], offset_of[task],
+                   static_cast<std::uint16_t>(task / tasks_per_laser));
     for (;;) {
-      stage.copy_to(output, first_ray(task), points_of[task], offset_of[task],
-                    static_cast<std::uint16_t>(task / tasks_per_laser));
       if (task + 1 == tasks) return;
       offset_of[task + 1] = offset_of[task] + points_of[task];
       ++task;
       if (!(task_state[task].fetch_or(kPlaced, std::memory_order_acq_rel) & kTraced)) return;
+      stage.copy_to(output, first_ray(task), points_of[task], offset_of[task],
+                    static_cast<std::uint16_t>(task / tasks_per_laser));
     }
   };
 
@@ -598,16 +621,26 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   {
     const TracingThreadScope ftz;
     PacketCounts counts{};
+    // Each item is traced into this thread's small buffer (in L1/L2). If its place is known by
+    // then (the usual case) it goes straight to the output; if not, it waits in the staging
+    // buffer for whoever learns its place.
+    thread_local Staging local;
+    local.reserve(kTaskPackets * kPacket);
 #pragma omp for schedule(dynamic, 1)
     for (std::size_t task = 0; task < tasks; ++task) {
       const std::size_t laser = task / tasks_per_laser;
       const std::size_t b0 = (task % tasks_per_laser) * kTaskPackets;
       const std::size_t b1 = std::min(b0 + kTaskPackets, tb.blocks);
-      const std::size_t first = first_ray(task);
-      std::size_t o = first;
-      for (std::size_t b = b0; b < b1; ++b) trace_packet(ctx, laser, b, trace_stage, o, counts);
-      points_of[task] = o - first;
-      if (task_state[task].fetch_or(kTraced, std::memory_order_acq_rel) & kPlaced) place_from(task);
+      std::size_t o = 0;
+      for (std::size_t b = b0; b < b1; ++b) trace_packet(ctx, laser, b, local, o, counts);
+      points_of[task] = o;
+      if (task_state[task].load(std::memory_order_acquire) & kPlaced) {
+        place_from(task, local, 0);  // no one else places it: its kTraced is not set
+        continue;
+      }
+      local.copy_within(trace_stage, 0, o, first_ray(task));
+      if (task_state[task].fetch_or(kTraced, std::memory_order_acq_rel) & kPlaced)
+        place_from(task, local, 0);
     }
     miss += counts.status[kMiss];
     grazing += counts.status[kGrazing];

@@ -172,11 +172,12 @@ class LidarSimulator {
                  const SE3& T_vehicle_lidar, LidarSimSettings settings = {});
 
   /// The sweep whose first firing is at `start_time_s`. Rays are traced in packets of 16
-  /// consecutive firings of one laser; packet (laser l, firings 16b..16b+15) draws its random
-  /// numbers from Rng(mix_seed(seed, l, 16b)), so the result is byte-identical for any thread
-  /// count. Without motion distortion every ray is traced from the reference pose. Points are
-  /// in the sensor frame of their firing time (a raw, distorted scan) unless deskew is set,
-  /// in which case they are in the sensor frame at the reference time.
+  /// consecutive firings of one laser; the ray of lane k in packet (laser l, firings
+  /// 16b..16b+15) draws its random numbers from a counter-based SplitMix64 stream keyed by
+  /// mix_seed(seed, l, 16b) and k, so the result is byte-identical for any thread count. Without
+  /// motion distortion every ray is traced from the reference pose. Points are in the sensor frame
+  /// of their firing time (a raw, distorted scan) unless deskew is set, in which case they are in
+  /// the sensor frame at the reference time.
   SweepResult simulate(double start_time_s, std::uint64_t seed) const;
   /// The same into `out`, reusing its buffers: for many sweeps in a row this saves the page
   /// faults of fresh allocations, which cost as much as the tracing on some machines.
