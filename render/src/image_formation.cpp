@@ -71,20 +71,28 @@ const std::vector<float>& gaussian_table() {
   return table;
 }
 
-/// Display encoding of the tone-mapped value d in [0, 1], indexed by sqrt(d): the table is
-/// dense where the gamma curve is steep.
-struct GammaTable {
-  static constexpr int kSize = 4096;
-  explicit GammaTable(double gamma) {
+/// The camera response after exposure, from the exposed linear value e to 8 bits: the tone
+/// curve (filmic, or a clamp at 1) and the display gamma in one table, indexed by sqrt(e) so
+/// that it is dense where the curve is steep. Past e_max the output is 255 (the filmic curve
+/// reaches 1 at e = 7.24). One table read per value instead of the curve's division.
+struct ToneTable {
+  static constexpr int kSize = 8192;
+  ToneTable(bool filmic, double gamma)
+      : e_max(filmic ? 8.f : 1.f),
+        scale(static_cast<float>((kSize - 1) / std::sqrt(filmic ? 8.0 : 1.0))) {
     for (int i = 0; i < kSize; ++i) {
       const double u = static_cast<double>(i) / (kSize - 1);
-      lut[i] = static_cast<unsigned char>(std::lround(255.0 * std::pow(u * u, 1.0 / gamma)));
+      const auto e = static_cast<float>(e_max * u * u);
+      const double d = filmic ? filmic_curve(e) : std::min(e, 1.f);
+      lut[i] = static_cast<unsigned char>(
+          std::lround(255.0 * std::pow(std::min(1.0, std::max(0.0, d)), 1.0 / gamma)));
     }
   }
-  unsigned char operator()(float d) const {
-    const float u = std::sqrt(std::min(1.f, std::max(0.f, d)));
-    return lut[static_cast<int>(u * (kSize - 1) + 0.5f)];
+  /// The 8-bit value of e (negative counts as 0).
+  unsigned char operator()(float e) const {
+    return lut[static_cast<int>(std::sqrt(std::min(std::max(e, 0.f), e_max)) * scale + 0.5f)];
   }
+  float e_max, scale;
   unsigned char lut[kSize];
 };
 
@@ -92,6 +100,13 @@ struct GammaTable {
 
 cv::Mat develop(const cv::Mat& radiance_in, const CameraModel& camera, const RenderSettings& s,
                 std::uint64_t noise_seed, int threads) {
+  cv::Mat out;
+  develop(radiance_in, camera, s, noise_seed, out, threads);
+  return out;
+}
+
+void develop(const cv::Mat& radiance_in, const CameraModel& camera, const RenderSettings& s,
+             std::uint64_t noise_seed, cv::Mat& out, int threads) {
   if (radiance_in.type() != CV_32FC3) throw Error("develop: expected a CV_32FC3 radiance image");
   cv::Mat radiance;  // a new buffer when blurred: the caller's radiance stays as it was
   if (s.defocus_blur && s.defocus_sigma_px > 0) {
@@ -102,9 +117,9 @@ cv::Mat develop(const cv::Mat& radiance_in, const CameraModel& camera, const Ren
     radiance = radiance_in;
   }
   const int W = radiance.cols, H = radiance.rows;
-  cv::Mat out(H, W, CV_8UC3);
+  out.create(H, W, CV_8UC3);
   const float gain = static_cast<float>(std::exp2(s.exposure_ev));
-  const GammaTable encode(s.gamma);
+  const ToneTable tone(s.filmic, s.gamma);
   const std::vector<float>& gauss = gaussian_table();
   // Vignetting: brightness falls with the squared distance from the principal point, by
   // `vignetting_strength` at the farthest image corner (a smooth stand-in for cos^4).
@@ -132,9 +147,7 @@ cv::Mat develop(const cv::Mat& radiance_in, const CameraModel& camera, const Ren
         for (int c = 0; c < 3; ++c) {
           float e = in[3 * x + c] * v;
           if (s.sensor_noise) e += n[c] * std::sqrt(shot * shot * std::max(e, 0.f) + read * read);
-          e = std::max(e, 0.f);
-          const float d = s.filmic ? filmic_curve(e) : std::min(e, 1.f);
-          o[3 * x + (2 - c)] = encode(d);  // BGR output order
+          o[3 * x + (2 - c)] = tone(e);  // BGR output order
         }
       }
     }
@@ -144,7 +157,6 @@ cv::Mat develop(const cv::Mat& radiance_in, const CameraModel& camera, const Ren
   for (int t = 1; t < n; ++t) pool.emplace_back(rows, H * t / n, H * (t + 1) / n);
   rows(0, H / n);
   for (auto& th : pool) th.join();
-  return out;
 }
 
 }  // namespace calibench::render

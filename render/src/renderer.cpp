@@ -281,11 +281,12 @@ struct Renderer::BufferPool {
     return m.u == nullptr || CV_XADD(&m.u->refcount, 0) == 1;
   }
   static bool released(const RenderOutput& o) {
-    return released(o.depth) && released(o.normals) && released(o.instance) &&
+    return released(o.image) && released(o.depth) && released(o.normals) && released(o.instance) &&
            released(o.semantic) && released(o.radiance);
   }
   static RenderOutput share(const RenderOutput& o) {
     RenderOutput out;
+    out.image = o.image;
     out.depth = o.depth;
     out.normals = o.normals;
     out.instance = o.instance;
@@ -307,6 +308,7 @@ struct Renderer::BufferPool {
       sets.erase(it);
     }
     RenderOutput set;
+    set.image.create(H, W, CV_8UC3);
     set.depth.create(H, W, CV_32F);
     set.normals.create(H, W, CV_32FC3);
     set.instance.create(H, W, CV_16U);
@@ -672,7 +674,7 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   out.timings.shade_s = wall * shade / busy;
 
   const auto td = Clock::now();
-  out.image = develop(radiance, camera, s, noise_seed, nthreads);
+  develop(radiance, camera, s, noise_seed, out.image, nthreads);
   out.timings.develop_s = seconds_since(td);
 }
 

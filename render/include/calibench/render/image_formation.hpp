@@ -33,5 +33,9 @@ inline float filmic_curve(float x) {
 /// Noise is a pure function of (noise_seed, pixel), so results do not depend on threads.
 cv::Mat develop(const cv::Mat& radiance_rgb, const CameraModel& camera,
                 const RenderSettings& settings, std::uint64_t noise_seed, int threads = 1);
+/// The same into `out`, reallocated only when its size or type differs (a renderer reuses it
+/// frame after frame).
+void develop(const cv::Mat& radiance_rgb, const CameraModel& camera, const RenderSettings& settings,
+             std::uint64_t noise_seed, cv::Mat& out, int threads = 1);
 
 }  // namespace calibench::render
