@@ -2,10 +2,13 @@
 // synthetic KITTI-sized frame (1242 x 375, ~20k points). A stage is what the ladder runs once:
 // preprocessing (crop/resize, projection of the scan with the current estimate) and one
 // forward pass. The baseline, measured in the same run, is the preprocessing alone, so the
-// `x_preprocess` counter says how many preprocessing passes one stage costs.
+// `x_preprocess` counter says how many preprocessing passes one stage costs and
+// `preprocess_over_network` is preprocessing / (stage - preprocessing) (target < 0.10).
+// 2 LibTorch threads, as the inference figures.
 // Weights are untrained: timing does not depend on their values.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 #include <string>
@@ -40,7 +43,7 @@ learning::Estimator estimator(std::shared_ptr<learning::CalibrationNet> net) {
 
 template <typename Net, typename Config>
 void stage_benchmark(benchmark::State& state, const std::string& preset) {
-  torch::set_num_threads(1);
+  torch::set_num_threads(2);
   torch::manual_seed(1);
   // The estimator looks its architectures up in the registry.
   regnet::register_regnet_method(methods::MethodRegistry::instance());
@@ -67,8 +70,9 @@ void stage_benchmark(benchmark::State& state, const std::string& preset) {
   state.counters["ms_per_stage"] = 1e3 * per_stage;
   state.counters["ms_preprocess"] = 1e3 * pre_s;
   state.counters["x_preprocess"] = per_stage / pre_s;
+  state.counters["preprocess_over_network"] = pre_s / std::max(per_stage - pre_s, 1e-9);
   state.SetLabel(preset + " " + std::to_string(pre.input_width) + "x" +
-                 std::to_string(pre.input_height) + ", 1 thread");
+                 std::to_string(pre.input_height) + ", 2 threads");
 }
 
 void BM_RegNetStage(benchmark::State& state, const char* preset) {

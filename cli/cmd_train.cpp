@@ -2,6 +2,9 @@
 //   [--preset small] [--epochs E --batch B] --out weights/lccnet_10_1.pt [--resume]
 // calibench train-ladder --method lccnet --data DIR [--val DIR] [--ranges "20,1.5;10,1.0"]
 //   --out weights/lccnet-ladder [--resume]
+// Architecture settings (loss weights, ...): --config FILE.yaml (a map) and repeated
+// --set key=value (applied after the file); unknown keys are errors, and the resolved settings
+// go into the checkpoint metadata ("architecture_options").
 // Generic over every learned architecture registered with the learning layer.
 #if __has_include("calibench/learning/trainer.hpp")
 #include <fmt/format.h>
@@ -12,6 +15,7 @@
 #include "calibench/core/progress.hpp"
 #include "calibench/learning/architecture.hpp"
 #include "calibench/learning/ladder.hpp"
+#include "calibench/learning/options.hpp"
 #include "calibench/learning/trainer.hpp"
 #include "calibench/methods/builtin.hpp"
 #include "command.hpp"
@@ -23,8 +27,9 @@ using learning::TrainSettings;
 
 struct TrainOptions {
   std::string method, preset = "small", range, ranges, protocol = "uniform", out;
-  std::vector<std::string> data, val;
-  std::string schedule, device, rgb_pretrained, init;
+  std::vector<std::string> data, val, set;
+  std::vector<int> milestones;
+  std::string schedule, device, rgb_pretrained, init, config;
   int epochs = 0, workers = 0, threads = -1;
   std::size_t batch = 0, max_train = 0, max_val = 0, loss_points = 0;
   double lr = 0, weight_decay = -1, grad_clip = -1;
@@ -61,6 +66,7 @@ learning::TrainJob make_job(const TrainOptions& o) {
   if (o.weight_decay >= 0) s.weight_decay = o.weight_decay;
   if (o.grad_clip >= 0) s.grad_clip_norm = o.grad_clip;
   if (!o.schedule.empty()) s.schedule = learning::parse_lr_schedule(o.schedule);
+  if (!o.milestones.empty()) s.milestones = o.milestones;
   if (o.workers > 0) s.workers = o.workers;
   if (o.threads >= 0) s.threads = o.threads;
   if (!o.device.empty()) s.device = o.device;
@@ -69,6 +75,9 @@ learning::TrainJob make_job(const TrainOptions& o) {
   if (o.max_val > 0) s.max_val_samples = o.max_val;
   if (o.loss_points > 0) s.loss_points = o.loss_points;
   if (o.no_augment) s.augment = false;
+  job.options = learning::merge_options(o.config, o.set);
+  const std::string resolved = learning::resolve_architecture_options(arch, job.options);
+  if (!o.quiet) fmt::print("{} settings: {}\n", o.method, resolved);
   job.rgb_pretrained = o.rgb_pretrained;
   job.init_weights = o.init;
   job.resume = o.resume;
@@ -118,7 +127,15 @@ void add_common(CLI::App& sub, const std::shared_ptr<TrainOptions>& o) {
   sub.add_option("--lr", o->lr, "Adam learning rate");
   sub.add_option("--weight-decay", o->weight_decay, "Adam weight decay");
   sub.add_option("--schedule", o->schedule, "LR schedule: constant, step, cosine");
+  sub.add_option("--milestones", o->milestones,
+                 "Step schedule: epochs where the LR is multiplied by 0.5 (e.g. 20,50,70)")
+      ->delimiter(',');
   sub.add_option("--grad-clip", o->grad_clip, "Max gradient norm (0 = off)");
+  sub.add_option("--config", o->config,
+                 "YAML map of the architecture's settings (e.g. lambda_T: 0.5; see the "
+                 "method's README)");
+  sub.add_option("--set", o->set,
+                 "key=value: one architecture setting (repeatable, after --config)");
   sub.add_option("--workers", o->workers, "Data loading threads");
   sub.add_option("--threads", o->threads, "LibTorch threads (0 = default)");
   sub.add_option("--device", o->device, "cpu, cuda, cuda:N or auto");

@@ -305,3 +305,23 @@ TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
   EXPECT_THROW(methods::MethodRegistry::instance().create("calibnet", bad), ConfigError);
   fs::remove_all(dir);
 }
+
+TEST(CalibNetNet, ArchitectureSettingsReachTheLossAndUnknownKeysAreRefused) {
+  register_calibnet_method(methods::MethodRegistry::instance());
+  const auto& arch = learning::ArchitectureRegistry::instance().get("calibnet");
+  auto net = std::dynamic_pointer_cast<CalibNetImpl>(learning::create_network(
+      arch, "tiny", YAML::Load("{alpha: 2.0, beta: 0.3, chamfer_max_points: 256}")));
+  ASSERT_TRUE(net);
+  EXPECT_DOUBLE_EQ(net->loss_settings().alpha, 2.0);
+  EXPECT_DOUBLE_EQ(net->loss_settings().beta, 0.3);
+  EXPECT_EQ(net->loss_settings().chamfer_max_points, 256);
+  const auto resolved =
+      YAML::Load(learning::resolve_architecture_options(arch, YAML::Load("{beta: 0.3}")));
+  EXPECT_DOUBLE_EQ(resolved["alpha"].as<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(resolved["min_depth_m"].as<double>(), 0.1);
+  EXPECT_THROW(learning::resolve_architecture_options(arch, YAML::Load("{lambda_T: 1}")),
+               ConfigError);
+  EXPECT_THROW(learning::resolve_architecture_options(arch, YAML::Load("{chamfer_max_points: 0}")),
+               ConfigError);
+  EXPECT_THROW(learning::resolve_architecture_options(arch, YAML::Load("{alpha: x}")), ConfigError);
+}

@@ -7,6 +7,7 @@
 
 #include "../learning/synthetic_scene.hpp"
 #include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
 #include "calibench/lccnet/lccnet.hpp"
 #include "calibench/learning/learning.hpp"
 
@@ -309,5 +310,87 @@ TEST(LCCNet, RegisteredMethodEstimatesFromACheckpoint) {
   // A checkpoint of another preset is refused.
   config["preset"] = "small";
   EXPECT_THROW(methods::MethodRegistry::instance().create("lccnet", config), DataError);
+  fs::remove_all(dir);
+}
+
+TEST(LCCNet, ArchitectureSettingsAreStrictRecordedAndRebuilt) {
+  register_once();
+  const Architecture& arch = ArchitectureRegistry::instance().get("lccnet");
+  // Every key resolved, defaults filled in.
+  const auto resolved =
+      YAML::Load(resolve_architecture_options(arch, YAML::Load("{lambda_T: 1.5, dropout: 0.1}")));
+  EXPECT_DOUBLE_EQ(resolved["lambda_T"].as<double>(), 1.5);
+  EXPECT_DOUBLE_EQ(resolved["lambda_P"].as<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(resolved["translation_weight"].as<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(resolved["dropout"].as<double>(), 0.1);
+  // Unknown keys, bad types and bad values are errors that name the key.
+  try {
+    resolve_architecture_options(arch, YAML::Load("{lamda_T: 1.0}"));
+    ADD_FAILURE() << "unknown key accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("lamda_T"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("lambda_T"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(resolve_architecture_options(arch, YAML::Load("{lambda_P: abc}")), ConfigError);
+  EXPECT_THROW(resolve_architecture_options(arch, YAML::Load("{lambda_P: -1}")), ConfigError);
+  EXPECT_THROW(resolve_architecture_options(arch, YAML::Load("[1, 2]")), ConfigError);
+
+  // The file, then --set overrides in order, values typed by YAML.
+  const fs::path dir = temp_dir("options");
+  write_file_atomic(dir / "lccnet.yaml", "lambda_T: 1.0\nlambda_P: 0.25\n");
+  const YAML::Node merged =
+      merge_options((dir / "lccnet.yaml").string(), {"lambda_T=3", "lambda_T=2", "dropout=0.2"});
+  EXPECT_DOUBLE_EQ(merged["lambda_T"].as<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(merged["lambda_P"].as<double>(), 0.25);
+  EXPECT_THROW(merge_options("", {"lambda_T"}), ConfigError);
+  EXPECT_THROW(merge_options((dir / "missing.yaml").string(), {}), ConfigError);
+
+  // The loss uses them: with lambda_P = 0 only L_T is left, scaled by lambda_T.
+  auto net = std::dynamic_pointer_cast<LCCNetImpl>(
+      create_network(arch, "tiny", YAML::Load("{lambda_T: 2.0, lambda_P: 0.0}")));
+  ASSERT_TRUE(net);
+  EXPECT_DOUBLE_EQ(net->loss_settings().lambda_T, 2.0);
+  LossTarget target;
+  torch::Tensor t, q;
+  se3_to_correction(make_transform(Vec3(0.05, -0.1, 0.02), Vec3(0.3, -0.1, 0.2)), t, q);
+  target.translation = t.to(torch::kFloat).view({1, 3});
+  target.rotation = q.to(torch::kFloat).view({1, 4});
+  target.points = {torch::randn({50, 3}) + torch::tensor({0.0f, 0.0f, 10.0f})};
+  Prediction zero{torch::zeros({1, 3}), torch::tensor({1.0f, 0.0f, 0.0f, 0.0f}).view({1, 4}), {}};
+  const LossTerms terms = net->loss(zero, target);
+  EXPECT_NEAR(terms.total.item<double>(),
+              2.0 * (2.0 * terms.parts.at("translation").item<double>() +
+                     terms.parts.at("rotation").item<double>()),
+              1e-5);
+
+  // Training records them resolved in the metadata; loading rebuilds the network with them;
+  // resuming with other settings is refused.
+  TrainJob job;
+  job.architecture = "lccnet";
+  job.preset = "tiny";
+  job.train = {std::make_shared<FrameListDataset>(synthetic::make_frames(21, 4, 4), "train")};
+  job.range = DecalibRange::from_deg_m(5, 0.1);
+  job.settings.epochs = 1;
+  job.settings.batch_size = 4;
+  job.settings.device = "cpu";
+  job.settings.workers = 1;
+  job.settings.loss_points = 64;
+  job.options = YAML::Load("{lambda_T: 2.0, lambda_P: 0.0}");
+  job.out = dir / "opt.pt";
+  train_network(job, {});
+  const auto recorded = YAML::Load(read_checkpoint_meta(job.out).architecture_options);
+  EXPECT_DOUBLE_EQ(recorded["lambda_T"].as<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(recorded["lambda_P"].as<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(recorded["rotation_weight"].as<double>(), 1.0);
+  const LoadedNetwork loaded = load_network(job.out, torch::Device(torch::kCPU), "lccnet");
+  auto rebuilt = std::dynamic_pointer_cast<LCCNetImpl>(loaded.net);
+  ASSERT_TRUE(rebuilt);
+  EXPECT_DOUBLE_EQ(rebuilt->loss_settings().lambda_T, 2.0);
+  EXPECT_DOUBLE_EQ(rebuilt->loss_settings().lambda_P, 0.0);
+  job.resume = true;
+  job.options = YAML::Load("{lambda_T: 1.0}");
+  EXPECT_THROW(train_network(job, {}), ConfigError);
+  job.options = YAML::Load("{lambda_P: 0.0, lambda_T: 2.0}");  // the same settings
+  EXPECT_TRUE(train_network(job, {}).already_complete);
   fs::remove_all(dir);
 }

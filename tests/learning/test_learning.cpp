@@ -570,3 +570,23 @@ TEST(Device, SelectionFromSetting) {
     EXPECT_THROW(select_device("cuda"), ConfigError);
   }
 }
+
+TEST(Architecture, WithoutSettingsRefusesAnyAndRecordsNone) {
+  register_test_architectures();
+  const Architecture& arch = ArchitectureRegistry::instance().get("test-net");
+  EXPECT_EQ(resolve_architecture_options(arch, YAML::Node()), "{}");
+  EXPECT_EQ(resolve_architecture_options(arch, YAML::Load("{}")), "{}");
+  EXPECT_THROW(resolve_architecture_options(arch, YAML::Load("{lambda_T: 1}")), ConfigError);
+  EXPECT_THROW(create_network(arch, "tiny", YAML::Load("{lambda_T: 1}")), ConfigError);
+  EXPECT_NE(create_network(arch, "tiny"), nullptr);
+  // Metadata written before settings existed reads as "no settings".
+  CheckpointMeta meta;
+  meta.architecture = "test-net";
+  auto j = YAML::Load(meta.to_json());
+  EXPECT_TRUE(j["architecture_options"].IsMap());
+  std::string text = meta.to_json();
+  const auto at = text.find("\"architecture_options\"");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, std::string("\"architecture_options\": {}").size(), "\"old_field\": 0");
+  EXPECT_EQ(CheckpointMeta::from_json(text, "old.json").architecture_options, "{}");
+}

@@ -187,3 +187,20 @@ TEST(RegNetNet, TrainingLowersValidationErrorCheckpointsAndLadder) {
   EXPECT_THROW(methods::MethodRegistry::instance().create("regnet", bad), ConfigError);
   fs::remove_all(dir);
 }
+
+TEST(RegNetNet, ArchitectureSettingsReachTheLossAndUnknownKeysAreRefused) {
+  register_regnet_method(methods::MethodRegistry::instance());
+  const auto& arch = learning::ArchitectureRegistry::instance().get("regnet");
+  auto net = std::dynamic_pointer_cast<RegNetImpl>(learning::create_network(
+      arch, "tiny", YAML::Load("{translation_weight: 4.0, rotation_weight: 0.5}")));
+  ASSERT_TRUE(net);
+  EXPECT_DOUBLE_EQ(net->loss_settings().translation_weight, 4.0);
+  EXPECT_DOUBLE_EQ(net->loss_settings().rotation_weight, 0.5);
+  const auto resolved =
+      YAML::Load(learning::resolve_architecture_options(arch, YAML::Load("{rotation_weight: 2}")));
+  EXPECT_DOUBLE_EQ(resolved["translation_weight"].as<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(resolved["rotation_weight"].as<double>(), 2.0);
+  EXPECT_THROW(learning::resolve_architecture_options(arch, YAML::Load("{alpha: 1}")), ConfigError);
+  EXPECT_THROW(learning::resolve_architecture_options(arch, YAML::Load("{rotation_weight: -1}")),
+               ConfigError);
+}

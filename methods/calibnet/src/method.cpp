@@ -3,6 +3,7 @@
 #include "calibench/core/error.hpp"
 #include "calibench/learning/architecture.hpp"
 #include "calibench/learning/device.hpp"
+#include "calibench/learning/options.hpp"
 #include "calibench/learning/pretrained.hpp"
 
 namespace calibench::calibnet {
@@ -75,6 +76,28 @@ methods::Estimate CalibNetMethod::estimate(const Frame& frame, const SE3& T_init
   return estimate;
 }
 
+LossSettings loss_settings_from_yaml(const YAML::Node& options, std::string* resolved) {
+  LossSettings s;
+  learning::OptionReader r(options, "calibnet");
+  r.read("alpha", s.alpha);
+  r.read("beta", s.beta);
+  r.read("chamfer_max_points", s.chamfer_max_points);
+  r.read("photometric_depth_scale_m", s.photometric_depth_scale_m);
+  r.read("min_depth_m", s.transformer.min_depth_m);
+  const std::string text = r.finish();
+  if (!(s.alpha >= 0.0) || !(s.beta >= 0.0)) {
+    throw ConfigError("calibnet settings: alpha and beta must be >= 0");
+  }
+  if (s.chamfer_max_points < 1) {
+    throw ConfigError("calibnet settings: chamfer_max_points must be at least 1");
+  }
+  if (!(s.photometric_depth_scale_m > 0.0) || !(s.transformer.min_depth_m > 0.0)) {
+    throw ConfigError("calibnet settings: photometric_depth_scale_m and min_depth_m must be > 0");
+  }
+  if (resolved != nullptr) *resolved = text;
+  return s;
+}
+
 void register_calibnet_method(methods::MethodRegistry& registry) {
   auto& architectures = learning::ArchitectureRegistry::instance();
   if (!architectures.has("calibnet")) {
@@ -85,6 +108,17 @@ void register_calibnet_method(methods::MethodRegistry& registry) {
         "so(3) head, 3D spatial transformer losses";
     a.create = [](const std::string& preset) -> std::shared_ptr<learning::CalibrationNet> {
       return std::make_shared<CalibNetImpl>(CalibNetConfig::preset_config(preset));
+    };
+    a.resolve_options = [](const YAML::Node& options) {
+      std::string resolved;
+      loss_settings_from_yaml(options, &resolved);
+      return resolved;
+    };
+    a.create_with_options =
+        [](const std::string& preset,
+           const YAML::Node& options) -> std::shared_ptr<learning::CalibrationNet> {
+      return std::make_shared<CalibNetImpl>(CalibNetConfig::preset_config(preset),
+                                            loss_settings_from_yaml(options));
     };
     a.preprocess = [](const std::string& preset) {
       return CalibNetConfig::preset_config(preset).preprocess();

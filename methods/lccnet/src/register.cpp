@@ -4,6 +4,7 @@
 #include "calibench/lccnet/lccnet.hpp"
 #include "calibench/learning/architecture.hpp"
 #include "calibench/learning/learned_method.hpp"
+#include "calibench/learning/options.hpp"
 
 namespace calibench::lccnet {
 
@@ -25,6 +26,28 @@ learning::PretrainedReport load_official(learning::CalibrationNet& net, const fs
 }
 
 }  // namespace
+
+LCCNetOptions LCCNetOptions::from_yaml(const YAML::Node& options, std::string* resolved) {
+  LCCNetOptions o;
+  learning::OptionReader r(options, "lccnet");
+  r.read("lambda_T", o.loss.lambda_T);
+  r.read("lambda_P", o.loss.lambda_P);
+  r.read("translation_weight", o.loss.translation_weight);
+  r.read("rotation_weight", o.loss.rotation_weight);
+  r.read("dropout", o.dropout);
+  const std::string text = r.finish();
+  for (const auto& [key, v] : {std::pair<const char*, double>{"lambda_T", o.loss.lambda_T},
+                               {"lambda_P", o.loss.lambda_P},
+                               {"translation_weight", o.loss.translation_weight},
+                               {"rotation_weight", o.loss.rotation_weight}}) {
+    if (!(v >= 0.0)) throw ConfigError(fmt::format("lccnet settings: '{}' must be >= 0", key));
+  }
+  if (!(o.dropout >= 0.0 && o.dropout < 1.0)) {
+    throw ConfigError("lccnet settings: 'dropout' must be in [0, 1)");
+  }
+  if (resolved != nullptr) *resolved = text;
+  return o;
+}
 
 learning::KeyMap official_key_map() {
   return [](const std::string& key_in) -> std::optional<std::string> {
@@ -65,6 +88,19 @@ void register_lccnet_method(methods::MethodRegistry& registry) {
   arch.description = "LCCNet (Lv et al. 2021): ResNet-18 branches, cost volume, quaternion head";
   arch.create = [](const std::string& preset) -> std::shared_ptr<learning::CalibrationNet> {
     return std::make_shared<LCCNetImpl>(LCCNetConfig::preset_config(preset));
+  };
+  arch.resolve_options = [](const YAML::Node& options) {
+    std::string resolved;
+    LCCNetOptions::from_yaml(options, &resolved);
+    return resolved;
+  };
+  arch.create_with_options =
+      [](const std::string& preset,
+         const YAML::Node& options) -> std::shared_ptr<learning::CalibrationNet> {
+    const LCCNetOptions o = LCCNetOptions::from_yaml(options);
+    LCCNetConfig config = LCCNetConfig::preset_config(preset);
+    config.dropout = o.dropout;
+    return std::make_shared<LCCNetImpl>(config, o.loss);
   };
   arch.preprocess = [](const std::string& preset) {
     const LCCNetConfig c = LCCNetConfig::preset_config(preset);

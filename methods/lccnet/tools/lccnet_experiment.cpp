@@ -118,6 +118,8 @@ int main(int argc, char** argv) {
   double lr = 3e-4;
   std::uint64_t seed = 1;
   bool resume = false;
+  std::string schedule = "step";
+  std::vector<std::string> sets;
   auto* ws = app.add_subcommand("write-scenes", "Write analytic scenes as odometry sequences");
   ws->add_option("--out", out)->required();
   ws->add_option("--sequences", sequences);
@@ -138,6 +140,8 @@ int main(int argc, char** argv) {
   tl->add_option("--max-val-samples", max_val);
   tl->add_option("--out", out)->required();
   tl->add_flag("--resume", resume);
+  tl->add_option("--schedule", schedule, "constant, step (at 1/2 and 3/4 of the epochs), cosine");
+  tl->add_option("--set", sets, "key=value architecture setting (as calibench train --set)");
   auto* ev = app.add_subcommand("evaluate", "Evaluate a checkpoint or ladder");
   ev->add_option("--weights", weights)->required();
   ev->add_option("--data", data)->required();
@@ -164,6 +168,8 @@ int main(int argc, char** argv) {
     job.base.settings.max_train_samples = max_train;
     job.base.settings.max_val_samples = max_val;
     job.base.settings.milestones = {epochs / 2, 3 * epochs / 4};
+    job.base.settings.schedule = parse_lr_schedule(schedule);
+    job.base.options = merge_options("", sets);
     if (!ranges.empty()) {
       job.ranges.clear();
       std::string rest = ranges;

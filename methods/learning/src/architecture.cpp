@@ -16,6 +16,11 @@ void ArchitectureRegistry::add(Architecture architecture) {
     throw ConfigError("architecture '" + architecture.name +
                       "': create and preprocess are required");
   }
+  if (static_cast<bool>(architecture.resolve_options) !=
+      static_cast<bool>(architecture.create_with_options)) {
+    throw ConfigError("architecture '" + architecture.name +
+                      "': resolve_options and create_with_options go together");
+  }
   for (auto& a : architectures_) {
     if (a.name == architecture.name) {
       a = std::move(architecture);
@@ -55,6 +60,30 @@ void check_preset(const Architecture& architecture, const std::string& preset) {
   for (const auto& p : architecture.presets) known += (known.empty() ? "" : ", ") + p;
   throw ConfigError("architecture '" + architecture.name + "' has no preset '" + preset +
                     "': presets are " + known);
+}
+
+std::string resolve_architecture_options(const Architecture& architecture,
+                                         const YAML::Node& options) {
+  if (architecture.resolve_options) return architecture.resolve_options(options);
+  if (options && options.IsMap() && options.size() > 0) {
+    throw ConfigError("architecture '" + architecture.name +
+                      "' takes no settings, but some were given (--config/--set)");
+  }
+  if (options && !options.IsNull() && !options.IsMap()) {
+    throw ConfigError(architecture.name + " settings: expected a map of key: value");
+  }
+  return "{}";
+}
+
+std::shared_ptr<CalibrationNet> create_network(const Architecture& architecture,
+                                               const std::string& preset,
+                                               const YAML::Node& options) {
+  check_preset(architecture, preset);
+  if (architecture.create_with_options) {
+    return architecture.create_with_options(preset, options);
+  }
+  resolve_architecture_options(architecture, options);  // rejects settings it cannot take
+  return architecture.create(preset);
 }
 
 }  // namespace calibench::learning

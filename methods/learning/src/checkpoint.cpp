@@ -65,6 +65,8 @@ std::string CheckpointMeta::to_json() const {
             {"initial_errors", errors_to_json(initial)},
             {"final_errors", errors_to_json(final_errors)}};
   j["settings"] = settings_json.empty() ? json::object() : json::parse(settings_json);
+  j["architecture_options"] =
+      architecture_options.empty() ? json::object() : json::parse(architecture_options);
   return j.dump(2) + "\n";
 }
 
@@ -111,6 +113,8 @@ CheckpointMeta CheckpointMeta::from_json(const std::string& text, const std::str
     m.final_errors = errors_from_json(j.at("final_errors"));
     field = "settings";
     m.settings_json = j.value("settings", json::object()).dump();
+    field = "architecture_options";  // absent in checkpoints written before it existed
+    m.architecture_options = j.value("architecture_options", json::object()).dump();
   } catch (const DataError&) {
     throw;
   } catch (const std::exception& e) {
@@ -216,7 +220,11 @@ LoadedNetwork load_network(const fs::path& file, const torch::Device& device,
   }
   const Architecture& arch = ArchitectureRegistry::instance().get(out.meta.architecture);
   check_preset(arch, out.meta.preset);
-  out.net = arch.create(out.meta.preset);
+  try {
+    out.net = create_network(arch, out.meta.preset, YAML::Load(out.meta.architecture_options));
+  } catch (const ConfigError& e) {
+    throw DataError(metadata_path(file).string(), 0, "architecture_options", e.what());
+  }
   out.net->to(device);
   const PreprocessSettings pre = arch.preprocess(out.meta.preset);
   load_checkpoint(file, *out.net, pre.input_width, pre.input_height);

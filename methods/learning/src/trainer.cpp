@@ -219,6 +219,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
   const TrainSettings& s = job.settings;
   const Architecture& arch = ArchitectureRegistry::instance().get(job.architecture);
   check_preset(arch, job.preset);
+  const std::string options = resolve_architecture_options(arch, job.options);
   const torch::Device device = select_device(s.device);
   set_torch_threads(s.threads);
 
@@ -240,7 +241,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
 
   // Same seed, same initial weights.
   torch::manual_seed(mix_seed(s.seed, kTorchSeedStream));
-  std::shared_ptr<CalibrationNet> net = arch.create(job.preset);
+  std::shared_ptr<CalibrationNet> net = create_network(arch, job.preset, job.options);
   net->to(device);
   torch::optim::Adam optimizer(
       net->parameters(), torch::optim::AdamOptions(s.learning_rate).weight_decay(s.weight_decay));
@@ -257,11 +258,15 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     if (old.range.label() != job.range.label()) why += " range " + old.range.label();
     if (old.protocol != job.protocol) why += " protocol " + calibench::to_string(old.protocol);
     if (old.seed != s.seed) why += fmt::format(" seed {}", old.seed);
+    if (nlohmann::json::parse(old.architecture_options) != nlohmann::json::parse(options)) {
+      why += " settings " + old.architecture_options;
+    }
     if (!why.empty()) {
-      throw ConfigError(fmt::format(
-          "--resume: {} was trained with{}; this run asks for range {}, "
-          "protocol {}, seed {}",
-          job.out.string(), why, job.range.label(), calibench::to_string(job.protocol), s.seed));
+      throw ConfigError(
+          fmt::format("--resume: {} was trained with{}; this run asks for range {}, "
+                      "protocol {}, seed {}, settings {}",
+                      job.out.string(), why, job.range.label(), calibench::to_string(job.protocol),
+                      s.seed, options));
     }
     meta = load_checkpoint(job.out, *net, in_w, in_h, &optimizer);
     result.start_epoch = meta.epochs_done;
@@ -283,6 +288,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     meta.range = job.range;
     meta.protocol = job.protocol;
     meta.seed = s.seed;
+    meta.architecture_options = options;
     meta.training_data = train_data.describe();
     if (val_data) meta.validation_data = val_data->describe();
   }

@@ -104,6 +104,12 @@ class CalibNetMethod : public methods::Method {
   std::shared_ptr<learning::Estimator> estimator_;
 };
 
+/// The architecture settings `calibench train --config/--set` may change (every key optional):
+/// alpha, beta (>= 0), chamfer_max_points (>= 1), photometric_depth_scale_m (> 0),
+/// min_depth_m (the transformer's near plane, > 0) (LossSettings). Strict: unknown keys and
+/// bad values throw ConfigError. `resolved` (optional) receives every setting as JSON text.
+LossSettings loss_settings_from_yaml(const YAML::Node& options, std::string* resolved = nullptr);
+
 /// Registers architecture "calibnet" (ArchitectureRegistry) and method "calibnet".
 void register_calibnet_method(methods::MethodRegistry& registry);
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <torch/torch.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calibench/learning/net.hpp"
 #include "calibench/learning/pretrained.hpp"
@@ -42,6 +43,17 @@ struct LCCNetLossSettings {
   double rotation_weight = 1.0;
 };
 
+/// The architecture settings `calibench train --config/--set` may change (every key optional):
+///   lambda_T, lambda_P, translation_weight, rotation_weight   (LCCNetLossSettings, >= 0)
+///   dropout                                                    (before fc1, in [0, 1))
+struct LCCNetOptions {
+  LCCNetLossSettings loss;
+  double dropout = 0.0;
+  /// Strict (unknown keys, bad types and negative weights throw ConfigError). `resolved`
+  /// (optional) receives every setting as JSON object text.
+  static LCCNetOptions from_yaml(const YAML::Node& options, std::string* resolved = nullptr);
+};
+
 /// PWC-Net style correlation in plain tensor operations: for each displacement (dy, dx) in
 /// [-md, md]^2, ordered dy-major, the channel mean of f1(y, x) * f2(y + dy, x + dx), with f2
 /// zero-padded. f1, f2: [B, C, H, W] -> [B, (2 md + 1)^2, H, W].
@@ -56,6 +68,7 @@ class LCCNetImpl : public learning::CalibrationNet {
   std::string architecture() const override { return "lccnet"; }
   std::string preset() const override { return config_.preset; }
   const LCCNetConfig& config() const { return config_; }
+  const LCCNetLossSettings& loss_settings() const { return loss_settings_; }
 
   /// Every intermediate tensor of one forward pass, by layer name (for shape tests).
   std::vector<std::pair<std::string, torch::Tensor>> trace(const torch::Tensor& rgb,

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <yaml-cpp/yaml.h>
+
 #include "calibench/learning/net.hpp"
 #include "calibench/learning/preprocess.hpp"
 
@@ -22,8 +24,18 @@ struct Architecture {
   std::string name;         ///< "lccnet"
   std::string description;  ///< one line, for `calibench methods`
   std::vector<std::string> presets = {"paper", "small", "tiny"};
-  /// Build an untrained network for a preset. Throws ConfigError for an unknown preset.
+  /// Build an untrained network for a preset with default settings. Throws ConfigError for an
+  /// unknown preset.
   std::function<std::shared_ptr<CalibrationNet>(const std::string& preset)> create;
+  /// Optional: the architecture's own settings (loss weights, ...). Reads a YAML map strictly
+  /// (learning/options.hpp: unknown keys and bad values throw ConfigError) and returns every
+  /// setting with its value, defaults filled in, as a JSON object text. Without it the
+  /// architecture takes no settings.
+  std::function<std::string(const YAML::Node& options)> resolve_options;
+  /// With resolve_options: build an untrained network with those settings.
+  std::function<std::shared_ptr<CalibrationNet>(const std::string& preset,
+                                                const YAML::Node& options)>
+      create_with_options;
   /// The input pipeline the preset expects (input size, depth encoding, ...).
   std::function<PreprocessSettings(const std::string& preset)> preprocess;
   /// The loss needs LossTarget::lidar_gt (a depth image projected with T_gt; CalibNet).
@@ -49,5 +61,17 @@ class ArchitectureRegistry {
 
 /// Throws ConfigError naming the architecture and the presets it has.
 void check_preset(const Architecture& architecture, const std::string& preset);
+
+/// The resolved settings (JSON object text, "{}" for an architecture without settings) of
+/// `options`, a YAML map or null. Throws ConfigError for unknown keys or bad values, and for
+/// any key when the architecture takes no settings.
+std::string resolve_architecture_options(const Architecture& architecture,
+                                         const YAML::Node& options);
+
+/// A network of `architecture` at `preset` with `options` (a YAML map, null, or resolved JSON
+/// text parsed as YAML), through create_with_options when there are settings.
+std::shared_ptr<CalibrationNet> create_network(const Architecture& architecture,
+                                               const std::string& preset,
+                                               const YAML::Node& options = {});
 
 }  // namespace calibench::learning

@@ -41,6 +41,9 @@ struct CheckpointMeta {
   std::string torch_version;
   std::string created_utc;
   std::string settings_json;  ///< the TrainSettings in effect, as JSON text
+  /// The architecture's own settings (loss weights, ...), resolved (every key), as JSON
+  /// object text; "{}" for none. The network is rebuilt with them on loading.
+  std::string architecture_options = "{}";
   ErrorSummary initial;       ///< validation errors of T_init itself
   ErrorSummary final_errors;  ///< validation errors after the last finished epoch
 

@@ -6,6 +6,7 @@
 #include "calibench/learning/ladder.hpp"
 #include "calibench/learning/learned_method.hpp"
 #include "calibench/learning/net.hpp"
+#include "calibench/learning/options.hpp"
 #include "calibench/learning/preprocess.hpp"
 #include "calibench/learning/pretrained.hpp"
 #include "calibench/learning/resnet.hpp"

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <yaml-cpp/yaml.h>
+
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/progress.hpp"
@@ -74,6 +76,9 @@ struct TrainJob {
   bool resume = false;      ///< continue from `out` when it exists (exactly)
   fs::path rgb_pretrained;  ///< optional ImageNet ResNet-18 state dict for the RGB branch
   fs::path init_weights;    ///< optional checkpoint to start from (same architecture)
+  /// The architecture's own settings (a YAML map, e.g. {lambda_T: 0.5}; null = defaults),
+  /// validated before any work and recorded resolved in the checkpoint metadata.
+  YAML::Node options;
 };
 
 /// Progress: done/total batches over the whole run; `what` carries loss, error and epoch. The

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include <torch/torch.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calibench/learning/net.hpp"
 #include "calibench/learning/preprocess.hpp"
@@ -82,6 +83,11 @@ class RegNetImpl : public learning::CalibrationNet {
   RegNetConfig config_;
   LossSettings loss_settings_;
 };
+
+/// The architecture settings `calibench train --config/--set` may change (every key optional,
+/// each >= 0): translation_weight, rotation_weight (LossSettings). Strict: unknown keys and bad
+/// values throw ConfigError. `resolved` (optional) receives every setting as JSON object text.
+LossSettings loss_settings_from_yaml(const YAML::Node& options, std::string* resolved = nullptr);
 
 /// Registers architecture "regnet" (ArchitectureRegistry) and method "regnet" (the learned
 /// method: weights is a checkpoint or a ladder manifest).
