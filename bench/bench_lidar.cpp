@@ -6,6 +6,8 @@
 #include <benchmark/benchmark.h>
 #include <omp.h>
 #include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
@@ -267,16 +269,56 @@ class Capture : public benchmark::ConsoleReporter {
     for (const Run& r : runs) {
       const auto it = r.counters.find("Mrays/s");
       if (it != r.counters.end()) mrays[r.benchmark_name()] = it->second.value;
+      if (r.run_type == Run::RT_Iteration && r.real_accumulated_time > 0.0)
+        wall_sweeps[r.benchmark_name()] = double(r.iterations) / r.real_accumulated_time;
     }
     ConsoleReporter::ReportRuns(runs);
   }
   std::map<std::string, double> mrays;
+  std::map<std::string, double> wall_sweeps;  ///< sweeps per wall-clock second
 };
 
 }  // namespace
 
+// Peak RSS (MiB) of a process that holds the default street alone: the scene, its Embree
+// world, an HDL-64E simulator and one simulated sweep. Measured in a forked child before any
+// benchmark runs, so the other scene and the benchmarks' ray arrays do not count.
+double default_scene_peak_rss_mib() {
+  int fds[2];
+  if (::pipe(fds) != 0) return -1.0;
+  const pid_t pid = ::fork();
+  if (pid < 0) return -1.0;
+  if (pid == 0) {
+    ::close(fds[0]);
+    double mib = -1.0;
+    try {
+      const scenes::Scene scene = scenes::load_scene(scenes::resolve_scene_path("street"));
+      const raycast::World world(scene);
+      const auto model = raycast::make_lidar("hdl64e");
+      const raycast::LidarSimulator sim(world, *model, scene.trajectory, scene.rig.T_vehicle_lidar,
+                                        {});
+      const raycast::SweepResult sweep = sim.simulate(kSweepStart, 1);
+      benchmark::DoNotOptimize(sweep.cloud.points.data());
+      struct rusage usage {};
+      getrusage(RUSAGE_SELF, &usage);
+      mib = double(usage.ru_maxrss) / 1024.0;
+    } catch (...) {
+    }
+    const ssize_t written = ::write(fds[1], &mib, sizeof mib);
+    ::_exit(written == sizeof mib ? 0 : 1);
+  }
+  ::close(fds[1]);
+  double mib = -1.0;
+  if (::read(fds[0], &mib, sizeof mib) != sizeof mib) mib = -1.0;
+  ::close(fds[0]);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return mib;
+}
+
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
+  const double default_rss_mib = default_scene_peak_rss_mib();
   Capture reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
   std::printf(
@@ -310,15 +352,22 @@ int main(int argc, char** argv) {
         best_name = n;
       }
     }
-    const double sim = get("BM_simulator");
-    if (sim > 0.0)
-      std::printf("  %-34s %7.1f Mrays/s  %6.1f sweeps/s  %5.1f%% of the best bare loop (%s)\n",
-                  "BM_simulator", sim, sim * 1e6 / double(s.lasers * s.firings),
-                  best > 0 ? 100.0 * sim / best : 0.0, best_name.c_str());
+    for (const char* n : {"BM_simulator", "BM_simulator_no_effects"}) {
+      const double sim = get(n);
+      if (sim <= 0.0) continue;
+      const auto wall = reporter.wall_sweeps.find(std::string(n) + suffix);
+      std::printf(
+          "  %-34s %7.1f Mrays/s  %6.1f sweeps/s  %5.1f%% of the best bare loop (%s); "
+          "wall clock %.1f sweeps/s\n",
+          n, sim, sim * 1e6 / double(s.lasers * s.firings), best > 0 ? 100.0 * sim / best : 0.0,
+          best_name.c_str(), wall == reporter.wall_sweeps.end() ? 0.0 : wall->second);
+    }
   }
   struct rusage usage {};
   getrusage(RUSAGE_SELF, &usage);
-  std::printf("peak RSS (scenes benchmarked above, worlds built): %.0f MiB\n",
+  std::printf("peak RSS, default street alone (scene, world, simulator, one sweep): %.0f MiB%s\n",
+              default_rss_mib, default_rss_mib > 1024.0 ? "  OVER the 1 GiB limit" : "");
+  std::printf("peak RSS of this run (scenes benchmarked above, worlds built): %.0f MiB\n",
               double(usage.ru_maxrss) / 1024.0);
   return 0;
 }
