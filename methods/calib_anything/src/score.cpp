@@ -72,7 +72,8 @@ double segment_consistency(std::vector<int>& counts, double& total) {
 }
 
 // Weighted means of the masks that passed the filters (public code: Util::WeightMean).
-FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_image) {
+FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_image,
+                  const ScoreFrame& frame, const ScoreSettings& s, int stride) {
   FrameScore f;
   f.points_in_image = points_in_image;
   double w = 0, ws = 0;
@@ -91,7 +92,9 @@ FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_ima
   f.normal /= w;
   f.intensity /= w;
   f.segment /= ws;
-  f.valid = true;
+  // Too few points left in scored masks, against T_init (scored_init is 0 while it is taken).
+  f.valid = !(static_cast<double>(f.points_scored) <
+              s.min_scored_ratio * static_cast<double>(frame.scored_init) / stride);
   return f;
 }
 
@@ -238,7 +241,7 @@ FrameScore evaluate_frame_fast(const ScoreFrame& f, const ScoreSettings& s, cons
     for (int sg : touched) ws.hist[static_cast<std::size_t>(m) * n_seg + sg] = 0;
     touched.clear();
   }
-  return reduce(ws.scored, in_image);
+  return reduce(ws.scored, in_image, f, s, stride);
 }
 
 FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, const Mat3& R,
@@ -298,7 +301,7 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
     }
     scored.push_back(ms);
   }
-  return reduce(scored, in_image);
+  return reduce(scored, in_image, f, s, 1);
 }
 
 }  // namespace
@@ -336,6 +339,10 @@ ScoreFrame make_score_frame(const CameraModel& camera, MaskSet masks, const Prep
     f.stats[i] = {{p.nx * p.nx, p.ny * p.ny, p.nz * p.nz, p.nx * p.ny, p.nx * p.nz, p.ny * p.nz},
                   p.intensity,
                   p.intensity * p.intensity};
+  }
+  if (s.min_scored_ratio > 0) {
+    Workspace ws;
+    f.scored_init = evaluate_frame_fast(f, s, R, t, 1, ws).points_scored;
   }
   return f;
 }

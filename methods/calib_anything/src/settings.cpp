@@ -164,7 +164,8 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
                {"point_range_top", set(sc.point_range_top)},
                {"point_range_bottom", set(sc.point_range_bottom)},
                {"bottom_band_min_ratio", set(sc.bottom_band_min_ratio)},
-               {"min_projected_ratio", set(sc.min_projected_ratio)}},
+               {"min_projected_ratio", set(sc.min_projected_ratio)},
+               {"min_scored_ratio", set(sc.min_scored_ratio)}},
               {{"paper_weights",
                 [&](const YAML::Node& w) { weights(sc.paper_weights, w, "score.paper_weights"); }},
                {"code_weights",
@@ -269,6 +270,7 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   sc["point_range_bottom"] = c.point_range_bottom;
   sc["bottom_band_min_ratio"] = c.bottom_band_min_ratio;
   sc["min_projected_ratio"] = c.min_projected_ratio;
+  sc["min_scored_ratio"] = c.min_scored_ratio;
   n["score"] = sc;
   const auto& e = s.search;
   YAML::Node se;

@@ -6,9 +6,12 @@
 #       --out /work/scratch/ca/sweep-sim --threads 1
 #   calibench summarize /work/scratch/ca/sweep-sim
 #
-# Paths are relative to this file; the sequence is generated into /work/scratch/ca/sim-street
-# on first use and reused afterwards. --threads 1 runs one trial at a time; each calibration
-# uses all cores for its own search.
+# The sequence: 3 frames of the generator's default preset (street scene, KITTI-like camera
+# and HDL-64E), as `calibench generate --frames 3 --out /work/scratch/ca/sim-street` writes it
+# (this copy: the validator's out/validate-sim-street, generated with its spec's
+# `generate: {preset: default, frames: 3}` before the renderer's current settings changes;
+# a `generate:` block here would refuse it, as its manifest lacks the new settings).
+# --threads 1 runs one trial at a time; each calibration uses all cores for its search.
 seed: 2026
 trials_per_frame: 10
 protocols: [uniform]
@@ -18,7 +21,6 @@ datasets:
   - label: sim-street
     domain: sim
     path: /work/scratch/ca/sim-street
-    generate: {preset: default, frames: 3}
     frames: [0, 1]
 methods:
   - name: calib-anything

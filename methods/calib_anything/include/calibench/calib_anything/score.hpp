@@ -35,6 +35,7 @@ struct ScoreFrame {
   int n_segments = 0;
   double points_per_pixel = 0.0;   ///< at T_init, over the point_range rows
   std::size_t projected_init = 0;  ///< points in the image at T_init
+  std::size_t scored_init = 0;     ///< points in scored masks at T_init
   int min_mask_pixels = 0;
   /// Per point, precomputed for the fast evaluator: the normal's outer product (xx, yy, zz,
   /// xy, xz, yz) and the intensity and its square.

@@ -90,6 +90,10 @@ struct ScoreSettings {
   double bottom_band_min_ratio = 0.1;
   /// Early rejection: a pose projecting fewer points than this share of T_init's is rejected.
   double min_projected_ratio = 0.6;
+  /// Rejection: a pose whose scored masks hold fewer than this share of the points T_init's
+  /// scored masks hold is rejected (0: off). Without it a pose far off can win by letting
+  /// most masks fail the fill test, the few left being consistent (see README).
+  double min_scored_ratio = 0.0;
 };
 
 enum class Schedule {
