@@ -209,6 +209,22 @@ int main(int argc, char** argv) {
         const double r1 = rot_err_deg(est.T_est, f.T_cam_lidar),
                      t1 = trans_err_cm(est.T_est, f.T_cam_lidar);
         const bool closer = est.ok && r1 < r0 && t1 < t0;
+        // Objective or search? The score (prepared from T_init, as the method does) at the
+        // result and at the truth.
+        {
+          std::vector<const Frame*> fs{&f};
+          for (const Frame* e : context.extra_frames) fs.push_back(e);
+          ca::Problem p = ca::prepare_problem(fs, T_init, rot, trans, s, *provider);
+          if (p.failure.empty()) {
+            const ca::Scorer scorer(std::move(p.frames), s.score, s.search.threads);
+            const ca::Score at_est = scorer.evaluate(est.T_est), at_gt = scorer.evaluate(f.T_cam_lidar);
+            std::printf("  objective at result %.5f (valid %d), at truth %.5f (valid %d): %s\n",
+                        at_est.objective, at_est.valid ? 1 : 0, at_gt.objective,
+                        at_gt.valid ? 1 : 0,
+                        at_gt.valid && at_gt.objective > at_est.objective ? "search failed"
+                                                                          : "objective prefers the result");
+          }
+        }
         better += closer ? 1 : 0;
         ++total;
         std::printf(
