@@ -301,6 +301,52 @@ objects:
   fs::remove_all(dir);
 }
 
+TEST(RenderAnalytic, ReusedBuffersGiveTheSameFramesAsFreshOnes) {
+  // Buffers are reused without clearing (the pool and render-into-out), so every pixel of
+  // every output must be written each frame: a view of the wall (all hits), then a view away
+  // from it (all sky, no depth), must equal fresh renders of the same views exactly.
+  const scenes::Scene scene = wall_scene(6.0, "checker");
+  const raycast::World world(scene);
+  RenderSettings s;  // everything on: textures, shading, shadows, noise
+  const CameraModel cam = camera_preset("fixture");
+  const SE3 at_wall = camera_looking_along_x(Vec3(0, 0.2, 0.1));
+  SE3 away_pose = at_wall;
+  away_pose.linear() = Eigen::AngleAxisd(M_PI, Vec3::UnitZ()).toRotationMatrix() * at_wall.linear();
+  const SE3 away = away_pose;
+  auto expect_same = [](const RenderOutput& a, const RenderOutput& b, const char* what) {
+    EXPECT_EQ(cv::norm(a.image, b.image, cv::NORM_INF), 0.0) << what;
+    EXPECT_EQ(cv::norm(a.depth, b.depth, cv::NORM_INF), 0.0) << what;
+    EXPECT_EQ(cv::norm(a.normals, b.normals, cv::NORM_INF), 0.0) << what;
+    EXPECT_EQ(cv::norm(a.instance, b.instance, cv::NORM_INF), 0.0) << what;
+    EXPECT_EQ(cv::norm(a.semantic, b.semantic, cv::NORM_INF), 0.0) << what;
+  };
+  const RenderOutput fresh_wall = Renderer(world, s).render(cam, at_wall, 3, 1);
+  const RenderOutput fresh_away = Renderer(world, s).render(cam, away, 3, 1);
+  ASSERT_EQ(cv::countNonZero(fresh_wall.depth), cam.width * cam.height);
+  ASSERT_EQ(cv::countNonZero(fresh_away.depth), 0);
+
+  const Renderer renderer(world, s);
+  RenderOutput out;
+  for (const SE3* pose : {&at_wall, &away, &at_wall}) {
+    renderer.render(
+        cam, [&](double) { return *pose; }, 0.0, 3, out, 1);
+    expect_same(out, pose == &away ? fresh_away : fresh_wall, "render into out");
+  }
+  // The pool: a released frame's buffers come back for the next one.
+  const uchar* first = nullptr;
+  for (const SE3* pose : {&at_wall, &away, &at_wall, &away}) {
+    const RenderOutput o = renderer.render(cam, *pose, 3, 2);
+    if (!first) first = o.depth.data;
+    EXPECT_EQ(o.depth.data, first);
+    expect_same(o, pose == &away ? fresh_away : fresh_wall, "pooled");
+  }
+  // Buffers still held by a caller are never handed out again.
+  const RenderOutput held = renderer.render(cam, at_wall, 3, 1);
+  const RenderOutput next = renderer.render(cam, away, 3, 1);
+  EXPECT_NE(held.depth.data, next.depth.data);
+  expect_same(held, fresh_wall, "held");
+}
+
 TEST(RenderAnalytic, MotionBlurSmearsEdgesButNotTheGroundTruth) {
   const scenes::Scene scene = wall_scene(5.0, "checker");
   const raycast::World world(scene);
