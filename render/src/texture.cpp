@@ -365,7 +365,8 @@ float value_noise(float x, float y, float z, std::uint32_t seed) {
 float fbm(float x, float y, int octaves, float footprint, std::uint32_t seed) {
   float sum = 0.f, norm = 0.f, amp = 0.5f, freq = 1.f;
   for (int i = 0; i < octaves; ++i) {
-    const float k = detail(1.0f / freq, footprint);
+    // detail(1 / freq, footprint) without the two divisions.
+    const float k = footprint <= 0.f ? 1.f : saturate(2.f - 2.f * footprint * freq);
     if (k <= 0.f) break;
     sum +=
         amp * k * (lattice_noise(x * freq, y * freq, seed + static_cast<std::uint32_t>(i)) - 0.5f);
