@@ -78,8 +78,9 @@ class Renderer {
   RenderOutput render(const CameraModel& camera, const SE3& T_world_cam, std::uint64_t noise_seed,
                       int threads = 0) const;
 
-  /// The bare primary-ray loop over the same pixels and packets (depth only, no shading):
-  /// the benchmark's baseline. Returns the number of hits.
+  /// The primary rays of the same pixels in the same tiles through World::intersect (its hit
+  /// completion included), depth only: the benchmark's measure of that API's cost. Returns
+  /// the number of hits.
   std::size_t trace_depth_only(const CameraModel& camera, const SE3& T_world_cam, cv::Mat& depth,
                                int threads = 0) const;
 
