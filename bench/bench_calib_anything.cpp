@@ -61,14 +61,14 @@ void run(benchmark::State& state, const Frame& frame, ca::MaskSource masks) {
   const double rot = 10 * kDeg, trans = 0.5;
   const int stride = env_int("CALIBENCH_CA_BASELINE_STRIDE", 1);
   for (auto _ : state) {
-    const double t0 = now_s();
+    const double t0 = now_s(), c0 = cpu_s();
     const auto provider = ca::make_mask_provider(s);
     ca::Problem problem = ca::prepare_problem({&frame}, T_init, rot, trans, s, *provider);
     if (!problem.failure.empty()) {
       state.SkipWithError(problem.failure.c_str());
       return;
     }
-    const double t_prepare = now_s() - t0;
+    const double t_prepare = now_s() - t0, c_prepare = cpu_s() - c0;
     const ca::Scorer scorer(std::move(problem.frames), s.score, s.search.threads);
     std::vector<SE3> candidates;
     std::vector<ca::Score> fast_scores;
@@ -126,6 +126,8 @@ void run(benchmark::State& state, const Frame& frame, ca::MaskSource masks) {
     state.counters["seconds"] = t_prepare + t_search;
     state.counters["prepare_s"] = t_prepare;
     state.counters["search_s"] = t_search;
+    state.counters["prepare_cpu_s"] = c_prepare;
+    state.counters["search_cpu_s"] = c_search;
     state.counters["poses"] = static_cast<double>(candidates.size());
     state.counters["baseline_poses"] = static_cast<double>(set.size());
     state.counters["fast_set_s"] = t_fast;
