@@ -217,12 +217,13 @@ int main(int argc, char** argv) {
           ca::Problem p = ca::prepare_problem(fs, T_init, rot, trans, s, *provider);
           if (p.failure.empty()) {
             const ca::Scorer scorer(std::move(p.frames), s.score, s.search.threads);
-            const ca::Score at_est = scorer.evaluate(est.T_est), at_gt = scorer.evaluate(f.T_cam_lidar);
-            std::printf("  objective at result %.5f (valid %d), at truth %.5f (valid %d): %s\n",
-                        at_est.objective, at_est.valid ? 1 : 0, at_gt.objective,
-                        at_gt.valid ? 1 : 0,
-                        at_gt.valid && at_gt.objective > at_est.objective ? "search failed"
-                                                                          : "objective prefers the result");
+            const ca::Score at_est = scorer.evaluate(est.T_est),
+                            at_gt = scorer.evaluate(f.T_cam_lidar);
+            std::printf(
+                "  objective at result %.5f (valid %d), at truth %.5f (valid %d): %s\n",
+                at_est.objective, at_est.valid ? 1 : 0, at_gt.objective, at_gt.valid ? 1 : 0,
+                at_gt.valid && at_gt.objective > at_est.objective ? "search failed"
+                                                                  : "objective prefers the result");
           }
         }
         better += closer ? 1 : 0;
