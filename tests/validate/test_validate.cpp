@@ -6,8 +6,11 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <set>
 
+#include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
+#include <opencv2/imgproc.hpp>
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/error.hpp"
@@ -44,7 +47,9 @@ fs::path temp_dir(const std::string& name) {
 
 class MemoryDataset final : public Dataset {
  public:
-  MemoryDataset(fs::path root, std::size_t n, std::uint64_t seed) : root_(std::move(root)) {
+  /// `one_rig`: every frame has frame 0's T_cam_lidar, as in one sequence.
+  MemoryDataset(fs::path root, std::size_t n, std::uint64_t seed, bool one_rig = false)
+      : root_(std::move(root)) {
     Rng rng(seed);
     for (std::size_t i = 0; i < n; ++i) {
       Frame f;
@@ -66,6 +71,7 @@ class MemoryDataset final : public Dataset {
       f.T_cam_lidar =
           make_transform(Mat3(so3_exp(0.05 * rng.unit_vector()) * R_axes),
                          Vec3(rng.uniform(-0.1, 0.1), -0.07 + rng.uniform(-0.1, 0.1), -0.3));
+      if (one_rig && i > 0) f.T_cam_lidar = frames_.front().T_cam_lidar;
       frames_.push_back(f);
     }
   }
@@ -81,14 +87,16 @@ class MemoryDataset final : public Dataset {
   std::vector<Frame> frames_;
 };
 
-// Paths "mem://NAME/N" open as N-frame memory datasets seeded by NAME.
+// Paths "mem://NAME/N" open as N-frame memory datasets seeded by NAME, each frame with its own
+// extrinsic; "memseq://NAME/N" as one sequence whose frames share one extrinsic.
 std::unique_ptr<Dataset> open_memory(const fs::path& p) {
   const std::string s = p.string();
   const auto slash = s.rfind('/');
-  if (s.rfind("mem:", 0) != 0 || slash == std::string::npos)
+  if (s.rfind("mem", 0) != 0 || slash == std::string::npos)
     throw DataError(s, "not a memory dataset");
   const std::size_t n = std::stoul(s.substr(slash + 1));
-  return std::make_unique<MemoryDataset>(p, n, std::hash<std::string>{}(s.substr(0, slash)) % 1000);
+  return std::make_unique<MemoryDataset>(p, n, std::hash<std::string>{}(s.substr(0, slash)) % 1000,
+                                         s.rfind("memseq:", 0) == 0);
 }
 
 SweepSpec spec_from(const std::string& yaml) {
@@ -770,15 +778,198 @@ robustness: {parameter: ray_drop_rate, values: [0, 0.5], mode: regenerate}
   }
   // A rerun regenerates nothing and runs nothing.
   EXPECT_EQ(run_sweep(load_sweep_spec(dir / "spec.yaml"), dir / "out", settings).n_run, 0u);
-  // Parameters without a generator field are refused before any work.
+  // A parameter without a generator field is refused before any work, and so is a generator
+  // parameter applied to loaded frames.
   write_file_atomic(dir / "bad.yaml", R"(
 ranges: [5deg/0.2m]
 datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: fixture, frames: 2}}]
 methods: [identity]
-robustness: {parameter: scene_density, values: [1, 2]}
+robustness: {parameter: intrinsics_error, values: [0, 0.01], mode: regenerate}
 )");
   EXPECT_THROW(load_sweep_spec(dir / "bad.yaml"), ConfigError);
+  write_file_atomic(dir / "bad2.yaml", R"(
+ranges: [5deg/0.2m]
+datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: fixture, frames: 2}}]
+methods: [identity]
+robustness: {parameter: time_offset_s, values: [0, 0.01], mode: load}
+)");
+  EXPECT_THROW(load_sweep_spec(dir / "bad2.yaml"), ConfigError);
+  write_file_atomic(dir / "bad3.yaml", R"(
+ranges: [5deg/0.2m]
+datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: fixture, frames: 2}}]
+methods: [identity]
+robustness: {parameter: scene_density, values: [1, 4]}
+)");
+  EXPECT_THROW(load_sweep_spec(dir / "bad3.yaml"), ConfigError);
   EXPECT_FALSE(fs::exists(dir / "seq2"));
+}
+
+// Runs a one-dataset regenerate sweep of `identity` over `values` of `param` on a 1-frame
+// fixture sequence, and returns frame 0 of each value's sequence.
+std::vector<Frame> regenerated_frames(
+    const fs::path& dir, const std::string& param, const std::vector<double>& values,
+    const std::string& generate = "{preset: fixture, frames: 1}") {
+  std::string list;
+  for (double v : values) list += (list.empty() ? "" : ", ") + fmt::format("{:g}", v);
+  write_file_atomic(dir / "spec.yaml",
+                    fmt::format("seed: 3\nranges: [2deg/0.1m]\n"
+                                "datasets: [{{label: sim, domain: sim, path: seq, generate: {}}}]\n"
+                                "methods: [identity]\n"
+                                "robustness: {{parameter: {}, values: [{}], mode: regenerate}}\n",
+                                generate, param, list));
+  SweepSettings settings;
+  settings.threads = 2;
+  const SweepResult r = run_sweep(load_sweep_spec(dir / "spec.yaml"), dir / "out", settings);
+  EXPECT_TRUE(r.complete);
+  EXPECT_EQ(r.n_expected, values.size());
+  std::vector<Frame> frames;
+  for (double v : values)
+    frames.push_back(
+        open_dataset(robustness_cache_dir(dir / "seq", parse_robustness_param(param), v))->load(0));
+  for (const auto& rec : read_records(dir / "out")) {
+    EXPECT_TRUE(rec.T_gt.isApprox(frames.front().T_cam_lidar, 1e-9)) << rec.key;
+    EXPECT_EQ(rec.varied_param.value_or(""), param);
+  }
+  return frames;
+}
+
+TEST(Sweep, RegenerateAxisTimeOffsetShiftsTheImageAlongTheEgoMotion) {
+  if (!generator_available()) GTEST_SKIP() << "this build has no render module";
+  methods::register_builtin_methods();
+  // Analytic case: the ego car drives straight at 8 m/s toward a wall facing it. An image
+  // taken dt late is taken 8 dt closer to the wall, so the rendered depth at the image centre
+  // is 8 dt smaller, while calib.txt and the sweep stay nominal.
+  const fs::path dir = temp_dir("time_offset");
+  write_file_atomic(dir / "wall.yaml", R"(
+name: wall
+objects:
+  - {name: wall, primitive: {type: box, size: [1, 80, 40]}, position: [40, 0, 0], material: brick,
+     class: building}
+materials: [{name: brick, albedo: [0.6, 0.3, 0.2], reflectivity: 0.4}]
+trajectory: {type: spline, speed_mps: 8, points: [[-10, 0, 0], [0, 0, 0], [10, 0, 0]]}
+)");
+  constexpr double kDt = 0.05;
+  const auto frames = regenerated_frames(
+      dir, "time_offset_s", {0, kDt},
+      "{preset: fixture, frames: 1, scene: " + (dir / "wall.yaml").string() + "}");
+  auto centre_depth = [](const Frame& f) {
+    const int u = static_cast<int>(std::lround(f.camera.cx)),
+              v = static_cast<int>(std::lround(f.camera.cy));
+    return static_cast<double>(f.depth.at<float>(v, u));
+  };
+  ASSERT_FALSE(frames[0].depth.empty());
+  ASSERT_GT(centre_depth(frames[0]), 20.0);
+  EXPECT_NEAR(centre_depth(frames[0]) - centre_depth(frames[1]), 8.0 * kDt, 1e-3);
+  EXPECT_EQ(frames[0].cloud.size(), frames[1].cloud.size());
+  EXPECT_TRUE(frames[1].T_cam_lidar.isApprox(frames[0].T_cam_lidar, 1e-12));
+  // The scan is the same; only the image moved.
+  for (std::size_t i = 0; i < frames[0].cloud.size(); i += 97)
+    EXPECT_EQ(frames[0].cloud.points[i].x, frames[1].cloud.points[i].x);
+}
+
+TEST(Sweep, RegenerateAxisSceneDensityChangesTheProps) {
+  if (!generator_available()) GTEST_SKIP() << "this build has no render module";
+  methods::register_builtin_methods();
+  const auto frames = regenerated_frames(temp_dir("density"), "scene_density", {0, 3});
+  auto count = [](const Frame& f, std::uint16_t cls) {
+    return std::count(f.cloud.label.begin(), f.cloud.label.end(), cls);
+  };
+  auto instances = [](const Frame& f) {
+    return std::set<std::uint32_t>(f.cloud.instance.begin(), f.cloud.instance.end()).size();
+  };
+  ASSERT_FALSE(frames[0].cloud.label.empty());
+  constexpr std::uint16_t kCar = 10, kTrunk = 71;  // SemanticKITTI ids (scenes/scene.hpp)
+  EXPECT_EQ(count(frames[0], kCar), 0);
+  EXPECT_EQ(count(frames[0], kTrunk), 0);
+  EXPECT_GT(count(frames[1], kCar), 100);
+  EXPECT_GT(instances(frames[1]), instances(frames[0]) + 5);
+}
+
+TEST(Sweep, RegenerateAxisImageBlurBlursBeforeTheSensorNoise) {
+  if (!generator_available()) GTEST_SKIP() << "this build has no render module";
+  methods::register_builtin_methods();
+  const auto frames = regenerated_frames(temp_dir("blur"), "image_blur_sigma", {0, 2},
+                                         "{preset: fixture, frames: 1, render: {sensor_noise: "
+                                         "false}}");
+  auto sharpness = [](const cv::Mat& bgr) {
+    cv::Mat grey, lap;
+    cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+    cv::Laplacian(grey, lap, CV_64F);
+    cv::Scalar m, sd;
+    cv::meanStdDev(lap, m, sd);
+    return sd[0] * sd[0];
+  };
+  ASSERT_EQ(frames[0].image.size(), frames[1].image.size());
+  EXPECT_LT(sharpness(frames[1].image), 0.3 * sharpness(frames[0].image));
+  // The ground truth is not blurred: depth maps agree exactly.
+  EXPECT_EQ(cv::norm(frames[0].depth, frames[1].depth, cv::NORM_INF), 0.0);
+}
+
+// A method that reports which frames it was given, to check the validator's joint frames.
+class FramesSeen final : public methods::Method {
+ public:
+  std::string name() const override { return "frames-seen"; }
+  YAML::Node settings() const override { return YAML::Node(YAML::NodeType::Map); }
+  methods::Estimate estimate(const Frame& frame, const SE3& T_init,
+                             const methods::Context& context) override {
+    methods::Estimate e;
+    e.T_est = T_init;
+    e.diagnostics["frame"] = static_cast<double>(frame.index);
+    e.diagnostics["extra"] = static_cast<double>(context.extra_frames.size());
+    for (std::size_t i = 0; i < context.extra_frames.size(); ++i)
+      e.diagnostics[fmt::format("extra_{}", i)] =
+          static_cast<double>(context.extra_frames[i]->index);
+    return e;
+  }
+};
+
+TEST(Sweep, JointFramesFillTheContextWithTheFollowingFrames) {
+  methods::register_builtin_methods();
+  methods::MethodRegistry::instance().add(
+      "frames-seen", "test: reports its frames",
+      [](const YAML::Node&) { return std::make_unique<FramesSeen>(); });
+  const SweepSpec spec = spec_from(R"(
+ranges: [2deg/0.1m]
+datasets: [{label: s, domain: sim, path: "memseq://s/4"}]
+methods: [{name: frames-seen, label: single}, {name: frames-seen, label: joint, joint_frames: 3}]
+)");
+  EXPECT_EQ(spec.methods[1].joint_frames, 3);
+  EXPECT_EQ(spec_to_json(spec)["methods"][1]["joint_frames"], 3);
+  const fs::path out = temp_dir("joint");
+  ASSERT_TRUE(run_sweep(spec, out, {}, {}, open_memory).complete);
+  const std::map<int, std::vector<int>> expected{
+      {0, {1, 2}}, {1, {2, 3}}, {2, {3, 1}}, {3, {2, 1}}};
+  std::size_t joint = 0;
+  for (const auto& r : read_records(out)) {
+    const int f = static_cast<int>(r.diagnostics.at("frame"));
+    if (r.method == "single") {
+      EXPECT_EQ(r.diagnostics.at("extra"), 0.0);
+      continue;
+    }
+    ++joint;
+    ASSERT_EQ(r.diagnostics.at("extra"), 2.0) << r.key;
+    EXPECT_EQ(r.diagnostics.at("extra_0"), expected.at(f)[0]) << r.key;
+    EXPECT_EQ(r.diagnostics.at("extra_1"), expected.at(f)[1]) << r.key;
+  }
+  EXPECT_EQ(joint, 4u);
+  // Frames with different extrinsics cannot be fitted jointly: a clear error.
+  const SweepSpec bad = spec_from(R"(
+ranges: [2deg/0.1m]
+datasets: [{label: s, domain: sim, path: "mem://s/3"}]
+methods: [{name: frames-seen, joint_frames: 2}]
+)");
+  try {
+    run_sweep(bad, temp_dir("joint_bad"), {}, {}, open_memory);
+    ADD_FAILURE() << "joint frames with different extrinsics were accepted";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("joint_frames"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(spec_from(R"(
+ranges: [2deg/0.1m]
+datasets: [{label: s, domain: sim, path: "memseq://s/3"}]
+methods: [{name: frames-seen, joint_frames: 0}]
+)"),
+               ConfigError);
 }
 
 // --- real KITTI frames -----------------------------------------------------------------

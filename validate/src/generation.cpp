@@ -13,8 +13,18 @@ namespace calibench::validate {
 using nlohmann::json;
 
 bool has_generator_field(RobustnessParam param) {
-  return param == RobustnessParam::kRangeNoiseSigma || param == RobustnessParam::kRayDropRate ||
-         param == RobustnessParam::kImageNoiseSigma;
+  switch (param) {
+    case RobustnessParam::kRangeNoiseSigma:
+    case RobustnessParam::kRayDropRate:
+    case RobustnessParam::kImageNoiseSigma:
+    case RobustnessParam::kImageBlurSigma:
+    case RobustnessParam::kTimeOffset:
+    case RobustnessParam::kSceneDensity:
+      return true;
+    case RobustnessParam::kIntrinsicsError:
+      return false;
+  }
+  return false;
 }
 
 fs::path robustness_cache_dir(const fs::path& dataset_dir, RobustnessParam param, double value) {
@@ -36,6 +46,16 @@ json with_generator_param(json resolved, RobustnessParam param, double value) {
     case RobustnessParam::kImageNoiseSigma:
       resolved["render"]["sensor_noise"] = value > 0;
       resolved["render"]["read_noise"] = value;
+      return resolved;
+    case RobustnessParam::kImageBlurSigma:
+      resolved["render"]["defocus_blur"] = value > 0;
+      resolved["render"]["defocus_sigma_px"] = value;
+      return resolved;
+    case RobustnessParam::kTimeOffset:
+      resolved["camera_time_offset_s"] = value;
+      return resolved;
+    case RobustnessParam::kSceneDensity:
+      resolved["scene_density"] = value;
       return resolved;
     default:
       throw ConfigError(fmt::format(

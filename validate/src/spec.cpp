@@ -162,13 +162,20 @@ MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& 
     return m;
   }
   require_map(node, w, field);
-  check_keys(node, w, field, {"name", "label", "settings", "weights"});
+  check_keys(node, w, field, {"name", "label", "settings", "weights", "joint_frames"});
   if (!node["name"]) throw ConfigError(w.at(node, field) + " needs a 'name'");
   m.name = scalar<std::string>(node["name"], w, field + ".name", "a method name");
   m.label =
       node["label"] ? scalar<std::string>(node["label"], w, field + ".label", "a string") : m.name;
   if (m.label.empty() || m.label.find('|') != std::string::npos)
     throw ConfigError(w.at(node, field + ".label") + " must be non-empty and contain no '|'");
+  if (node["joint_frames"]) {
+    m.joint_frames =
+        scalar<int>(node["joint_frames"], w, field + ".joint_frames", "an integer in [1, 64]");
+    if (m.joint_frames < 1 || m.joint_frames > 64)
+      throw ConfigError(w.at(node["joint_frames"], field + ".joint_frames") +
+                        " must be an integer in [1, 64]");
+  }
   m.config = node["settings"] ? YAML::Clone(node["settings"]) : YAML::Node(YAML::NodeType::Map);
   if (!m.config.IsMap() && !m.config.IsNull())
     throw ConfigError(w.at(node["settings"], field + ".settings") + " must be a mapping");
@@ -202,7 +209,8 @@ RobustnessSpec parse_robustness(const YAML::Node& node, const Where& w) {
   std::set<double> seen;
   for (const auto& v : node["values"]) {
     const double x = scalar<double>(v, w, "robustness.values", "a number");
-    if (!std::isfinite(x) || x < 0)
+    // A time offset may be negative (the camera early); every other value is a magnitude.
+    if (!std::isfinite(x) || (x < 0 && r.parameter != RobustnessParam::kTimeOffset))
       throw ConfigError(w.at(v, "robustness.values") + " must be finite and non-negative");
     if (!seen.insert(x).second)
       throw ConfigError(
@@ -214,6 +222,16 @@ RobustnessSpec parse_robustness(const YAML::Node& node, const Where& w) {
       if (x >= 1)
         throw ConfigError(w.at(node["values"], "robustness.values") +
                           ": a ray-drop rate must be below 1");
+  if (r.parameter == RobustnessParam::kSceneDensity)
+    for (double x : r.values)
+      if (x > 3)
+        throw ConfigError(w.at(node["values"], "robustness.values") +
+                          ": a scene density must be in [0, 3]");
+  if (r.parameter == RobustnessParam::kTimeOffset)
+    for (double x : r.values)
+      if (std::abs(x) > 1)
+        throw ConfigError(w.at(node["values"], "robustness.values") +
+                          ": a time offset must be within [-1, 1] s");
   r.regenerate = !is_load_time(r.parameter);
   if (const YAML::Node m = node["mode"]) {
     const std::string mode = scalar<std::string>(m, w, "robustness.mode", "load or regenerate");
@@ -462,7 +480,10 @@ json spec_to_json(const SweepSpec& spec) {
   j["datasets"] = datasets;
   json methods = json::array();
   for (const auto& m : spec.methods)
-    methods.push_back({{"name", m.name}, {"label", m.label}, {"settings", yaml_to_json(m.config)}});
+    methods.push_back({{"name", m.name},
+                       {"label", m.label},
+                       {"joint_frames", m.joint_frames},
+                       {"settings", yaml_to_json(m.config)}});
   j["methods"] = methods;
   json thresholds = json::array();
   for (const auto& t : spec.success_thresholds) thresholds.push_back(t.label());

@@ -37,6 +37,21 @@ std::uint64_t fnv1a(const std::string& s) {
   return h;
 }
 
+// A trial's frame and, for joint methods, the frames that follow it.
+struct FrameSet {
+  Frame frame;
+  std::vector<Frame> extra;
+};
+
+// Dataset indices of the n - 1 frames fitted with frame `index` (of `size`): the ones after
+// it, then the ones before it where the dataset ends.
+std::vector<std::size_t> joint_frame_indices(std::size_t index, std::size_t size, std::size_t n) {
+  std::vector<std::size_t> out;
+  for (std::size_t k = index + 1; k < size && out.size() + 1 < n; ++k) out.push_back(k);
+  for (std::size_t k = index; k-- > 0 && out.size() + 1 < n;) out.push_back(k);
+  return out;
+}
+
 // One trial to run, by indices into the spec.
 struct Trial {
   std::size_t dataset = 0;
@@ -376,13 +391,17 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
     units = std::move(split);
   }
 
-  // Frames shared between the pieces of a unit; dropped when the last piece is done.
+  // Frames shared between the pieces of a unit; dropped when the last piece is done. With
+  // joint_frames > 1 a unit also holds the frames that follow its own.
+  std::size_t joint_frames = 1;
+  for (const auto& m : spec.methods)
+    joint_frames = std::max(joint_frames, static_cast<std::size_t>(m.joint_frames));
   std::mutex cache_mutex;
-  std::map<std::string, std::pair<std::shared_future<std::shared_ptr<const Frame>>, int>> cache;
+  std::map<std::string, std::pair<std::shared_future<std::shared_ptr<const FrameSet>>, int>> cache;
   for (const auto& u : units) ++cache[u.frame_key].second;
   auto get_frame = [&](const Trial& t, const std::string& fk) {
-    std::promise<std::shared_ptr<const Frame>> promise;
-    std::shared_future<std::shared_ptr<const Frame>> future;
+    std::promise<std::shared_ptr<const FrameSet>> promise;
+    std::shared_future<std::shared_ptr<const FrameSet>> future;
     bool load = false;
     {
       std::lock_guard<std::mutex> lock(cache_mutex);
@@ -400,13 +419,29 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
         const Dataset& source =
             regenerated ? *variant_datasets[t.dataset][static_cast<std::size_t>(t.variant)]
                         : *datasets[t.dataset];
-        Frame frame = source.load(ds.frames[t.frame]);
-        frame.dataset = ds.label;
-        if (t.variant >= 0 && !regenerated)
-          frame = apply_load_time_param(
-              frame, spec.robustness->parameter, *varied_value(spec, t.variant),
-              mix_seed(spec.seed, 0xF4A3E, fnv1a(ds.label + "|" + frame.id)));
-        promise.set_value(std::make_shared<const Frame>(std::move(frame)));
+        auto load_one = [&](std::size_t index) {
+          Frame frame = source.load(index);
+          frame.dataset = ds.label;
+          if (t.variant >= 0 && !regenerated)
+            frame = apply_load_time_param(
+                frame, spec.robustness->parameter, *varied_value(spec, t.variant),
+                mix_seed(spec.seed, 0xF4A3E, fnv1a(ds.label + "|" + frame.id)));
+          return frame;
+        };
+        auto set = std::make_shared<FrameSet>();
+        const std::size_t index = ds.frames[t.frame];
+        set->frame = load_one(index);
+        for (const std::size_t k : joint_frame_indices(index, source.size(), joint_frames)) {
+          Frame extra = load_one(k);
+          if (!extra.T_cam_lidar.isApprox(set->frame.T_cam_lidar, 1e-9))
+            throw DataError(ds.path.string(),
+                            fmt::format("joint_frames: frame {} has another T_cam_lidar than "
+                                        "frame {}; frames fitted jointly must share one "
+                                        "extrinsic (one sequence, one calibration)",
+                                        extra.id, set->frame.id));
+          set->extra.push_back(std::move(extra));
+        }
+        promise.set_value(std::move(set));
       } catch (...) {
         promise.set_exception(std::current_exception());
       }
@@ -435,7 +470,9 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
         const std::size_t u = next_unit.fetch_add(1);
         if (u >= units.size()) break;
         const Unit& unit = units[u];
-        const std::shared_ptr<const Frame> frame = get_frame(*unit.trials.front(), unit.frame_key);
+        const std::shared_ptr<const FrameSet> frames =
+            get_frame(*unit.trials.front(), unit.frame_key);
+        const Frame* frame = &frames->frame;
         for (const Trial* t : unit.trials) {
           if (stop.load() || (settings.cancel && settings.cancel->load())) {
             stop = true;
@@ -457,6 +494,9 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           context.cancel = settings.cancel;
           context.max_rotation_rad = range.max_rotation_rad;
           context.max_translation_m = range.max_translation_m;
+          const auto n_extra = static_cast<std::size_t>(spec.methods[t->method].joint_frames - 1);
+          for (std::size_t i = 0; i < std::min(n_extra, frames->extra.size()); ++i)
+            context.extra_frames.push_back(&frames->extra[i]);
           const methods::Estimate est = methods::run_method(*method, *frame, T_init, context);
 
           TrialRecord rec;

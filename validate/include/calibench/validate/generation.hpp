@@ -33,7 +33,10 @@ std::size_t generated_frame_count(const nlohmann::json& resolved);
 ///   range_noise_sigma  -> lidar_sim.range_noise_sigma_m (metres; 0 switches range noise off)
 ///   ray_drop_rate      -> lidar_sim.drop_random_probability
 ///   image_noise_sigma  -> render.read_noise (linear units; 0 switches sensor noise off)
-/// Other parameters have no GenerateSettings field: ConfigError.
+///   image_blur_sigma   -> render.defocus_sigma_px (optical blur before noise; 0 = sharp)
+///   time_offset_s      -> camera_time_offset_s (the image taken late; calib stays nominal)
+///   scene_density      -> scene_density (the procedural street's density, 0..3)
+/// intrinsics_error has no GenerateSettings field (it is a load-time error): ConfigError.
 nlohmann::json with_generator_param(nlohmann::json resolved, RobustnessParam param, double value);
 /// Whether a parameter can be applied through GenerateSettings.
 bool has_generator_field(RobustnessParam param);

@@ -11,8 +11,14 @@
 //                      p * (r + n) / r, r = |p|)
 //   ray_drop_rate      each return is dropped independently with this probability
 // Generator parameters need the synthetic sequence regenerated through the render module's
-// generate_sequence (generation.hpp): range_noise_sigma, ray_drop_rate and image_noise_sigma
-// map to GenerateSettings fields; time_offset_s and scene_density have none yet.
+// generate_sequence (generation.hpp). time_offset_s and scene_density exist only there;
+// range_noise_sigma, ray_drop_rate, image_noise_sigma and image_blur_sigma can be applied
+// either way (`mode: load` or `mode: regenerate`), the generator's version being the physical
+// one (noise inside the simulator, blur before sensor noise):
+//   time_offset_s      the camera fires this long after the LiDAR faces forward; with ego
+//                      motion the scan and the image disagree by speed * offset, and no
+//                      extrinsic can explain it (KITTI's own sync error is a few ms)
+//   scene_density      props of the procedural street (cars, poles, trees, signs), 0..3
 #include <cstdint>
 
 #include "calibench/core/frame.hpp"

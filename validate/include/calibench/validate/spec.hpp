@@ -53,6 +53,11 @@ struct MethodSpec {
   std::string name;   ///< registry name
   std::string label;  ///< name in records and tables (defaults to name; unique in a spec)
   YAML::Node config;  ///< settings passed to the factory (with `weights` resolved into it)
+  /// Frames the method sees at once (`joint_frames:`, >= 1): the trial's frame plus the next
+  /// joint_frames - 1 frames of the same dataset (the preceding ones near its end), passed as
+  /// Context::extra_frames, for methods that fit one extrinsic to several frames. All of them
+  /// must share the trial frame's T_cam_lidar, and they share its T_init.
+  int joint_frames = 1;
 };
 
 /// Threshold pair for success rates: a trial succeeds when both errors are at most these.
@@ -74,7 +79,7 @@ enum class RobustnessParam {
   kRangeNoiseSigma,  ///< load-time: Gaussian noise along each LiDAR ray, metres
   kRayDropRate,      ///< load-time: probability that a LiDAR return is dropped
   kTimeOffset,       ///< generator: LiDAR-camera time offset with ego motion, seconds
-  kSceneDensity,     ///< generator: density of props in the procedural scene (scale factor)
+  kSceneDensity,     ///< generator: density of the procedural street's props, 0..3 (preset: 1)
 };
 std::string to_string(RobustnessParam p);
 RobustnessParam parse_robustness_param(const std::string& name);
