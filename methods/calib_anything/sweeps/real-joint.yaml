@@ -6,7 +6,8 @@
 # Why not all three frames (real-joint3.yaml): the validator refuses to fit frames jointly
 # unless their T_cam_lidar agree to 1e-9 (Eigen isApprox), and 000008's calib file prints the
 # same KITTI calibration with more digits (7.533744908869e-03 for 7.533745000000e-03): the
-# matrices differ by about 3e-8, so every joint set that holds 000008 is refused.
+# matrices differ by about 3e-8, so every joint set that holds 000008 is refused (checked:
+# "joint_frames: frame 000008 has another T_cam_lidar than frame 000001; ...").
 #
 #   nice -n 19 calibench sweep methods/calib_anything/sweeps/real-joint.yaml \
 #       --out /work/scratch/ca/sweep-real-joint --threads 1
