@@ -1002,5 +1002,20 @@ TEST(Sweep, RealKittiObjectFramesKeepTheirCalibration) {
   }
 }
 
+TEST(Sweep, RealKittiObjectFramesCanBeFittedJointly) {
+  // The object frames' calib files print one calibration with different digits (~3e-8 apart):
+  // the same extrinsic, so a joint method may fit them together.
+  const fs::path kitti = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
+  if (!fs::exists(kitti)) GTEST_SKIP() << "no KITTI samples at " << kitti;
+  methods::register_builtin_methods();
+  const fs::path dir = temp_dir("kitti_joint");
+  write_file_atomic(dir / "spec.yaml",
+                    "ranges: [5deg/0.2m]\ndatasets: [{label: kitti, domain: "
+                    "real, path: " +
+                        kitti.string() + "}]\nmethods: [{name: identity, joint_frames: 3}]\n");
+  ASSERT_TRUE(run_sweep(load_sweep_spec(dir / "spec.yaml"), dir / "out").complete);
+  EXPECT_EQ(read_records(dir / "out").size(), 3u);
+}
+
 }  // namespace
 }  // namespace calibench::validate

@@ -433,7 +433,10 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
         set->frame = load_one(index);
         for (const std::size_t k : joint_frame_indices(index, source.size(), joint_frames)) {
           Frame extra = load_one(k);
-          if (!extra.T_cam_lidar.isApprox(set->frame.T_cam_lidar, 1e-9))
+          // One calibration printed with other digits (KITTI's object files) is the same
+          // calibration: 1e-6 rad and 1e-6 m, far below any method's resolution.
+          const PoseErrors d = pose_errors(extra.T_cam_lidar, set->frame.T_cam_lidar);
+          if (!(d.rotation_deg * M_PI / 180.0 < 1e-6 && d.translation_cm * 1e-2 < 1e-6))
             throw DataError(ds.path.string(),
                             fmt::format("joint_frames: frame {} has another T_cam_lidar than "
                                         "frame {}; frames fitted jointly must share one "
