@@ -1,10 +1,10 @@
-# The learned methods' accuracy sweep (methods/lccnet/README.md, "Accuracy"): held-out
+# The learned methods' accuracy sweep (methods/{lccnet,regnet,calibnet}/README.md, "Accuracy"): held-out
 # generated sequences (street and canyon, seeds not used for training) and the real KITTI
 # object frames, with the weights trained as described in the README.
 #
 #   ln -sfn /work/scratch/learn out/learn      # data and weights live outside the repo
-#   calibench sweep methods/lccnet/sweeps/heldout-small.yaml --out out/learn/sweeps/heldout-small
-#   calibench summarize out/learn/sweeps/heldout-small
+#   calibench sweep methods/lccnet/sweeps/heldout-tiny.yaml --out out/learn/sweeps/heldout-tiny
+#   calibench summarize out/learn/sweeps/heldout-tiny
 #
 # Paths are relative to this file (../../../out = the repo's ignored out/ folder).
 seed: 77
@@ -25,4 +25,8 @@ datasets:
 methods:
   - identity
   - name: lccnet
-    settings: {weights: ../../../out/learn/weights/lccnet-small/ladder.json, device: cpu, threads: 1}
+    settings: {weights: ../../../out/learn/weights/lccnet-tiny/ladder.json, device: cpu, threads: 1}
+  - name: regnet
+    settings: {weights: ../../../out/learn/weights/regnet-tiny/ladder.json, device: cpu, threads: 1}
+  - name: calibnet
+    settings: {weights: ../../../out/learn/weights/calibnet-tiny/ladder.json, device: cpu, threads: 1}
