@@ -249,7 +249,7 @@ TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
   job.range = DecalibRange::from_deg_m(10.0, 0.2);
   job.settings.epochs = 20;
   job.settings.batch_size = 8;
-  job.settings.learning_rate = 1e-3;
+  job.settings.learning_rate = 3e-3;
   job.settings.schedule = learning::LrSchedule::kConstant;
   job.settings.device = "cpu";
   job.settings.threads = 1;
@@ -263,11 +263,12 @@ TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
   std::cout << "calibnet tiny (medians): initial " << initial.rot_deg_median << " deg / "
             << initial.trans_cm_median << " cm -> " << final_errors.rot_deg_median << " deg / "
             << final_errors.trans_cm_median << " cm\n";
-  // Rotation must improve: CalibNet learns only through its geometric losses (no direct
-  // parameter supervision), more slowly than RegNet's regression; in 120 steps it gains about
-  // 16% (deterministic: fixed seeds, one thread). Translation (0.2 m) is barely learned; it
-  // must at least not diverge.
-  EXPECT_LT(final_errors.rot_deg_median, 0.9 * initial.rot_deg_median);
+  // Rotation must improve clearly: CalibNet learns only through its geometric losses (no
+  // direct parameter supervision), so it needs a larger step than RegNet's regression; at
+  // Adam 3e-3 it gains about 29% in 120 steps (9.25 -> 6.58 deg; deterministic: fixed seeds,
+  // one thread; at 1e-3 it gained only 16%). Translation (0.2 m) is barely learned; it must at
+  // least not diverge.
+  EXPECT_LT(final_errors.rot_deg_median, 0.8 * initial.rot_deg_median);
   EXPECT_LT(final_errors.trans_cm_median, 1.1 * initial.trans_cm_median);
 
   // Checkpoint round trip: the loaded network gives the same prediction.
