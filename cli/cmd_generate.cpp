@@ -25,7 +25,7 @@ struct GenerateOptions {
   int lidar_firings = -1, supersampling = 0, threads = 0;
   bool seed_given = false, resume = false, force = false, quiet = false;
   bool no_noise = false, no_shadows = false, motion_blur = false;
-  std::optional<double> time_offset_s, density, defocus_sigma_px;
+  std::optional<double> time_offset_s, density, defocus_sigma_px, frame_interval_s;
 };
 
 int run_generate(const GenerateOptions& o) {
@@ -51,6 +51,7 @@ int run_generate(const GenerateOptions& o) {
   if (o.no_noise) s.render.sensor_noise = false;
   if (o.no_shadows) s.render.shadows = false;
   if (o.motion_blur) s.render.motion_blur = true;
+  if (o.frame_interval_s) s.frame_interval_s = *o.frame_interval_s;
   if (o.time_offset_s) s.camera_time_offset_s = *o.time_offset_s;
   if (o.density) s.scene_density = *o.density;
   if (o.defocus_sigma_px) {
@@ -121,6 +122,9 @@ CALIBENCH_COMMAND(
       sub.add_flag("--no-noise", o->no_noise, "No sensor noise in the images");
       sub.add_flag("--no-shadows", o->no_shadows, "No shadow rays");
       sub.add_flag("--motion-blur", o->motion_blur, "Motion blur over the shutter time");
+      sub.add_option("--frame-interval", o->frame_interval_s,
+                     "Seconds between frames (default 0.1: every sweep at 10 Hz; larger values "
+                     "spread a sequence over more of the street)");
       sub.add_option("--camera-time-offset", o->time_offset_s,
                      "Camera-LiDAR sync error (s): the image is taken this long after the "
                      "head faces forward; calib, times and poses stay nominal");
