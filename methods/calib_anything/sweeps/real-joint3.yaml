@@ -1,11 +1,10 @@
-# (Refused by the validator as long as it compares calibrations to 1e-9: see real-joint.yaml.)
 # Calib-Anything on the real KITTI object frames, built-in segmenter, multi-frame joint: each
 # trial scores one extrinsic over the frame and the frames after it (joint_frames: 3, the
 # validator fills Context::extra_frames; the three frames share one calibration), at 5deg/0.2m
 # and 10deg/0.5m, uniform per axis, 3 trials per frame and range.
 #
-#   nice -n 19 calibench sweep methods/calib_anything/sweeps/real-joint.yaml \
-#       --out /work/scratch/ca/sweep-real-joint3 --threads 1
+#   calibench sweep methods/calib_anything/sweeps/real-joint3.yaml \
+#       --out /work/scratch/ca/sweep-real-joint3 --threads 2
 #   calibench summarize /work/scratch/ca/sweep-real-joint3
 seed: 2026
 trials_per_frame: 3
