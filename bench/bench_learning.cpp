@@ -8,6 +8,8 @@
 
 #include <chrono>
 #include <filesystem>
+#include <memory>
+#include <vector>
 
 #include "../tests/learning/synthetic_scene.hpp"
 #include "calibench/core/dataset.hpp"
@@ -75,7 +77,11 @@ void TrainSmall(benchmark::State& state) {
   TrainingDataSettings ds;
   ds.range = DecalibRange::from_deg_m(10, 1.0);
   ds.preprocess = arch.preprocess("small");
-  const CalibrationDataset data({kitti_or_synthetic()}, ds);
+  // The 3 sample frames listed 16 times: 48 samples per epoch (each with its own
+  // decalibration draw), so the loader reaches its steady state instead of restarting after
+  // every batch; a real training epoch is far longer still.
+  const std::vector<std::shared_ptr<const Dataset>> sources(16, kitti_or_synthetic());
+  const CalibrationDataset data(sources, ds);
   torch::manual_seed(1);
   auto net = arch.create("small");
   net->train();
