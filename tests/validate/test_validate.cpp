@@ -779,28 +779,26 @@ robustness: {parameter: ray_drop_rate, values: [0, 0.5], mode: regenerate}
   // A rerun regenerates nothing and runs nothing.
   EXPECT_EQ(run_sweep(load_sweep_spec(dir / "spec.yaml"), dir / "out", settings).n_run, 0u);
   // A parameter without a generator field is refused before any work, and so is a generator
-  // parameter applied to loaded frames.
-  write_file_atomic(dir / "bad.yaml", R"(
-ranges: [5deg/0.2m]
-datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: fixture, frames: 2}}]
-methods: [identity]
-robustness: {parameter: intrinsics_error, values: [0, 0.01], mode: regenerate}
-)");
-  EXPECT_THROW(load_sweep_spec(dir / "bad.yaml"), ConfigError);
-  write_file_atomic(dir / "bad2.yaml", R"(
-ranges: [5deg/0.2m]
-datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: fixture, frames: 2}}]
-methods: [identity]
-robustness: {parameter: time_offset_s, values: [0, 0.01], mode: load}
-)");
-  EXPECT_THROW(load_sweep_spec(dir / "bad2.yaml"), ConfigError);
-  write_file_atomic(dir / "bad3.yaml", R"(
-ranges: [5deg/0.2m]
-datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: fixture, frames: 2}}]
-methods: [identity]
-robustness: {parameter: scene_density, values: [1, 4]}
-)");
-  EXPECT_THROW(load_sweep_spec(dir / "bad3.yaml"), ConfigError);
+  // parameter applied to loaded frames or a value out of its range.
+  auto expect_refused = [&](const std::string& robustness, const std::string& needle) {
+    write_file_atomic(dir / "bad.yaml",
+                      "ranges: [5deg/0.2m]\n"
+                      "datasets: [{label: sim, domain: sim, path: seq2, generate: {preset: "
+                      "fixture, frames: 2}}]\nmethods: [identity]\nrobustness: " +
+                          robustness + "\n");
+    try {
+      load_sweep_spec(dir / "bad.yaml");
+      ADD_FAILURE() << "accepted: " << robustness;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expect_refused("{parameter: intrinsics_error, values: [0, 0.01], mode: regenerate}",
+                 "no field in the generator's settings");
+  expect_refused("{parameter: time_offset_s, values: [0, 0.01], mode: load}",
+                 "cannot be applied to loaded frames");
+  expect_refused("{parameter: scene_density, values: [1, 4]}", "scene density must be in [0, 3]");
+  expect_refused("{parameter: time_offset_s, values: [0, 2]}", "within [-1, 1] s");
   EXPECT_FALSE(fs::exists(dir / "seq2"));
 }
 
