@@ -9,6 +9,9 @@ find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(OpenEXR REQUIRED)
+# libdeflate: the deflate coder of the ground-truth EXR writer (render/src/exr.cpp).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 find_package(Ceres REQUIRED)
 find_package(assimp REQUIRED)
 # Debian's PCL pulls VTK, whose CMake config wants MPI::MPI_C: find MPI (C) first.

@@ -8,4 +8,4 @@ file(GLOB RENDER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
 calibench_module(render
   SOURCES ${RENDER_SOURCES}
   PUBLIC_LIBS calibench::core calibench::scenes calibench::raycast nlohmann_json::nlohmann_json
-  PRIVATE_LIBS OpenEXR::OpenEXR opencv_imgproc opencv_imgcodecs fmt::fmt Threads::Threads)
+  PRIVATE_LIBS OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE opencv_imgproc opencv_imgcodecs fmt::fmt Threads::Threads)

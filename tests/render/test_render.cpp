@@ -4,8 +4,10 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 
 #include <unistd.h>
@@ -731,4 +733,35 @@ TEST(Exr, RoundTripIsExactForEveryCompression) {
     fs::remove_all(d);
   }
   EXPECT_THROW(read_exr("/nonexistent/x.exr"), DataError);
+}
+
+TEST(Exr, ZipBlocksReadBackBitExactThroughOpenExrsOwnReader) {
+  // The ZIP path writes its own libdeflate chunks into OpenEXRCore's file; OpenEXR's C++
+  // reader (read_exr) must give back every bit, including inf, NaN and -0, over blocks of 16
+  // lines and a last partial block (37 rows), and the file must be smaller than the uncompressed
+  // one.
+  cv::Mat depth(37, 53, CV_32F), normals(37, 53, CV_32FC3);
+  for (int y = 0; y < depth.rows; ++y)
+    for (int x = 0; x < depth.cols; ++x) {
+      depth.at<float>(y, x) = y < 5 ? std::numeric_limits<float>::infinity()
+                                    : 3.0f + 0.01f * static_cast<float>(x * x + 7 * y);
+      const float nz = x < 20 ? 1.0f : 0.6f;
+      normals.at<cv::Vec3f>(y, x) = {0.0f, x < 20 ? 0.0f : 0.8f, nz};
+    }
+  depth.at<float>(10, 10) = std::numeric_limits<float>::quiet_NaN();
+  depth.at<float>(11, 11) = -0.0f;
+  const auto same_bits = [](const cv::Mat& a, const cv::Mat& b) {
+    return a.size() == b.size() && a.type() == b.type() &&
+           std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
+  };
+  const fs::path d = temp_dir("exr_zip_blocks");
+  fs::create_directories(d);
+  for (const cv::Mat* m : {&depth, &normals}) {
+    const std::string zip = encode_exr(*m, ExrCompression::kZip);
+    const std::string none = encode_exr(*m, ExrCompression::kNone);
+    EXPECT_LT(static_cast<double>(zip.size()), 0.9 * static_cast<double>(none.size()));
+    write_exr_atomic(d / "z.exr", *m, ExrCompression::kZip);
+    EXPECT_TRUE(same_bits(read_exr(d / "z.exr"), *m));
+  }
+  fs::remove_all(d);
 }
