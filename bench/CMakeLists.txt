@@ -14,7 +14,7 @@ endif()
 
 # One line per benchmark program (append only):
 if(TARGET calibench_render)
-  calibench_bench(bench_render SOURCES bench_render.cpp LIBS calibench::render)
+  calibench_bench(bench_render SOURCES bench_render.cpp LIBS calibench::render OpenEXR::OpenEXR)
 endif()
 if(TARGET calibench_raycast)
   calibench_bench(bench_lidar SOURCES bench_lidar.cpp LIBS calibench::raycast calibench::scenes OpenMP::OpenMP_CXX)

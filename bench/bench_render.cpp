@@ -24,11 +24,17 @@
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <thread>
 #include <vector>
 
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfIO.h>
+#include <ImfOutputFile.h>
 #include <embree3/rtcore.h>
 #include <time.h>
 
@@ -233,10 +239,52 @@ void BM_Render(benchmark::State& state) {
   state.counters["develop_ms"] = develop / timer.n;
 }
 
+/// The baseline ZIP encoder: OpenEXR's C++ writer (zlib inside) at deflate level 1, into
+/// memory, float32 channels "Y" or "B", "G", "R". Returns the file size.
+std::size_t encode_exr_imf_zip(const cv::Mat& img) {
+  class Sink final : public Imf::OStream {
+   public:
+    Sink() : Imf::OStream("memory") {}
+    void write(const char c[], int n) override {
+      if (pos_ + static_cast<std::size_t>(n) > data_.size()) data_.resize(pos_ + n);
+      std::memcpy(&data_[pos_], c, static_cast<std::size_t>(n));
+      pos_ += static_cast<std::size_t>(n);
+    }
+    uint64_t tellp() override { return pos_; }
+    void seekp(uint64_t pos) override { pos_ = static_cast<std::size_t>(pos); }
+    std::size_t size() const { return data_.size(); }
+
+   private:
+    std::string data_;
+    std::size_t pos_ = 0;
+  } sink;
+  Imf::Header header(img.cols, img.rows);
+  header.compression() = Imf::ZIP_COMPRESSION;
+  header.zipCompressionLevel() = 1;
+  const char* names3[] = {"B", "G", "R"};
+  Imf::FrameBuffer fb;
+  const int C = img.channels();
+  char* base = const_cast<char*>(reinterpret_cast<const char*>(img.ptr<float>(0)));
+  for (int c = 0; c < C; ++c) {
+    const char* name = C == 1 ? "Y" : names3[c];
+    header.channels().insert(name, Imf::Channel(Imf::FLOAT));
+    fb.insert(name,
+              Imf::Slice(Imf::FLOAT, base + sizeof(float) * c, sizeof(float) * C, img.step[0]));
+  }
+  {
+    Imf::OutputFile file(sink, header, 0);  // the line offset table is written on destruction
+    file.setFrameBuffer(fb);
+    file.writePixels(img.rows);
+  }
+  return sink.size();
+}
+
 /// Encoders of the ground truth on one rendered 1242x375 frame of the 1M-triangle street:
 /// arg 0 selects depth EXR, normals EXR, a 16-bit mask PNG or the 8-bit image PNG; arg 1 the
-/// variant (EXR: none, zip, rle, piz; PNG: OpenCV's default, level 1, level 1 + RLE
-/// strategy, level 0). Single-threaded, as each frame's encoding is in generation.
+/// variant (EXR: none, zip, rle, piz, and 4: ZIP through OpenEXR's C++ writer, whose deflate
+/// is zlib's, at level 1 -- the generator's path before its libdeflate chunks, the baseline
+/// for "zip"; PNG: OpenCV's default, level 1, level 1 + RLE strategy). Single-threaded, as
+/// each frame's encoding is in generation.
 void BM_Encode(benchmark::State& state) {
   Setup& s = setup();
   static const render::RenderOutput frame = [&] {
@@ -257,7 +305,9 @@ void BM_Encode(benchmark::State& state) {
   Timer timer;
   for (auto _ : state)
     timer.run([&] {
-      if (what < 2) {
+      if (what < 2 && variant == 4) {
+        bytes = encode_exr_imf_zip(what == 0 ? frame.depth : frame.normals);
+      } else if (what < 2) {
         bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
       } else {
         std::vector<unsigned char> buf;
@@ -265,10 +315,11 @@ void BM_Encode(benchmark::State& state) {
         bytes = buf.size();
       }
     });
-  state.SetLabel(
-      what < 2
-          ? std::string(what == 0 ? "depth exr " : "normals exr ") + render::to_string(exr[variant])
-          : std::string(what == 2 ? "instance png " : "image png ") + std::to_string(variant));
+  state.SetLabel(what < 2 ? std::string(what == 0 ? "depth exr " : "normals exr ") +
+                                (variant == 4 ? std::string("zip (OpenEXR C++, zlib)")
+                                              : render::to_string(exr[variant]))
+                          : std::string(what == 2 ? "instance png " : "image png ") +
+                                std::to_string(variant));
   state.counters["ms"] = timer.wall_ms / timer.n;
   state.counters["cpu_ms"] = timer.cpu_ms / timer.n;
   state.counters["MB"] = static_cast<double>(bytes) * 1e-6;
@@ -330,7 +381,7 @@ BENCHMARK(BM_Render)
     ->UseRealTime()
     ->MeasureProcessCPUTime();
 BENCHMARK(BM_Encode)
-    ->ArgsProduct({{0, 1}, {0, 1, 2, 3}})
+    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4}})
     ->Args({2, 0})
     ->Args({2, 1})
     ->Args({2, 2})
