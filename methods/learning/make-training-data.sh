@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The generated sequences the learned methods were trained and evaluated on (methods/lccnet,
 # regnet, calibnet READMEs, "Accuracy, third session"), through `calibench generate`:
-#   training, 1012 frames in 63 sequences, each with its own T_cam_lidar (+-5 deg / +-0.2 m
+#   training, 1652 frames in 103 sequences, each with its own T_cam_lidar (+-5 deg / +-0.2 m
 #   around the KITTI-like rig):
 #     street 101: 20 frames, a new street and sun every frame, 0.1 s apart;
-#     street 102-139 and suburban 201-224: 16 frames 0.5 s apart, one street per sequence;
+#     street 102-163 and suburban 201-240: 16 frames 0.5 s apart, one street per sequence
+#     (RegNet and CalibNet were trained on the 1012 frames up to street 139 / suburban 224,
+#     LCCNet's last training cycle on all 1652);
 #   held out: street 901 and canyon 902 (a preset never trained on), 12 frames each, a new
 #   street every frame.
 # Usage: methods/learning/make-training-data.sh OUT_DIR [CALIBENCH_BINARY]
@@ -20,6 +22,6 @@ gen() {  # name scene seed frames variation interval
 gen heldout-street-901 street 901 12 frame 0.1
 gen heldout-canyon-902 canyon 902 12 frame 0.1
 gen train-street-101 street 101 20 frame 0.1
-for s in $(seq 102 139); do gen "train-street-$s" street "$s" 16 sequence 0.5; done
-for s in $(seq 201 224); do gen "train-suburban-$s" suburban "$s" 16 sequence 0.5; done
+for s in $(seq 102 163); do gen "train-street-$s" street "$s" 16 sequence 0.5; done
+for s in $(seq 201 240); do gen "train-suburban-$s" suburban "$s" 16 sequence 0.5; done
 echo "make-training-data: $(ls -d "$out"/train-* | wc -l) training and 2 held-out sequences in $out"

@@ -27,9 +27,12 @@ datasets:
     path: ../../../shared/data/kitti-object
 methods:
   - identity
-  - name: lccnet                # three training cycles (README): the final network
+  - name: lccnet                # four training cycles (README): the final network
+    settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft3/ladder.json, device: cpu, threads: 2}
+  - name: lccnet                # the same network after cycle 3
+    label: lccnet-cycle3
     settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft2/ladder.json, device: cpu, threads: 2}
-  - name: lccnet                # the same network after cycle 2 (120 + 20 epochs)
+  - name: lccnet                # ... after cycle 2
     label: lccnet-cycle2
     settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft/ladder.json, device: cpu, threads: 2}
   - name: lccnet                # ... and after cycle 1 (120 epochs on 372 frames)
