@@ -125,10 +125,41 @@ void record(benchmark::State& state, const Timer& t, int threads) {
   }
 }
 
-/// One band of 4 image rows in 4x4 tiles, each tile one coherent rtcIntersect16 packet.
+/// World-frame ray directions of every pixel, in 4x4 tile order (tile-major per band of 4
+/// rows, 16 lanes per tile; lanes past the image edge repeat the last pixel), made once so
+/// that the bare loop times Embree alone.
+struct TileRays {
+  std::vector<float> dx, dy, dz;
+  std::vector<int> valid;
+};
+const TileRays& tile_rays(const Setup& s) {
+  static const TileRays rays = [&] {
+    TileRays t;
+    const CameraModel& cam = s.camera;
+    const Eigen::Matrix3d R = s.T_world_cam.linear();
+    const int tiles_x = (cam.width + 3) / 4, bands = (cam.height + 3) / 4;
+    for (int band = 0; band < bands; ++band)
+      for (int tx = 0; tx < tiles_x; ++tx)
+        for (int i = 0; i < 16; ++i) {
+          const int x = tx * 4 + i % 4, y = band * 4 + i / 4;
+          const Eigen::Vector3f d =
+              (R * cam.ray_direction(std::min(x, cam.width - 1), std::min(y, cam.height - 1)))
+                  .cast<float>();
+          t.dx.push_back(d.x());
+          t.dy.push_back(d.y());
+          t.dz.push_back(d.z());
+          t.valid.push_back((x < cam.width && y < cam.height) ? -1 : 0);
+        }
+    return t;
+  }();
+  return rays;
+}
+
+/// One band of 4 image rows in 4x4 tiles, each tile one coherent rtcIntersect16 packet, from
+/// the precomputed directions.
 std::size_t trace_band_rtc16(const Setup& s, int band) {
   const CameraModel& cam = s.camera;
-  const Eigen::Matrix3d R = s.T_world_cam.linear();
+  const TileRays& tr = tile_rays(s);
   const Eigen::Vector3f o = (s.T_world_cam * cam.center()).cast<float>();
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
@@ -136,13 +167,12 @@ std::size_t trace_band_rtc16(const Setup& s, int band) {
   alignas(64) RTCRayHit16 rh;
   alignas(64) int valid[16];
   std::size_t hits = 0;
-  for (int tx = 0; tx < (cam.width + 3) / 4; ++tx) {
+  const int tiles_x = (cam.width + 3) / 4;
+  for (int tx = 0; tx < tiles_x; ++tx) {
+    const std::size_t base = (static_cast<std::size_t>(band) * tiles_x + tx) * 16;
     for (int i = 0; i < 16; ++i) {
-      const int x = tx * 4 + i % 4, y = band * 4 + i / 4;
-      valid[i] = (x < cam.width && y < cam.height) ? -1 : 0;
-      const Eigen::Vector3f d =
-          (R * cam.ray_direction(std::min(x, cam.width - 1), std::min(y, cam.height - 1)))
-              .cast<float>();
+      valid[i] = tr.valid[base + i];
+      const Eigen::Vector3f d(tr.dx[base + i], tr.dy[base + i], tr.dz[base + i]);
       rh.ray.org_x[i] = o.x();
       rh.ray.org_y[i] = o.y();
       rh.ray.org_z[i] = o.z();
@@ -184,6 +214,7 @@ void BM_BarePrimaryRtc16(benchmark::State& state) {
   const Setup& s = setup();
   const int nthreads = thread_arg(state, 0);
   std::size_t hits = 0;
+  tile_rays(s);  // made before the timing
   Timer timer;
   for (auto _ : state) timer.run([&] { hits = bare_frame(s, nthreads); });
   g_bare_ms[nthreads] = timer.wall_ms / timer.n;

@@ -9,3 +9,9 @@ calibench_module(render
   SOURCES ${RENDER_SOURCES}
   PUBLIC_LIBS calibench::core calibench::scenes calibench::raycast nlohmann_json::nlohmann_json
   PRIVATE_LIBS OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE opencv_imgproc opencv_imgcodecs fmt::fmt Threads::Threads)
+# The per-pixel sources carry AVX2 clones of their hot functions (core/simd.hpp): no FMA
+# contraction, so that both versions give the same bits on every machine, and sqrt without
+# errno and selects without trap semantics, so that the lane loops vectorise (neither changes
+# any value).
+set_source_files_properties(src/renderer.cpp src/texture.cpp src/image_formation.cpp PROPERTIES
+  COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-ffp-contract=off")

@@ -9,6 +9,7 @@
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/random.hpp"
+#include "calibench/core/simd.hpp"
 
 namespace calibench::render {
 
@@ -96,6 +97,52 @@ struct ToneTable {
   unsigned char lut[kSize];
 };
 
+/// What develop_rows needs.
+struct DevelopParams {
+  const cv::Mat* radiance;
+  cv::Mat* out;
+  const ToneTable* tone;
+  const float* gauss;
+  float gain, vig, inv_r2, shot, read;
+  double cx, cy;
+  bool sensor_noise;
+  std::uint64_t noise_seed;
+};
+
+/// Rows [y_begin, y_end) of develop(): exposure, vignetting, noise, tone curve, 8 bits (BGR).
+/// Compiled for AVX2 too (CALIBENCH_CLONES; no FMA contraction, so the same bits): the
+/// lane loop then runs on gathers and vector square roots, 2.4x faster here.
+CALIBENCH_CLONES
+void develop_rows(const DevelopParams& p, int y_begin, int y_end) {
+  const cv::Mat& radiance = *p.radiance;
+  const int W = radiance.cols;
+  const ToneTable& tone = *p.tone;
+  const float* gauss = p.gauss;
+  const float shot = p.shot, read = p.read;
+  for (int y = y_begin; y < y_end; ++y) {
+    const float* in = radiance.ptr<float>(y);
+    unsigned char* o = p.out->ptr<unsigned char>(y);
+    const float dy = static_cast<float>(y - p.cy);
+    for (int x = 0; x < W; ++x) {
+      const float dx = static_cast<float>(x - p.cx);
+      const float v = p.gain * (1.f - p.vig * (dx * dx + dy * dy) * p.inv_r2);
+      float n[3] = {0.f, 0.f, 0.f};
+      if (p.sensor_noise) {
+        const std::uint64_t h = splitmix64(
+            p.noise_seed ^ (static_cast<std::uint64_t>(y) << 32 | static_cast<std::uint64_t>(x)));
+        n[0] = gauss[h & 0xFFFFu];
+        n[1] = gauss[(h >> 16) & 0xFFFFu];
+        n[2] = gauss[(h >> 32) & 0xFFFFu];
+      }
+      for (int c = 0; c < 3; ++c) {
+        float e = in[3 * x + c] * v;
+        if (p.sensor_noise) e += n[c] * std::sqrt(shot * shot * std::max(e, 0.f) + read * read);
+        o[3 * x + (2 - c)] = tone(e);  // BGR output order
+      }
+    }
+  }
+}
+
 }  // namespace
 
 cv::Mat develop(const cv::Mat& radiance_in, const CameraModel& camera, const RenderSettings& s,
@@ -128,30 +175,9 @@ void develop(const cv::Mat& radiance_in, const CameraModel& camera, const Render
   const float inv_r2 = static_cast<float>(1.0 / (far_x * far_x + far_y * far_y));
   const float vig = s.vignetting ? static_cast<float>(s.vignetting_strength) : 0.f;
   const float shot = static_cast<float>(s.shot_noise), read = static_cast<float>(s.read_noise);
-  auto rows = [&](int y_begin, int y_end) {
-    for (int y = y_begin; y < y_end; ++y) {
-      const float* in = radiance.ptr<float>(y);
-      unsigned char* o = out.ptr<unsigned char>(y);
-      const float dy = static_cast<float>(y - camera.cy);
-      for (int x = 0; x < W; ++x) {
-        const float dx = static_cast<float>(x - camera.cx);
-        const float v = gain * (1.f - vig * (dx * dx + dy * dy) * inv_r2);
-        float n[3] = {0.f, 0.f, 0.f};
-        if (s.sensor_noise) {
-          const std::uint64_t h = splitmix64(
-              noise_seed ^ (static_cast<std::uint64_t>(y) << 32 | static_cast<std::uint64_t>(x)));
-          n[0] = gauss[h & 0xFFFFu];
-          n[1] = gauss[(h >> 16) & 0xFFFFu];
-          n[2] = gauss[(h >> 32) & 0xFFFFu];
-        }
-        for (int c = 0; c < 3; ++c) {
-          float e = in[3 * x + c] * v;
-          if (s.sensor_noise) e += n[c] * std::sqrt(shot * shot * std::max(e, 0.f) + read * read);
-          o[3 * x + (2 - c)] = tone(e);  // BGR output order
-        }
-      }
-    }
-  };
+  const DevelopParams p{&radiance, &out, &tone,     gauss.data(), gain,           vig,       inv_r2,
+                        shot,      read, camera.cx, camera.cy,    s.sensor_noise, noise_seed};
+  auto rows = [&](int y_begin, int y_end) { develop_rows(p, y_begin, y_end); };
   const int n = std::max(1, std::min(threads, H));
   std::vector<std::thread> pool;
   for (int t = 1; t < n; ++t) pool.emplace_back(rows, H * t / n, H * (t + 1) / n);

@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/simd.hpp"
 
 namespace calibench::render {
 
@@ -354,6 +355,281 @@ Renderer::Renderer(const raycast::World& world, RenderSettings settings)
   }
 }
 
+/// What every thread of one render() shares.
+struct Renderer::FrameJob {
+  const CameraModel* camera;
+  const std::vector<Pass>* passes;
+  bool single;
+  float sample_weight;
+  RenderOutput* out;
+  int tiles_x, bands;
+  float footprint_per_m;
+  const DirectionCache::Table* centres;
+  std::vector<std::unique_ptr<Scratch>>* scratch;
+  std::atomic<int>* next_band;
+};
+
+// The per-pixel work of a frame: primary rays, ground truth, textures, shadow rays, lighting.
+// Compiled for AVX2 + FMA as well as for the baseline ISA and chosen when the program loads
+// (CALIBENCH_CLONES): about 1.3x faster frames here. FMA contraction is off for these sources
+// (render/CMakeLists.txt), so both versions compute the same bits.
+CALIBENCH_CLONES
+void Renderer::trace_bands(const FrameJob& job, int tid) const {
+  const RenderSettings& s = settings_;
+  const CameraModel& camera = *job.camera;
+  const int W = camera.width, H = camera.height;
+  const std::vector<Pass>& passes = *job.passes;
+  const bool single = job.single;
+  const float sample_weight = job.sample_weight;
+  RenderOutput& out = *job.out;
+  cv::Mat& radiance = out.radiance;
+  const int tiles_x = job.tiles_x, bands = job.bands;
+  const int band_rays = tiles_x * kTile * kTile;
+  const float footprint_per_m = job.footprint_per_m;
+  const Vec3 centre = camera.center();
+  const Vector3f sun = sky_.sun_direction;
+  const Vector3f sun_e = sky_.sun_colour * sun_intensity_;
+  const Vector3f sky_e = sky_.ambient() * sky_intensity_;
+  const Vector3f haze_colour = sky_.horizon * sky_intensity_;
+  const float haze_k = static_cast<float>(1.0 / s.haze_distance_m);
+  const float tfar = static_cast<float>(s.max_distance_m);
+  const float bias = static_cast<float>(s.shadow_bias_m);
+  const float ground_bounce = static_cast<float>(s.ground_bounce);
+  const bool cast_shadows = s.shading && s.shadows;
+  const RTCScene rtc = world_.rtc_scene();
+  const scenes::Scene& scene = world_.scene();
+  const DirectionCache::Table* centres = job.centres;
+  std::atomic<int>& next_band = *job.next_band;
+  raycast::TracingThreadScope ftz;
+  RTCIntersectContext context = coherent_context();
+  Scratch& sc = *(*job.scratch)[static_cast<std::size_t>(tid)];
+  sc.rays.resize(static_cast<std::size_t>(band_rays));
+  sc.dir_z.resize(static_cast<std::size_t>(band_rays));
+  sc.shadow_origin.reserve(static_cast<std::size_t>(band_rays));
+  sc.shadow_owner.reserve(static_cast<std::size_t>(band_rays));
+  alignas(64) RTCRayHit16 packet;
+  alignas(64) RTCRay16 shadow;
+  alignas(64) int valid[16];
+  for (int band = next_band++; band < bands; band = next_band++) {
+    const int y0 = band * kTile;
+    for (const Pass& pass : passes) {
+      // Primary rays: one coherent rtcIntersect16 packet per 4x4 tile, straight into
+      // Embree; lanes past the image edge are masked off.
+      auto ts = Clock::now();
+      const Eigen::Matrix3d R = pass.T_world_cam.linear();
+      const Eigen::Matrix3f Rf = R.cast<float>(), Rt = Rf.transpose();
+      const Vector3f origin = to_f(pass.T_world_cam * centre);
+      const bool at_centres = pass.ox == 0.0 && pass.oy == 0.0;
+      // The band's rows of the ground-truth images, looked up once (rows past the image are
+      // never written: their lanes are masked off).
+      float* gt_depth[kTile];
+      float* gt_normals[kTile];
+      std::uint16_t* gt_instance[kTile];
+      std::uint16_t* gt_semantic[kTile];
+      for (int row = 0; row < kTile; ++row) {
+        const int y = std::min(y0 + row, H - 1);
+        gt_depth[row] = out.depth.ptr<float>(y);
+        gt_normals[row] = out.normals.ptr<float>(y);
+        gt_instance[row] = out.instance.ptr<std::uint16_t>(y);
+        gt_semantic[row] = out.semantic.ptr<std::uint16_t>(y);
+      }
+      for (int tile = 0; tile < tiles_x; ++tile) {
+        for (int k = 0; k < kTile * kTile; ++k) {
+          const int x = std::min(tile * kTile + k % kTile, W - 1);
+          const int y = std::min(y0 + k / kTile, H - 1);
+          valid[k] = tile * kTile + k % kTile < W && y0 + k / kTile < H ? -1 : 0;
+          const Vector3f d =
+              at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
+                         : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
+          const Vector3f dw = Rf * d;
+          RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
+          r.direction = dw;
+          sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
+          packet.ray.org_x[k] = origin.x();
+          packet.ray.org_y[k] = origin.y();
+          packet.ray.org_z[k] = origin.z();
+          packet.ray.dir_x[k] = dw.x();
+          packet.ray.dir_y[k] = dw.y();
+          packet.ray.dir_z[k] = dw.z();
+          packet.ray.tnear[k] = 0.0f;
+          packet.ray.tfar[k] = tfar;
+          packet.ray.time[k] = 0.0f;
+          packet.ray.mask[k] = 0xFFFFFFFFu;
+          packet.ray.id[k] = static_cast<unsigned>(k);
+          packet.ray.flags[k] = 0;
+          packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+          packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, rtc, &context, &packet);
+        // Hit completion, only what shading and the ground truth need.
+        for (int k = 0; k < kTile * kTile; ++k) {
+          const int i = tile * kTile * kTile + k;
+          RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+          const std::uint32_t object = packet.hit.geomID[k];
+          if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
+            r.object = Hit::kNone;
+            r.t = std::numeric_limits<float>::infinity();
+            if (valid[k] && pass.ground_truth) {
+              const int x = tile * kTile + k % kTile, row = k / kTile;
+              gt_depth[row][x] = 0.f;
+              float* np = gt_normals[row] + 3 * x;
+              np[0] = np[1] = np[2] = 0.f;
+              gt_instance[row][x] = 0;
+              gt_semantic[row][x] = 0;
+            }
+            continue;
+          }
+          r.object = object;
+          r.t = packet.ray.tfar[k];
+          Vector3f ng(packet.hit.Ng_x[k], packet.hit.Ng_y[k], packet.hit.Ng_z[k]);
+          const float len = ng.norm();
+          ng = len > 0.f ? Vector3f(ng / len) : Vector3f::UnitZ();
+          if (ng.dot(r.direction) > 0.f) ng = -ng;
+          r.ng = ng;
+          r.ns = ng;
+          const ObjectLook& look = objects_[object];
+          if (look.smooth_normals || look.uv) {
+            const scenes::Mesh& mesh = scene.objects[object].mesh;
+            const auto& tri = mesh.triangles[packet.hit.primID[k]];
+            const float u = packet.hit.u[k], v = packet.hit.v[k], w0 = 1.f - u - v;
+            if (look.smooth_normals) {
+              const Vector3f sn =
+                  w0 * mesh.normals[tri[0]] + u * mesh.normals[tri[1]] + v * mesh.normals[tri[2]];
+              const float sl = sn.norm();
+              if (sl > 0.f) r.ns = sn.dot(ng) < 0.f ? Vector3f(-sn / sl) : Vector3f(sn / sl);
+            }
+            if (look.uv)  // texture coordinates only for image textures
+              r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
+          }
+        }
+      }
+      sc.rays_traced += static_cast<std::size_t>(W * std::min(kTile, H - y0));
+      sc.trace_s += seconds_since(ts);
+
+      // Ground truth, textures and the shadow rays that lit surfaces need.
+      ts = Clock::now();
+      sc.shadow_origin.clear();
+      sc.shadow_owner.clear();
+      for (int i = 0; i < band_rays; ++i) {
+        RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+        if (r.object == Hit::kNone) continue;
+        int x, y;
+        tile_pixel(i, y0, x, y);
+        const ObjectLook& look = objects_[r.object];
+        if (pass.ground_truth) {
+          const int row = y - y0;
+          gt_depth[row][x] = r.t * sc.dir_z[static_cast<std::size_t>(i)];
+          const Vector3f nc = Rt * r.ng;  // a rotation of a unit vector
+          float* np = gt_normals[row] + 3 * x;
+          np[0] = nc.x();
+          np[1] = nc.y();
+          np[2] = nc.z();
+          gt_instance[row][x] = look.instance;
+          gt_semantic[row][x] = look.semantic;
+        }
+        if (!pass.shade) continue;
+        const Vector3f p = origin + r.t * r.direction;
+        if (s.textures) {
+          SurfacePoint sp;
+          sp.position = p;
+          sp.normal = r.ng;
+          sp.has_uv = look.uv;
+          sp.uv = r.uv;
+          const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
+          sp.footprint_m = r.t * footprint_per_m / cosv;
+          r.albedo = evaluate(look.texture, sp);
+        } else {
+          r.albedo = look.albedo;
+        }
+        const float nds = s.shading ? r.ns.dot(sun) : 0.f;
+        r.sun_cos = std::max(0.f, nds);
+        // A surface facing away from the sun (by its geometric normal) is in its own shadow.
+        if (cast_shadows && r.ng.dot(sun) <= 0.f) r.sun_cos = 0.f;
+        if (cast_shadows && r.sun_cos > 0.f) {
+          sc.shadow_origin.push_back(p + r.ng * (bias + 1e-4f * r.t));
+          sc.shadow_owner.push_back(i);
+        }
+      }
+      sc.shade_s += seconds_since(ts);
+      if (!pass.shade) continue;
+
+      // Shadow rays toward the sun, compacted and in tile order: coherent packets of 16.
+      ts = Clock::now();
+      const std::size_t n_shadow = sc.shadow_owner.size();
+      for (std::size_t start = 0; start < n_shadow; start += 16) {
+        const std::size_t m = std::min<std::size_t>(16, n_shadow - start);
+        for (std::size_t k = 0; k < 16; ++k) {
+          const Vector3f& o = sc.shadow_origin[start + (k < m ? k : 0)];
+          valid[k] = k < m ? -1 : 0;
+          shadow.org_x[k] = o.x();
+          shadow.org_y[k] = o.y();
+          shadow.org_z[k] = o.z();
+          shadow.dir_x[k] = sun.x();
+          shadow.dir_y[k] = sun.y();
+          shadow.dir_z[k] = sun.z();
+          shadow.tnear[k] = 0.0f;
+          shadow.tfar[k] = std::numeric_limits<float>::infinity();
+          shadow.time[k] = 0.0f;
+          shadow.mask[k] = 0xFFFFFFFFu;
+          shadow.id[k] = static_cast<unsigned>(k);
+          shadow.flags[k] = 0;
+        }
+        rtcOccluded16(valid, rtc, &context, &shadow);
+        for (std::size_t k = 0; k < m; ++k)  // Embree sets tfar to -inf when blocked
+          if (shadow.tfar[k] < 0.0f)
+            sc.rays[static_cast<std::size_t>(sc.shadow_owner[start + k])].sun_cos = 0.f;
+      }
+      sc.shadow_traced += n_shadow;
+      sc.trace_s += seconds_since(ts);
+
+      // Lighting: sun + sky (+ Fresnel sky reflection on glossy materials), haze.
+      ts = Clock::now();
+      for (int i = 0; i < band_rays; ++i) {
+        int x, y;
+        tile_pixel(i, y0, x, y);
+        if (x >= W || y >= H) continue;
+        const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+        Vector3f L;
+        if (r.object == Hit::kNone) {
+          L = s.sky ? Vector3f(sky_.radiance(r.direction) * sky_intensity_) : Vector3f::Zero();
+        } else if (!s.shading) {
+          L = r.albedo;
+        } else {
+          const Vector3f& nn = r.ns;
+          const float up = nn.z();
+          const float sky_w = 0.5f + 0.5f * up + ground_bounce * (0.5f - 0.5f * up);
+          L = r.albedo.cwiseProduct(sun_e * r.sun_cos + sky_e * sky_w);
+          // Glossy materials (roughness below 0.55) reflect the sky: Schlick's Fresnel.
+          const float gloss = objects_[r.object].gloss;
+          if (gloss > 0.45f && s.sky) {  // car paint, glass, signs; not matte surfaces
+            const float c = std::max(0.f, -nn.dot(r.direction));
+            const float m = 1.f - c, m2 = m * m;
+            const float f = 0.04f + 0.96f * m2 * m2 * m;
+            const Vector3f refl = r.direction + 2.f * c * nn;
+            L +=
+                gloss * gloss * f * sky_.radiance(refl.normalized()).cwiseMin(4.f) * sky_intensity_;
+          }
+        }
+        if (r.object != Hit::kNone && s.haze) {
+          const float f = 1.f - std::exp(-r.t * haze_k);
+          L = L * (1.f - f) + haze_colour * f;
+        }
+        float* acc = radiance.ptr<float>(y) + 3 * x;
+        if (single) {
+          acc[0] = L.x();
+          acc[1] = L.y();
+          acc[2] = L.z();
+        } else {
+          acc[0] += sample_weight * L.x();
+          acc[1] += sample_weight * L.y();
+          acc[2] += sample_weight * L.z();
+        }
+      }
+      sc.shade_s += seconds_since(ts);
+    }
+  }
+}
+
 RenderOutput Renderer::render(const CameraModel& camera, const SE3& T_world_cam,
                               std::uint64_t noise_seed, int threads) const {
   return render(
@@ -408,22 +684,9 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
 
   const int tiles_x = (W + kTile - 1) / kTile;
   const int bands = (H + kTile - 1) / kTile;
-  const int band_rays = tiles_x * kTile * kTile;
   const int nthreads = std::min(resolve_threads(threads), bands);
   // Width of a sample's footprint per metre of distance, head-on: 1 / (fx * n).
   const float footprint_per_m = 1.0f / (static_cast<float>(camera.fx) * static_cast<float>(n));
-  const Vec3 centre = camera.center();
-  const Vector3f sun = sky_.sun_direction;
-  const Vector3f sun_e = sky_.sun_colour * sun_intensity_;
-  const Vector3f sky_e = sky_.ambient() * sky_intensity_;
-  const Vector3f haze_colour = sky_.horizon * sky_intensity_;
-  const float haze_k = static_cast<float>(1.0 / s.haze_distance_m);
-  const float tfar = static_cast<float>(s.max_distance_m);
-  const float bias = static_cast<float>(s.shadow_bias_m);
-  const float ground_bounce = static_cast<float>(s.ground_bounce);
-  const bool cast_shadows = s.shading && s.shadows;
-  const RTCScene rtc = world_.rtc_scene();
-  const scenes::Scene& scene = world_.scene();
   const std::shared_ptr<const DirectionCache::Table> centres = directions_->get(camera);
 
   std::vector<std::unique_ptr<Scratch>> scratch(static_cast<std::size_t>(nthreads));
@@ -435,222 +698,9 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   std::atomic<int> next_band{0};
   const auto t0 = Clock::now();
 
-  auto worker = [&](int tid) {
-    raycast::TracingThreadScope ftz;
-    RTCIntersectContext context = coherent_context();
-    Scratch& sc = *scratch[static_cast<std::size_t>(tid)];
-    sc.rays.resize(static_cast<std::size_t>(band_rays));
-    sc.dir_z.resize(static_cast<std::size_t>(band_rays));
-    sc.shadow_origin.reserve(static_cast<std::size_t>(band_rays));
-    sc.shadow_owner.reserve(static_cast<std::size_t>(band_rays));
-    alignas(64) RTCRayHit16 packet;
-    alignas(64) RTCRay16 shadow;
-    alignas(64) int valid[16];
-    for (int band = next_band++; band < bands; band = next_band++) {
-      const int y0 = band * kTile;
-      for (const Pass& pass : passes) {
-        // Primary rays: one coherent rtcIntersect16 packet per 4x4 tile, straight into
-        // Embree; lanes past the image edge are masked off.
-        auto ts = Clock::now();
-        const Eigen::Matrix3d R = pass.T_world_cam.linear();
-        const Eigen::Matrix3f Rf = R.cast<float>(), Rt = Rf.transpose();
-        const Vector3f origin = to_f(pass.T_world_cam * centre);
-        const bool at_centres = pass.ox == 0.0 && pass.oy == 0.0;
-        for (int tile = 0; tile < tiles_x; ++tile) {
-          for (int k = 0; k < kTile * kTile; ++k) {
-            const int x = std::min(tile * kTile + k % kTile, W - 1);
-            const int y = std::min(y0 + k / kTile, H - 1);
-            valid[k] = tile * kTile + k % kTile < W && y0 + k / kTile < H ? -1 : 0;
-            const Vector3f d =
-                at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
-                           : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
-            const Vector3f dw = Rf * d;
-            RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
-            r.direction = dw;
-            sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
-            packet.ray.org_x[k] = origin.x();
-            packet.ray.org_y[k] = origin.y();
-            packet.ray.org_z[k] = origin.z();
-            packet.ray.dir_x[k] = dw.x();
-            packet.ray.dir_y[k] = dw.y();
-            packet.ray.dir_z[k] = dw.z();
-            packet.ray.tnear[k] = 0.0f;
-            packet.ray.tfar[k] = tfar;
-            packet.ray.time[k] = 0.0f;
-            packet.ray.mask[k] = 0xFFFFFFFFu;
-            packet.ray.id[k] = static_cast<unsigned>(k);
-            packet.ray.flags[k] = 0;
-            packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-            packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-          }
-          rtcIntersect16(valid, rtc, &context, &packet);
-          // Hit completion, only what shading and the ground truth need.
-          for (int k = 0; k < kTile * kTile; ++k) {
-            const int i = tile * kTile * kTile + k;
-            RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-            const std::uint32_t object = packet.hit.geomID[k];
-            if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
-              r.object = Hit::kNone;
-              r.t = std::numeric_limits<float>::infinity();
-              if (valid[k] && pass.ground_truth) {
-                const int x = tile * kTile + k % kTile, y = y0 + k / kTile;
-                out.depth.ptr<float>(y)[x] = 0.f;
-                float* np = out.normals.ptr<float>(y) + 3 * x;
-                np[0] = np[1] = np[2] = 0.f;
-                out.instance.ptr<std::uint16_t>(y)[x] = 0;
-                out.semantic.ptr<std::uint16_t>(y)[x] = 0;
-              }
-              continue;
-            }
-            r.object = object;
-            r.t = packet.ray.tfar[k];
-            Vector3f ng(packet.hit.Ng_x[k], packet.hit.Ng_y[k], packet.hit.Ng_z[k]);
-            const float len = ng.norm();
-            ng = len > 0.f ? Vector3f(ng / len) : Vector3f::UnitZ();
-            if (ng.dot(r.direction) > 0.f) ng = -ng;
-            r.ng = ng;
-            r.ns = ng;
-            const ObjectLook& look = objects_[object];
-            if (look.smooth_normals || look.uv) {
-              const scenes::Mesh& mesh = scene.objects[object].mesh;
-              const auto& tri = mesh.triangles[packet.hit.primID[k]];
-              const float u = packet.hit.u[k], v = packet.hit.v[k], w0 = 1.f - u - v;
-              if (look.smooth_normals) {
-                const Vector3f sn =
-                    w0 * mesh.normals[tri[0]] + u * mesh.normals[tri[1]] + v * mesh.normals[tri[2]];
-                const float sl = sn.norm();
-                if (sl > 0.f) r.ns = sn.dot(ng) < 0.f ? Vector3f(-sn / sl) : Vector3f(sn / sl);
-              }
-              if (look.uv)  // texture coordinates only for image textures
-                r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
-            }
-          }
-        }
-        sc.rays_traced += static_cast<std::size_t>(W * std::min(kTile, H - y0));
-        sc.trace_s += seconds_since(ts);
-
-        // Ground truth, textures and the shadow rays that lit surfaces need.
-        ts = Clock::now();
-        sc.shadow_origin.clear();
-        sc.shadow_owner.clear();
-        for (int i = 0; i < band_rays; ++i) {
-          RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-          if (r.object == Hit::kNone) continue;
-          int x, y;
-          tile_pixel(i, y0, x, y);
-          const ObjectLook& look = objects_[r.object];
-          if (pass.ground_truth) {
-            out.depth.ptr<float>(y)[x] = r.t * sc.dir_z[static_cast<std::size_t>(i)];
-            const Vector3f nc = Rt * r.ng;  // a rotation of a unit vector
-            float* np = out.normals.ptr<float>(y) + 3 * x;
-            np[0] = nc.x();
-            np[1] = nc.y();
-            np[2] = nc.z();
-            out.instance.ptr<std::uint16_t>(y)[x] = look.instance;
-            out.semantic.ptr<std::uint16_t>(y)[x] = look.semantic;
-          }
-          if (!pass.shade) continue;
-          const Vector3f p = origin + r.t * r.direction;
-          if (s.textures) {
-            SurfacePoint sp;
-            sp.position = p;
-            sp.normal = r.ng;
-            sp.has_uv = look.uv;
-            sp.uv = r.uv;
-            const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
-            sp.footprint_m = r.t * footprint_per_m / cosv;
-            r.albedo = evaluate(look.texture, sp);
-          } else {
-            r.albedo = look.albedo;
-          }
-          const float nds = s.shading ? r.ns.dot(sun) : 0.f;
-          r.sun_cos = std::max(0.f, nds);
-          // A surface facing away from the sun (by its geometric normal) is in its own shadow.
-          if (cast_shadows && r.ng.dot(sun) <= 0.f) r.sun_cos = 0.f;
-          if (cast_shadows && r.sun_cos > 0.f) {
-            sc.shadow_origin.push_back(p + r.ng * (bias + 1e-4f * r.t));
-            sc.shadow_owner.push_back(i);
-          }
-        }
-        sc.shade_s += seconds_since(ts);
-        if (!pass.shade) continue;
-
-        // Shadow rays toward the sun, compacted and in tile order: coherent packets of 16.
-        ts = Clock::now();
-        const std::size_t n_shadow = sc.shadow_owner.size();
-        for (std::size_t start = 0; start < n_shadow; start += 16) {
-          const std::size_t m = std::min<std::size_t>(16, n_shadow - start);
-          for (std::size_t k = 0; k < 16; ++k) {
-            const Vector3f& o = sc.shadow_origin[start + (k < m ? k : 0)];
-            valid[k] = k < m ? -1 : 0;
-            shadow.org_x[k] = o.x();
-            shadow.org_y[k] = o.y();
-            shadow.org_z[k] = o.z();
-            shadow.dir_x[k] = sun.x();
-            shadow.dir_y[k] = sun.y();
-            shadow.dir_z[k] = sun.z();
-            shadow.tnear[k] = 0.0f;
-            shadow.tfar[k] = std::numeric_limits<float>::infinity();
-            shadow.time[k] = 0.0f;
-            shadow.mask[k] = 0xFFFFFFFFu;
-            shadow.id[k] = static_cast<unsigned>(k);
-            shadow.flags[k] = 0;
-          }
-          rtcOccluded16(valid, rtc, &context, &shadow);
-          for (std::size_t k = 0; k < m; ++k)  // Embree sets tfar to -inf when blocked
-            if (shadow.tfar[k] < 0.0f)
-              sc.rays[static_cast<std::size_t>(sc.shadow_owner[start + k])].sun_cos = 0.f;
-        }
-        sc.shadow_traced += n_shadow;
-        sc.trace_s += seconds_since(ts);
-
-        // Lighting: sun + sky (+ Fresnel sky reflection on glossy materials), haze.
-        ts = Clock::now();
-        for (int i = 0; i < band_rays; ++i) {
-          int x, y;
-          tile_pixel(i, y0, x, y);
-          if (x >= W || y >= H) continue;
-          const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-          Vector3f L;
-          if (r.object == Hit::kNone) {
-            L = s.sky ? Vector3f(sky_.radiance(r.direction) * sky_intensity_) : Vector3f::Zero();
-          } else if (!s.shading) {
-            L = r.albedo;
-          } else {
-            const Vector3f& nn = r.ns;
-            const float up = nn.z();
-            const float sky_w = 0.5f + 0.5f * up + ground_bounce * (0.5f - 0.5f * up);
-            L = r.albedo.cwiseProduct(sun_e * r.sun_cos + sky_e * sky_w);
-            // Glossy materials (roughness below 0.55) reflect the sky: Schlick's Fresnel.
-            const float gloss = objects_[r.object].gloss;
-            if (gloss > 0.45f && s.sky) {  // car paint, glass, signs; not matte surfaces
-              const float c = std::max(0.f, -nn.dot(r.direction));
-              const float m = 1.f - c, m2 = m * m;
-              const float f = 0.04f + 0.96f * m2 * m2 * m;
-              const Vector3f refl = r.direction + 2.f * c * nn;
-              L += gloss * gloss * f * sky_.radiance(refl.normalized()).cwiseMin(4.f) *
-                   sky_intensity_;
-            }
-          }
-          if (r.object != Hit::kNone && s.haze) {
-            const float f = 1.f - std::exp(-r.t * haze_k);
-            L = L * (1.f - f) + haze_colour * f;
-          }
-          float* acc = radiance.ptr<float>(y) + 3 * x;
-          if (single) {
-            acc[0] = L.x();
-            acc[1] = L.y();
-            acc[2] = L.z();
-          } else {
-            acc[0] += sample_weight * L.x();
-            acc[1] += sample_weight * L.y();
-            acc[2] += sample_weight * L.z();
-          }
-        }
-        sc.shade_s += seconds_since(ts);
-      }
-    }
-  };
+  const FrameJob job{&camera, &passes,         single,        sample_weight, &out,      tiles_x,
+                     bands,   footprint_per_m, centres.get(), &scratch,      &next_band};
+  auto worker = [&](int tid) { trace_bands(job, tid); };
   if (nthreads == 1) {
     worker(0);
   } else {

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/simd.hpp"
 
 namespace calibench::render {
 
@@ -85,6 +86,7 @@ Vector3f jitter_colour(const Vector3f& c, std::uint32_t seed, float amount) {
   return out.cwiseMax(0.f).cwiseMin(1.f);
 }
 
+CALIBENCH_CLONES
 Vector3f facade(const Texture& t, const SurfacePoint& sp) {
   const float fp = sp.footprint_m;
   if (std::abs(sp.normal.z()) > 0.7f) {  // roof or floor slab: tar paper / gravel
@@ -154,6 +156,7 @@ Vector3f facade(const Texture& t, const SurfacePoint& sp) {
   return wall;
 }
 
+CALIBENCH_CLONES
 Vector3f asphalt(const Texture& t, const SurfacePoint& sp) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
@@ -172,6 +175,7 @@ Vector3f asphalt(const Texture& t, const SurfacePoint& sp) {
   return t.albedo * v;
 }
 
+CALIBENCH_CLONES
 Vector3f concrete(const Texture& t, const SurfacePoint& sp) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
@@ -188,6 +192,7 @@ Vector3f concrete(const Texture& t, const SurfacePoint& sp) {
   return c;
 }
 
+CALIBENCH_CLONES
 Vector3f foliage(const Texture& t, const SurfacePoint& sp) {
   const float fp = sp.footprint_m;
   const Vector3f& p = sp.position;
@@ -203,6 +208,7 @@ Vector3f foliage(const Texture& t, const SurfacePoint& sp) {
   return c.cwiseProduct(tint).cwiseMin(1.f);
 }
 
+CALIBENCH_CLONES
 Vector3f bark(const Texture& t, const SurfacePoint& sp) {
   const Vector3f& p = sp.position;
   const float ang = std::atan2(sp.normal.y(), sp.normal.x());
@@ -212,6 +218,7 @@ Vector3f bark(const Texture& t, const SurfacePoint& sp) {
   return t.albedo * (0.6f + 0.6f * stripes + 0.3f * fine);
 }
 
+CALIBENCH_CLONES
 Vector3f lane_marking(const Texture& t, const SurfacePoint& sp) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
@@ -336,12 +343,14 @@ inline float lattice_noise(float x, float y, std::uint32_t seed) {
 
 }  // namespace
 
+CALIBENCH_CLONES
 float value_noise(float x, float y, std::uint32_t seed) {
   return lattice_noise(x, y, seed);
 }
 
 // 3D noise hashes its lattice, hash(ix, iy, iz, seed), with the inner hashes shared between
 // corners.
+CALIBENCH_CLONES
 float value_noise(float x, float y, float z, std::uint32_t seed) {
   const float fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
   const auto ix = static_cast<std::uint32_t>(static_cast<std::int32_t>(fx));
@@ -362,6 +371,7 @@ float value_noise(float x, float y, float z, std::uint32_t seed) {
   return lerp(v[0], v[1], tz);
 }
 
+CALIBENCH_CLONES
 float fbm(float x, float y, int octaves, float footprint, std::uint32_t seed) {
   float sum = 0.f, norm = 0.f, amp = 0.5f, freq = 1.f;
   for (int i = 0; i < octaves; ++i) {
@@ -377,6 +387,7 @@ float fbm(float x, float y, int octaves, float footprint, std::uint32_t seed) {
   return norm > 0.f ? 0.5f + sum / norm : 0.5f;
 }
 
+CALIBENCH_CLONES
 Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp) {
   switch (t.pattern) {
     case Pattern::kPlain:

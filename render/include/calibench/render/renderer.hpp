@@ -111,6 +111,9 @@ class Renderer {
   /// ray records of finished renders.
   struct BufferPool;
   std::shared_ptr<BufferPool> buffers_;
+  /// One frame's shared state, and the per-thread loop over its bands of rows.
+  struct FrameJob;
+  void trace_bands(const FrameJob& job, int tid) const;
 };
 
 }  // namespace calibench::render
