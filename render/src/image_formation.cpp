@@ -87,6 +87,7 @@ struct ToneTable {
       const double d = filmic ? filmic_curve(e) : std::min(e, 1.f);
       lut[i] = static_cast<unsigned char>(
           std::lround(255.0 * std::pow(std::min(1.0, std::max(0.0, d)), 1.0 / gamma)));
+      lut32[i] = lut[i];
     }
   }
   /// The 8-bit value of e (negative counts as 0).
@@ -95,6 +96,7 @@ struct ToneTable {
   }
   float e_max, scale;
   unsigned char lut[kSize];
+  std::int32_t lut32[kSize];  ///< the same values, for 32-bit gathers
 };
 
 /// What develop_rows needs.
@@ -107,18 +109,63 @@ struct DevelopParams {
   double cx, cy;
   bool sensor_noise;
   std::uint64_t noise_seed;
+  bool avx2;  ///< run develop_values_avx2
 };
 
+/// The exposed value of one channel to 8 bits: noise, then the tone table.
+inline unsigned char develop_value(float e, float n, float shot2, float read2,
+                                   const ToneTable& tone) {
+  e += n * std::sqrt(shot2 * std::max(e, 0.f) + read2);
+  return tone(e);
+}
+
+#if CALIBENCH_AVX2_DISPATCH
+/// develop_value over `count` channel values (exposed values e[], noise draws n[]), eight at a
+/// time, into out[] (RGB order). Every operation is the scalar code's, in the same order and
+/// with the same NaN handling, so the bytes are identical (tested).
+__attribute__((target("avx2"))) void develop_values_avx2(const float* e, const float* n, int count,
+                                                         bool noise, float shot2, float read2,
+                                                         const ToneTable& tone,
+                                                         unsigned char* out) {
+  const __m256 zero = _mm256_setzero_ps(), half = _mm256_set1_ps(0.5f);
+  const __m256 s2 = _mm256_set1_ps(shot2), r2 = _mm256_set1_ps(read2);
+  const __m256 e_max = _mm256_set1_ps(tone.e_max), scale = _mm256_set1_ps(tone.scale);
+  int j = 0;
+  for (; j + 8 <= count; j += 8) {
+    __m256 v = _mm256_loadu_ps(e + j);
+    if (noise) {
+      // std::max(v, 0) is (v < 0 ? 0 : v): max_ps(0, v) gives the same, NaN included.
+      const __m256 sd =
+          _mm256_sqrt_ps(_mm256_add_ps(_mm256_mul_ps(s2, _mm256_max_ps(zero, v)), r2));
+      v = _mm256_add_ps(v, _mm256_mul_ps(_mm256_loadu_ps(n + j), sd));
+    }
+    // std::min(std::max(v, 0), e_max): min_ps(e_max, max_ps(0, v)).
+    const __m256 t = _mm256_sqrt_ps(_mm256_min_ps(e_max, _mm256_max_ps(zero, v)));
+    const __m256i idx = _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(t, scale), half));
+    const __m256i val = _mm256_i32gather_epi32(tone.lut32, idx, 4);
+    alignas(32) std::int32_t lane[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(lane), val);
+    for (int k = 0; k < 8; ++k) out[j + k] = static_cast<unsigned char>(lane[k]);
+  }
+  for (; j < count; ++j)
+    out[j] = noise ? develop_value(e[j], n[j], shot2, read2, tone) : tone(e[j]);
+}
+#endif
+
 /// Rows [y_begin, y_end) of develop(): exposure, vignetting, noise, tone curve, 8 bits (BGR).
-/// Compiled for AVX2 too (CALIBENCH_CLONES; no FMA contraction, so the same bits): the
-/// lane loop then runs on gathers and vector square roots, 2.4x faster here.
+/// Per row, the exposed values and the noise draws go into two row buffers (scalar: one
+/// SplitMix64 per pixel), then noise and tone curve run over them, eight values at a time on
+/// AVX2 machines (develop_values_avx2), and the bytes are written in BGR order. Compiled for
+/// AVX2 + FMA too (CALIBENCH_CLONES; no FMA contraction, so the same bits).
 CALIBENCH_CLONES
 void develop_rows(const DevelopParams& p, int y_begin, int y_end) {
   const cv::Mat& radiance = *p.radiance;
   const int W = radiance.cols;
   const ToneTable& tone = *p.tone;
   const float* gauss = p.gauss;
-  const float shot = p.shot, read = p.read;
+  const float shot2 = p.shot * p.shot, read2 = p.read * p.read;
+  std::vector<float> exposed(3 * static_cast<std::size_t>(W)), noise(exposed.size());
+  std::vector<unsigned char> rgb(exposed.size());
   for (int y = y_begin; y < y_end; ++y) {
     const float* in = radiance.ptr<float>(y);
     unsigned char* o = p.out->ptr<unsigned char>(y);
@@ -126,19 +173,31 @@ void develop_rows(const DevelopParams& p, int y_begin, int y_end) {
     for (int x = 0; x < W; ++x) {
       const float dx = static_cast<float>(x - p.cx);
       const float v = p.gain * (1.f - p.vig * (dx * dx + dy * dy) * p.inv_r2);
-      float n[3] = {0.f, 0.f, 0.f};
+      for (int c = 0; c < 3; ++c) exposed[3 * x + c] = in[3 * x + c] * v;
       if (p.sensor_noise) {
         const std::uint64_t h = splitmix64(
             p.noise_seed ^ (static_cast<std::uint64_t>(y) << 32 | static_cast<std::uint64_t>(x)));
-        n[0] = gauss[h & 0xFFFFu];
-        n[1] = gauss[(h >> 16) & 0xFFFFu];
-        n[2] = gauss[(h >> 32) & 0xFFFFu];
+        noise[3 * x] = gauss[h & 0xFFFFu];
+        noise[3 * x + 1] = gauss[(h >> 16) & 0xFFFFu];
+        noise[3 * x + 2] = gauss[(h >> 32) & 0xFFFFu];
       }
-      for (int c = 0; c < 3; ++c) {
-        float e = in[3 * x + c] * v;
-        if (p.sensor_noise) e += n[c] * std::sqrt(shot * shot * std::max(e, 0.f) + read * read);
-        o[3 * x + (2 - c)] = tone(e);  // BGR output order
-      }
+    }
+#if CALIBENCH_AVX2_DISPATCH
+    if (p.avx2) {
+      develop_values_avx2(exposed.data(), noise.data(), 3 * W, p.sensor_noise, shot2, read2, tone,
+                          rgb.data());
+    } else
+#endif
+        if (p.sensor_noise) {
+      for (std::size_t j = 0; j < exposed.size(); ++j)
+        rgb[j] = develop_value(exposed[j], noise[j], shot2, read2, tone);
+    } else {
+      for (std::size_t j = 0; j < exposed.size(); ++j) rgb[j] = tone(exposed[j]);
+    }
+    for (int x = 0; x < W; ++x) {  // BGR output order
+      o[3 * x] = rgb[3 * x + 2];
+      o[3 * x + 1] = rgb[3 * x + 1];
+      o[3 * x + 2] = rgb[3 * x];
     }
   }
 }
@@ -175,8 +234,9 @@ void develop(const cv::Mat& radiance_in, const CameraModel& camera, const Render
   const float inv_r2 = static_cast<float>(1.0 / (far_x * far_x + far_y * far_y));
   const float vig = s.vignetting ? static_cast<float>(s.vignetting_strength) : 0.f;
   const float shot = static_cast<float>(s.shot_noise), read = static_cast<float>(s.read_noise);
-  const DevelopParams p{&radiance, &out, &tone,     gauss.data(), gain,           vig,       inv_r2,
-                        shot,      read, camera.cx, camera.cy,    s.sensor_noise, noise_seed};
+  const DevelopParams p{&radiance, &out,           &tone,      gauss.data(), gain,
+                        vig,       inv_r2,         shot,       read,         camera.cx,
+                        camera.cy, s.sensor_noise, noise_seed, use_avx2()};
   auto rows = [&](int y_begin, int y_end) { develop_rows(p, y_begin, y_end); };
   const int n = std::max(1, std::min(threads, H));
   std::vector<std::thread> pool;

@@ -19,6 +19,7 @@
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/projection.hpp"
+#include "calibench/core/simd.hpp"
 #include "calibench/raycast/world.hpp"
 #include "calibench/render/exr.hpp"
 #include "calibench/render/generate.hpp"
@@ -716,6 +717,31 @@ TEST(ImageFormation, SensorNoiseHasTheConfiguredSigma) {
   // Same seed, same image; another seed, another image.
   EXPECT_EQ(cv::norm(out, develop(radiance, cam, s, 99, 1), cv::NORM_INF), 0.0);
   EXPECT_GT(cv::norm(out, develop(radiance, cam, s, 98, 1), cv::NORM_INF), 0.0);
+}
+
+TEST(ImageFormation, Avx2AndScalarPathsGiveTheSameBytes) {
+  // develop() runs its noise and tone curve eight values at a time where the CPU has AVX2;
+  // CALIBENCH_NO_AVX2 selects the scalar loop. Radiance from below 0 to past the filmic
+  // curve's end, an odd width (a partial vector per row), vignetting, both tone curves, with
+  // and without noise: every byte must agree.
+  if (!calibench::use_avx2()) GTEST_SKIP() << "no AVX2 on this CPU: one path only";
+  cv::Mat radiance(37, 203, CV_32FC3);
+  cv::randu(radiance, -0.2, 12.0);
+  radiance.at<cv::Vec3f>(3, 5) = cv::Vec3f(0.f, -0.f, 8.f);
+  const CameraModel cam = parse_camera_spec("203,37,180,180,101.0,18.0");
+  for (const bool noise : {true, false})
+    for (const bool filmic : {true, false}) {
+      RenderSettings s;
+      s.sensor_noise = noise;
+      s.filmic = filmic;
+      s.vignetting = true;
+      const cv::Mat fast = develop(radiance, cam, s, 7, 2);
+      ASSERT_EQ(setenv("CALIBENCH_NO_AVX2", "1", 1), 0);
+      const cv::Mat scalar = develop(radiance, cam, s, 7, 2);
+      ASSERT_EQ(unsetenv("CALIBENCH_NO_AVX2"), 0);
+      EXPECT_EQ(cv::norm(fast, scalar, cv::NORM_INF), 0.0)
+          << "noise " << noise << " filmic " << filmic;
+    }
 }
 
 TEST(Exr, RoundTripIsExactForEveryCompression) {

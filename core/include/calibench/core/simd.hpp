@@ -7,8 +7,29 @@
 ///
 /// A source that uses it should be compiled with -ffp-contract=off (no FMA contraction), so
 /// that both versions compute the same bits and the outputs do not depend on the machine.
+///
+/// CALIBENCH_AVX2_DISPATCH is 1 where hand-written AVX2 kernels are compiled (functions with
+/// __attribute__((target("avx2")))); use_avx2() says whether they may run: the CPU has AVX2
+/// and the environment does not set CALIBENCH_NO_AVX2 (the tests set it to compare the two
+/// paths bit for bit; it does not affect the CALIBENCH_CLONES functions).
+#include <cstdlib>
+
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define CALIBENCH_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define CALIBENCH_AVX2_DISPATCH 1
+#include <immintrin.h>
+namespace calibench {
+inline bool use_avx2() {
+  static const bool cpu = __builtin_cpu_supports("avx2");
+  return cpu && std::getenv("CALIBENCH_NO_AVX2") == nullptr;
+}
+}  // namespace calibench
 #else
 #define CALIBENCH_CLONES
+#define CALIBENCH_AVX2_DISPATCH 0
+namespace calibench {
+inline bool use_avx2() {
+  return false;
+}
+}  // namespace calibench
 #endif
