@@ -2,7 +2,8 @@
 // (scenes/presets/street-1m.yaml; the whole-frame benchmark uses the default street).
 //
 //   BM_BarePrimaryRtc16   baseline: coherent 4x4 rtcIntersect16 packets straight into Embree,
-//                         depth only, 1242x375 (the "bare primary rays" figure)
+//                         depth only, 1242x375, ray directions made before the timing (the
+//                         "bare primary rays" figure)
 //   BM_BarePrimaryWorld   the same pixels through World::intersect (hit completion included)
 //   BM_Render             full image at 1 spp: textures, sun + sky shading, shadow rays,
 //                         camera response and noise, plus depth/normal/mask buffers
