@@ -437,6 +437,30 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
 
 struct LidarSimulator::Tables : SweepTables {};
 
+namespace {
+void validate(const LidarSimSettings& s) {
+  if (s.range_noise_sigma_m < 0.0) throw ConfigError("lidar: range_noise_sigma_m must be >= 0");
+  if (s.drop_random_probability < 0.0 || s.drop_random_probability > 1.0)
+    throw ConfigError("lidar: drop_random_probability must lie in [0, 1]");
+  if (s.drop_low_intensity_zero < 0.0 || s.drop_low_intensity_zero > 1.0 ||
+      s.drop_low_intensity_limit <= 0.0)
+    throw ConfigError(
+        "lidar: need drop_low_intensity_zero in [0, 1] and drop_low_intensity_limit > 0");
+  if (s.sub_rays < 1 || s.sub_rays > 64) throw ConfigError("lidar: sub_rays must lie in [1, 64]");
+  if (s.threads < 0) throw ConfigError("lidar: threads must be >= 0");
+}
+}  // namespace
+
+LidarSimulator::LidarSimulator(const LidarSimulator& base, LidarSimSettings settings)
+    : world_(base.world_),
+      model_(base.model_),
+      trajectory_(base.trajectory_),
+      T_vehicle_lidar_(base.T_vehicle_lidar_),
+      settings_(settings),
+      tables_(base.tables_) {
+  validate(settings_);
+}
+
 LidarSimulator::LidarSimulator(const World& world, const LidarModel& model,
                                const scenes::Trajectory& trajectory, const SE3& T_vehicle_lidar,
                                LidarSimSettings settings)
@@ -445,17 +469,7 @@ LidarSimulator::LidarSimulator(const World& world, const LidarModel& model,
       trajectory_(trajectory),
       T_vehicle_lidar_(T_vehicle_lidar),
       settings_(settings) {
-  if (settings_.range_noise_sigma_m < 0.0)
-    throw ConfigError("lidar: range_noise_sigma_m must be >= 0");
-  if (settings_.drop_random_probability < 0.0 || settings_.drop_random_probability > 1.0)
-    throw ConfigError("lidar: drop_random_probability must lie in [0, 1]");
-  if (settings_.drop_low_intensity_zero < 0.0 || settings_.drop_low_intensity_zero > 1.0 ||
-      settings_.drop_low_intensity_limit <= 0.0)
-    throw ConfigError(
-        "lidar: need drop_low_intensity_zero in [0, 1] and drop_low_intensity_limit > 0");
-  if (settings_.sub_rays < 1 || settings_.sub_rays > 64)
-    throw ConfigError("lidar: sub_rays must lie in [1, 64]");
-  if (settings_.threads < 0) throw ConfigError("lidar: threads must be >= 0");
+  validate(settings_);
   auto tables = std::make_shared<Tables>();
   Tables& t = *tables;
   t.lasers = model.laser_count();

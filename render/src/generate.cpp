@@ -334,14 +334,20 @@ CameraModel parse_camera_spec(const std::string& spec) {
 
 // ---------------------------------------------------------------------------------------------
 
-/// One built scene: the Scene, its Embree world and a renderer (the world refers to the scene,
-/// so the three live together and never move).
+/// One built scene: the Scene, its Embree world, a renderer and a LiDAR simulator whose
+/// per-ray tables each frame's simulator shares (the world refers to the scene, the others to
+/// both, so they live together and never move).
 struct SequenceGenerator::World {
-  World(scenes::Scene s, const RenderSettings& render)
-      : scene(std::move(s)), world(scene), renderer(world, render) {}
+  World(scenes::Scene s, const RenderSettings& render, const raycast::LidarModel& model,
+        const SE3& T_vehicle_lidar, const raycast::LidarSimSettings& lidar_settings)
+      : scene(std::move(s)),
+        world(scene),
+        renderer(world, render),
+        lidar(world, model, scene.trajectory, T_vehicle_lidar, lidar_settings) {}
   scenes::Scene scene;
   raycast::World world;
   Renderer renderer;
+  raycast::LidarSimulator lidar;
 };
 
 namespace {
@@ -409,7 +415,8 @@ SequenceGenerator::SequenceGenerator(GenerateSettings settings) : settings_(std:
     T_cam_lidar_ = sampler.perturb(T_cam_lidar_, 0);
   }
   if (settings_.scene_variation != SceneVariation::kPerFrame)
-    shared_world_ = std::make_shared<const World>(std::move(first), settings_.render);
+    shared_world_ = std::make_shared<const World>(std::move(first), settings_.render, *lidar_,
+                                                  T_vehicle_lidar_, settings_.lidar_sim);
 }
 
 SequenceGenerator::~SequenceGenerator() = default;
@@ -417,7 +424,8 @@ SequenceGenerator::~SequenceGenerator() = default;
 std::shared_ptr<const SequenceGenerator::World> SequenceGenerator::world_for(std::size_t k) const {
   if (shared_world_) return shared_world_;
   return std::make_shared<const World>(load_varied_scene(settings_, scene_path_, k),
-                                       settings_.render);
+                                       settings_.render, *lidar_, T_vehicle_lidar_,
+                                       settings_.lidar_sim);
 }
 
 std::size_t SequenceGenerator::scene_triangles() const {
@@ -460,8 +468,7 @@ GeneratedFrame SequenceGenerator::frame(std::size_t k, int threads) const {
   raycast::LidarSimSettings lidar_settings = settings_.lidar_sim;
   lidar_settings.threads = n;
   const scenes::Trajectory& trajectory = w->scene.trajectory;
-  const raycast::LidarSimulator sim(w->world, *lidar_, trajectory, T_vehicle_lidar_,
-                                    lidar_settings);
+  const raycast::LidarSimulator sim(w->lidar, lidar_settings);
   f.sweep_start_s = trajectory.start_time() + static_cast<double>(k) * settings_.frame_interval_s;
   raycast::SweepResult sweep =
       sim.simulate(f.sweep_start_s, mix_seed(settings_.seed, kStreamLidar, k));

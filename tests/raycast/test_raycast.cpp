@@ -553,6 +553,34 @@ TEST(LidarSim, ByteIdenticalWhateverTheThreadCount) {
   fs::remove_all(dir);
 }
 
+TEST(LidarSim, SimulatorWithOtherSettingsSharesTablesAndMatchesAFreshOne) {
+  const Scene scene = scenes::load_scene(scenes::resolve_scene_path("street"));
+  const World world(scene);
+  const auto model = make_lidar("vlp16");
+  const LidarSimulator base(world, *model, scene.trajectory, scene.rig.T_vehicle_lidar, {});
+  LidarSimSettings s;
+  s.deskew = true;
+  s.range_noise_sigma_m = 0.05;
+  s.threads = 2;
+  const LidarSimulator shared(base, s);
+  const LidarSimulator fresh(world, *model, scene.trajectory, scene.rig.T_vehicle_lidar, s);
+  EXPECT_EQ(shared.settings().range_noise_sigma_m, 0.05);
+  const SweepResult a = shared.simulate(1.5, 5), b = fresh.simulate(1.5, 5);
+  const SweepResult c = base.simulate(1.5, 5);
+  ASSERT_GT(a.cloud.size(), 1000u);
+  ASSERT_EQ(a.cloud.size(), b.cloud.size());
+  EXPECT_EQ(std::memcmp(a.cloud.points.data(), b.cloud.points.data(),
+                        a.cloud.size() * sizeof(a.cloud.points[0])),
+            0);
+  EXPECT_EQ(a.cloud.range_true, b.cloud.range_true);
+  // The settings are its own: the base's sweep (2 cm noise, raw scan) differs.
+  EXPECT_FALSE(c.cloud.size() == a.cloud.size() &&
+               std::memcmp(c.cloud.points.data(), a.cloud.points.data(),
+                           a.cloud.size() * sizeof(a.cloud.points[0])) == 0);
+  s.sub_rays = 0;
+  EXPECT_THROW(LidarSimulator(base, s), ConfigError);
+}
+
 // The street sweep has KITTI-like intensity contrast: bright retro-reflective paint and signs
 // on dark asphalt; some rays miss (sky) or drop.
 TEST(LidarSim, StreetSweepHasIntensityContrast) {

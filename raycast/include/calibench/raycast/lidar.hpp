@@ -170,6 +170,10 @@ class LidarSimulator {
   /// `world`, `model` and `trajectory` must outlive the simulator.
   LidarSimulator(const World& world, const LidarModel& model, const scenes::Trajectory& trajectory,
                  const SE3& T_vehicle_lidar, LidarSimSettings settings = {});
+  /// The same world, model, trajectory and mounting as `base` with other settings, sharing
+  /// base's per-ray tables (their 133k directions for an HDL-64E cost more to compute than a
+  /// sweep takes to trace). `base` must outlive it.
+  LidarSimulator(const LidarSimulator& base, LidarSimSettings settings);
 
   /// The sweep whose first firing is at `start_time_s`. Rays are traced in packets of 16
   /// consecutive firings of one laser; the ray of lane k in packet (laser l, firings
