@@ -96,7 +96,9 @@ void read_velodyne_labels(const fs::path& path, PointCloud& cloud) {
 
 void write_velodyne_labels(const fs::path& path, const PointCloud& cloud) {
   cloud.check_consistent();
-  std::vector<LabelRecord> records(cloud.size(), LabelRecord{0, 0, 0, 0.0f, 0.0f});
+  // Reused from call to call: a frame loop then writes without fresh pages.
+  thread_local std::vector<LabelRecord> records;
+  records.assign(cloud.size(), LabelRecord{0, 0, 0, 0.0f, 0.0f});
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!cloud.label.empty()) records[i].semantic = cloud.label[i];
     if (!cloud.instance.empty()) records[i].instance = cloud.instance[i];

@@ -458,7 +458,15 @@ SE3 SequenceGenerator::T_world_cam(std::size_t k) const {
 
 GeneratedFrame SequenceGenerator::frame(std::size_t k, int threads) const {
   GeneratedFrame f;
+  frame(k, threads, f);
+  return f;
+}
+
+void SequenceGenerator::frame(std::size_t k, int threads, GeneratedFrame& f) const {
   f.index = k;
+  f.timings = {};
+  f.image = cv::Mat();
+  f.render = {};  // back to the renderer's pool before this frame takes a set
   auto t0 = Clock::now();
   const auto w = world_for(k);
   if (!shared_world_) f.timings.scene_s = seconds_since(t0);
@@ -470,8 +478,9 @@ GeneratedFrame SequenceGenerator::frame(std::size_t k, int threads) const {
   const scenes::Trajectory& trajectory = w->scene.trajectory;
   const raycast::LidarSimulator sim(w->lidar, lidar_settings);
   f.sweep_start_s = trajectory.start_time() + static_cast<double>(k) * settings_.frame_interval_s;
-  raycast::SweepResult sweep =
-      sim.simulate(f.sweep_start_s, mix_seed(settings_.seed, kStreamLidar, k));
+  thread_local raycast::SweepResult sweep;  // its per-ray buffers, reused from frame to frame
+  sweep.cloud = std::move(f.cloud);         // and the frame's point buffers
+  sim.simulate_into(f.sweep_start_s, mix_seed(settings_.seed, kStreamLidar, k), sweep);
   f.cloud = std::move(sweep.cloud);
   f.image_time_s = sweep.reference_time_s;
   f.timings.lidar_s = seconds_since(t0);
@@ -485,7 +494,6 @@ GeneratedFrame SequenceGenerator::frame(std::size_t k, int threads) const {
   f.timings.trace_s = f.render.timings.trace_s;
   f.timings.shade_s = f.render.timings.shade_s;
   f.timings.develop_s = f.render.timings.develop_s;
-  return f;
 }
 
 bool SequenceGenerator::frame_complete(const fs::path& dir, std::size_t k) {
@@ -665,8 +673,9 @@ GenerateResult generate_sequence(const GenerateSettings& settings,
 
   auto work = [&] {
     try {
+      GeneratedFrame f;  // its buffers serve every frame of this worker
       for (std::size_t i = next++; i < todo.size() && !failed; i = next++) {
-        GeneratedFrame f = gen.frame(todo[i], inner);
+        gen.frame(todo[i], inner, f);
         gen.write_frame(f, dir);
         std::lock_guard<std::mutex> lock(mutex);
         result.timings += f.timings;

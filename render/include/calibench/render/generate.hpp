@@ -137,6 +137,9 @@ class SequenceGenerator {
 
   /// Generate frame k. `threads` for the sweep and the render inside (0 = all).
   GeneratedFrame frame(std::size_t k, int threads = 0) const;
+  /// The same into `frame`, reusing its point buffers: a loop over frames then allocates no
+  /// fresh pages for the sweep (each costs a page fault, and more on a VM).
+  void frame(std::size_t k, int threads, GeneratedFrame& frame) const;
   /// Write frame k's files into a sequence folder (creating the subfolders). Side files
   /// first, image_2 and velodyne last, each file atomically.
   void write_frame(GeneratedFrame& frame, const fs::path& dir) const;
