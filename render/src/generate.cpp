@@ -478,8 +478,10 @@ void SequenceGenerator::frame(std::size_t k, int threads, GeneratedFrame& f) con
   const scenes::Trajectory& trajectory = w->scene.trajectory;
   const raycast::LidarSimulator sim(w->lidar, lidar_settings);
   f.sweep_start_s = trajectory.start_time() + static_cast<double>(k) * settings_.frame_interval_s;
-  thread_local raycast::SweepResult sweep;  // its per-ray buffers, reused from frame to frame
-  sweep.cloud = std::move(f.cloud);         // and the frame's point buffers
+  // The sweep goes into the frame's own point buffers; the per-point laser indices, which the
+  // frame does not keep, into this thread's.
+  thread_local raycast::SweepResult sweep;
+  sweep.cloud = std::move(f.cloud);
   sim.simulate_into(f.sweep_start_s, mix_seed(settings_.seed, kStreamLidar, k), sweep);
   f.cloud = std::move(sweep.cloud);
   f.image_time_s = sweep.reference_time_s;

@@ -362,7 +362,6 @@ struct Renderer::FrameJob {
   bool single;
   float sample_weight;
   RenderOutput* out;
-  int tiles_x, bands;
   float footprint_per_m;
   const DirectionCache::Table* centres;
   std::vector<std::unique_ptr<Scratch>>* scratch;
@@ -383,7 +382,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   const float sample_weight = job.sample_weight;
   RenderOutput& out = *job.out;
   cv::Mat& radiance = out.radiance;
-  const int tiles_x = job.tiles_x, bands = job.bands;
+  const int tiles_x = (W + kTile - 1) / kTile, bands = (H + kTile - 1) / kTile;
   const int band_rays = tiles_x * kTile * kTile;
   const float footprint_per_m = job.footprint_per_m;
   const Vec3 centre = camera.center();
@@ -682,7 +681,6 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   out.timings = {};
   cv::Mat& radiance = out.radiance;
 
-  const int tiles_x = (W + kTile - 1) / kTile;
   const int bands = (H + kTile - 1) / kTile;
   const int nthreads = std::min(resolve_threads(threads), bands);
   // Width of a sample's footprint per metre of distance, head-on: 1 / (fx * n).
@@ -698,8 +696,8 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   std::atomic<int> next_band{0};
   const auto t0 = Clock::now();
 
-  const FrameJob job{&camera, &passes,         single,        sample_weight, &out,      tiles_x,
-                     bands,   footprint_per_m, centres.get(), &scratch,      &next_band};
+  const FrameJob job{&camera,         &passes,       single,   sample_weight, &out,
+                     footprint_per_m, centres.get(), &scratch, &next_band};
   auto worker = [&](int tid) { trace_bands(job, tid); };
   if (nthreads == 1) {
     worker(0);
