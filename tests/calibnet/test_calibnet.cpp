@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "../learning/checkpoint_round_trip.hpp"
 #include "../regnet/synthetic_frames.hpp"
 #include "calibench/calibnet/calibnet.hpp"
 #include "calibench/calibnet/lie.hpp"
@@ -304,6 +305,13 @@ TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
   YAML::Node bad = YAML::Clone(config_node);
   bad["iteratons"] = 3;
   EXPECT_THROW(methods::MethodRegistry::instance().create("calibnet", bad), ConfigError);
+  fs::remove_all(dir);
+}
+
+TEST(CalibNetNet, CheckpointRoundTripKeepsEveryWeightAndBuffer) {
+  register_calibnet_method(methods::MethodRegistry::instance());
+  const fs::path dir = temp_dir("roundtrip");
+  test_support::expect_checkpoint_round_trip("calibnet", "tiny", dir / "w.pt");
   fs::remove_all(dir);
 }
 

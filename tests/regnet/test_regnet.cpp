@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "../learning/checkpoint_round_trip.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/learning/learning.hpp"
 #include "calibench/regnet/regnet.hpp"
@@ -185,6 +186,13 @@ TEST(RegNetNet, TrainingLowersValidationErrorCheckpointsAndLadder) {
   YAML::Node bad = YAML::Clone(node);
   bad["wieghts"] = "x";
   EXPECT_THROW(methods::MethodRegistry::instance().create("regnet", bad), ConfigError);
+  fs::remove_all(dir);
+}
+
+TEST(RegNetNet, CheckpointRoundTripKeepsEveryWeightAndBuffer) {
+  register_regnet_method(methods::MethodRegistry::instance());
+  const fs::path dir = temp_dir("roundtrip");
+  test_support::expect_checkpoint_round_trip("regnet", "tiny", dir / "w.pt");
   fs::remove_all(dir);
 }
 

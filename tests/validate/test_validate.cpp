@@ -12,6 +12,7 @@
 #include <yaml-cpp/yaml.h>
 #include <opencv2/imgproc.hpp>
 
+#include "../learning/checkpoint_round_trip.hpp"
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
@@ -363,6 +364,33 @@ TEST(Stats, HistogramAndEcdf) {
 }
 
 // --- reference methods -----------------------------------------------------------------
+
+TEST(BuiltinMethods, TheFourMethodsComeThroughTheValidatorsRegistry) {
+  // The path the CLI and the validator take: register_builtin_methods, then a method entry
+  // with its settings. Each learned method loads a checkpoint written here (an untrained tiny
+  // network of its architecture, saved and checked by the round-trip helper).
+  methods::register_builtin_methods();
+  auto& reg = methods::MethodRegistry::instance();
+  ASSERT_TRUE(reg.has("calib-anything"));
+  const fs::path dir = temp_dir("builtin");
+  for (const std::string name : {"lccnet", "regnet", "calibnet"}) {
+    ASSERT_TRUE(reg.has(name)) << name;
+    const fs::path file = dir / (name + ".pt");
+    test_support::expect_checkpoint_round_trip(name, "tiny", file);
+    YAML::Node settings;
+    settings["weights"] = file.string();
+    settings["device"] = "cpu";
+    const auto method = reg.create(name, settings);
+    EXPECT_EQ(method->name(), name);
+    // A checkpoint of another architecture is refused.
+    const fs::path other = dir / (name == "regnet" ? "calibnet.pt" : "regnet.pt");
+    if (fs::exists(other)) {
+      settings["weights"] = other.string();
+      EXPECT_ANY_THROW(reg.create(name, settings)) << name;
+    }
+  }
+  fs::remove_all(dir);
+}
 
 TEST(ReferenceMethods, RejectUnknownKeysAndReturnWhatTheyPromise) {
   methods::register_builtin_methods();
