@@ -3,7 +3,21 @@ include(GoogleTest)
 # calibench_test(name SOURCES ... LIBS ... [LABELS ...] [TIMEOUT s])
 # Tests read the real KITTI samples from ../shared/data (CALIBENCH_SHARED_DATA).
 # Label long-running tests "long": the default test command excludes them (ctest -LE long).
-set(CALIBENCH_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "KITTI sample data for tests")
+# CALIBENCH_SHARED (the folder holding data/, as for the CLI) overrides the default when set at
+# configure time.
+if(DEFINED ENV{CALIBENCH_SHARED})
+  set(CALIBENCH_SHARED_DEFAULT "$ENV{CALIBENCH_SHARED}/data")
+else()
+  set(CALIBENCH_SHARED_DEFAULT "${CMAKE_SOURCE_DIR}/../shared/data")
+endif()
+set(CALIBENCH_SHARED_DATA "${CALIBENCH_SHARED_DEFAULT}" CACHE PATH "KITTI sample data for tests")
+if(NOT EXISTS "${CALIBENCH_SHARED_DATA}/kitti-object" OR
+   NOT EXISTS "${CALIBENCH_SHARED_DATA}/kitti-raw-calib")
+  message(WARNING "calibench: the real KITTI samples are not at ${CALIBENCH_SHARED_DATA} "
+    "(kitti-object, kitti-raw-calib): the tests that check against real KITTI will fail, each "
+    "naming the missing file. Put the samples in ../shared/data beside the repository, or set "
+    "CALIBENCH_SHARED to the folder that holds data/ and configure a new build folder.")
+endif()
 function(calibench_test name)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
