@@ -191,15 +191,7 @@ CALIBENCH_COMMAND(
       return [o] {
         learning::LadderJob job;
         job.base = make_job(*o);
-        if (!o->ranges.empty()) {
-          job.ranges.clear();
-          std::string rest = o->ranges;
-          while (!rest.empty()) {
-            const auto cut = rest.find(';');
-            job.ranges.push_back(DecalibRange::parse(rest.substr(0, cut)));
-            rest = cut == std::string::npos ? "" : rest.substr(cut + 1);
-          }
-        }
+        if (!o->ranges.empty()) job.ranges = DecalibRange::parse_list(o->ranges);
         job.out_dir = o->out;
         job.resume = o->resume;
         auto bar = std::make_shared<std::unique_ptr<ProgressBar>>();

@@ -47,6 +47,17 @@ DecalibRange DecalibRange::parse(const std::string& text) {
   return from_deg_m(deg, m);
 }
 
+std::vector<DecalibRange> DecalibRange::parse_list(const std::string& text) {
+  std::vector<DecalibRange> out;
+  std::string rest = text;
+  while (!rest.empty()) {
+    const auto cut = rest.find(';');
+    out.push_back(parse(rest.substr(0, cut)));
+    rest = cut == std::string::npos ? "" : rest.substr(cut + 1);
+  }
+  return out;
+}
+
 std::string to_string(DecalibProtocol p) {
   switch (p) {
     case DecalibProtocol::kUniformPerAxis:

@@ -1,5 +1,6 @@
 // LCCNet: layer shapes, the correlation against loops, the loss, a short training run that
-// must lower the validation error (catches sign and frame errors), official-key loading.
+// must lower the validation error (catches sign and frame errors), the published layout
+// (keys, branches, output convention) and import-weights.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -181,28 +182,26 @@ TEST(LCCNet, ShortTrainingRunLowersValidationError) {
   fs::remove_all(dir);
 }
 
-TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
-  register_once();
-  // The key names of IIPCVLAB/LCCNet's models/LCCNet.py (md = 4, use_feat_from = 1,
-  // ResNet-18), written out independently here with its shape formulas, wrapped as its
-  // checkpoints are: {"state_dict": ..., "epoch": ...}. The file is built at the tiny widths
-  // (w = 8 instead of 64) to keep the test fast; the paper's shapes are checked below.
+namespace {
+
+/// The key names of IIPCVLAB/LCCNet's models/LCCNet.py (md = 4, use_feat_from = 1,
+/// ResNet-18) with its shape formulas, at the `tiny` preset (ResNet width 8, 64 x 128 input),
+/// small random values (so a forward pass stays finite); including the modules its forward pass
+/// never runs (conv1_rgb, layerN_rgb, the ImageNet classifier).
+StateDict official_tiny_state() {
   const int64_t w = 8;
   StateDict official;
   auto add = [&](const std::string& k, std::vector<int64_t> s) {
-    official.emplace_back(k, torch::randn(s));
+    official.emplace_back(k, torch::randn(s) * 0.05);
   };
   auto add_bn = [&](const std::string& p, int64_t c) {
-    add(p + ".weight", {c});
+    official.emplace_back(p + ".weight", torch::rand({c}) + 0.5);
     add(p + ".bias", {c});
     add(p + ".running_mean", {c});
     official.emplace_back(p + ".running_var", torch::rand({c}) + 0.5);
     official.emplace_back(p + ".num_batches_tracked", torch::tensor(int64_t{7}));
   };
-  auto add_resnet = [&](const std::string& conv1, const std::string& bn1,
-                        const std::string& layer_fmt, int64_t in_channels) {
-    add(conv1 + ".weight", {w, in_channels, 7, 7});
-    add_bn(bn1, w);
+  auto add_layers = [&](const std::string& layer_fmt) {
     int64_t in = w;
     for (int layer = 1; layer <= 4; ++layer) {
       const int64_t c = w << (layer - 1);
@@ -222,11 +221,17 @@ TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
       in = c;
     }
   };
-  add_resnet("net_encoder.encoder.conv1", "net_encoder.encoder.bn1", "net_encoder.encoder.layer#",
-             3);
+  add("net_encoder.encoder.conv1.weight", {w, 3, 7, 7});
+  add_bn("net_encoder.encoder.bn1", w);
+  add_layers("net_encoder.encoder.layer#");
   add("net_encoder.encoder.fc.weight", {1000, 8 * w});
   add("net_encoder.encoder.fc.bias", {1000});
-  add_resnet("conv1_lidar", "bn1_lidar", "layer#_lidar", 1);
+  add("conv1_rgb.weight", {w, 3, 7, 7});
+  add("conv1_rgb.bias", {w});
+  add_layers("layer#_rgb");
+  add("conv1_lidar.weight", {w, 1, 7, 7});  // nn.Conv2d(1, 64, 7, 2, 3): biased, no BN after
+  add("conv1_lidar.bias", {w});
+  add_layers("layer#_lidar");
   const int64_t widths[] = {16, 16, 12, 8, 4};  // 128/128/96/64/32 at the paper size
   int64_t in = 81;
   for (int k = 0; k < 5; ++k) {
@@ -245,6 +250,27 @@ TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
   add("fc2_trasl.bias", {3});
   add("fc2_rot.weight", {4, 16});
   add("fc2_rot.bias", {4});
+  return official;
+}
+
+torch::Tensor get(const StateDict& state, const std::string& key) {
+  for (const auto& kv : state)
+    if (kv.first == key) return kv.second;
+  throw std::runtime_error("no key " + key);
+}
+
+std::size_t count_prefix(const std::vector<std::string>& keys, const std::string& prefix) {
+  std::size_t n = 0;
+  for (const auto& k : keys) n += k.rfind(prefix, 0) == 0 ? 1 : 0;
+  return n;
+}
+
+}  // namespace
+
+TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
+  register_once();
+  torch::manual_seed(3);
+  const StateDict official = official_tiny_state();
   const fs::path dir = temp_dir("official");
   write_state_dict(dir / "kitti_iter1.tar", official, "state_dict");
 
@@ -256,23 +282,32 @@ TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
     EXPECT_EQ(shape(paper.aggregation[4]->weight),
               (std::vector<int64_t>{32, 81 + 128 + 128 + 96 + 64, 3, 3}));
     EXPECT_EQ(shape(paper.lidar->conv1->weight), (std::vector<int64_t>{64, 1, 7, 7}));
+    EXPECT_EQ(shape(paper.lidar->conv1->bias), (std::vector<int64_t>{64}));
   }
   auto net = arch.create("tiny");
   const PretrainedReport report = arch.load_official(*net, dir / "kitti_iter1.tar");
   EXPECT_TRUE(report.missing.empty());
   EXPECT_TRUE(report.unexpected.empty());
-  EXPECT_EQ(report.ignored.size(), 2u);  // the ImageNet classifier
+  // Ignored: the ImageNet classifier and the from-scratch RGB branch, nothing else.
+  EXPECT_EQ(count_prefix(report.ignored, "net_encoder.encoder.fc."), 2u);
+  EXPECT_EQ(count_prefix(report.ignored, "conv1_rgb."), 2u);
+  EXPECT_EQ(report.ignored.size(), 4u + count_prefix(report.ignored, "layer"));
+  EXPECT_GT(count_prefix(report.ignored, "layer4_rgb."), 0u);
+  EXPECT_EQ(report.loaded.size() + report.ignored.size(), official.size());
   auto& l = static_cast<LCCNetImpl&>(*net);
-  auto get = [&](const std::string& key) {
-    for (const auto& kv : official)
-      if (kv.first == key) return kv.second;
-    return torch::Tensor();
-  };
-  EXPECT_TRUE(torch::equal(l.aggregation[2]->weight, get("conv6_2.0.weight")));
+  EXPECT_TRUE(torch::equal(l.aggregation[2]->weight, get(official, "conv6_2.0.weight")));
   EXPECT_TRUE(torch::equal(l.lidar->layer3->named_parameters()["1.conv2.weight"],
-                           get("layer3_lidar.1.conv2.weight")));
-  EXPECT_TRUE(torch::equal(l.rgb->bn1->running_mean, get("net_encoder.encoder.bn1.running_mean")));
-  EXPECT_TRUE(torch::equal(l.fc_rotation2->bias, get("fc2_rot.bias")));
+                           get(official, "layer3_lidar.1.conv2.weight")));
+  EXPECT_TRUE(torch::equal(l.lidar->conv1->bias, get(official, "conv1_lidar.bias")));
+  EXPECT_TRUE(torch::equal(l.rgb->bn1->running_mean,
+                           get(official, "net_encoder.encoder.bn1.running_mean")));
+  EXPECT_TRUE(torch::equal(l.fc_rotation2->bias, get(official, "fc2_rot.bias")));
+
+  // A key the official model does not have (our old layout's bn1_lidar) is refused.
+  StateDict extra = official;
+  extra.emplace_back("bn1_lidar.weight", torch::ones({8}));
+  write_state_dict(dir / "extra.tar", extra, "state_dict");
+  EXPECT_THROW(arch.load_official(*net, dir / "extra.tar"), DataError);
 
   // The RGB branch alone from a torchvision file (the same ResNet keys without the prefix).
   StateDict tv;
@@ -283,7 +318,129 @@ TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
   write_state_dict(dir / "resnet18.pth", tv);
   const PretrainedReport rgb = arch.load_rgb_pretrained(*net, dir / "resnet18.pth");
   EXPECT_TRUE(rgb.missing.empty());
-  EXPECT_TRUE(torch::equal(l.rgb->conv1->weight, get("net_encoder.encoder.conv1.weight") * 2.0));
+  EXPECT_TRUE(
+      torch::equal(l.rgb->conv1->weight, get(official, "net_encoder.encoder.conv1.weight") * 2.0));
+  fs::remove_all(dir);
+}
+
+TEST(LCCNet, LoadsThePublishedLayoutFromFilesPythonWrote) {
+  // tests/data/torch: CPython's pickle as torch.save drives it, legacy (torch 1.0, the
+  // published files' format) and zip, the official keys at reduced widths.
+  register_once();
+  LCCNetConfig c = LCCNetConfig::preset_config("tiny");
+  c.resnet_width = 1;
+  c.aggregation = {4, 4, 3, 2, 1};
+  c.fc_width = 4;
+  c.head_width = 4;
+  c.official_io = true;
+  const fs::path fixtures = fs::path(CALIBENCH_SOURCE_DIR) / "tests" / "data" / "torch";
+  for (const char* name : {"lccnet_official_tiny_legacy.tar", "lccnet_official_tiny_zip.pth"}) {
+    SCOPED_TRACE(name);
+    LCCNetImpl net(c);
+    const StateDict state = read_state_dict(fixtures / name);
+    const PretrainedReport report =
+        apply_state_dict(net, state, lccnet::official_key_map(), true, "", name);
+    EXPECT_TRUE(report.missing.empty());
+    EXPECT_EQ(report.loaded.size(), module_state(net).size());
+    EXPECT_TRUE(torch::equal(net.lidar->conv1->bias, get(state, "conv1_lidar.bias")));
+    EXPECT_TRUE(torch::equal(net.fc_rotation2->weight, get(state, "fc2_rot.weight")));
+    EXPECT_TRUE(torch::equal(net.rgb->layer4->named_buffers()["1.bn2.running_var"],
+                             get(state, "net_encoder.encoder.layer4.1.bn2.running_var")));
+    // A finite prediction from the loaded weights.
+    net.eval();
+    const Prediction p = net.forward(torch::zeros({1, 3, 64, 128}), torch::zeros({1, 1, 64, 128}));
+    EXPECT_TRUE(torch::isfinite(p.translation).all().item<bool>());
+  }
+}
+
+TEST(LCCNet, BranchesFollowThePublicCode) {
+  torch::manual_seed(4);
+  LCCNetImpl net(LCCNetConfig::preset_config("tiny"));
+  net.eval();
+  // LiDAR: a biased 7x7 stem without batch norm, LeakyReLU(0.1); ReLU basic blocks.
+  EXPECT_FALSE(net.lidar->bn1);
+  ASSERT_TRUE(net.lidar->conv1->bias.defined());
+  const auto lidar_in = torch::rand({1, 1, 64, 128});
+  const auto f = net.lidar->features(lidar_in);
+  const auto stem = net.lidar->conv1->forward(lidar_in);
+  EXPECT_TRUE(torch::allclose(f[0], torch::leaky_relu(stem, 0.1)));
+  EXPECT_LT(f[0].min().item<float>(), 0.0f);
+  EXPECT_GE(f[1].min().item<float>(), 0.0f);
+  // RGB: torchvision's ResNet-18 on (x - 0.45) / 0.225 of the normalised input.
+  const auto rgb_in = torch::randn({1, 3, 64, 128});
+  const auto g = net.rgb->features(rgb_in);
+  const auto expected =
+      torch::relu(net.rgb->bn1->forward(net.rgb->conv1->forward((rgb_in - 0.45) / 0.225)));
+  EXPECT_TRUE(torch::allclose(g[0], expected, 1e-5, 1e-5));
+}
+
+TEST(LCCNet, OfficialOutputIsTheInverseOfTheCorrection) {
+  // The public code moves the points by M^-1 with M = [R(q) | t] of its heads
+  // (utils.rotate_forward): with official_io the network returns T_corr = M^-1.
+  LCCNetConfig c = LCCNetConfig::preset_config("tiny");
+  c.official_io = true;
+  LCCNetImpl net(c);
+  net.eval();
+  const double theta = 0.3;
+  {
+    torch::NoGradGuard g;
+    net.fc_translation2->weight.zero_();
+    net.fc_rotation2->weight.zero_();
+    net.fc_translation2->bias.copy_(torch::tensor({0.1f, -0.2f, 0.3f}));
+    net.fc_rotation2->bias.copy_(torch::tensor({static_cast<float>(std::cos(theta / 2)), 0.0f, 0.0f,
+                                                static_cast<float>(std::sin(theta / 2))}));
+  }
+  const Prediction p = net.forward(torch::randn({1, 3, 64, 128}), torch::rand({1, 1, 64, 128}));
+  const SE3 got = correction_to_se3(p.translation[0], p.rotation[0]);
+  SE3 M = SE3::Identity();
+  M.linear() = Eigen::AngleAxisd(theta, Vec3::UnitZ()).toRotationMatrix();
+  M.translation() = Vec3(0.1, -0.2, 0.3);
+  EXPECT_TRUE(got.matrix().isApprox(M.inverse().matrix(), 1e-5)) << got.matrix();
+}
+
+TEST(LCCNet, ImportWeightsWritesCheckpointsAndALadder) {
+  register_once();
+  torch::manual_seed(5);
+  const fs::path dir = temp_dir("import");
+  const StateDict s1 = official_tiny_state();
+  const StateDict s2 = official_tiny_state();
+  write_state_dict(dir / "kitti_iter1.tar", s1, "state_dict");
+  write_state_dict(dir / "kitti_iter2.tar", s2, "state_dict");
+  ImportJob job;
+  job.architecture = "lccnet";
+  job.preset = "tiny";
+  job.files = {dir / "kitti_iter1.tar", dir / "kitti_iter2.tar"};
+  job.out_dir = dir / "out";
+  const ImportResult r = import_official_weights(job);
+  ASSERT_EQ(r.stages.size(), 2u);
+  const LadderManifest m = LadderManifest::read(r.manifest);
+  ASSERT_EQ(m.stages.size(), 2u);
+  EXPECT_EQ(m.stages[0].range.label(), DecalibRange::from_deg_m(20, 1.5).label());
+  EXPECT_EQ(m.stages[1].range.label(), DecalibRange::from_deg_m(10, 1.0).label());
+
+  // Loaded as any calibench ladder: the official pipeline and output, the file's weights.
+  const Estimator e = Estimator::load(r.manifest, torch::Device(torch::kCPU), "lccnet", "tiny");
+  ASSERT_EQ(e.n_stages(), 2u);
+  EXPECT_EQ(e.preprocess(0).resize, ResizeMode::kOfficialLCCNet);
+  EXPECT_TRUE(YAML::Load(e.meta(1).architecture_options)["official_io"].as<bool>());
+  const LoadedNetwork stage2 = load_network(dir / "out" / m.stages[1].checkpoint,
+                                            torch::Device(torch::kCPU), "lccnet", "tiny");
+  auto& l = static_cast<LCCNetImpl&>(*stage2.net);
+  EXPECT_TRUE(l.config().official_io);
+  EXPECT_TRUE(torch::equal(l.fc1->weight, get(s2, "fc1.weight")));
+  EXPECT_NE(stage2.meta.training_data.at(0).find("kitti_iter2.tar"), std::string::npos);
+  const Frame frame = synthetic::make_frame(3, 0);
+  const auto stages = e.run(frame, frame.T_cam_lidar);
+  ASSERT_EQ(stages.size(), 2u);
+  EXPECT_TRUE(stages[1].T_est.matrix().allFinite());
+
+  // An existing output folder needs --force; a wrong count of ranges is refused.
+  EXPECT_THROW(import_official_weights(job), ConfigError);
+  job.force = true;
+  job.ranges = {DecalibRange::from_deg_m(20, 1.5)};
+  EXPECT_THROW(import_official_weights(job), ConfigError);
+  job.ranges.clear();
+  EXPECT_NO_THROW(import_official_weights(job));
   fs::remove_all(dir);
 }
 

@@ -204,6 +204,53 @@ TEST(Preprocess, LidarImageHoldsNearestDepthOverScale) {
   EXPECT_EQ(kept_points(cloud, s).size(), 2u);
 }
 
+TEST(Preprocess, OfficialLCCNetPipelineFollowsThePublicCode) {
+  // evaluate_calib.py: depth at pixel (floor u, floor v) of the full image, the last point in
+  // scan order winning (no z-buffer), zero padding, then bilinear resizing; the image
+  // normalised before it is padded with zeros.
+  CameraModel cam;
+  cam.width = 30;
+  cam.height = 15;
+  cam.fx = cam.fy = 10;
+  cam.cx = 15;
+  cam.cy = 8;
+  PointCloud cloud;
+  cloud.points = {{3.5f, 0.25f, 10.0f, 0.5f},  // u 18.5, v 8.25 -> pixel (18, 8), z 10
+                  {7.0f, 0.5f, 20.0f, 0.5f},   // the same pixel, farther, later: it wins
+                  {1.0f, 0.5f, 10.0f, 0.5f}};  // |x|, |y| < 3 m: dropped
+  PreprocessSettings s;
+  s.resize = ResizeMode::kOfficialLCCNet;
+  s.pad_width = s.input_width = 40;
+  s.pad_height = s.input_height = 20;
+  std::size_t n = 0;
+  const auto full = prepare_lidar(cloud, cam, SE3::Identity(), s, &n);
+  EXPECT_EQ(n, 1u);
+  EXPECT_FLOAT_EQ(full[0][8][18].item<float>(), 20.0f / 80.0f);
+  EXPECT_FLOAT_EQ(full.sum().item<float>(), 20.0f / 80.0f);
+  // calibench's own pipeline keeps the nearest point instead.
+  PreprocessSettings ours = s;
+  ours.resize = ResizeMode::kProjectIntoNetworkCamera;
+  EXPECT_FLOAT_EQ(prepare_lidar(cloud, cam, SE3::Identity(), ours).max().item<float>(),
+                  10.0f / 80.0f);
+  // Half size: output (9, 4) samples the input at (18.5, 8.5), a quarter of each neighbour.
+  s.input_width = 20;
+  s.input_height = 10;
+  const auto half = prepare_lidar(cloud, cam, SE3::Identity(), s);
+  EXPECT_FLOAT_EQ(half[0][4][9].item<float>(), 0.25f * 20.0f / 80.0f);
+
+  // RGB: a red image; inside it the ImageNet-normalised red, in the padding exactly zero.
+  s.input_width = 40;
+  s.input_height = 20;
+  const cv::Mat red(cam.height, cam.width, CV_8UC3, cv::Scalar(0, 0, 255));
+  const auto rgb = prepare_rgb(red, s);
+  EXPECT_NEAR(rgb[0][3][3].item<float>(), (1.0 - 0.485) / 0.229, 1e-5);
+  EXPECT_NEAR(rgb[1][3][3].item<float>(), (0.0 - 0.456) / 0.224, 1e-5);
+  EXPECT_FLOAT_EQ(rgb[0][18][35].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(rgb[2][18][35].item<float>(), 0.0f);
+  // calibench's pipeline pads with black before normalising.
+  EXPECT_NEAR(prepare_rgb(red, ours)[0][18][35].item<float>(), -0.485 / 0.229, 1e-5);
+}
+
 TEST(Preprocess, RgbShapeNormalisationAndJitterDeterminism) {
   PreprocessSettings s = test_preprocess();
   cv::Mat img(375, 1242, CV_8UC3, cv::Scalar(255, 0, 0));  // pure blue (BGR)

@@ -65,12 +65,20 @@ std::int64_t feature_size(std::int64_t n) {
 
 LCCNetImpl::LCCNetImpl(LCCNetConfig config, LCCNetLossSettings loss)
     : config_(std::move(config)), loss_settings_(loss) {
+  // As the authors' models/LCCNet.py: the RGB encoder is torchvision's ResNet-18 applied to
+  // (x - 0.45) / 0.225 of its (ImageNet-normalised) input; the LiDAR branch is a biased 7x7
+  // stem without batch norm, LeakyReLU(0.1), then the same ReLU basic blocks.
   learning::ResNetOptions rgb_options;
   rgb_options.in_channels = 3;
   rgb_options.base_width = config_.resnet_width;
-  learning::ResNetOptions lidar_options = rgb_options;
+  rgb_options.input_shift = 0.45;
+  rgb_options.input_scale = 0.225;
+  learning::ResNetOptions lidar_options;
   lidar_options.in_channels = 1;
-  lidar_options.leaky_slope = 0.1;
+  lidar_options.base_width = config_.resnet_width;
+  lidar_options.stem_bias = true;
+  lidar_options.stem_batch_norm = false;
+  lidar_options.stem_leaky_slope = 0.1;
   rgb = register_module("rgb", learning::ResNetEncoder(rgb_options));
   lidar = register_module("lidar", learning::ResNetEncoder(lidar_options));
 
@@ -119,11 +127,25 @@ std::vector<std::pair<std::string, torch::Tensor>> LCCNetImpl::trace(
   out.emplace_back("flatten", x);
   x = torch::leaky_relu(fc1(x), 0.1);
   out.emplace_back("fc1", x);
-  const auto t = fc_translation2(torch::leaky_relu(fc_translation1(x), 0.1));
-  const auto q = fc_rotation2(torch::leaky_relu(fc_rotation1(x), 0.1));
-  out.emplace_back("translation", t);
-  out.emplace_back("rotation", q / q.norm(2, 1, true).clamp_min(1e-12));
+  const Prediction p = heads(x);
+  out.emplace_back("translation", p.translation);
+  out.emplace_back("rotation", p.rotation);
   return out;
+}
+
+Prediction LCCNetImpl::heads(const torch::Tensor& x) {
+  Prediction p;
+  p.translation = fc_translation2(torch::leaky_relu(fc_translation1(x), 0.1));
+  const auto q = fc_rotation2(torch::leaky_relu(fc_rotation1(x), 0.1));
+  p.rotation = q / q.norm(2, 1, true).clamp_min(1e-12);
+  if (config_.official_io) {
+    // The public code's (t, q) is M = [R(q) | t], and it moves the points by M^-1
+    // (rotate_forward in its utils.py): T_corr = M^-1 = [R^T | -R^T t].
+    p.rotation = learning::quaternion_conjugate(p.rotation);
+    const auto R_t = learning::quaternion_to_matrix(p.rotation);  // R(q)^T
+    p.translation = -torch::bmm(R_t, p.translation.unsqueeze(2)).squeeze(2);
+  }
+  return p;
 }
 
 Prediction LCCNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor& lidar_in) {
@@ -132,12 +154,7 @@ Prediction LCCNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor&
   auto x = torch::leaky_relu(correlation(f_rgb, f_lidar, config_.max_displacement), 0.1);
   for (auto& conv : aggregation) x = torch::cat({torch::leaky_relu(conv->forward(x), 0.1), x}, 1);
   x = dropout(x.flatten(1));
-  x = torch::leaky_relu(fc1(x), 0.1);
-  Prediction p;
-  p.translation = fc_translation2(torch::leaky_relu(fc_translation1(x), 0.1));
-  const auto q = fc_rotation2(torch::leaky_relu(fc_rotation1(x), 0.1));
-  p.rotation = q / q.norm(2, 1, true).clamp_min(1e-12);
-  return p;
+  return heads(torch::leaky_relu(fc1(x), 0.1));
 }
 
 LossTerms LCCNetImpl::loss(const Prediction& prediction, const LossTarget& target) {

@@ -35,6 +35,7 @@ LCCNetOptions LCCNetOptions::from_yaml(const YAML::Node& options, std::string* r
   r.read("translation_weight", o.loss.translation_weight);
   r.read("rotation_weight", o.loss.rotation_weight);
   r.read("dropout", o.dropout);
+  r.read("official_io", o.official_io);
   const std::string text = r.finish();
   for (const auto& [key, v] : {std::pair<const char*, double>{"lambda_T", o.loss.lambda_T},
                                {"lambda_P", o.loss.lambda_P},
@@ -60,7 +61,6 @@ learning::KeyMap official_key_map() {
       return "rgb." + rest;
     }
     if (starts_with(key, "conv1_lidar.")) return "lidar.conv1." + key.substr(12);
-    if (starts_with(key, "bn1_lidar.")) return "lidar.bn1." + key.substr(10);
     for (int n = 1; n <= 4; ++n) {
       const std::string p = fmt::format("layer{}_lidar.", n);
       if (starts_with(key, p)) return fmt::format("lidar.layer{}.", n) + key.substr(p.size());
@@ -78,7 +78,14 @@ learning::KeyMap official_key_map() {
     for (const auto& [theirs, ours] : heads) {
       if (starts_with(key, theirs)) return ours + key.substr(std::string(theirs).size());
     }
-    return std::nullopt;  // layers of other feature levels (conv5_*, ...) are not used at md=4/1/32
+    // Modules the official forward pass never runs with its pretrained encoder and
+    // use_feat_from = 1: the from-scratch RGB branch and the finer PWC levels.
+    for (const char* unused :
+         {"conv1_rgb.", "layer1_rgb.", "layer2_rgb.", "layer3_rgb.", "layer4_rgb.", "conv5_",
+          "conv4_", "conv3_", "conv2_", "predict_flow", "deconv", "upfeat", "dc_conv"}) {
+      if (starts_with(key, unused)) return std::nullopt;
+    }
+    return key_in;  // unknown: reported as unexpected (strict loading refuses the file)
   };
 }
 
@@ -100,6 +107,7 @@ void register_lccnet_method(methods::MethodRegistry& registry) {
     const LCCNetOptions o = LCCNetOptions::from_yaml(options);
     LCCNetConfig config = LCCNetConfig::preset_config(preset);
     config.dropout = o.dropout;
+    config.official_io = o.official_io;
     return std::make_shared<LCCNetImpl>(config, o.loss);
   };
   arch.preprocess = [](const std::string& preset) {
@@ -109,8 +117,19 @@ void register_lccnet_method(methods::MethodRegistry& registry) {
     s.input_height = c.input_height;
     return s;
   };
+  arch.preprocess_with_options = [preprocess = arch.preprocess](const std::string& preset,
+                                                                const YAML::Node& options) {
+    learning::PreprocessSettings s = preprocess(preset);
+    if (LCCNetOptions::from_yaml(options).official_io) {
+      s.resize = learning::ResizeMode::kOfficialLCCNet;
+      s.max_depth_m = 1e9;  // the public code keeps every depth (max_depth 80 only divides)
+    }
+    return s;
+  };
   arch.load_rgb_pretrained = load_rgb;
   arch.load_official = load_official;
+  arch.official_key_map = official_key_map();
+  arch.official_options = "{official_io: true}";
   learning::ArchitectureRegistry::instance().add(arch);
   learning::register_learned_method(registry, "lccnet", arch.description);
 }

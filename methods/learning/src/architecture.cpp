@@ -75,6 +75,13 @@ std::string resolve_architecture_options(const Architecture& architecture,
   return "{}";
 }
 
+PreprocessSettings preprocess_settings(const Architecture& architecture, const std::string& preset,
+                                       const std::string& options) {
+  check_preset(architecture, preset);
+  if (!architecture.preprocess_with_options) return architecture.preprocess(preset);
+  return architecture.preprocess_with_options(preset, YAML::Load(options.empty() ? "{}" : options));
+}
+
 std::shared_ptr<CalibrationNet> create_network(const Architecture& architecture,
                                                const std::string& preset,
                                                const YAML::Node& options) {

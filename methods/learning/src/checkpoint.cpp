@@ -1,5 +1,6 @@
 #include "calibench/learning/checkpoint.hpp"
 
+#include <ctime>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -10,6 +11,15 @@
 #include "calibench/learning/architecture.hpp"
 
 namespace calibench::learning {
+
+std::string utc_timestamp() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
 
 using nlohmann::json;
 
@@ -226,7 +236,8 @@ LoadedNetwork load_network(const fs::path& file, const torch::Device& device,
     throw DataError(metadata_path(file).string(), 0, "architecture_options", e.what());
   }
   out.net->to(device);
-  const PreprocessSettings pre = arch.preprocess(out.meta.preset);
+  const PreprocessSettings pre =
+      preprocess_settings(arch, out.meta.preset, out.meta.architecture_options);
   load_checkpoint(file, *out.net, pre.input_width, pre.input_height);
   out.net->eval();
   return out;

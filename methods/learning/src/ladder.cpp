@@ -93,7 +93,7 @@ Estimator::Estimator(std::vector<LoadedNetwork> stages, std::vector<std::string>
   if (names_.size() != stages_.size()) throw ConfigError("estimator: one name per stage needed");
   for (const auto& s : stages_) {
     const Architecture& arch = ArchitectureRegistry::instance().get(s.net->architecture());
-    pre_.push_back(arch.preprocess(s.net->preset()));
+    pre_.push_back(preprocess_settings(arch, s.net->preset(), s.meta.architecture_options));
     s.net->eval();
   }
 }

@@ -43,50 +43,75 @@ CameraModel network_camera(const CameraModel& camera, const PreprocessSettings& 
   return out;
 }
 
+namespace {
+
+/// torchvision ColorJitter semantics on RGB float in [0, 1], in a fixed order: brightness,
+/// contrast, saturation.
+void color_jitter(cv::Mat& f, const ColorJitterSettings& j, Rng& rng) {
+  const double b = rng.uniform(1.0 - j.brightness, 1.0 + j.brightness);
+  const double c = rng.uniform(1.0 - j.contrast, 1.0 + j.contrast);
+  const double sat = rng.uniform(1.0 - j.saturation, 1.0 + j.saturation);
+  f *= b;
+  cv::min(f, 1.0, f);
+  cv::Mat gray;
+  cv::cvtColor(f, gray, cv::COLOR_RGB2GRAY);
+  const double mean_gray = cv::mean(gray)[0];
+  f = (f - cv::Scalar::all(mean_gray)) * c + cv::Scalar::all(mean_gray);
+  cv::min(cv::max(f, 0.0), 1.0, f);
+  cv::cvtColor(f, gray, cv::COLOR_RGB2GRAY);
+  cv::Mat gray3;
+  cv::cvtColor(gray, gray3, cv::COLOR_GRAY2RGB);
+  f = (f - gray3) * sat + gray3;
+  cv::min(cv::max(f, 0.0), 1.0, f);
+}
+
+/// Crop (centred) where larger than the pad size, then pad with zeros at the right and bottom.
+cv::Mat crop_or_pad(const cv::Mat& image, const PreprocessSettings& s) {
+  const int x0 = crop_origin(image.cols, s.pad_width);
+  const int y0 = crop_origin(image.rows, s.pad_height);
+  const int w = std::min(image.cols, s.pad_width);
+  const int h = std::min(image.rows, s.pad_height);
+  cv::Mat padded;
+  cv::copyMakeBorder(image(cv::Rect(x0, y0, w, h)), padded, 0, s.pad_height - h, 0, s.pad_width - w,
+                     cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  return padded;
+}
+
+torch::Tensor to_chw(const cv::Mat& f, int width, int height, int channels) {
+  cv::Mat c = f.isContinuous() ? f : f.clone();
+  auto t = torch::from_blob(c.data, {height, width, channels}, torch::kFloat);
+  return t.permute({2, 0, 1}).contiguous();
+}
+
+}  // namespace
+
 torch::Tensor prepare_rgb(const cv::Mat& image_bgr, const PreprocessSettings& s, Rng* jitter) {
   check_settings(s);
   if (image_bgr.empty() || image_bgr.type() != CV_8UC3) {
     throw Error("prepare_rgb: expected a non-empty 8-bit BGR image");
   }
-  // Crop (centred) where larger than the pad size, then pad at the right and bottom.
-  const int x0 = crop_origin(image_bgr.cols, s.pad_width);
-  const int y0 = crop_origin(image_bgr.rows, s.pad_height);
-  const int w = std::min(image_bgr.cols, s.pad_width);
-  const int h = std::min(image_bgr.rows, s.pad_height);
-  cv::Mat padded;
-  cv::copyMakeBorder(image_bgr(cv::Rect(x0, y0, w, h)), padded, 0, s.pad_height - h, 0,
-                     s.pad_width - w, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  const cv::Scalar mean(s.mean[0], s.mean[1], s.mean[2]), std(s.std[0], s.std[1], s.std[2]);
+  const cv::Size size(s.input_width, s.input_height);
+  cv::Mat rgb, f;
+  if (s.resize == ResizeMode::kOfficialLCCNet) {
+    // ToTensor, Normalize, F.pad with zeros, F.interpolate(bilinear).
+    cv::cvtColor(image_bgr, rgb, cv::COLOR_BGR2RGB);
+    rgb.convertTo(f, CV_32FC3, 1.0 / 255.0);
+    if (jitter != nullptr) color_jitter(f, s.jitter, *jitter);
+    f = (f - mean) / std;
+    cv::Mat resized;
+    cv::resize(crop_or_pad(f, s), resized, size, 0, 0, cv::INTER_LINEAR);
+    return to_chw(resized, s.input_width, s.input_height, 3);
+  }
   cv::Mat resized;
   const bool shrinking = s.input_width < s.pad_width && s.input_height < s.pad_height;
-  cv::resize(padded, resized, cv::Size(s.input_width, s.input_height), 0, 0,
+  cv::resize(crop_or_pad(image_bgr, s), resized, size, 0, 0,
              shrinking ? cv::INTER_AREA : cv::INTER_LINEAR);
-  cv::Mat rgb;
   cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
-  cv::Mat f;
   rgb.convertTo(f, CV_32FC3, 1.0 / 255.0);
-
-  if (jitter != nullptr) {
-    // torchvision ColorJitter semantics, in a fixed order: brightness, contrast, saturation.
-    const auto& j = s.jitter;
-    const double b = jitter->uniform(1.0 - j.brightness, 1.0 + j.brightness);
-    const double c = jitter->uniform(1.0 - j.contrast, 1.0 + j.contrast);
-    const double sat = jitter->uniform(1.0 - j.saturation, 1.0 + j.saturation);
-    f *= b;
-    cv::min(f, 1.0, f);
-    cv::Mat gray;
-    cv::cvtColor(f, gray, cv::COLOR_RGB2GRAY);
-    const double mean_gray = cv::mean(gray)[0];
-    f = (f - cv::Scalar::all(mean_gray)) * c + cv::Scalar::all(mean_gray);
-    cv::min(cv::max(f, 0.0), 1.0, f);
-    cv::cvtColor(f, gray, cv::COLOR_RGB2GRAY);
-    cv::Mat gray3;
-    cv::cvtColor(gray, gray3, cv::COLOR_GRAY2RGB);
-    f = (f - gray3) * sat + gray3;
-    cv::min(cv::max(f, 0.0), 1.0, f);
-  }
-  f = (f - cv::Scalar(s.mean[0], s.mean[1], s.mean[2])) / cv::Scalar(s.std[0], s.std[1], s.std[2]);
-  auto t = torch::from_blob(f.data, {s.input_height, s.input_width, 3}, torch::kFloat);
-  return t.permute({2, 0, 1}).contiguous();
+  if (jitter != nullptr) color_jitter(f, s.jitter, *jitter);
+  f = (f - mean) / std;
+  return to_chw(f, s.input_width, s.input_height, 3);
 }
 
 std::vector<std::size_t> kept_points(const PointCloud& cloud, const PreprocessSettings& s) {
@@ -101,9 +126,51 @@ std::vector<std::size_t> kept_points(const PointCloud& cloud, const PreprocessSe
   return keep;
 }
 
+namespace {
+
+/// ResizeMode::kOfficialLCCNet: full-resolution sparse depth, last point wins, then padded and
+/// resized bilinearly.
+torch::Tensor official_lidar(const PointCloud& cloud, const CameraModel& camera,
+                             const SE3& T_cam_lidar, const PreprocessSettings& s,
+                             std::size_t* n_pixels) {
+  ProjectionSettings ps;
+  ps.min_depth_m = s.min_depth_m;
+  ps.max_depth_m = s.max_depth_m;
+  const Projection projection = project_points(cloud, camera, T_cam_lidar, ps);
+  const int x0 = crop_origin(camera.width, s.pad_width);
+  const int y0 = crop_origin(camera.height, s.pad_height);
+  cv::Mat depth(s.pad_height, s.pad_width, CV_32F, cv::Scalar(0.0f));
+  const float d = static_cast<float>(s.min_planar_distance_m);
+  const float scale = static_cast<float>(1.0 / s.depth_scale_m);
+  for (std::size_t k = 0; k < projection.uv.size(); ++k) {  // in scan order
+    const auto& p = cloud.points[projection.index[k]];
+    if (std::abs(p.x) < d && std::abs(p.y) < d) continue;
+    const float u = projection.uv[k].x(), v = projection.uv[k].y();
+    if (!(u > 0.0f && v > 0.0f && u < static_cast<float>(camera.width) &&
+          v < static_cast<float>(camera.height))) {
+      continue;
+    }
+    const int x = static_cast<int>(std::floor(u)) - x0, y = static_cast<int>(std::floor(v)) - y0;
+    if (x < 0 || y < 0 || x >= s.pad_width || y >= s.pad_height) continue;
+    depth.at<float>(y, x) = s.depth_encoding == DepthEncoding::kInverseDepth
+                                ? 1.0f / projection.depth[k]
+                                : projection.depth[k] * scale;
+  }
+  if (n_pixels != nullptr) *n_pixels = static_cast<std::size_t>(cv::countNonZero(depth));
+  cv::Mat resized;
+  cv::resize(depth, resized, cv::Size(s.input_width, s.input_height), 0, 0, cv::INTER_LINEAR);
+  return to_chw(resized, s.input_width, s.input_height, 1);
+}
+
+}  // namespace
+
 torch::Tensor prepare_lidar(const PointCloud& cloud, const CameraModel& camera,
                             const SE3& T_cam_lidar, const PreprocessSettings& s,
                             std::size_t* n_pixels) {
+  check_settings(s);
+  if (s.resize == ResizeMode::kOfficialLCCNet) {
+    return official_lidar(cloud, camera, T_cam_lidar, s, n_pixels);
+  }
   const CameraModel net_cam = network_camera(camera, s);
   ProjectionSettings ps;
   ps.min_depth_m = s.min_depth_m;

@@ -6,6 +6,7 @@
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
+#include "calibench/learning/torch_file.hpp"
 
 namespace calibench::learning {
 
@@ -19,37 +20,7 @@ std::string shape_string(const torch::Tensor& t) {
 
 }  // namespace
 
-StateDict read_state_dict(const fs::path& file) {
-  if (!fs::exists(file)) throw DataError(file.string(), "file does not exist");
-  const std::string bytes = read_file(file);
-  c10::IValue value;
-  try {
-    value = torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
-  } catch (const c10::Error& e) {
-    throw DataError(file.string(), std::string("not a PyTorch file torch::pickle_load can read: ") +
-                                       e.what_without_backtrace());
-  }
-  if (!value.isGenericDict()) throw DataError(file.string(), "top level is not a dict");
-  c10::impl::GenericDict dict = value.toGenericDict();
-  for (const char* wrap : {"state_dict", "model"}) {
-    const auto it = dict.find(c10::IValue(std::string(wrap)));
-    if (it != dict.end() && it->value().isGenericDict()) {
-      dict = it->value().toGenericDict();
-      break;
-    }
-  }
-  StateDict out;
-  for (const auto& entry : dict) {
-    if (!entry.key().isString()) throw DataError(file.string(), "a state-dict key is not a string");
-    const std::string key = entry.key().toStringRef();
-    if (!entry.value().isTensor()) {
-      throw DataError(file.string(), 0, key, "state-dict entry is not a tensor");
-    }
-    out.emplace_back(key, entry.value().toTensor());
-  }
-  if (out.empty()) throw DataError(file.string(), "state dict is empty");
-  return out;
-}
+StateDict read_state_dict(const fs::path& file) { return read_torch_file(file).state; }
 
 void write_state_dict(const fs::path& file, const StateDict& state, const std::string& wrap_key) {
   c10::impl::GenericDict dict(c10::StringType::get(), c10::TensorType::get());

@@ -7,8 +7,8 @@ namespace calibench::learning {
 namespace nn = torch::nn;
 
 namespace {
-nn::Conv2d conv(int in, int out, int k, int stride, int pad) {
-  return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(false));
+nn::Conv2d conv(int in, int out, int k, int stride, int pad, bool bias = false) {
+  return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias));
 }
 torch::Tensor act(const torch::Tensor& x, double slope) {
   return slope > 0.0 ? torch::leaky_relu(x, slope) : torch::relu(x);
@@ -39,9 +39,10 @@ ResNetEncoderImpl::ResNetEncoderImpl(const ResNetOptions& options) : options_(op
   if (options.blocks.size() != 4 || options.base_width <= 0 || options.in_channels <= 0) {
     throw ConfigError("ResNetEncoder: expected 4 block counts and positive widths");
   }
+  if (!(options.input_scale > 0.0)) throw ConfigError("ResNetEncoder: input_scale must be > 0");
   const int w = options.base_width;
-  conv1 = register_module("conv1", conv(options.in_channels, w, 7, 2, 3));
-  bn1 = register_module("bn1", nn::BatchNorm2d(w));
+  conv1 = register_module("conv1", conv(options.in_channels, w, 7, 2, 3, options.stem_bias));
+  if (options.stem_batch_norm) bn1 = register_module("bn1", nn::BatchNorm2d(w));
   auto make_layer = [&](int in, int out, int blocks, int stride) {
     nn::Sequential layer;
     for (int b = 0; b < blocks; ++b) {
@@ -56,13 +57,19 @@ ResNetEncoderImpl::ResNetEncoderImpl(const ResNetOptions& options) : options_(op
   layer4 = register_module("layer4", make_layer(4 * w, 8 * w, options.blocks[3], 2));
 }
 
-torch::Tensor ResNetEncoderImpl::activate(const torch::Tensor& x) const {
-  return act(x, options_.leaky_slope);
+torch::Tensor ResNetEncoderImpl::stem(const torch::Tensor& x_in) {
+  const auto& o = options_;
+  const torch::Tensor x = (o.input_shift != 0.0 || o.input_scale != 1.0)
+                              ? (x_in - o.input_shift) / o.input_scale
+                              : x_in;
+  auto y = conv1(x);
+  if (bn1) y = bn1(y);
+  return act(y, o.stem_leaky_slope < 0.0 ? o.leaky_slope : o.stem_leaky_slope);
 }
 
 std::vector<torch::Tensor> ResNetEncoderImpl::features(const torch::Tensor& x) {
   std::vector<torch::Tensor> out;
-  auto y = activate(bn1(conv1(x)));
+  auto y = stem(x);
   out.push_back(y);
   y = torch::max_pool2d(y, 3, 2, 1);
   y = layer1->forward(y);
@@ -77,7 +84,7 @@ std::vector<torch::Tensor> ResNetEncoderImpl::features(const torch::Tensor& x) {
 }
 
 torch::Tensor ResNetEncoderImpl::forward(const torch::Tensor& x) {
-  auto y = activate(bn1(conv1(x)));
+  auto y = stem(x);
   y = torch::max_pool2d(y, 3, 2, 1);
   return layer4->forward(layer3->forward(layer2->forward(layer1->forward(y))));
 }

@@ -40,15 +40,6 @@ double mean(const std::vector<double>& v) {
   return s / static_cast<double>(v.size());
 }
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
 double learning_rate_at(const TrainSettings& s, int epoch) {
   switch (s.schedule) {
     case LrSchedule::kConstant:
@@ -230,7 +221,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
   data_settings.augment = s.augment;
   data_settings.loss_points = s.loss_points;
   data_settings.gt_depth = arch.needs_gt_depth;
-  data_settings.preprocess = arch.preprocess(job.preset);
+  data_settings.preprocess = preprocess_settings(arch, job.preset, options);
   const CalibrationDataset train_data(job.train, data_settings);
   std::unique_ptr<CalibrationDataset> val_data;
   if (!job.val.empty()) {
@@ -383,7 +374,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     }
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     meta.epochs_done = epoch + 1;
-    meta.created_utc = utc_now();
+    meta.created_utc = utc_timestamp();
     save_checkpoint(job.out, *net, meta, &optimizer);
     append_line(csv_path(job.out), csv_row(stats));
     result.epochs.push_back(stats);

@@ -7,6 +7,7 @@
 // convention of LCCNet and CalibNet_pytorch, so ranges mean the same thing as in their papers.
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "calibench/core/transform.hpp"
 
@@ -20,6 +21,8 @@ struct DecalibRange {
   std::string label() const;
   /// Parse "20,1.5" or "20deg/1.5m" (degrees, metres) into a range. Throws on bad input.
   static DecalibRange parse(const std::string& text);
+  /// Parse ranges separated by ';' ("20,1.5;10,1.0"); an empty text gives none.
+  static std::vector<DecalibRange> parse_list(const std::string& text);
   static DecalibRange from_deg_m(double deg, double m);
 };
 

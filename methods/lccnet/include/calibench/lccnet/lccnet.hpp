@@ -1,8 +1,9 @@
 #pragma once
 // LCCNet (Lv et al., CVPR Workshops 2021; IIPCVLAB/LCCNet) on the shared learning layer.
 //
-// rgb [B,3,H,W] -> ResNet-18 (ReLU)                    -> f_rgb   [B,C,H/32,W/32]
-// lidar [B,1,H,W] -> ResNet-18, 1 channel, LeakyReLU(0.1) -> f_lidar [B,C,H/32,W/32]
+// rgb [B,3,H,W] -> (x - 0.45) / 0.225 -> ResNet-18 (ReLU)  -> f_rgb   [B,C,H/32,W/32]
+// lidar [B,1,H,W] -> conv 7x7 (bias, no BN), LeakyReLU(0.1), max pool, ReLU basic blocks
+//                                                            -> f_lidar [B,C,H/32,W/32]
 // correlation(f_rgb, f_lidar), max displacement 4 -> [B,81,h,w], LeakyReLU(0.1)
 // dense aggregation: x = cat(conv_k(x), x) for widths 128/128/96/64/32 (3x3, LeakyReLU(0.1))
 // flatten -> FC 512 -> {FC 256 -> 3 translation, FC 256 -> 4 quaternion (normalised)}
@@ -30,6 +31,10 @@ struct LCCNetConfig {
   int fc_width = 512;
   int head_width = 256;
   double dropout = 0.0;
+  /// The public code's input pipeline and output convention, for its published weights
+  /// (calibench import-weights): the inputs of PreprocessSettings::official_lccnet_pipeline,
+  /// and heads that give M = [R(q) | t] with T_corr = M^-1.
+  bool official_io = false;
   /// "paper", "small" (128 x 256 input, half widths) or "tiny" (64 x 128, 1/8 widths).
   /// Throws ConfigError for another name.
   static LCCNetConfig preset_config(const std::string& preset);
@@ -46,9 +51,11 @@ struct LCCNetLossSettings {
 /// The architecture settings `calibench train --config/--set` may change (every key optional):
 ///   lambda_T, lambda_P, translation_weight, rotation_weight   (LCCNetLossSettings, >= 0)
 ///   dropout                                                    (before fc1, in [0, 1))
+///   official_io                     (bool: the public code's input pipeline and output)
 struct LCCNetOptions {
   LCCNetLossSettings loss;
   double dropout = 0.0;
+  bool official_io = false;
   /// Strict (unknown keys, bad types and negative weights throw ConfigError). `resolved`
   /// (optional) receives every setting as JSON object text.
   static LCCNetOptions from_yaml(const YAML::Node& options, std::string* resolved = nullptr);
@@ -63,6 +70,8 @@ class LCCNetImpl : public learning::CalibrationNet {
  public:
   explicit LCCNetImpl(LCCNetConfig config, LCCNetLossSettings loss = {});
   learning::Prediction forward(const torch::Tensor& rgb, const torch::Tensor& lidar) override;
+  /// fc1's output -> the two heads (with official_io, converted to T_corr).
+  learning::Prediction heads(const torch::Tensor& fc1_out);
   learning::LossTerms loss(const learning::Prediction& prediction,
                            const learning::LossTarget& target) override;
   std::string architecture() const override { return "lccnet"; }
@@ -87,8 +96,9 @@ class LCCNetImpl : public learning::CalibrationNet {
 };
 
 /// Key map from the official LCCNet checkpoint (models/LCCNet.py: net_encoder.encoder.*,
-/// conv1_lidar, bn1_lidar, layerN_lidar.*, conv6_K.0.*, fc1, fc1_trasl, fc1_rot, fc2_trasl,
-/// fc2_rot) onto LCCNetImpl's names.
+/// conv1_lidar, layerN_lidar.*, conv6_K.0.*, fc1, fc1_trasl, fc1_rot, fc2_trasl, fc2_rot;
+/// `module.` stripped) onto LCCNetImpl's names. Keys of modules its forward pass never uses
+/// at use_feat_from = 1 (conv1_rgb, layerN_rgb.*, the ImageNet fc, conv5_* ...) map to nullopt.
 learning::KeyMap official_key_map();
 
 /// Registers architecture "lccnet" (ArchitectureRegistry) and method "lccnet".

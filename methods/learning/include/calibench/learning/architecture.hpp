@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,12 +39,21 @@ struct Architecture {
       create_with_options;
   /// The input pipeline the preset expects (input size, depth encoding, ...).
   std::function<PreprocessSettings(const std::string& preset)> preprocess;
+  /// Optional: the input pipeline when it depends on the architecture's settings too (for
+  /// example LCCNet's official_io). Use preprocess_settings(), which falls back to preprocess.
+  std::function<PreprocessSettings(const std::string& preset, const YAML::Node& options)>
+      preprocess_with_options;
   /// The loss needs LossTarget::lidar_gt (a depth image projected with T_gt; CalibNet).
   bool needs_gt_depth = false;
   /// Optional: load the RGB branch from an ImageNet ResNet-18 file (torchvision keys).
   std::function<PretrainedReport(CalibrationNet& net, const fs::path& file)> load_rgb_pretrained;
   /// Optional: load the authors' published checkpoint into a network of this architecture.
   std::function<PretrainedReport(CalibrationNet& net, const fs::path& file)> load_official;
+  /// With load_official: the key map it applies (file key -> our name), for import-weights.
+  std::function<std::optional<std::string>(const std::string& key)> official_key_map;
+  /// With load_official: the architecture settings (YAML map text) of a network that runs
+  /// published weights as their authors' code does (LCCNet: "{official_io: true}").
+  std::string official_options = "{}";
 };
 
 class ArchitectureRegistry {
@@ -67,6 +77,11 @@ void check_preset(const Architecture& architecture, const std::string& preset);
 /// any key when the architecture takes no settings.
 std::string resolve_architecture_options(const Architecture& architecture,
                                          const YAML::Node& options);
+
+/// The input pipeline of `architecture` at `preset` with `options` (resolved JSON text, as in
+/// CheckpointMeta::architecture_options, or "{}").
+PreprocessSettings preprocess_settings(const Architecture& architecture, const std::string& preset,
+                                       const std::string& options = "{}");
 
 /// A network of `architecture` at `preset` with `options` (a YAML map, null, or resolved JSON
 /// text parsed as YAML), through create_with_options when there are settings.

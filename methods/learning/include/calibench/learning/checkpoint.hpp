@@ -52,6 +52,9 @@ struct CheckpointMeta {
   static CheckpointMeta from_json(const std::string& text, const std::string& file);
 };
 
+/// Now, as CheckpointMeta::created_utc writes it ("2026-12-17T08:00:00Z").
+std::string utc_timestamp();
+
 fs::path metadata_path(const fs::path& checkpoint);   ///< FILE.json
 fs::path optimizer_path(const fs::path& checkpoint);  ///< FILE.optim
 

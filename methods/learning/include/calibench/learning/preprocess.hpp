@@ -22,6 +22,19 @@ enum class DepthEncoding {
   kInverseDepth,    ///< 1 / z (RegNet)
 };
 
+/// How the image and the scan reach the network resolution.
+enum class ResizeMode {
+  /// calibench's default: the padded image is resized (area), and the scan is projected
+  /// straight into the resized camera through a z-buffer.
+  kProjectIntoNetworkCamera,
+  /// The LCCNet public code (evaluate_calib.py), for its published weights: the image is
+  /// ImageNet-normalised, then padded with zeros; the scan is projected at full resolution
+  /// (pixel floor(u), floor(v); 0 < u < width and 0 < v < height; the last point in scan order
+  /// wins a pixel, no z-buffer) and padded; both are resized bilinearly (half-pixel centres,
+  /// no antialiasing, as F.interpolate(mode="bilinear")).
+  kOfficialLCCNet,
+};
+
 /// Colour jitter factors, each drawn uniformly in [1 - a, 1 + a] (torchvision ColorJitter).
 struct ColorJitterSettings {
   double brightness = 0.1;
@@ -34,6 +47,7 @@ struct PreprocessSettings {
   int input_height = 256;  ///< network input, pixels
   int pad_width = 1280;    ///< image padded at the right (or centre-cropped) to this first
   int pad_height = 384;    ///< image padded at the bottom (or centre-cropped) to this first
+  ResizeMode resize = ResizeMode::kProjectIntoNetworkCamera;
   DepthEncoding depth_encoding = DepthEncoding::kDepthOverScale;
   double depth_scale_m = 80.0;         ///< divisor for kDepthOverScale
   double min_planar_distance_m = 3.0;  ///< drop points with |x| and |y| both below this

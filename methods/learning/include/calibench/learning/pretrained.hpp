@@ -1,6 +1,6 @@
 #pragma once
-// Loading weights from PyTorch files written by torch.save (zip archive, read through
-// torch::pickle_load): an ImageNet ResNet-18 state dict in torchvision's key layout, or a
+// Loading weights from PyTorch files written by torch.save (zip archive or the legacy format,
+// read by learning/torch_file.hpp): an ImageNet ResNet-18 state dict in torchvision's key layout, or a
 // published checkpoint ({"state_dict": {...}, ...}), with key names mapped onto our modules.
 #include <filesystem>
 #include <functional>
@@ -18,8 +18,9 @@ namespace fs = std::filesystem;
 /// Ordered (key, tensor) pairs as in the file.
 using StateDict = std::vector<std::pair<std::string, torch::Tensor>>;
 
-/// Read a state dict. When the file's top level is a dict holding "state_dict" or "model",
-/// that entry is used. Throws DataError naming the file when it is not a dict of tensors.
+/// Read a state dict (read_torch_file). When the file's top level is a dict holding
+/// "state_dict", "model" or "model_state_dict", that entry is used. Throws DataError naming
+/// the file when it is not a dict of tensors.
 StateDict read_state_dict(const fs::path& file);
 /// Write a state dict as torch.save would (torch::pickle_save), for tests and exports.
 /// With `wrap_key` (e.g. "state_dict") it is nested as {wrap_key: {...}, "epoch": 0}.
