@@ -11,6 +11,12 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 option(CALIBENCH_WERROR "Treat warnings in calibench's own code as errors" ON)
 option(CALIBENCH_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CALIBENCH_BUILD_BENCH "Build the Google Benchmark programs" ON)
+# The learning stack alone: core, the method interface, methods/learning, LCCNet, RegNet,
+# CalibNet, the reference methods, lccnet_experiment (the trainer's command line, with CLI11)
+# and their tests. It needs LibTorch (CPU or CUDA), Eigen, OpenCV, OpenEXR, fmt, yaml-cpp and
+# nlohmann-json, and not Embree, PCL, VTK, MPI, Ceres, Assimp or libdeflate, so it builds
+# where a GPU and an official LibTorch are (README "Learned methods on a GPU").
+option(CALIBENCH_LEARNING_ONLY "Build only the learning stack (no Embree, PCL, Ceres, MPI)" OFF)
 
 include(CalibenchWarnings)
 include(CalibenchDependencies)
@@ -19,13 +25,22 @@ enable_testing()
 
 # One target per module. The data flow runs one way:
 # scene -> Embree world -> LiDAR and camera -> dataset -> frames -> methods -> results -> stats -> report
-foreach(module core scenes raycast render methods validate reports cli)
+if(CALIBENCH_LEARNING_ONLY)
+  set(CALIBENCH_MODULES core methods)
+  set(CALIBENCH_METHOD_DIRS reference learning lccnet regnet calibnet all)
+  set(CALIBENCH_TEST_DIRS core learning lccnet regnet calibnet)
+else()
+  set(CALIBENCH_MODULES core scenes raycast render methods validate reports cli)
+  set(CALIBENCH_METHOD_DIRS reference learning lccnet regnet calibnet calib_anything all)
+  set(CALIBENCH_TEST_DIRS "")  # every folder of tests/
+endif()
+foreach(module ${CALIBENCH_MODULES})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
 endforeach()
 
-if(CALIBENCH_BUILD_BENCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+if(CALIBENCH_BUILD_BENCH AND NOT CALIBENCH_LEARNING_ONLY AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
 if(CALIBENCH_BUILD_TESTS)

@@ -4,7 +4,7 @@ calibench_module(methods
   SOURCES src/method.cpp
   PUBLIC_LIBS calibench::core yaml-cpp)
 
-foreach(sub reference learning lccnet regnet calibnet calib_anything all)
+foreach(sub ${CALIBENCH_METHOD_DIRS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

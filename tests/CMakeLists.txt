@@ -39,7 +39,25 @@ endfunction()
 
 file(GLOB test_dirs LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(dir ${test_dirs})
+  get_filename_component(dir_name ${dir} NAME)
+  if(CALIBENCH_TEST_DIRS AND NOT dir_name IN_LIST CALIBENCH_TEST_DIRS)
+    continue()
+  endif()
   if(IS_DIRECTORY ${dir} AND EXISTS ${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# The learning stack configures without the geometry stack (README "Learned methods on a GPU"):
+# with these packages made unfindable, any find_package(... REQUIRED) of them would fail.
+if(NOT CALIBENCH_LEARNING_ONLY)
+  set(no_geometry_stack "")
+  foreach(pkg embree PCL VTK MPI Ceres assimp PkgConfig OpenMP spdlog benchmark)
+    list(APPEND no_geometry_stack -DCMAKE_DISABLE_FIND_PACKAGE_${pkg}=ON)
+  endforeach()
+  add_test(NAME Build.LearningOnlyNeedsNoGeometryStack
+    COMMAND ${CMAKE_COMMAND} -S ${CMAKE_SOURCE_DIR} -B ${CMAKE_BINARY_DIR}/learning-only-check
+      -G ${CMAKE_GENERATOR} -DCALIBENCH_LEARNING_ONLY=ON -DCALIBENCH_WERROR=${CALIBENCH_WERROR}
+      ${no_geometry_stack})
+  set_tests_properties(Build.LearningOnlyNeedsNoGeometryStack PROPERTIES TIMEOUT 300)
+endif()

@@ -6,7 +6,7 @@ calibench_module(calibnet
 set_target_properties(calibench_calibnet PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
 
 # The accuracy experiments of methods/regnet/README.md and methods/calibnet/README.md.
-if(TARGET calibench_regnet)
+if(TARGET calibench_regnet AND TARGET CLI11::CLI11)
   # Not built by default (ninja calibench_nets_experiment): a research driver, not part of CI.
   add_executable(calibench_nets_experiment EXCLUDE_FROM_ALL tools/nets_experiment.cpp)
   target_link_libraries(calibench_nets_experiment PRIVATE calibench_warnings calibench::calibnet

@@ -472,6 +472,63 @@ TEST(Trainer, ResumeContinuesExactly) {
   fs::remove_all(dir);
 }
 
+TEST(Trainer, ScheduleWeightDecayAndClippingReachTheOptimizer) {
+  register_test_architectures();
+  const fs::path dir = temp_dir("optim");
+  torch::set_num_threads(1);
+  TrainJob job;
+  job.architecture = "test-net";
+  job.preset = "tiny";
+  job.train = {memory_dataset(5, 6, "train")};
+  job.range = DecalibRange::from_deg_m(10, 0.5);
+  job.settings.batch_size = 3;
+  job.settings.workers = 1;
+  job.settings.device = "cpu";
+  job.settings.loss_points = 64;
+  job.settings.augment = false;
+  // Cosine: lr at epoch e of E is min + (lr - min) (1 + cos(pi e / (E - 1))) / 2.
+  job.settings.epochs = 3;
+  job.settings.learning_rate = 1e-3;
+  job.settings.min_learning_rate = 1e-5;
+  job.settings.schedule = LrSchedule::kCosine;
+  job.out = dir / "cosine.pt";
+  const TrainResult cosine = train_network(job, {});
+  ASSERT_EQ(cosine.epochs.size(), 3u);
+  EXPECT_NEAR(cosine.epochs[0].learning_rate, 1e-3, 1e-12);
+  EXPECT_NEAR(cosine.epochs[1].learning_rate, 1e-5 + 0.5 * (1e-3 - 1e-5), 1e-12);
+  EXPECT_NEAR(cosine.epochs[2].learning_rate, 1e-5, 1e-12);
+
+  // One epoch each from the same initial weights (same seed): lr 1e-12 keeps them (Adam's
+  // steps are about lr, and lr must be positive); a gradient
+  // clipped to 1e-12 moves Adam's steps far below eps; weight decay changes the result.
+  job.settings.epochs = 1;
+  job.settings.schedule = LrSchedule::kConstant;
+  auto weights_after = [&](double lr, double clip, double decay, const std::string& name) {
+    TrainJob j = job;
+    j.settings.learning_rate = lr;
+    j.settings.grad_clip_norm = clip;
+    j.settings.weight_decay = decay;
+    j.out = dir / name;
+    train_network(j, {});
+    return module_state(*load_network(j.out, torch::kCPU).net);
+  };
+  const StateDict initial = weights_after(1e-12, 2.0, 0.0, "initial.pt");
+  const StateDict clipped = weights_after(1e-2, 1e-12, 0.0, "clipped.pt");
+  const StateDict plain = weights_after(1e-2, 2.0, 0.0, "plain.pt");
+  const StateDict decayed = weights_after(1e-2, 2.0, 10.0, "decayed.pt");
+  auto max_change = [](const StateDict& a, const StateDict& b) {
+    double m = 0.0;
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      m = std::max(m, (a[k].second - b[k].second).abs().max().item<double>());
+    }
+    return m;
+  };
+  EXPECT_LT(max_change(initial, clipped), 1e-4);
+  EXPECT_GT(max_change(initial, plain), 1e-3);
+  EXPECT_GT(max_change(plain, decayed), 1e-4);
+  fs::remove_all(dir);
+}
+
 TEST(Ladder, StagesRunInOrderFromThePreviousEstimate) {
   register_test_architectures();
   const fs::path dir = temp_dir("ladder");

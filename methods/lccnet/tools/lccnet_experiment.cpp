@@ -68,9 +68,10 @@ int write_scenes(const std::string& out, int sequences, int frames, std::uint64_
 }
 
 int evaluate(const std::string& weights, const std::vector<std::string>& data,
-             const std::string& range_text, int trials, std::uint64_t seed, int threads) {
+             const std::string& range_text, int trials, std::uint64_t seed, int threads,
+             const std::string& device) {
   if (threads > 0) torch::set_num_threads(threads);
-  const Estimator est = Estimator::load(weights, torch::kCPU, "lccnet");
+  const Estimator est = Estimator::load(weights, select_device(device), "lccnet");
   const DecalibRange range = DecalibRange::parse(range_text);
   const DecalibrationSampler sampler(range, DecalibProtocol::kUniformPerAxis, seed);
   const std::size_t S = est.n_stages();
@@ -118,7 +119,7 @@ int main(int argc, char** argv) {
   double lr = 3e-4;
   std::uint64_t seed = 1;
   bool resume = false;
-  std::string schedule = "step";
+  std::string schedule = "step", device = "auto";
   std::vector<std::string> sets;
   auto* ws = app.add_subcommand("write-scenes", "Write analytic scenes as odometry sequences");
   ws->add_option("--out", out)->required();
@@ -142,6 +143,7 @@ int main(int argc, char** argv) {
   tl->add_flag("--resume", resume);
   tl->add_option("--schedule", schedule, "constant, step (at 1/2 and 3/4 of the epochs), cosine");
   tl->add_option("--set", sets, "key=value architecture setting (as calibench train --set)");
+  tl->add_option("--device", device, "cpu, cuda, cuda:N or auto (default)");
   auto* ev = app.add_subcommand("evaluate", "Evaluate a checkpoint or ladder");
   ev->add_option("--weights", weights)->required();
   ev->add_option("--data", data)->required();
@@ -149,10 +151,11 @@ int main(int argc, char** argv) {
   ev->add_option("--trials", trials);
   ev->add_option("--seed", seed);
   ev->add_option("--threads", threads);
+  ev->add_option("--device", device, "cpu, cuda, cuda:N or auto (default)");
   CLI11_PARSE(app, argc, argv);
   try {
     if (*ws) return write_scenes(out, sequences, frames, seed);
-    if (*ev) return evaluate(weights, data, range, trials, seed, threads);
+    if (*ev) return evaluate(weights, data, range, trials, seed, threads, device);
     LadderJob job;
     job.base.architecture = "lccnet";
     job.base.preset = preset;
@@ -164,21 +167,13 @@ int main(int argc, char** argv) {
     job.base.settings.threads = threads;
     job.base.settings.workers = workers;
     job.base.settings.seed = seed;
-    job.base.settings.device = "auto";
+    job.base.settings.device = device;
     job.base.settings.max_train_samples = max_train;
     job.base.settings.max_val_samples = max_val;
     job.base.settings.milestones = {epochs / 2, 3 * epochs / 4};
     job.base.settings.schedule = parse_lr_schedule(schedule);
     job.base.options = merge_options("", sets);
-    if (!ranges.empty()) {
-      job.ranges.clear();
-      std::string rest = ranges;
-      while (!rest.empty()) {
-        const auto cut = rest.find(';');
-        job.ranges.push_back(DecalibRange::parse(rest.substr(0, cut)));
-        rest = cut == std::string::npos ? "" : rest.substr(cut + 1);
-      }
-    }
+    if (!ranges.empty()) job.ranges = DecalibRange::parse_list(ranges);
     job.out_dir = out;
     job.resume = resume;
     TrainCallbacks cb;

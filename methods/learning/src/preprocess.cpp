@@ -77,10 +77,12 @@ cv::Mat crop_or_pad(const cv::Mat& image, const PreprocessSettings& s) {
   return padded;
 }
 
+/// A [channels, height, width] tensor that owns its memory (a permuted view may already count
+/// as contiguous when channels == 1, so contiguous() alone could return a view of `f`).
 torch::Tensor to_chw(const cv::Mat& f, int width, int height, int channels) {
   cv::Mat c = f.isContinuous() ? f : f.clone();
   auto t = torch::from_blob(c.data, {height, width, channels}, torch::kFloat);
-  return t.permute({2, 0, 1}).contiguous();
+  return t.permute({2, 0, 1}).clone(at::MemoryFormat::Contiguous);
 }
 
 }  // namespace

@@ -1,0 +1,136 @@
+// The learned-method commands as a user runs them: `calibench generate --preset fixture`, then
+// `train-ladder` (two stages, one epoch each), `calibrate` with the ladder it wrote, and
+// `import-weights` of a file in the authors' LCCNet key layout, each through the built binary.
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include "calibench/lccnet/lccnet.hpp"
+#include "calibench/learning/learning.hpp"
+
+namespace fs = std::filesystem;
+using namespace calibench;
+
+namespace {
+
+const fs::path kExe = fs::path(CALIBENCH_BINARY_DIR) / "bin" / "calibench";
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+/// Runs `calibench ARGS`, returns the exit code; `out` receives stdout and stderr.
+int calibench_cli(const std::string& args, const fs::path& dir, std::string& out) {
+  const fs::path log = dir / "cli.log";
+  const std::string cmd = kExe.string() + " " + args + " > " + log.string() + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  out = slurp(log);
+  return WEXITSTATUS(rc);
+}
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("calibench_cli_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+}  // namespace
+
+TEST(CliLearning, TrainLadderThenCalibrateWithIt) {
+  ASSERT_TRUE(fs::exists(kExe)) << kExe;
+  const fs::path dir = temp_dir("ladder");
+  std::string out;
+  ASSERT_EQ(
+      calibench_cli("generate --preset fixture --seed 3 --quiet --out " + (dir / "data").string(),
+                    dir, out),
+      0)
+      << out;
+  ASSERT_EQ(calibench_cli("train-ladder --method lccnet --preset tiny --data " +
+                              (dir / "data").string() + " --val " + (dir / "data").string() +
+                              " --ranges '10,0.5;5,0.2' --epochs 1 --batch 2 --threads 1 "
+                              "--workers 1 --seed 4 --quiet --out " +
+                              (dir / "w").string(),
+                          dir, out),
+            0)
+      << out;
+  const learning::LadderManifest m = learning::LadderManifest::read(dir / "w" / "ladder.json");
+  ASSERT_EQ(m.stages.size(), 2u);
+  EXPECT_EQ(m.stages[1].range.label(), DecalibRange::from_deg_m(5, 0.2).label());
+  for (const auto& s : m.stages) {
+    const learning::CheckpointMeta meta = learning::read_checkpoint_meta(dir / "w" / s.checkpoint);
+    EXPECT_EQ(meta.epochs_done, 1);
+    EXPECT_EQ(meta.preset, "tiny");
+    EXPECT_EQ(meta.validation_data.size(), 1u);
+  }
+  ASSERT_EQ(calibench_cli("calibrate --method lccnet --weights " +
+                              (dir / "w" / "ladder.json").string() + " --data " +
+                              (dir / "data").string() + " --frame 0 --decalib 5,0.2 --seed 1",
+                          dir, out),
+            0)
+      << out;
+  EXPECT_NE(out.find("stage2"), std::string::npos) << out;
+  fs::remove_all(dir);
+}
+
+TEST(CliLearning, ImportWeightsOfTheOfficialLayout) {
+  ASSERT_TRUE(fs::exists(kExe)) << kExe;
+  const fs::path dir = temp_dir("import");
+  // A file with the authors' keys for the tiny preset: our network's weights renamed back.
+  lccnet::LCCNetImpl net(lccnet::LCCNetConfig::preset_config("tiny"));
+  learning::StateDict official;
+  for (const auto& [name, t] : learning::module_state(net)) {
+    std::string key = name;
+    auto swap = [&](const std::string& ours, const std::string& theirs) {
+      if (key.rfind(ours, 0) == 0) key = theirs + key.substr(ours.size());
+    };
+    swap("rgb.", "net_encoder.encoder.");
+    swap("lidar.conv1.", "conv1_lidar.");
+    for (int n = 1; n <= 4; ++n) {
+      swap("lidar.layer" + std::to_string(n) + ".", "layer" + std::to_string(n) + "_lidar.");
+    }
+    for (int k = 0; k <= 4; ++k) {
+      swap("aggregation" + std::to_string(k) + ".", "conv6_" + std::to_string(k) + ".0.");
+    }
+    swap("fc_translation1.", "fc1_trasl.");
+    swap("fc_rotation1.", "fc1_rot.");
+    swap("fc_translation2.", "fc2_trasl.");
+    swap("fc_rotation2.", "fc2_rot.");
+    official.emplace_back("module." + key, t);  // saved from nn.DataParallel
+  }
+  learning::write_state_dict(dir / "kitti_iter1.tar", official, "state_dict");
+  std::string out;
+  ASSERT_EQ(calibench_cli("import-weights --method lccnet --preset tiny " +
+                              (dir / "kitti_iter1.tar").string() + " --out " + (dir / "w").string(),
+                          dir, out),
+            0)
+      << out;
+  EXPECT_NE(out.find("ladder manifest"), std::string::npos) << out;
+  const learning::LadderManifest m = learning::LadderManifest::read(dir / "w" / "ladder.json");
+  ASSERT_EQ(m.stages.size(), 1u);
+  EXPECT_EQ(m.stages[0].range.label(), DecalibRange::from_deg_m(20, 1.5).label());
+  // The output folder exists now: refused without --force, with a message naming it.
+  EXPECT_NE(calibench_cli("import-weights --method lccnet --preset tiny " +
+                              (dir / "kitti_iter1.tar").string() + " --out " + (dir / "w").string(),
+                          dir, out),
+            0);
+  EXPECT_NE(out.find("--force"), std::string::npos) << out;
+  // The wrong preset: a shape error that names the file and the key.
+  EXPECT_NE(
+      calibench_cli("import-weights --method lccnet --preset small --force " +
+                        (dir / "kitti_iter1.tar").string() + " --out " + (dir / "w2").string(),
+                    dir, out),
+      0);
+  EXPECT_NE(out.find("kitti_iter1.tar"), std::string::npos) << out;
+  EXPECT_NE(out.find("does not fit"), std::string::npos) << out;
+  fs::remove_all(dir);
+}
