@@ -1,0 +1,33 @@
+# LCCNet alone on the held-out data of methods/lccnet/README.md "Accuracy": the network of
+# methods/lccnet/train-accuracy.sh after each of its four cycles, beside the identity baseline,
+# on the same draws as learned-heldout.yaml (seed 77, 4 trials per frame, uniform 20 deg / 1.5 m).
+# Neither street 901 nor canyon 902 was the validation set of any cycle (that is street 903).
+#
+#   ln -sfn /work/scratch/learn out/learn      # data and weights live outside the repo
+#   calibench sweep validate/specs/lccnet-heldout.yaml --out out/learn/sweeps/lccnet-heldout
+#   calibench summarize out/learn/sweeps/lccnet-heldout
+#
+# Paths are relative to this file (../../out = the repository's ignored out/ folder).
+seed: 77
+trials_per_frame: 4
+protocols: [uniform]
+ranges: [20deg/1.5m]
+success_thresholds: [1deg/2.5cm, 2deg/5cm]
+datasets:
+  - label: sim-street-901
+    domain: sim
+    path: ../../out/learn/data/heldout-street-901
+  - label: sim-canyon-902
+    domain: sim
+    path: ../../out/learn/data/heldout-canyon-902
+  - label: kitti-object
+    domain: real
+    path: ../../../shared/data/kitti-object
+methods:
+  - identity
+  - name: lccnet
+    label: lccnet-cycle1
+    settings: {weights: ../../out/learn/weights/lccnet-small-s3/ladder.json, device: cpu, threads: 2}
+  - name: lccnet
+    label: lccnet-cycle2
+    settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft/ladder.json, device: cpu, threads: 2}
