@@ -1,5 +1,6 @@
 # LCCNet alone on the held-out data of methods/lccnet/README.md "Accuracy": the network of
-# methods/lccnet/train-accuracy.sh after each of its four cycles, beside the identity baseline,
+# methods/lccnet/train-accuracy.sh after its first three cycles (add the fourth,
+# lccnet-small-s3-ft3, once it is trained), beside the identity baseline,
 # on the same draws as learned-heldout.yaml (seed 77, 4 trials per frame, uniform 20 deg / 1.5 m).
 # Neither street 901 nor canyon 902 was the validation set of any cycle (that is street 903).
 #
@@ -31,3 +32,6 @@ methods:
   - name: lccnet
     label: lccnet-cycle2
     settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft/ladder.json, device: cpu, threads: 2}
+  - name: lccnet
+    label: lccnet-cycle3
+    settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft2/ladder.json, device: cpu, threads: 2}
