@@ -111,6 +111,9 @@ TEST(TorchFile, BadFilesAreRefusedWithTheReason) {
   // Cut inside the object pickle.
   EXPECT_NE(message(legacy.substr(0, 4000)).find("unexpected end of data"), std::string::npos);
   EXPECT_NE(message("hello, not a checkpoint").find("not a PyTorch file"), std::string::npos);
+  // A legacy stream whose protocol-version pickle holds a malformed text integer.
+  const std::string bad_number = legacy.substr(0, 15) + "Iabc\n.";
+  EXPECT_NE(message(bad_number).find("malformed number"), std::string::npos) << message(bad_number);
   std::string tar(1024, '\0');
   tar.replace(257, 5, "ustar");
   EXPECT_NE(message(tar).find("tar-format"), std::string::npos);

@@ -67,9 +67,7 @@ ImportResult import_official_weights(const ImportJob& job) {
   manifest.preset = job.preset;
   for (std::size_t k = 0; k < job.files.size(); ++k) {
     const DecalibRange& range = ranges[k];
-    const std::string name =
-        fmt::format("stage{}_{:g}deg_{:g}m.pt", k + 1, range.max_rotation_rad * 180.0 / M_PI,
-                    range.max_translation_m);
+    const LadderStageSpec spec = ladder_stage(k, range);
     ImportedStage& stage = result.stages[k];
     CheckpointMeta meta;
     meta.architecture = arch.name;
@@ -91,9 +89,9 @@ ImportResult import_official_weights(const ImportJob& job) {
         {"loaded_keys", stage.report.loaded.size()},
         {"ignored_keys", stage.report.ignored}};
     meta.settings_json = settings.dump();
-    stage.checkpoint = job.out_dir / name;
+    stage.checkpoint = job.out_dir / spec.checkpoint;
     save_checkpoint(stage.checkpoint, *nets[k], meta);
-    manifest.stages.push_back({fmt::format("stage{}-{}", k + 1, range.label()), name, range});
+    manifest.stages.push_back(spec);
   }
   result.manifest = job.out_dir / "ladder.json";
   manifest.write(result.manifest);

@@ -78,6 +78,13 @@ bool is_ladder_manifest(const fs::path& file) {
   }
 }
 
+LadderStageSpec ladder_stage(std::size_t k, const DecalibRange& range) {
+  return {fmt::format("stage{}-{}", k + 1, range.label()),
+          fmt::format("stage{}_{:g}deg_{:g}m.pt", k + 1, range.max_rotation_rad * 180.0 / M_PI,
+                      range.max_translation_m),
+          range};
+}
+
 std::vector<DecalibRange> default_ladder_ranges() {
   return {DecalibRange::from_deg_m(20, 1.5), DecalibRange::from_deg_m(10, 1.0),
           DecalibRange::from_deg_m(5, 0.5), DecalibRange::from_deg_m(2, 0.2),
@@ -180,13 +187,11 @@ LadderTrainResult train_ladder(const LadderJob& job, const TrainCallbacks& callb
     const DecalibRange& range = job.ranges[k];
     TrainJob stage = job.base;
     stage.range = range;
-    const std::string file =
-        fmt::format("stage{}_{:g}deg_{:g}m.pt", k + 1, range.max_rotation_rad * 180.0 / M_PI,
-                    range.max_translation_m);
-    stage.out = job.out_dir / file;
+    const LadderStageSpec spec = ladder_stage(k, range);
+    stage.out = job.out_dir / spec.checkpoint;
     stage.resume = job.resume;
     result.stages.push_back(train_network(stage, callbacks));
-    manifest.stages.push_back({fmt::format("stage{}-{}", k + 1, range.label()), file, range});
+    manifest.stages.push_back(spec);
     manifest.write(result.manifest);  // usable after every finished stage
   }
   return result;

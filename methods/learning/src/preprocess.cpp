@@ -116,14 +116,16 @@ torch::Tensor prepare_rgb(const cv::Mat& image_bgr, const PreprocessSettings& s,
   return to_chw(f, s.input_width, s.input_height, 3);
 }
 
+bool kept_by_planar_filter(const LidarPoint& p, const PreprocessSettings& s) {
+  const float d = static_cast<float>(s.min_planar_distance_m);
+  return !(std::abs(p.x) < d && std::abs(p.y) < d);
+}
+
 std::vector<std::size_t> kept_points(const PointCloud& cloud, const PreprocessSettings& s) {
   std::vector<std::size_t> keep;
   keep.reserve(cloud.size());
-  const float d = static_cast<float>(s.min_planar_distance_m);
   for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const auto& p = cloud.points[i];
-    if (std::abs(p.x) < d && std::abs(p.y) < d) continue;
-    keep.push_back(i);
+    if (kept_by_planar_filter(cloud.points[i], s)) keep.push_back(i);
   }
   return keep;
 }
@@ -142,11 +144,9 @@ torch::Tensor official_lidar(const PointCloud& cloud, const CameraModel& camera,
   const int x0 = crop_origin(camera.width, s.pad_width);
   const int y0 = crop_origin(camera.height, s.pad_height);
   cv::Mat depth(s.pad_height, s.pad_width, CV_32F, cv::Scalar(0.0f));
-  const float d = static_cast<float>(s.min_planar_distance_m);
   const float scale = static_cast<float>(1.0 / s.depth_scale_m);
   for (std::size_t k = 0; k < projection.uv.size(); ++k) {  // in scan order
-    const auto& p = cloud.points[projection.index[k]];
-    if (std::abs(p.x) < d && std::abs(p.y) < d) continue;
+    if (!kept_by_planar_filter(cloud.points[projection.index[k]], s)) continue;
     const float u = projection.uv[k].x(), v = projection.uv[k].y();
     if (!(u > 0.0f && v > 0.0f && u < static_cast<float>(camera.width) &&
           v < static_cast<float>(camera.height))) {
@@ -179,11 +179,9 @@ torch::Tensor prepare_lidar(const PointCloud& cloud, const CameraModel& camera,
   ps.max_depth_m = s.max_depth_m;
   Projection projection = project_points(cloud, net_cam, T_cam_lidar, ps);
   // LCCNet drops points within min_planar_distance_m of the sensor in both x and y.
-  const float d = static_cast<float>(s.min_planar_distance_m);
   std::size_t kept = 0;
   for (std::size_t k = 0; k < projection.uv.size(); ++k) {
-    const auto& p = cloud.points[projection.index[k]];
-    if (std::abs(p.x) < d && std::abs(p.y) < d) continue;
+    if (!kept_by_planar_filter(cloud.points[projection.index[k]], s)) continue;
     projection.uv[kept] = projection.uv[k];
     projection.depth[kept] = projection.depth[k];
     projection.index[kept] = projection.index[k];

@@ -6,6 +6,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <stdexcept>
 
 #include <caffe2/serialize/inline_container.h>
 #include <fmt/format.h>
@@ -182,6 +183,7 @@ class Unpickler {
     }
     dict->dict.emplace_back(key, value);
   }
+  ValuePtr run();  ///< load() without the conversion of parse errors
   ValuePtr call(const ValuePtr& callable, const ValuePtr& args);
   ValuePtr persistent_load(const ValuePtr& pid);
   ValuePtr rebuild_tensor(const std::vector<ValuePtr>& args);
@@ -302,6 +304,14 @@ ValuePtr Unpickler::call(const ValuePtr& callable, const ValuePtr& args) {
 }
 
 ValuePtr Unpickler::load() {
+  try {
+    return run();
+  } catch (const std::logic_error& e) {  // std::stoll and friends on a malformed text field
+    fail(std::string("malformed number in a text opcode: ") + e.what());
+  }
+}
+
+ValuePtr Unpickler::run() {
   using K = Value::Kind;
   for (;;) {
     const std::uint8_t op = byte();

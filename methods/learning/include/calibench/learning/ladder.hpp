@@ -41,6 +41,10 @@ struct LadderManifest {
 /// checkpoint. Throws DataError when the file does not exist.
 bool is_ladder_manifest(const fs::path& file);
 
+/// Stage k (0-based) of a ladder for `range`: name "stage1-20deg/1.5m" and checkpoint file
+/// "stage1_20deg_1.5m.pt", as train-ladder and import-weights write them.
+LadderStageSpec ladder_stage(std::size_t k, const DecalibRange& range);
+
 /// The LCCNet/RegNet ladder ranges 20/1.5, 10/1.0, 5/0.5, 2/0.2, 1/0.1 (deg/m).
 std::vector<DecalibRange> default_ladder_ranges();
 

@@ -83,6 +83,9 @@ struct NetworkInput {
 NetworkInput prepare_input(const Frame& frame, const SE3& T_init,
                            const PreprocessSettings& settings);
 
+/// LCCNet's filter: a point is dropped when both |x| and |y| are below min_planar_distance_m.
+bool kept_by_planar_filter(const LidarPoint& p, const PreprocessSettings& settings);
+
 /// Indices of the points kept by the planar-distance filter.
 std::vector<std::size_t> kept_points(const PointCloud& cloud, const PreprocessSettings& settings);
 
