@@ -9,7 +9,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -201,6 +203,129 @@ void packets16(benchmark::State& state, bool along_azimuth, bool coherent) {
   set_counters(state, s, hits);
 }
 
+// rtcIntersect16 packets of 4 x 4 rays: 4 lasers adjacent in elevation, each at 4 consecutive
+// firings shifted by the laser's azimuth offset so that the 4 columns share one azimuth. Every
+// ray is traced once (firing indices wrap around the sweep).
+void BM_packet16_tiles_coherent(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  static std::map<int, std::vector<std::uint32_t>> orders;  // per scene: packet lanes -> rays
+  std::vector<std::uint32_t>& order = orders[int(state.range(0))];
+  if (order.empty()) {
+    std::vector<std::size_t> lasers(s.lasers);
+    std::vector<double> elevation(s.lasers), azimuth(s.lasers);
+    for (std::size_t l = 0; l < s.lasers; ++l) {
+      const Vec3 d = s.model->ray(l, 0).direction;
+      elevation[l] = std::atan2(d.z(), std::hypot(d.x(), d.y()));
+      azimuth[l] = std::atan2(d.y(), d.x());
+      lasers[l] = l;
+    }
+    std::sort(lasers.begin(), lasers.end(),
+              [&](std::size_t a, std::size_t b) { return elevation[a] > elevation[b]; });
+    const Vec3 d1 = s.model->ray(0, 1).direction;
+    const double step = std::remainder(std::atan2(d1.y(), d1.x()) - azimuth[0], 2 * M_PI);
+    const long F = long(s.firings);
+    for (std::size_t g = 0; g + 4 <= s.lasers; g += 4)
+      for (long a = 0; a < F; a += 4)
+        for (std::size_t j = 0; j < 4; ++j) {
+          const std::size_t l = lasers[g + j];
+          const long shift =
+              std::lround(std::remainder(azimuth[lasers[g]] - azimuth[l], 2 * M_PI) / step);
+          for (long m = 0; m < 4; ++m) {
+            const long f = ((a + m + shift) % F + F) % F;
+            order.push_back(a + m < F ? std::uint32_t(l * s.firings + std::size_t(f))
+                                      : std::uint32_t(0xFFFFFFFFu));
+          }
+        }
+  }
+  const std::size_t packets = order.size() / 16;
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    std::size_t h = 0;
+#pragma omp parallel reduction(+ : h)
+    {
+      const raycast::TracingThreadScope ftz;
+      RTCIntersectContext ctx;
+      rtcInitIntersectContext(&ctx);
+      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+#pragma omp for schedule(dynamic, 8)
+      for (std::size_t p = 0; p < packets; ++p) {
+        alignas(64) RTCRayHit16 rh;
+        alignas(64) int valid[16];
+        for (std::size_t k = 0; k < 16; ++k) {
+          const std::uint32_t o = order[p * 16 + k];
+          const std::size_t i = o == 0xFFFFFFFFu ? 0 : o;
+          valid[k] = o == 0xFFFFFFFFu ? 0 : -1;
+          rh.ray.org_x[k] = s.ox[i];
+          rh.ray.org_y[k] = s.oy[i];
+          rh.ray.org_z[k] = s.oz[i];
+          rh.ray.dir_x[k] = s.dx[i];
+          rh.ray.dir_y[k] = s.dy[i];
+          rh.ray.dir_z[k] = s.dz[i];
+          rh.ray.tnear[k] = 0.9f;
+          rh.ray.tfar[k] = 120.0f;
+          rh.ray.time[k] = 0.0f;
+          rh.ray.mask[k] = 0xFFFFFFFFu;
+          rh.ray.id[k] = unsigned(k);
+          rh.ray.flags[k] = 0;
+          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, s.world->rtc_scene(), &ctx, &rh);
+        for (std::size_t k = 0; k < 16; ++k)
+          h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      }
+    }
+    hits = h;
+  }
+  set_counters(state, s, hits);
+}
+
+// rtcIntersect8 packets of 8 consecutive azimuths of one laser, coherent (the native width of
+// AVX2, where Embree runs a 16-ray packet as two halves).
+void BM_packet8_azimuths_coherent(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t blocks = (s.firings + 7) / 8;
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    std::size_t h = 0;
+#pragma omp parallel reduction(+ : h)
+    {
+      const raycast::TracingThreadScope ftz;
+      RTCIntersectContext ctx;
+      rtcInitIntersectContext(&ctx);
+      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+#pragma omp for schedule(dynamic, 16)
+      for (std::size_t p = 0; p < s.lasers * blocks; ++p) {
+        alignas(32) RTCRayHit8 rh;
+        alignas(32) int valid[8];
+        for (std::size_t k = 0; k < 8; ++k) {
+          const std::size_t l = p / blocks, f = (p % blocks) * 8 + k;
+          const bool ok = f < s.firings;
+          const std::size_t i = l * s.firings + (ok ? f : 0);
+          valid[k] = ok ? -1 : 0;
+          rh.ray.org_x[k] = s.ox[i];
+          rh.ray.org_y[k] = s.oy[i];
+          rh.ray.org_z[k] = s.oz[i];
+          rh.ray.dir_x[k] = s.dx[i];
+          rh.ray.dir_y[k] = s.dy[i];
+          rh.ray.dir_z[k] = s.dz[i];
+          rh.ray.tnear[k] = 0.9f;
+          rh.ray.tfar[k] = 120.0f;
+          rh.ray.time[k] = 0.0f;
+          rh.ray.mask[k] = 0xFFFFFFFFu;
+          rh.ray.id[k] = unsigned(k);
+          rh.ray.flags[k] = 0;
+          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect8(valid, s.world->rtc_scene(), &ctx, &rh);
+        for (std::size_t k = 0; k < 8; ++k)
+          h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      }
+    }
+    hits = h;
+  }
+  set_counters(state, s, hits);
+}
+
 void BM_packet16_azimuths_coherent(benchmark::State& st) {
   packets16(st, true, true);
 }
@@ -259,6 +384,8 @@ LIDAR_BENCH(BM_rtcIntersect1M);
 LIDAR_BENCH(BM_packet16_lasers_coherent);
 LIDAR_BENCH(BM_packet16_azimuths_incoherent);
 LIDAR_BENCH(BM_packet16_azimuths_coherent);
+LIDAR_BENCH(BM_packet16_tiles_coherent);
+LIDAR_BENCH(BM_packet8_azimuths_coherent);
 LIDAR_BENCH(BM_simulator);
 LIDAR_BENCH(BM_simulator_no_effects);
 

@@ -17,6 +17,7 @@ namespace {
 struct SummarizeOptions {
   std::string dir;
   bool no_write = false;
+  bool by_dataset = false;
 };
 
 std::string num(double v, int precision) {
@@ -29,6 +30,32 @@ struct Cell {
   std::vector<double> rot, trans;
   std::size_t n = 0, n_failed = 0;
 };
+
+// One row per (dataset, method, range, protocol, varied value): trials, initial and final
+// medians, final means, final / initial median ratios, then each stage's medians.
+void print_by_dataset(const validate::Summary& summary) {
+  fmt::print(
+      "\nper dataset, successful trials: medians (means) in deg and cm; ratio = final median / "
+      "initial median; stages: rot/trans medians after each stage\n");
+  fmt::print("{:<18} {:<18} {:<12} {:<10} {:>8} {:>13} {:>27} {:>12}  {}\n", "dataset", "method",
+             "range", "protocol", "n (fail)", "initial", "final", "ratio", "stages");
+  for (const auto& g : summary.groups) {
+    std::string stages;
+    for (const auto& st : g.stages)
+      stages += fmt::format("{}{} {}/{}", stages.empty() ? "" : ", ", st.name,
+                            num(st.rot_deg.median, 2), num(st.trans_cm.median, 1));
+    const std::string varied =
+        g.varied_param ? " " + validate::varied_label(g.varied_param, g.varied_value) : "";
+    fmt::print("{:<18} {:<18} {:<12} {:<10} {:>8} {:>13} {:>27} {:>12}  {}\n", g.dataset, g.method,
+               g.range + varied, g.protocol, fmt::format("{} ({})", g.n, g.n_failed),
+               num(g.init_rot_deg_ok.median, 2) + "/" + num(g.init_trans_cm_ok.median, 1),
+               fmt::format("{} ({})/{} ({})", num(g.rot_deg.median, 2), num(g.rot_deg.mean, 2),
+                           num(g.trans_cm.median, 1), num(g.trans_cm.mean, 1)),
+               num(g.rot_deg.median / g.init_rot_deg_ok.median, 3) + "/" +
+                   num(g.trans_cm.median / g.init_trans_cm_ok.median, 3),
+               stages);
+  }
+}
 
 int run_summarize(const SummarizeOptions& o) {
   const validate::Summary summary = validate::summarize_folder(o.dir);
@@ -117,6 +144,7 @@ int run_summarize(const SummarizeOptions& o) {
                              num(g.median_diff_ci.second, 2)),
                  num(g.ratio_of_means, 2), g.ks_p, g.mannwhitney_p);
   }
+  if (o.by_dataset) print_by_dataset(summary);
   return 0;
 }
 
@@ -129,6 +157,9 @@ CALIBENCH_COMMAND("summarize",
                         ->required()
                         ->check(CLI::ExistingDirectory);
                     sub.add_flag("--no-write", o->no_write, "Print only; leave summary.json");
+                    sub.add_flag("--by-dataset", o->by_dataset,
+                                 "Also print one row per dataset: initial and final medians, "
+                                 "final / initial ratios, and each stage's medians");
                     return [o] { return run_summarize(*o); };
                   });
 

@@ -79,6 +79,28 @@ TEST(CliLearning, TrainLadderThenCalibrateWithIt) {
             0)
       << out;
   EXPECT_NE(out.find("stage2"), std::string::npos) << out;
+
+  // The ladder through the validator: `summarize --by-dataset` lists both stages' errors.
+  {
+    std::ofstream spec(dir / "spec.yaml");
+    spec << "seed: 5\ntrials_per_frame: 1\nprotocols: [uniform]\nranges: [5deg/0.2m]\n"
+            "datasets:\n  - {label: fixture, domain: sim, path: data}\n"
+            "methods:\n  - identity\n"
+            "  - {name: lccnet, label: ladder, settings: {weights: w/ladder.json, threads: 1}}\n";
+  }
+  ASSERT_EQ(calibench_cli("sweep " + (dir / "spec.yaml").string() + " --out " +
+                              (dir / "sweep").string() + " --quiet",
+                          dir, out),
+            0)
+      << out;
+  ASSERT_EQ(calibench_cli("summarize --by-dataset " + (dir / "sweep").string(), dir, out), 0)
+      << out;
+  const auto row = out.find("\nfixture            ladder");
+  ASSERT_NE(row, std::string::npos) << out;
+  const std::string line = out.substr(row + 1, out.find('\n', row + 1) - row - 1);
+  EXPECT_NE(line.find("3 (0)"), std::string::npos) << line;
+  EXPECT_NE(line.find("stage1-10deg/0.5m "), std::string::npos) << line;
+  EXPECT_NE(line.find(", stage2-5deg/0.2m "), std::string::npos) << line;
   fs::remove_all(dir);
 }
 

@@ -1,6 +1,6 @@
 # LCCNet alone on the held-out data of methods/lccnet/README.md "Accuracy": the network of
-# methods/lccnet/train-accuracy.sh after its first three cycles (add the fourth,
-# lccnet-small-s3-ft3, once it is trained), beside the identity baseline,
+# methods/lccnet/train-accuracy.sh after each of its four cycles, and its two-stage ladder
+# (cycle 4's network, then the 10 deg / 1.0 m stage), beside the identity baseline,
 # on the same draws as learned-heldout.yaml (seed 77, 4 trials per frame, uniform 20 deg / 1.5 m).
 # Neither street 901 nor canyon 902 was the validation set of any cycle (that is street 903).
 #
@@ -12,7 +12,7 @@
 seed: 77
 trials_per_frame: 4
 protocols: [uniform]
-ranges: [20deg/1.5m]
+ranges: [20deg/1.5m, 10deg/1.0m]
 success_thresholds: [1deg/2.5cm, 2deg/5cm]
 datasets:
   - label: sim-street-901
@@ -35,3 +35,12 @@ methods:
   - name: lccnet
     label: lccnet-cycle3
     settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft2/ladder.json, device: cpu, threads: 2}
+  - name: lccnet
+    label: lccnet-cycle4
+    settings: {weights: ../../out/learn/weights/lccnet-small-s3-ft3/ladder.json, device: cpu, threads: 2}
+  - name: lccnet
+    label: lccnet-ladder2
+    settings: {weights: ../../out/learn/weights/lccnet-small-ladder2/ladder.json, device: cpu, threads: 2}
+  - name: lccnet
+    label: lccnet-stage2-alone
+    settings: {weights: ../../out/learn/weights/lccnet-small-ladder2/stage2_10deg_1.0m.pt, device: cpu, threads: 2}

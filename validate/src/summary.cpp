@@ -1,6 +1,7 @@
 #include "calibench/validate/summary.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -123,6 +124,9 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
     std::vector<double> rot, trans, init_rot, init_trans, secs, init_rot_ok, init_trans_ok;
     std::vector<double> axis[6];
     std::vector<std::size_t> successes(settings.success_thresholds.size(), 0);
+    // Stage errors by stage name, in the order of first appearance.
+    std::vector<std::string> stage_names;
+    std::map<std::string, std::array<std::vector<double>, 3>> stage_values;
     for (const TrialRecord* r : members) {
       init_rot.push_back(r->init_rot_err_deg);
       init_trans.push_back(r->init_trans_err_cm);
@@ -139,6 +143,13 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
       const AxisErrors& a = r->axis_err;
       const double comps[6] = {a.x_cm, a.y_cm, a.z_cm, a.roll_deg, a.pitch_deg, a.yaw_deg};
       for (int k = 0; k < 6; ++k) axis[k].push_back(std::abs(comps[k]));
+      for (const StageRecord& st : r->stages) {
+        auto [it, added] = stage_values.try_emplace(st.name);
+        if (added) stage_names.push_back(st.name);
+        it->second[0].push_back(st.rot_err_deg);
+        it->second[1].push_back(st.trans_err_cm);
+        it->second[2].push_back(st.seconds);
+      }
       for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
         if (r->rot_err_deg <= settings.success_thresholds[t].rotation_deg &&
             r->trans_err_cm <= settings.success_thresholds[t].translation_cm)
@@ -148,6 +159,8 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
     g.trans_cm = compute_stats(trans, settings.stats);
     g.init_rot_deg = compute_stats(init_rot, settings.stats);
     g.init_trans_cm = compute_stats(init_trans, settings.stats);
+    g.init_rot_deg_ok = compute_stats(init_rot_ok, settings.stats);
+    g.init_trans_cm_ok = compute_stats(init_trans_ok, settings.stats);
     g.seconds = compute_stats(secs, settings.stats);
     for (int k = 0; k < 6; ++k) g.axis_abs[k] = compute_stats(axis[k], settings.stats);
     for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
@@ -163,6 +176,12 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
     g.trans_cdf = ecdf(trans, settings.ecdf_points);
     g.rot_by_init = bin_by_init(init_rot_ok, rot, settings.init_bins);
     g.trans_by_init = bin_by_init(init_trans_ok, trans, settings.init_bins);
+    for (const std::string& name : stage_names) {
+      const auto& v = stage_values.at(name);
+      g.stages.push_back({name, compute_stats(v[0], settings.stats),
+                          compute_stats(v[1], settings.stats),
+                          compute_stats(v[2], settings.stats)});
+    }
     summary.groups.push_back(std::move(g));
   }
 
@@ -233,6 +252,18 @@ json to_json(const Stats& s) {
           {"median_ci", pair_json(s.median_ci)}};
 }
 
+namespace {
+json stages_json(const std::vector<StageSummary>& stages) {
+  json out = json::array();
+  for (const StageSummary& st : stages)
+    out.push_back({{"name", st.name},
+                   {"rot_deg", to_json(st.rot_deg)},
+                   {"trans_cm", to_json(st.trans_cm)},
+                   {"seconds", to_json(st.seconds)}});
+  return out;
+}
+}  // namespace
+
 json to_json(const Summary& summary) {
   json groups = json::array();
   static const char* kAxis[6] = {"x_cm", "y_cm", "z_cm", "roll_deg", "pitch_deg", "yaw_deg"};
@@ -255,13 +286,16 @@ json to_json(const Summary& summary) {
          {"trans_cm", to_json(g.trans_cm)},
          {"init_rot_deg", to_json(g.init_rot_deg)},
          {"init_trans_cm", to_json(g.init_trans_cm)},
+         {"init_rot_deg_ok", to_json(g.init_rot_deg_ok)},
+         {"init_trans_cm_ok", to_json(g.init_trans_cm_ok)},
          {"success", success},
          {"axis_abs", axis},
          {"seconds", to_json(g.seconds)},
          {"hist", {{"rot_deg", hist_json(g.rot_hist)}, {"trans_cm", hist_json(g.trans_hist)}}},
          {"cdf", {{"rot_deg", cdf_json(g.rot_cdf)}, {"trans_cm", cdf_json(g.trans_cdf)}}},
          {"binned_by_init",
-          {{"rot_deg", bins_json(g.rot_by_init)}, {"trans_cm", bins_json(g.trans_by_init)}}}});
+          {{"rot_deg", bins_json(g.rot_by_init)}, {"trans_cm", bins_json(g.trans_by_init)}}},
+         {"stages", stages_json(g.stages)}});
   }
   json gaps = json::array();
   for (const auto& g : summary.gaps)

@@ -30,6 +30,13 @@ struct InitBin {
   double mean = 0, median = 0;  ///< of the final error of the same kind
 };
 
+/// The errors after one stage of a multi-stage method (a ladder), over the successful trials
+/// that recorded that stage.
+struct StageSummary {
+  std::string name;
+  Stats rot_deg, trans_cm, seconds;
+};
+
 struct GroupSummary {
   std::string dataset, domain, method, range, protocol;
   std::optional<std::string> varied_param;
@@ -37,12 +44,17 @@ struct GroupSummary {
   std::size_t n = 0;         ///< trials
   std::size_t n_failed = 0;  ///< trials with ok == false (left out of the error statistics)
   Stats rot_deg, trans_cm, init_rot_deg, init_trans_cm, seconds;
+  /// Initial errors of the successful trials alone: the same trials as rot_deg and trans_cm,
+  /// so the denominator of a final / initial ratio.
+  Stats init_rot_deg_ok, init_trans_cm_ok;
   Stats axis_abs[6];  ///< |x_cm|, |y_cm|, |z_cm|, |roll_deg|, |pitch_deg|, |yaw_deg|
   /// Share of all n trials (failures count as unsuccessful), per threshold label.
   std::vector<std::pair<std::string, double>> success;
   Histogram rot_hist, trans_hist;
   std::vector<std::pair<double, double>> rot_cdf, trans_cdf;
   std::vector<InitBin> rot_by_init, trans_by_init;
+  /// Per stage, in the order the method ran them (empty for single-stage methods).
+  std::vector<StageSummary> stages;
 };
 
 /// Sim-vs-real gap of one metric for one (method, range, protocol, varied value): the sim
