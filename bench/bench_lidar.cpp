@@ -146,12 +146,13 @@ void BM_rtcIntersect1M(benchmark::State& state) {
   set_counters(state, s, hits);
 }
 
-// rtcIntersect16 packets. layout 0: 16 consecutive azimuths of one laser; 1: 16 lasers at one
-// azimuth. coherent: Embree's COHERENT context flag.
-void packets16(benchmark::State& state, bool along_azimuth, bool coherent) {
-  const Setup& s = setup(int(state.range(0)));
-  const std::size_t blocks = along_azimuth ? (s.firings + 15) / 16 : s.firings;
-  const std::size_t groups = along_azimuth ? s.lasers : s.lasers / 16;
+constexpr std::uint32_t kNoRay = 0xFFFFFFFFu;
+
+// Traces `packets` packets of N rays (RTCRayHit8 or RTCRayHit16): lane k of packet p is ray
+// lane_ray(p, k) of the sweep, or kNoRay for a masked-off lane.
+template <int N, class RayHitN, class LaneRay>
+void trace_packets(benchmark::State& state, const Setup& s, std::size_t packets, bool coherent,
+                   const LaneRay& lane_ray) {
   std::size_t hits = 0;
   for (auto _ : state) {
     std::size_t h = 0;
@@ -162,23 +163,14 @@ void packets16(benchmark::State& state, bool along_azimuth, bool coherent) {
       rtcInitIntersectContext(&ctx);
       ctx.flags =
           coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
-#pragma omp for schedule(dynamic, 8)
-      for (std::size_t p = 0; p < groups * blocks; ++p) {
-        alignas(64) RTCRayHit16 rh;
-        alignas(64) int valid[16];
-        for (std::size_t k = 0; k < 16; ++k) {
-          std::size_t i;
-          bool ok;
-          if (along_azimuth) {
-            const std::size_t l = p / blocks, f = (p % blocks) * 16 + k;
-            ok = f < s.firings;
-            i = l * s.firings + (ok ? f : 0);
-          } else {
-            const std::size_t f = p % s.firings, l = (p / s.firings) * 16 + k;
-            ok = true;
-            i = l * s.firings + f;
-          }
-          valid[k] = ok ? -1 : 0;
+#pragma omp for schedule(dynamic, 128 / N)
+      for (std::size_t p = 0; p < packets; ++p) {
+        alignas(64) RayHitN rh;
+        alignas(64) int valid[N];
+        for (int k = 0; k < N; ++k) {
+          const std::uint32_t ray = lane_ray(p, std::size_t(k));
+          const std::size_t i = ray == kNoRay ? 0 : ray;
+          valid[k] = ray == kNoRay ? 0 : -1;
           rh.ray.org_x[k] = s.ox[i];
           rh.ray.org_y[k] = s.oy[i];
           rh.ray.org_z[k] = s.oz[i];
@@ -193,9 +185,11 @@ void packets16(benchmark::State& state, bool along_azimuth, bool coherent) {
           rh.ray.flags[k] = 0;
           rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         }
-        rtcIntersect16(valid, s.world->rtc_scene(), &ctx, &rh);
-        for (std::size_t k = 0; k < 16; ++k)
-          h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        if constexpr (N == 16)
+          rtcIntersect16(valid, s.world->rtc_scene(), &ctx, &rh);
+        else
+          rtcIntersect8(valid, s.world->rtc_scene(), &ctx, &rh);
+        for (int k = 0; k < N; ++k) h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
       }
     }
     hits = h;
@@ -203,9 +197,42 @@ void packets16(benchmark::State& state, bool along_azimuth, bool coherent) {
   set_counters(state, s, hits);
 }
 
-// rtcIntersect16 packets of 4 x 4 rays: 4 lasers adjacent in elevation, each at 4 consecutive
-// firings shifted by the laser's azimuth offset so that the 4 columns share one azimuth. Every
-// ray is traced once (firing indices wrap around the sweep).
+// Packets of N consecutive azimuths (firings) of one laser.
+template <int N, class RayHitN>
+void azimuth_strips(benchmark::State& state, bool coherent) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t blocks = (s.firings + N - 1) / N;
+  trace_packets<N, RayHitN>(state, s, s.lasers * blocks, coherent,
+                            [&](std::size_t p, std::size_t k) {
+                              const std::size_t l = p / blocks, f = (p % blocks) * N + k;
+                              return f < s.firings ? std::uint32_t(l * s.firings + f) : kNoRay;
+                            });
+}
+
+void BM_packet16_azimuths_coherent(benchmark::State& st) {
+  azimuth_strips<16, RTCRayHit16>(st, true);
+}
+void BM_packet16_azimuths_incoherent(benchmark::State& st) {
+  azimuth_strips<16, RTCRayHit16>(st, false);
+}
+// rtcIntersect8 strips: AVX2's native width, where Embree runs a 16-ray packet as two halves.
+void BM_packet8_azimuths_coherent(benchmark::State& st) {
+  azimuth_strips<8, RTCRayHit8>(st, true);
+}
+
+// 16 lasers (in index order) at one firing.
+void BM_packet16_lasers_coherent(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  trace_packets<16, RTCRayHit16>(
+      state, s, (s.lasers / 16) * s.firings, true, [&](std::size_t p, std::size_t k) {
+        const std::size_t f = p % s.firings, l = (p / s.firings) * 16 + k;
+        return std::uint32_t(l * s.firings + f);
+      });
+}
+
+// 4 x 4 tiles: 4 lasers adjacent in elevation, each at 4 consecutive firings shifted by the
+// laser's azimuth offset so that the 4 columns share one azimuth. Every ray is traced once
+// (firing indices wrap around the sweep).
 void BM_packet16_tiles_coherent(benchmark::State& state) {
   const Setup& s = setup(int(state.range(0)));
   static std::map<int, std::vector<std::uint32_t>> orders;  // per scene: packet lanes -> rays
@@ -232,108 +259,12 @@ void BM_packet16_tiles_coherent(benchmark::State& state) {
               std::lround(std::remainder(azimuth[lasers[g]] - azimuth[l], 2 * M_PI) / step);
           for (long m = 0; m < 4; ++m) {
             const long f = ((a + m + shift) % F + F) % F;
-            order.push_back(a + m < F ? std::uint32_t(l * s.firings + std::size_t(f))
-                                      : std::uint32_t(0xFFFFFFFFu));
+            order.push_back(a + m < F ? std::uint32_t(l * s.firings + std::size_t(f)) : kNoRay);
           }
         }
   }
-  const std::size_t packets = order.size() / 16;
-  std::size_t hits = 0;
-  for (auto _ : state) {
-    std::size_t h = 0;
-#pragma omp parallel reduction(+ : h)
-    {
-      const raycast::TracingThreadScope ftz;
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-#pragma omp for schedule(dynamic, 8)
-      for (std::size_t p = 0; p < packets; ++p) {
-        alignas(64) RTCRayHit16 rh;
-        alignas(64) int valid[16];
-        for (std::size_t k = 0; k < 16; ++k) {
-          const std::uint32_t o = order[p * 16 + k];
-          const std::size_t i = o == 0xFFFFFFFFu ? 0 : o;
-          valid[k] = o == 0xFFFFFFFFu ? 0 : -1;
-          rh.ray.org_x[k] = s.ox[i];
-          rh.ray.org_y[k] = s.oy[i];
-          rh.ray.org_z[k] = s.oz[i];
-          rh.ray.dir_x[k] = s.dx[i];
-          rh.ray.dir_y[k] = s.dy[i];
-          rh.ray.dir_z[k] = s.dz[i];
-          rh.ray.tnear[k] = 0.9f;
-          rh.ray.tfar[k] = 120.0f;
-          rh.ray.time[k] = 0.0f;
-          rh.ray.mask[k] = 0xFFFFFFFFu;
-          rh.ray.id[k] = unsigned(k);
-          rh.ray.flags[k] = 0;
-          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect16(valid, s.world->rtc_scene(), &ctx, &rh);
-        for (std::size_t k = 0; k < 16; ++k)
-          h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-      }
-    }
-    hits = h;
-  }
-  set_counters(state, s, hits);
-}
-
-// rtcIntersect8 packets of 8 consecutive azimuths of one laser, coherent (the native width of
-// AVX2, where Embree runs a 16-ray packet as two halves).
-void BM_packet8_azimuths_coherent(benchmark::State& state) {
-  const Setup& s = setup(int(state.range(0)));
-  const std::size_t blocks = (s.firings + 7) / 8;
-  std::size_t hits = 0;
-  for (auto _ : state) {
-    std::size_t h = 0;
-#pragma omp parallel reduction(+ : h)
-    {
-      const raycast::TracingThreadScope ftz;
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-#pragma omp for schedule(dynamic, 16)
-      for (std::size_t p = 0; p < s.lasers * blocks; ++p) {
-        alignas(32) RTCRayHit8 rh;
-        alignas(32) int valid[8];
-        for (std::size_t k = 0; k < 8; ++k) {
-          const std::size_t l = p / blocks, f = (p % blocks) * 8 + k;
-          const bool ok = f < s.firings;
-          const std::size_t i = l * s.firings + (ok ? f : 0);
-          valid[k] = ok ? -1 : 0;
-          rh.ray.org_x[k] = s.ox[i];
-          rh.ray.org_y[k] = s.oy[i];
-          rh.ray.org_z[k] = s.oz[i];
-          rh.ray.dir_x[k] = s.dx[i];
-          rh.ray.dir_y[k] = s.dy[i];
-          rh.ray.dir_z[k] = s.dz[i];
-          rh.ray.tnear[k] = 0.9f;
-          rh.ray.tfar[k] = 120.0f;
-          rh.ray.time[k] = 0.0f;
-          rh.ray.mask[k] = 0xFFFFFFFFu;
-          rh.ray.id[k] = unsigned(k);
-          rh.ray.flags[k] = 0;
-          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect8(valid, s.world->rtc_scene(), &ctx, &rh);
-        for (std::size_t k = 0; k < 8; ++k)
-          h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-      }
-    }
-    hits = h;
-  }
-  set_counters(state, s, hits);
-}
-
-void BM_packet16_azimuths_coherent(benchmark::State& st) {
-  packets16(st, true, true);
-}
-void BM_packet16_azimuths_incoherent(benchmark::State& st) {
-  packets16(st, true, false);
-}
-void BM_packet16_lasers_coherent(benchmark::State& st) {
-  packets16(st, false, true);
+  trace_packets<16, RTCRayHit16>(state, s, order.size() / 16, true,
+                                 [&](std::size_t p, std::size_t k) { return order[p * 16 + k]; });
 }
 
 // The full simulator with its default effects (noise, quantisation, intensity, drops, motion
