@@ -9,7 +9,8 @@
 #     LCCNet's last training cycle on all 1652);
 #   validation during training (--val): street 903, 12 frames, a new street every frame;
 #   held out (evaluation only, never --val): street 901 and canyon 902 (a preset never trained
-#   on), 12 frames each, a new street every frame.
+#   on), 12 frames each, a new street every frame; added in the sixth session, the same way:
+#   canyon 904 and suburban 905.
 # Usage: methods/learning/make-training-data.sh OUT_DIR [CALIBENCH_BINARY]
 # About 3 s per sequence on 2 cores; existing complete sequences are kept.
 set -euo pipefail
@@ -23,7 +24,9 @@ gen() {  # name scene seed frames variation interval
 gen val-street-903 street 903 12 frame 0.1
 gen heldout-street-901 street 901 12 frame 0.1
 gen heldout-canyon-902 canyon 902 12 frame 0.1
+gen heldout-canyon-904 canyon 904 12 frame 0.1
+gen heldout-suburban-905 suburban 905 12 frame 0.1
 gen train-street-101 street 101 20 frame 0.1
 for s in $(seq 102 163); do gen "train-street-$s" street "$s" 16 sequence 0.5; done
 for s in $(seq 201 240); do gen "train-suburban-$s" suburban "$s" 16 sequence 0.5; done
-echo "make-training-data: $(ls -d "$out"/train-* | wc -l) training, 1 validation and 2 held-out sequences in $out"
+echo "make-training-data: $(ls -d "$out"/train-* | wc -l) training, 1 validation and 4 held-out sequences in $out"

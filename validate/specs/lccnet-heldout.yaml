@@ -1,12 +1,14 @@
 # LCCNet alone on the held-out data of methods/lccnet/README.md "Accuracy": the network of
 # methods/lccnet/train-accuracy.sh after each of its four cycles, and its two-stage ladder
 # (cycle 4's network, then the 10 deg / 1.0 m stage), beside the identity baseline,
-# on the same draws as learned-heldout.yaml (seed 77, 4 trials per frame, uniform 20 deg / 1.5 m).
-# Neither street 901 nor canyon 902 was the validation set of any cycle (that is street 903).
+# on the same draws as learned-heldout.yaml (seed 77, 4 trials per frame, uniform 20 deg / 1.5 m),
+# and at 10 deg / 1.0 m, the range of the second stage (lccnet-stage2-alone).
+# None of street 901, canyon 902 and 904, suburban 905 was the validation set of any cycle
+# (that is street 903); 904 and 905 were generated in the sixth session, after all training.
 #
 #   ln -sfn /work/scratch/learn out/learn      # data and weights live outside the repo
 #   calibench sweep validate/specs/lccnet-heldout.yaml --out out/learn/sweeps/lccnet-heldout
-#   calibench summarize out/learn/sweeps/lccnet-heldout
+#   calibench summarize --by-dataset out/learn/sweeps/lccnet-heldout
 #
 # Paths are relative to this file (../../out = the repository's ignored out/ folder).
 seed: 77
@@ -21,6 +23,12 @@ datasets:
   - label: sim-canyon-902
     domain: sim
     path: ../../out/learn/data/heldout-canyon-902
+  - label: sim-canyon-904
+    domain: sim
+    path: ../../out/learn/data/heldout-canyon-904
+  - label: sim-suburban-905
+    domain: sim
+    path: ../../out/learn/data/heldout-suburban-905
   - label: kitti-object
     domain: real
     path: ../../../shared/data/kitti-object
