@@ -2,9 +2,11 @@
 # The LCCNet `small` stage of methods/lccnet/README.md "Accuracy", command for command: four
 # cosine cycles of one 20 deg / 1.5 m network, each from the previous cycle's weights and on
 # more frames, validated every epoch on val-street-903 (never on the held-out sets 901 and 902
-# that the validator judges it on). Data: methods/learning/make-training-data.sh DATA_DIR.
-# A finished cycle (its ladder.json exists) is skipped, so a rerun continues; about 110 min on
-# an idle 2-core machine.
+# that the validator judges it on). Then two cycles of the ladder's second stage, 10 deg /
+# 1.0 m, fine-tuned from cycle 4's network, and a two-stage ladder after each (session 6).
+# Data: methods/learning/make-training-data.sh DATA_DIR. A finished cycle (its ladder.json
+# exists) is skipped and an interrupted stage-2 cycle resumes, so a rerun continues; about
+# 150 min on an idle 2-core machine.
 # Usage: methods/lccnet/train-accuracy.sh [DATA_DIR] [WEIGHTS_DIR] [CALIBENCH_BINARY]
 set -euo pipefail
 data=${1:-out/learn/data}
@@ -20,7 +22,7 @@ frames() {  # training sequences up to street $1 and suburban $2, as --data opti
 mapfile -t first < <(frames 115 208)  # 372 frames
 mapfile -t more < <(frames 139 224)   # 1012 frames
 mapfile -t all < <(frames 163 240)    # 1652 frames
-common=(--method lccnet --preset small --val "$data/val-street-903" --ranges 20,1.5 --batch 8
+common=(--method lccnet --preset small --val "$data/val-street-903" --batch 8
         --schedule cosine --threads 2 --workers 1 --max-val-samples 24)
 stage=stage1_20deg_1.5m.pt
 
@@ -30,12 +32,45 @@ cycle() {  # out init epochs lr seed data...
   if [ -f "$weights/$out/ladder.json" ]; then echo "train-accuracy: $out done"; return; fi
   local init_args=()
   if [ -n "$init" ]; then init_args=(--init "$weights/$init/$stage"); fi
-  "$bin" train-ladder "${common[@]}" "$@" --epochs "$epochs" --lr "$lr" --seed "$seed" \
+  "$bin" train-ladder "${common[@]}" --ranges 20,1.5 "$@" --epochs "$epochs" --lr "$lr" --seed "$seed" \
     "${init_args[@]}" --out "$weights/$out"
 }
 cycle lccnet-small-s3 "" 120 1e-3 7 "${first[@]}"
 cycle lccnet-small-s3-ft lccnet-small-s3 20 3e-4 8 "${more[@]}"
 cycle lccnet-small-s3-ft2 lccnet-small-s3-ft 20 1.5e-4 9 "${more[@]}"
 cycle lccnet-small-s3-ft3 lccnet-small-s3-ft2 14 1e-4 10 "${all[@]}"
+
+# Stage 2 of the ladder (10 deg / 1.0 m): two cosine cycles like stage 1's, the first from
+# cycle 4's stage-1 weights, the second from the first. Each makes a two-stage ladder whose
+# stage 1 is cycle 4's network (copied): lccnet-small-ladder2 and lccnet-small-ladder2-ft.
+stage2=stage2_10deg_1.0m.pt
+stage2_cycle() {  # out init_checkpoint epochs lr seed data...
+  local ladder=$weights/$1 init=$2 epochs=$3 lr=$4 seed=$5
+  shift 5
+  if [ -f "$ladder/ladder.json" ]; then echo "train-accuracy: $(basename "$ladder") done"; return; fi
+  mkdir -p "$ladder"
+  for ext in "" .json; do cp "$weights/lccnet-small-s3-ft3/$stage$ext" "$ladder/$stage$ext"; done
+  local resume=()
+  if [ -f "$ladder/$stage2.optim" ]; then resume=(--resume); fi
+  "$bin" train "${common[@]}" --range 10,1.0 "$@" --epochs "$epochs" --lr "$lr" --seed "$seed" \
+    --init "$init" "${resume[@]}" --out "$ladder/$stage2"
+  cat > "$ladder/ladder.json.tmp" <<JSON
+{
+  "architecture": "lccnet",
+  "format": 1,
+  "kind": "calibench-ladder",
+  "preset": "small",
+  "stages": [
+    {"checkpoint": "$stage", "name": "stage1-20deg/1.5m",
+     "range": {"label": "20deg/1.5m", "max_rotation_rad": 0.3490658503988659, "max_translation_m": 1.5}},
+    {"checkpoint": "$stage2", "name": "stage2-10deg/1.0m",
+     "range": {"label": "10deg/1.0m", "max_rotation_rad": 0.17453292519943295, "max_translation_m": 1.0}}
+  ]
+}
+JSON
+  mv "$ladder/ladder.json.tmp" "$ladder/ladder.json"
+}
+stage2_cycle lccnet-small-ladder2 "$weights/lccnet-small-s3-ft3/$stage" 20 3e-4 11 "${more[@]}"
+stage2_cycle lccnet-small-ladder2-ft "$weights/lccnet-small-ladder2/$stage2" 14 1e-4 12 "${all[@]}"
 echo "train-accuracy: evaluate with"
-echo "  $bin sweep validate/specs/learned-heldout.yaml --out out/learn/sweeps/learned-heldout"
+echo "  $bin sweep validate/specs/lccnet-heldout.yaml --out out/learn/sweeps/lccnet-heldout"

@@ -350,6 +350,37 @@ TEST(RenderAnalytic, ReusedBuffersGiveTheSameFramesAsFreshOnes) {
   expect_same(held, fresh_wall, "held");
 }
 
+TEST(RenderAnalytic, ImagesDoNotDependOnTheThreadCount) {
+  // Bands of rows go to whichever thread is free, and noise is a function of (seed, pixel):
+  // the image, radiance and ground truth must be the same for any thread count, with one
+  // pass per pixel, with several (supersampling and motion blur), and with defocus blur.
+  const scenes::Scene scene = wall_scene(6.0, "checker");
+  const raycast::World world(scene);
+  const CameraModel cam = camera_preset("fixture");
+  const PoseAt pose = [](double t) { return camera_looking_along_x(Vec3(0, 0.2 + 4.0 * t, 0.1)); };
+  RenderSettings plain;  // everything on by default: textures, shading, shadows, noise
+  RenderSettings passes = plain;
+  passes.supersampling = 2;
+  passes.motion_blur = true;
+  passes.exposure_time_s = 0.01;
+  passes.motion_samples = 2;
+  RenderSettings blurred = plain;
+  blurred.defocus_blur = true;
+  blurred.defocus_sigma_px = 1.5;
+  for (const RenderSettings* s : {&plain, &passes, &blurred}) {
+    const Renderer renderer(world, *s);
+    const RenderOutput one = renderer.render(cam, pose, 0.0, 9, 1);
+    EXPECT_EQ(cv::norm(one.image, develop(one.radiance, cam, *s, 9, 1), cv::NORM_INF), 0.0);
+    for (int threads : {2, 3}) {
+      const RenderOutput many = renderer.render(cam, pose, 0.0, 9, threads);
+      EXPECT_EQ(cv::norm(many.image, one.image, cv::NORM_INF), 0.0) << threads << " threads";
+      EXPECT_EQ(cv::norm(many.radiance, one.radiance, cv::NORM_INF), 0.0) << threads;
+      EXPECT_EQ(cv::norm(many.depth, one.depth, cv::NORM_INF), 0.0) << threads;
+      EXPECT_EQ(cv::norm(many.instance, one.instance, cv::NORM_INF), 0.0) << threads;
+    }
+  }
+}
+
 TEST(RenderAnalytic, MotionBlurSmearsEdgesButNotTheGroundTruth) {
   const scenes::Scene scene = wall_scene(5.0, "checker");
   const raycast::World world(scene);
