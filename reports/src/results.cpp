@@ -68,6 +68,15 @@ std::size_t trials_in_summary(const json& summary) {
   return n;
 }
 
+/// A summary written before calibench kept per-stage statistics (sixth session) lacks the
+/// "stages" and "init_rot_deg_ok" fields of its groups.
+bool older_summary_format(const json& summary) {
+  if (!summary.is_object() || !summary.contains("groups")) return false;
+  for (const json& g : summary["groups"])
+    if (!g.contains("stages") || !g.contains("init_rot_deg_ok")) return true;
+  return false;
+}
+
 }  // namespace
 
 ResultsFolder read_results_folder(const fs::path& dir) {
@@ -109,15 +118,18 @@ ResultsFolder read_results_folder(const fs::path& dir) {
                     ? read_json_file(dir / "summary.json", summary_problems)
                     : json(nullptr);
   out.problems.insert(out.problems.end(), summary_problems.begin(), summary_problems.end());
+  const bool older = older_summary_format(out.summary);
   const bool stale =
-      !out.summary.is_object() || trials_in_summary(out.summary) != out.records.size();
+      !out.summary.is_object() || trials_in_summary(out.summary) != out.records.size() || older;
   if (stale && !out.records.empty()) {
     try {
       json recomputed = summarize_records(out.records, out.manifest);
       out.problems.push_back(
           fmt::format("{}: {}; statistics recomputed from the {} recorded trials",
                       (dir / "summary.json").string(),
-                      out.summary.is_object() ? "does not match records.jsonl" : "missing",
+                      !out.summary.is_object() ? "missing"
+                      : older ? "written by an older calibench (no per-stage statistics)"
+                              : "does not match records.jsonl",
                       out.records.size()));
       if (out.summary.is_object() && out.summary.contains("provenance")) {
         recomputed["provenance"] = out.summary["provenance"];

@@ -274,47 +274,39 @@ std::string section_runtime(ReportContext& ctx) {
   }
   std::string html = runtime_figure(ctx) + ctx.table(std::move(t));
 
-  // Stages: time and error after each stage, straight from the records.
-  struct StageAcc {
-    std::vector<double> seconds, rot, trans;
-  };
-  std::map<std::pair<std::string, std::string>, StageAcc> stages;
-  std::vector<std::pair<std::string, std::string>> order;
-  for (const RecordRef& r : m.records) {
-    if (!r.r->contains("stages") || !(*r.r)["stages"].is_array()) continue;
-    const std::string method = m.label(json_string(*r.r, "method"), r.run);
-    for (const json& s : (*r.r)["stages"]) {
-      const auto key = std::make_pair(method, json_string(s, "name"));
-      if (!stages.count(key)) order.push_back(key);
-      StageAcc& acc = stages[key];
-      acc.seconds.push_back(json_number(s, "seconds"));
-      acc.rot.push_back(json_number(s, "rot_err_deg"));
-      acc.trans.push_back(json_number(s, "trans_err_cm"));
-    }
-  }
+  // Stages: the summary's per-stage statistics of each group, after its initial errors, as the
+  // papers tabulate their iterations.
   Table st;
   st.id = "stages";
-  st.title = "Runtime and error per stage";
+  st.title = "Error after each stage";
   st.caption =
-      "For multi-stage methods (network ladders, search phases): median time of each "
-      "stage and median error after it, over all trials of all ranges.";
-  st.columns = {{"Method", "method"},
-                {"Stage", "stage"},
-                {"n", "n", 6},
-                {"median time (s)", "seconds_median", 3},
-                {"median rot after (°)", "rot_deg_median", 3},
-                {"median trans after (cm)", "trans_cm_median", 3}};
-  auto median_of = [](std::vector<double> v) {
-    v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }), v.end());
-    std::sort(v.begin(), v.end());
-    return sorted_quantile(v, 0.5);
-  };
-  for (const auto& key : order) {
-    const StageAcc& acc = stages[key];
-    st.rows.push_back({Cell::str(key.first), Cell::str(key.second),
-                       Cell::num(static_cast<double>(acc.seconds.size())),
-                       Cell::num(median_of(acc.seconds)), Cell::num(median_of(acc.rot)),
-                       Cell::num(median_of(acc.trans))});
+      "For multi-stage methods (network ladders, search phases), per dataset and range: the "
+      "initial error, then the median error after each stage and the stage's median time, over "
+      "the successful trials.";
+  st.columns = {{"Method", "method"}, {"Dataset", "dataset"}, {"Range", "range"}};
+  if (m.multi_run()) st.columns.push_back({"Run", "run"});
+  st.columns.insert(st.columns.end(), {{"Stage", "stage"},
+                                       {"n", "n", 6},
+                                       {"median rot (°)", "rot_deg_median", 3},
+                                       {"median trans (cm)", "trans_cm_median", 3},
+                                       {"median time (s)", "seconds_median", 3}});
+  for (const GroupRef& g : m.groups) {
+    if (g.varied() || !g.g->contains("stages") || !(*g.g)["stages"].is_array() ||
+        (*g.g)["stages"].empty())
+      continue;
+    auto row = [&](const std::string& stage, double n, double rot, double trans, double secs) {
+      std::vector<Cell> r{Cell::str(g.method()), Cell::str(g.dataset()), Cell::str(g.range())};
+      if (m.multi_run()) r.push_back(Cell::str(g.run));
+      r.insert(r.end(),
+               {Cell::str(stage), Cell::num(n), Cell::num(rot), Cell::num(trans), Cell::num(secs)});
+      st.rows.push_back(std::move(r));
+    };
+    row("initial", g.stat("init_rot_deg_ok", "n"), g.stat("init_rot_deg_ok", "median"),
+        g.stat("init_trans_cm_ok", "median"), kNaN);
+    for (const json& stage : (*g.g)["stages"])
+      row(json_string(stage, "name"), json_number(stage["rot_deg"], "n"),
+          json_number(stage["rot_deg"], "median"), json_number(stage["trans_cm"], "median"),
+          json_number(stage["seconds"], "median"));
   }
   if (!st.rows.empty()) html += ctx.table(std::move(st));
   return html;

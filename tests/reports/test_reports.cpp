@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <sstream>
 
@@ -303,6 +304,76 @@ TEST(Report, FromSweepHasEverySectionAndTheSummarysNumbers) {
   EXPECT_EQ(r.overlay_images.size(), 36u);
   for (const fs::path& f : r.overlay_images) EXPECT_TRUE(is_jpeg(f)) << f;
   EXPECT_NE(slurp(r.markdown).find("| Method |"), std::string::npos);
+}
+
+TEST(Report, StageTableComesFromTheSummaryAndOlderSummariesAreRecomputed) {
+  // The oracle's records get two stages, "coarse" (twice the final error) and "fine" (the
+  // final error); summary.json is made to look like one an older calibench wrote, without
+  // per-stage statistics, so the report must recompute it and say so.
+  const fs::path root = fresh_dir("stages");
+  const fs::path sweep = make_sweep(root);
+  std::vector<json> records;
+  {
+    std::ifstream in(sweep / "records.jsonl");
+    std::string line;
+    while (std::getline(in, line))
+      if (!line.empty()) records.push_back(json::parse(line));
+  }
+  std::ofstream out(sweep / "records.jsonl", std::ios::trunc);
+  for (json& r : records) {
+    if (r["method"] == "perturbed-oracle" && r["ok"].get<bool>()) {
+      const double rot = r["rot_err_deg"], trans = r["trans_err_cm"];
+      r["stages"] = json::array(
+          {{{"name", "coarse"},
+            {"seconds", 0.5},
+            {"rot_err_deg", 2 * rot},
+            {"trans_err_cm", 2 * trans}},
+           {{"name", "fine"}, {"seconds", 0.25}, {"rot_err_deg", rot}, {"trans_err_cm", trans}}});
+    }
+    out << r.dump() << "\n";
+  }
+  out.close();
+  json old_summary = validate::read_summary_json(sweep);
+  for (json& g : old_summary["groups"]) {
+    g.erase("stages");
+    g.erase("init_rot_deg_ok");
+  }
+  write_file_atomic(sweep / "summary.json", old_summary.dump());
+
+  reports::ReportSettings settings;
+  settings.results_dir = sweep;
+  settings.out_dir = root / "report";
+  const reports::ReportResult r = reports::write_report(settings);
+  bool said_older = false;
+  for (const std::string& w : r.warnings) said_older |= w.find("older calibench") != w.npos;
+  EXPECT_TRUE(said_older);
+
+  const validate::Summary expected = validate::summarize_folder(sweep);
+  const auto csv = read_csv(settings.out_dir / "tables" / "stages.csv");
+  ASSERT_GE(csv.size(), 2u);
+  const auto& header = csv[0];
+  std::size_t groups_checked = 0;
+  for (const validate::GroupSummary& g : expected.groups) {
+    if (g.method != "perturbed-oracle" || g.varied_param) continue;
+    ASSERT_EQ(g.stages.size(), 2u);
+    std::map<std::string, const std::vector<std::string>*> rows;
+    for (std::size_t i = 1; i < csv.size(); ++i)
+      if (column(header, csv[i], "dataset") == g.dataset &&
+          column(header, csv[i], "range") == g.range)
+        rows[column(header, csv[i], "stage")] = &csv[i];
+    ASSERT_EQ(rows.size(), 3u) << g.dataset << " " << g.range;
+    EXPECT_NEAR(cell(header, *rows["initial"], "rot_deg_median"), g.init_rot_deg_ok.median, 1e-9);
+    EXPECT_NEAR(cell(header, *rows["fine"], "rot_deg_median"), g.rot_deg.median, 1e-9);
+    EXPECT_NEAR(cell(header, *rows["fine"], "trans_cm_median"), g.trans_cm.median, 1e-9);
+    EXPECT_NEAR(cell(header, *rows["coarse"], "trans_cm_median"), 2 * g.trans_cm.median, 1e-9);
+    EXPECT_NEAR(cell(header, *rows["coarse"], "seconds_median"), 0.5, 1e-12);
+    EXPECT_EQ(cell(header, *rows["fine"], "n"), static_cast<double>(g.n - g.n_failed));
+    ++groups_checked;
+  }
+  EXPECT_EQ(groups_checked, 4u);  // synth and kitti x 2 ranges (kitti-noisy only varied)
+  // identity has no stages: none of its groups appears.
+  for (std::size_t i = 1; i < csv.size(); ++i)
+    EXPECT_NE(column(header, csv[i], "method"), "identity");
 }
 
 TEST(Report, RendersInHeadlessChromium) {
