@@ -144,7 +144,8 @@ std::string section_axes_success(ReportContext& ctx) {
       "Median absolute error per axis of E = T_est T_gt^-1, each over all trials "
       "of the group (x, y, z in the camera frame; roll, pitch, yaw with "
       "R = Rz(yaw) Ry(pitch) Rx(roll)).";
-  axes.columns = {{"Method", "method"}, {"Range", "range"}, {"Domain", "domain"}};
+  axes.columns = {
+      {"Method", "method"}, {"Dataset", "dataset"}, {"Range", "range"}, {"Domain", "domain"}};
   if (m.multi_run()) axes.columns.push_back({"Run", "run"});
   axes.columns.push_back({"n", "n", 6});
   const std::vector<std::pair<std::string, std::string>> axis_keys{
@@ -158,7 +159,8 @@ std::string section_axes_success(ReportContext& ctx) {
   success.caption =
       "Share of trials with rotation and translation error both under the "
       "threshold; failed trials (no estimate) count as misses.";
-  success.columns = {{"Method", "method"}, {"Range", "range"}, {"Domain", "domain"}};
+  success.columns = {
+      {"Method", "method"}, {"Dataset", "dataset"}, {"Range", "range"}, {"Domain", "domain"}};
   if (m.multi_run()) success.columns.push_back({"Run", "run"});
   success.columns.push_back({"n", "n", 6});
   success.columns.push_back({"failed", "n_failed", 6});
@@ -175,7 +177,8 @@ std::string section_axes_success(ReportContext& ctx) {
 
   for (const GroupRef& g : m.groups) {
     if (g.varied()) continue;
-    std::vector<Cell> head{Cell::str(g.method()), Cell::str(g.range()), Cell::str(g.domain())};
+    std::vector<Cell> head{Cell::str(g.method()), Cell::str(g.dataset()), Cell::str(g.range()),
+                           Cell::str(g.domain())};
     if (m.multi_run()) head.push_back(Cell::str(g.run));
     std::vector<Cell> arow = head;
     arow.push_back(Cell::num(json_number(*g.g, "n")));
@@ -256,7 +259,8 @@ std::string section_runtime(ReportContext& ctx) {
   t.id = "runtime";
   t.title = "Runtime per method";
   t.caption = "Wall time of one estimate() call per trial (seconds), as recorded by the validator.";
-  t.columns = {{"Method", "method"}, {"Range", "range"}, {"Domain", "domain"}};
+  t.columns = {
+      {"Method", "method"}, {"Dataset", "dataset"}, {"Range", "range"}, {"Domain", "domain"}};
   if (m.multi_run()) t.columns.push_back({"Run", "run"});
   t.columns.insert(t.columns.end(), {{"n", "n", 6},
                                      {"median (s)", "seconds_median", 3},
@@ -265,7 +269,8 @@ std::string section_runtime(ReportContext& ctx) {
                                      {"max (s)", "seconds_max", 3}});
   for (const GroupRef& g : m.groups) {
     if (g.varied()) continue;
-    std::vector<Cell> row{Cell::str(g.method()), Cell::str(g.range()), Cell::str(g.domain())};
+    std::vector<Cell> row{Cell::str(g.method()), Cell::str(g.dataset()), Cell::str(g.range()),
+                          Cell::str(g.domain())};
     if (m.multi_run()) row.push_back(Cell::str(g.run));
     row.push_back(Cell::num(json_number(*g.g, "n")));  // every trial, failed ones included
     for (const char* f : {"median", "mean", "p95", "max"})

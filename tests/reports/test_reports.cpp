@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <regex>
+#include <set>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -285,6 +286,18 @@ TEST(Report, FromSweepHasEverySectionAndTheSummarysNumbers) {
   ASSERT_NE(g0, nullptr);
   EXPECT_NEAR(cell(success[0], success[1], "success_2deg/5cm"),
               100.0 * (*g0)["success"]["2deg/5cm"].get<double>(), 1e-9);
+  // Rows are per dataset, and say which: no two rows of a per-group table share their key.
+  for (const char* table : {"success.csv", "per_axis.csv", "runtime.csv"}) {
+    const auto rows = read_csv(settings.out_dir / "tables" / table);
+    std::set<std::string> keys;
+    for (std::size_t i = 1; i < rows.size(); ++i) {
+      const std::string key =
+          column(rows[0], rows[i], "method") + "|" + column(rows[0], rows[i], "dataset") + "|" +
+          column(rows[0], rows[i], "range") + "|" + column(rows[0], rows[i], "domain");
+      EXPECT_TRUE(keys.insert(key).second) << table << ": " << key;
+    }
+    EXPECT_EQ(keys.count("identity|kitti|5deg/0.2m|real"), 1u) << table;
+  }
   // Robustness rows: one per varied group.
   std::size_t varied = 0;
   for (const json& g : summary["groups"]) varied += g["varied_param"].is_null() ? 0 : 1;
