@@ -1,8 +1,9 @@
 # LCCNet alone on the held-out data of methods/lccnet/README.md "Accuracy": the network of
-# methods/lccnet/train-accuracy.sh after each of its four cycles, and its two-stage ladder
-# (cycle 4's network, then the 10 deg / 1.0 m stage), beside the identity baseline,
+# methods/lccnet/train-accuracy.sh after each of its four cycles, and its two-stage ladders
+# (cycle 4's network, then the 10 deg / 1.0 m stage after its first and second cycle), each
+# second stage also alone, beside the identity baseline,
 # on the same draws as learned-heldout.yaml (seed 77, 4 trials per frame, uniform 20 deg / 1.5 m),
-# and at 10 deg / 1.0 m, the range of the second stage (lccnet-stage2-alone).
+# and at 10 deg / 1.0 m, the range of the second stage.
 # None of street 901, canyon 902 and 904, suburban 905 was the validation set of any cycle
 # (that is street 903); 904 and 905 were generated in the sixth session, after all training.
 #
@@ -52,3 +53,9 @@ methods:
   - name: lccnet
     label: lccnet-stage2-alone
     settings: {weights: ../../out/learn/weights/lccnet-small-ladder2/stage2_10deg_1.0m.pt, device: cpu, threads: 2}
+  - name: lccnet
+    label: lccnet-ladder2-ft
+    settings: {weights: ../../out/learn/weights/lccnet-small-ladder2-ft/ladder.json, device: cpu, threads: 2}
+  - name: lccnet
+    label: lccnet-stage2-ft-alone
+    settings: {weights: ../../out/learn/weights/lccnet-small-ladder2-ft/stage2_10deg_1.0m.pt, device: cpu, threads: 2}
