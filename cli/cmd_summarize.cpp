@@ -36,14 +36,15 @@ struct Cell {
 void print_by_dataset(const validate::Summary& summary) {
   fmt::print(
       "\nper dataset, successful trials: medians (means) in deg and cm; ratio = final median / "
-      "initial median; stages: rot/trans medians after each stage\n");
+      "initial median; stages: rot/trans medians (means) after each stage\n");
   fmt::print("{:<18} {:<18} {:<12} {:<10} {:>8} {:>13} {:>27} {:>12}  {}\n", "dataset", "method",
              "range", "protocol", "n (fail)", "initial", "final", "ratio", "stages");
   for (const auto& g : summary.groups) {
     std::string stages;
     for (const auto& st : g.stages)
-      stages += fmt::format("{}{} {}/{}", stages.empty() ? "" : ", ", st.name,
-                            num(st.rot_deg.median, 2), num(st.trans_cm.median, 1));
+      stages += fmt::format("{}{} {}/{} ({}/{})", stages.empty() ? "" : ", ", st.name,
+                            num(st.rot_deg.median, 2), num(st.trans_cm.median, 1),
+                            num(st.rot_deg.mean, 2), num(st.trans_cm.mean, 1));
     const std::string varied =
         g.varied_param ? " " + validate::varied_label(g.varied_param, g.varied_value) : "";
     fmt::print("{:<18} {:<18} {:<12} {:<10} {:>8} {:>13} {:>27} {:>12}  {}\n", g.dataset, g.method,
