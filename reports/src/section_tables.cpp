@@ -1,8 +1,11 @@
 // Sections made of tables: 1 paper-style table, 3 per-axis errors and success rates, 4 the
 // sim-vs-real gap, 7 runtime, 8 provenance.
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <map>
 #include <set>
+#include <tuple>
 
 #include <fmt/format.h>
 
@@ -253,6 +256,68 @@ std::string section_gap(ReportContext& ctx) {
   return ctx.table(std::move(t), true);
 }
 
+namespace {
+
+/// Median error after each stage of the multi-stage methods (two stages or more), stage 0
+/// being the initial error: one line per method, range and domain (solid: synthetic, dashed:
+/// real), pooled over the domain's successful trials. Empty when no method has two stages.
+std::string stage_figures(ReportContext& ctx) {
+  const ReportModel& m = ctx.model;
+  // (run, method, range, domain) -> per stage (0 = initial): values of the rot and trans errors.
+  using Key = std::tuple<std::string, std::string, std::string, std::string>;
+  std::map<Key, std::vector<std::array<std::vector<double>, 2>>> lines;
+  for (const RecordRef& r : m.records) {
+    const json& rec = *r.r;
+    if (!rec.value("ok", false) || !rec.contains("stages") || !rec["stages"].is_array() ||
+        rec["stages"].size() < 2 || !rec["varied_param"].is_null())
+      continue;
+    auto& stages = lines[{r.run, json_string(rec, "method"), json_string(rec, "range"),
+                          json_string(rec, "domain")}];
+    if (stages.size() < rec["stages"].size() + 1) stages.resize(rec["stages"].size() + 1);
+    stages[0][0].push_back(json_number(rec, "init_rot_err_deg"));
+    stages[0][1].push_back(json_number(rec, "init_trans_err_cm"));
+    for (std::size_t k = 0; k < rec["stages"].size(); ++k) {
+      stages[k + 1][0].push_back(json_number(rec["stages"][k], "rot_err_deg"));
+      stages[k + 1][1].push_back(json_number(rec["stages"][k], "trans_err_cm"));
+    }
+  }
+  if (lines.empty()) return {};
+  std::string html = "<div class=\"figrow\">";
+  const char* metrics[2] = {"rot_deg", "trans_cm"};
+  for (int which = 0; which < 2; ++which) {
+    FigureScript f;
+    f.name = std::string("stages_") + metrics[which];
+    f.title = metric_label(metrics[which]) + " after each stage";
+    f.xlabel = "stage (0: initial decalibration)";
+    f.ylabel = metric_label(metrics[which]) + ", median";
+    f.logy = true;
+    f.settings = {"set key outside right top", "set xtics 1"};
+    for (auto& [key, stages] : lines) {
+      const auto& [run, method, range, domain] = key;
+      std::vector<std::vector<double>> rows;
+      for (std::size_t k = 0; k < stages.size(); ++k) {
+        std::vector<double> v = stages[k][static_cast<std::size_t>(which)];
+        v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }),
+                v.end());
+        std::sort(v.begin(), v.end());
+        rows.push_back({static_cast<double>(k), std::max(sorted_quantile(v, 0.5), 1e-4)});
+      }
+      f.layers.push_back(
+          {rows, "1:2",
+           fmt::format("linespoints lw 2 pt 7 dt {} lc rgb '{}'", domain == "real" ? 2 : 1,
+                       palette_color(m.method_index(method))),
+           m.label(method, run) + " " + domain + " " + range});
+    }
+    html += ctx.figure(f, fmt::format("Median {} over the successful trials after each stage of "
+                                      "the methods with two stages or more; solid: synthetic, "
+                                      "dashed: real.",
+                                      metric_label(metrics[which])));
+  }
+  return html + "</div>\n";
+}
+
+}  // namespace
+
 std::string section_runtime(ReportContext& ctx) {
   const ReportModel& m = ctx.model;
   Table t;
@@ -313,7 +378,7 @@ std::string section_runtime(ReportContext& ctx) {
           json_number(stage["rot_deg"], "median"), json_number(stage["trans_cm"], "median"),
           json_number(stage["seconds"], "median"));
   }
-  if (!st.rows.empty()) html += ctx.table(std::move(st));
+  if (!st.rows.empty()) html += stage_figures(ctx) + ctx.table(std::move(st));
   return html;
 }
 

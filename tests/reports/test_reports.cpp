@@ -384,6 +384,12 @@ TEST(Report, StageTableComesFromTheSummaryAndOlderSummariesAreRecomputed) {
     ++groups_checked;
   }
   EXPECT_EQ(groups_checked, 4u);  // synth and kitti x 2 ranges (kitti-noisy only varied)
+  // The two-stage oracle gets the stage figures (median error against stage, stage 0 initial).
+  for (const char* name : {"stages_rot_deg", "stages_trans_cm"}) {
+    const fs::path png = settings.out_dir / "figures" / (std::string(name) + ".png");
+    EXPECT_TRUE(is_png(png)) << png;
+    EXPECT_TRUE(std::find(r.figures.begin(), r.figures.end(), png) != r.figures.end()) << png;
+  }
   // identity has no stages: none of its groups appears.
   for (std::size_t i = 1; i < csv.size(); ++i)
     EXPECT_NE(column(header, csv[i], "method"), "identity");
