@@ -41,34 +41,21 @@ cycle lccnet-small-s3-ft2 lccnet-small-s3-ft 20 1.5e-4 9 "${more[@]}"
 cycle lccnet-small-s3-ft3 lccnet-small-s3-ft2 14 1e-4 10 "${all[@]}"
 
 # Stage 2 of the ladder (10 deg / 1.0 m): two cosine cycles like stage 1's, the first from
-# cycle 4's stage-1 weights, the second from the first. Each makes a two-stage ladder whose
-# stage 1 is cycle 4's network (copied): lccnet-small-ladder2 and lccnet-small-ladder2-ft.
+# cycle 4's stage-1 weights, the second from the first. After each, `make-ladder` writes a
+# two-stage ladder whose stage 1 is cycle 4's network: lccnet-small-ladder2 and
+# lccnet-small-ladder2-ft.
 stage2=stage2_10deg_1.0m.pt
 stage2_cycle() {  # out init_checkpoint epochs lr seed data...
   local ladder=$weights/$1 init=$2 epochs=$3 lr=$4 seed=$5
   shift 5
   if [ -f "$ladder/ladder.json" ]; then echo "train-accuracy: $(basename "$ladder") done"; return; fi
   mkdir -p "$ladder"
-  for ext in "" .json; do cp "$weights/lccnet-small-s3-ft3/$stage$ext" "$ladder/$stage$ext"; done
   local resume=()
   if [ -f "$ladder/$stage2.optim" ]; then resume=(--resume); fi
   "$bin" train "${common[@]}" --range 10,1.0 "$@" --epochs "$epochs" --lr "$lr" --seed "$seed" \
     --init "$init" "${resume[@]}" --out "$ladder/$stage2"
-  cat > "$ladder/ladder.json.tmp" <<JSON
-{
-  "architecture": "lccnet",
-  "format": 1,
-  "kind": "calibench-ladder",
-  "preset": "small",
-  "stages": [
-    {"checkpoint": "$stage", "name": "stage1-20deg/1.5m",
-     "range": {"label": "20deg/1.5m", "max_rotation_rad": 0.3490658503988659, "max_translation_m": 1.5}},
-    {"checkpoint": "$stage2", "name": "stage2-10deg/1.0m",
-     "range": {"label": "10deg/1.0m", "max_rotation_rad": 0.17453292519943295, "max_translation_m": 1.0}}
-  ]
-}
-JSON
-  mv "$ladder/ladder.json.tmp" "$ladder/ladder.json"
+  "$bin" make-ladder "$weights/lccnet-small-s3-ft3/$stage" "$ladder/$stage2" \
+    --out "$ladder/ladder.json"
 }
 stage2_cycle lccnet-small-ladder2 "$weights/lccnet-small-s3-ft3/$stage" 20 3e-4 11 "${more[@]}"
 stage2_cycle lccnet-small-ladder2-ft "$weights/lccnet-small-ladder2/$stage2" 14 1e-4 12 "${all[@]}"

@@ -80,6 +80,21 @@ TEST(CliLearning, TrainLadderThenCalibrateWithIt) {
       << out;
   EXPECT_NE(out.find("stage2"), std::string::npos) << out;
 
+  // The same two checkpoints assembled by make-ladder into a manifest elsewhere.
+  ASSERT_EQ(calibench_cli("make-ladder " + (dir / "w" / m.stages[0].checkpoint).string() + " " +
+                              (dir / "w" / m.stages[1].checkpoint).string() + " --out " +
+                              (dir / "w2" / "ladder.json").string(),
+                          dir, out),
+            0)
+      << out;
+  const learning::LadderManifest m2 = learning::LadderManifest::read(dir / "w2" / "ladder.json");
+  ASSERT_EQ(m2.stages.size(), 2u);
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(m2.stages[k].name, m.stages[k].name);
+    EXPECT_EQ(m2.stages[k].checkpoint, fs::path("..") / "w" / m.stages[k].checkpoint);
+  }
+  EXPECT_EQ(m2.preset, "tiny");
+
   // The ladder through the validator: `summarize --by-dataset` lists both stages' errors.
   {
     std::ofstream spec(dir / "spec.yaml");

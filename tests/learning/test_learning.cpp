@@ -572,6 +572,40 @@ TEST(Ladder, StagesRunInOrderFromThePreviousEstimate) {
   EXPECT_FALSE(stages[1].T_est.isApprox(C1 * C2 * T_init, 1e-3));  // order matters
   EXPECT_GT(stages[0].n_lidar_pixels, 0u);
 
+  // The same stages assembled from their checkpoints into a manifest in another folder:
+  // names and ranges from the sidecars, paths relative to the manifest, the same estimates.
+  const LadderManifest assembled =
+      assemble_ladder({dir / "stage1.pt", dir / "stage2.pt"}, dir / "sub" / "assembled.json");
+  ASSERT_EQ(assembled.stages.size(), 2u);
+  EXPECT_EQ(assembled.architecture, "const-test");
+  EXPECT_EQ(assembled.preset, "tiny");
+  EXPECT_EQ(assembled.stages[0].name, "stage1-20deg/1.5m");
+  EXPECT_EQ(assembled.stages[1].name, "stage2-10deg/1m");
+  EXPECT_EQ(assembled.stages[1].checkpoint, fs::path("../stage2.pt"));
+  const auto again =
+      Estimator::load(dir / "sub" / "assembled.json", torch::kCPU, "const-test").run(frame, T_init);
+  ASSERT_EQ(again.size(), 2u);
+  EXPECT_TRUE(again[1].T_est.isApprox(stages[1].T_est, 1e-12));
+  // A stage of another preset is refused, naming its file.
+  {
+    ConstNet net;
+    CheckpointMeta meta;
+    meta.architecture = "const-test";
+    meta.preset = "small";
+    meta.input_width = 64;
+    meta.input_height = 32;
+    meta.range = DecalibRange::from_deg_m(5, 0.5);
+    save_checkpoint(dir / "other.pt", net, meta);
+  }
+  try {
+    assemble_ladder({dir / "stage1.pt", dir / "other.pt"}, dir / "bad.json");
+    ADD_FAILURE() << "a mixed-preset ladder was assembled";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("other.pt"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("small"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir / "bad.json"));
+
   // Through the generic learned Method.
   methods::MethodRegistry registry;
   register_learned_method(registry, "const-test", "test");

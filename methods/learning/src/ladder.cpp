@@ -85,6 +85,31 @@ LadderStageSpec ladder_stage(std::size_t k, const DecalibRange& range) {
           range};
 }
 
+LadderManifest assemble_ladder(const std::vector<fs::path>& checkpoints,
+                               const fs::path& manifest_file) {
+  if (checkpoints.empty()) throw ConfigError("ladder: no checkpoints given");
+  const fs::path folder = fs::absolute(manifest_file).parent_path();
+  LadderManifest manifest;
+  for (std::size_t k = 0; k < checkpoints.size(); ++k) {
+    const CheckpointMeta meta = read_checkpoint_meta(checkpoints[k]);
+    if (k == 0) {
+      manifest.architecture = meta.architecture;
+      manifest.preset = meta.preset;
+    } else if (meta.architecture != manifest.architecture || meta.preset != manifest.preset) {
+      throw DataError(checkpoints[k].string(),
+                      fmt::format("is a {} {} checkpoint; stage 1 ({}) is {} {}", meta.architecture,
+                                  meta.preset, checkpoints[0].string(), manifest.architecture,
+                                  manifest.preset));
+    }
+    LadderStageSpec stage = ladder_stage(k, meta.range);
+    stage.checkpoint = fs::absolute(checkpoints[k]).lexically_relative(folder);
+    manifest.stages.push_back(std::move(stage));
+  }
+  fs::create_directories(folder);
+  manifest.write(manifest_file);
+  return manifest;
+}
+
 std::vector<DecalibRange> default_ladder_ranges() {
   return {DecalibRange::from_deg_m(20, 1.5), DecalibRange::from_deg_m(10, 1.0),
           DecalibRange::from_deg_m(5, 0.5), DecalibRange::from_deg_m(2, 0.2),

@@ -45,6 +45,14 @@ bool is_ladder_manifest(const fs::path& file);
 /// "stage1_20deg_1.5m.pt", as train-ladder and import-weights write them.
 LadderStageSpec ladder_stage(std::size_t k, const DecalibRange& range);
 
+/// A ladder manifest over existing checkpoints, for stages trained one by one (a stage
+/// fine-tuned from the previous stage's weights with `calibench train --init`): stage k is
+/// `checkpoints[k]`, named by ladder_stage() after the range in its sidecar, its path written
+/// relative to the manifest's folder. Every sidecar must name the same architecture and
+/// preset; DataError names the checkpoint that differs. Writes `manifest_file` (atomic).
+LadderManifest assemble_ladder(const std::vector<fs::path>& checkpoints,
+                               const fs::path& manifest_file);
+
 /// The LCCNet/RegNet ladder ranges 20/1.5, 10/1.0, 5/0.5, 2/0.2, 1/0.1 (deg/m).
 std::vector<DecalibRange> default_ladder_ranges();
 
