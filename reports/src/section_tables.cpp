@@ -269,7 +269,7 @@ std::string stage_figures(ReportContext& ctx) {
   for (const RecordRef& r : m.records) {
     const json& rec = *r.r;
     if (!rec.value("ok", false) || !rec.contains("stages") || !rec["stages"].is_array() ||
-        rec["stages"].size() < 2 || !rec["varied_param"].is_null())
+        rec["stages"].size() < 2 || !rec.value("varied_param", json()).is_null())
       continue;
     auto& stages = lines[{r.run, json_string(rec, "method"), json_string(rec, "range"),
                           json_string(rec, "domain")}];
