@@ -146,13 +146,102 @@ void BM_rtcIntersect1M(benchmark::State& state) {
   set_counters(state, s, hits);
 }
 
+// rtcIntersect1M streams of 64 consecutive azimuths of one laser, with the COHERENT flag:
+// Embree's stream mode, which traverses up to 64 rays together.
+void BM_rtcIntersect1M_coherent(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t stream = 64;
+  const std::size_t blocks = (s.firings + stream - 1) / stream;
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    std::size_t h = 0;
+#pragma omp parallel reduction(+ : h)
+    {
+      const raycast::TracingThreadScope ftz;
+      RTCIntersectContext ctx;
+      rtcInitIntersectContext(&ctx);
+      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+      std::vector<RTCRayHit> rh(stream);
+#pragma omp for schedule(dynamic, 2)
+      for (std::size_t p = 0; p < s.lasers * blocks; ++p) {
+        const std::size_t l = p / blocks, f0 = (p % blocks) * stream;
+        const std::size_t m = std::min(stream, s.firings - f0);
+        for (std::size_t k = 0; k < m; ++k) {
+          fill_ray(rh[k].ray, s, l * s.firings + f0 + k);
+          rh[k].hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect1M(s.world->rtc_scene(), &ctx, rh.data(), unsigned(m), sizeof(RTCRayHit));
+        for (std::size_t k = 0; k < m; ++k) h += rh[k].hit.geomID != RTC_INVALID_GEOMETRY_ID;
+      }
+    }
+    hits = h;
+  }
+  set_counters(state, s, hits);
+}
+
+// rtcIntersectNM: M packets of N consecutive azimuths of one laser (N * M = 64 rays) in one
+// coherent call. With N = Embree's native width (8 on AVX2, 16 on AVX-512) Embree traverses
+// the 64 rays together as one stream; other widths take its per-packet fallback.
+template <std::size_t N, std::size_t M, class RayHitN>
+void stream_nm(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t blocks = (s.firings + N * M - 1) / (N * M);
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    std::size_t h = 0;
+#pragma omp parallel reduction(+ : h)
+    {
+      const raycast::TracingThreadScope ftz;
+      RTCIntersectContext ctx;
+      rtcInitIntersectContext(&ctx);
+      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+      alignas(64) RayHitN rh[M];
+#pragma omp for schedule(dynamic, 2)
+      for (std::size_t p = 0; p < s.lasers * blocks; ++p) {
+        const std::size_t l = p / blocks, f0 = (p % blocks) * N * M;
+        for (std::size_t j = 0; j < M; ++j)
+          for (std::size_t k = 0; k < N; ++k) {
+            const std::size_t f = std::min(f0 + j * N + k, s.firings - 1);
+            const std::size_t i = l * s.firings + f;
+            rh[j].ray.org_x[k] = s.ox[i];
+            rh[j].ray.org_y[k] = s.oy[i];
+            rh[j].ray.org_z[k] = s.oz[i];
+            rh[j].ray.dir_x[k] = s.dx[i];
+            rh[j].ray.dir_y[k] = s.dy[i];
+            rh[j].ray.dir_z[k] = s.dz[i];
+            rh[j].ray.tnear[k] = 0.9f;
+            // Lanes past the sweep's end are empty segments (tnear > tfar): Embree skips them.
+            rh[j].ray.tfar[k] = f0 + j * N + k < s.firings ? 120.0f : -1.0f;
+            rh[j].ray.time[k] = 0.0f;
+            rh[j].ray.mask[k] = 0xFFFFFFFFu;
+            rh[j].ray.id[k] = unsigned(k);
+            rh[j].ray.flags[k] = 0;
+            rh[j].hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+          }
+        rtcIntersectNM(s.world->rtc_scene(), &ctx, reinterpret_cast<RTCRayHitN*>(rh), N, M,
+                       sizeof(RayHitN));
+        for (std::size_t j = 0; j < M; ++j)
+          for (std::size_t k = 0; k < N; ++k) h += rh[j].hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      }
+    }
+    hits = h;
+  }
+  set_counters(state, s, hits);
+}
+void BM_streamNM_azimuths_coherent(benchmark::State& st) {
+  stream_nm<16, 4, RTCRayHit16>(st);
+}
+void BM_streamNM8_azimuths_coherent(benchmark::State& st) {
+  stream_nm<8, 8, RTCRayHit8>(st);
+}
+
 constexpr std::uint32_t kNoRay = 0xFFFFFFFFu;
 
 // Traces `packets` packets of N rays (RTCRayHit8 or RTCRayHit16): lane k of packet p is ray
 // lane_ray(p, k) of the sweep, or kNoRay for a masked-off lane.
 template <int N, class RayHitN, class LaneRay>
 void trace_packets(benchmark::State& state, const Setup& s, std::size_t packets, bool coherent,
-                   const LaneRay& lane_ray) {
+                   const LaneRay& lane_ray, int width = N) {
   std::size_t hits = 0;
   for (auto _ : state) {
     std::size_t h = 0;
@@ -186,7 +275,7 @@ void trace_packets(benchmark::State& state, const Setup& s, std::size_t packets,
           rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         }
         if constexpr (N == 16)
-          rtcIntersect16(valid, s.world->rtc_scene(), &ctx, &rh);
+          raycast::intersect16(valid, s.world->rtc_scene(), &ctx, rh, width);
         else
           rtcIntersect8(valid, s.world->rtc_scene(), &ctx, &rh);
         for (int k = 0; k < N; ++k) h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
@@ -199,18 +288,25 @@ void trace_packets(benchmark::State& state, const Setup& s, std::size_t packets,
 
 // Packets of N consecutive azimuths (firings) of one laser.
 template <int N, class RayHitN>
-void azimuth_strips(benchmark::State& state, bool coherent) {
+void azimuth_strips(benchmark::State& state, bool coherent, int width = N) {
   const Setup& s = setup(int(state.range(0)));
   const std::size_t blocks = (s.firings + N - 1) / N;
-  trace_packets<N, RayHitN>(state, s, s.lasers * blocks, coherent,
-                            [&](std::size_t p, std::size_t k) {
-                              const std::size_t l = p / blocks, f = (p % blocks) * N + k;
-                              return f < s.firings ? std::uint32_t(l * s.firings + f) : kNoRay;
-                            });
+  trace_packets<N, RayHitN>(
+      state, s, s.lasers * blocks, coherent,
+      [&](std::size_t p, std::size_t k) {
+        const std::size_t l = p / blocks, f = (p % blocks) * N + k;
+        return f < s.firings ? std::uint32_t(l * s.firings + f) : kNoRay;
+      },
+      width);
 }
 
 void BM_packet16_azimuths_coherent(benchmark::State& st) {
   azimuth_strips<16, RTCRayHit16>(st, true);
+}
+// The simulator's layout as it traces it: 16-ray strips through raycast::intersect16 at the
+// host's native width (two rtcIntersect8 halves on AVX2 hosts, one rtcIntersect16 on AVX-512).
+void BM_packet16_native_coherent(benchmark::State& st) {
+  azimuth_strips<16, RTCRayHit16>(st, true, setup(int(st.range(0))).world->packet_width());
 }
 void BM_packet16_azimuths_incoherent(benchmark::State& st) {
   azimuth_strips<16, RTCRayHit16>(st, false);
@@ -312,9 +408,13 @@ void BM_simulator_no_effects(benchmark::State& state) {
   BENCHMARK(fn)->Arg(0)->Arg(1)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond)
 LIDAR_BENCH(BM_rtcIntersect1);
 LIDAR_BENCH(BM_rtcIntersect1M);
+LIDAR_BENCH(BM_rtcIntersect1M_coherent);
+LIDAR_BENCH(BM_streamNM_azimuths_coherent);
+LIDAR_BENCH(BM_streamNM8_azimuths_coherent);
 LIDAR_BENCH(BM_packet16_lasers_coherent);
 LIDAR_BENCH(BM_packet16_azimuths_incoherent);
 LIDAR_BENCH(BM_packet16_azimuths_coherent);
+LIDAR_BENCH(BM_packet16_native_coherent);
 LIDAR_BENCH(BM_packet16_tiles_coherent);
 LIDAR_BENCH(BM_packet8_azimuths_coherent);
 LIDAR_BENCH(BM_simulator);
@@ -399,8 +499,12 @@ int main(int argc, char** argv) {
     std::string best_name;
     std::printf("%s: %zu triangles, Embree build %.3f s\n", s.name.c_str(),
                 s.world->triangle_count(), s.build_s);
-    for (const char* n : {"BM_rtcIntersect1", "BM_rtcIntersect1M", "BM_packet16_lasers_coherent",
-                          "BM_packet16_azimuths_incoherent", "BM_packet16_azimuths_coherent"}) {
+    // Every bare layout measured: the simulator's share is of the fastest of them.
+    for (const char* n : {"BM_rtcIntersect1", "BM_rtcIntersect1M", "BM_rtcIntersect1M_coherent",
+                          "BM_streamNM_azimuths_coherent", "BM_streamNM8_azimuths_coherent",
+                          "BM_packet16_lasers_coherent", "BM_packet16_azimuths_incoherent",
+                          "BM_packet16_azimuths_coherent", "BM_packet16_native_coherent",
+                          "BM_packet16_tiles_coherent", "BM_packet8_azimuths_coherent"}) {
       const double v = get(n);
       if (v <= 0.0) continue;
       std::printf("  %-34s %7.1f Mrays/s  %5.2fx rtcIntersect1\n", n, v,

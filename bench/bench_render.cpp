@@ -1,9 +1,11 @@
 // Camera renderer and whole-frame generation benchmarks, on the ~1M-triangle street
 // (scenes/presets/street-1m.yaml; the whole-frame benchmark uses the default street).
 //
-//   BM_BarePrimaryRtc16   baseline: coherent 4x4 rtcIntersect16 packets straight into Embree,
-//                         depth only, 1242x375, ray directions made before the timing (the
-//                         "bare primary rays" figure)
+//   BM_BarePrimary        baseline: coherent 4x4 16-ray packets straight into Embree, depth
+//                         only, 1242x375, ray directions made before the timing (the "bare
+//                         primary rays" figure); args: threads, width 16 = rtcIntersect16,
+//                         0 = the host's native width (two 4x2 rtcIntersect8 halves on AVX2
+//                         hosts). The faster of the two is the baseline of every ratio
 //   BM_BarePrimaryWorld   the same pixels through World::intersect (hit completion included)
 //   BM_Render             full image at 1 spp: textures, sun + sky shading, shadow rays,
 //                         camera response and noise, plus depth/normal/mask buffers
@@ -13,8 +15,8 @@
 //                         cpu_frames/s = threads / CPU-seconds per frame, the rate the
 //                         machine would reach if the process had its cores to itself
 //
-// Each benchmark takes the thread count as its last argument (1, and 2 = this machine's cores).
-// Ratios against the rtcIntersect16 baseline of the same thread count are reported as counters
+// Each benchmark takes the thread count as an argument (1, and 2 = this machine's cores).
+// Ratios against the bare baseline of the same thread count are reported as counters
 // in the same run: x_bare on wall time, x_bare_cpu on process CPU time (CPU-seconds per frame,
 // all threads: steadier than wall time on a shared machine). load1 is the 1-minute load
 // average when the benchmark finished. BM_Render also times a bare frame before each render
@@ -156,9 +158,10 @@ const TileRays& tile_rays(const Setup& s) {
   return rays;
 }
 
-/// One band of 4 image rows in 4x4 tiles, each tile one coherent rtcIntersect16 packet, from
-/// the precomputed directions.
-std::size_t trace_band_rtc16(const Setup& s, int band) {
+/// One band of 4 image rows in 4x4 tiles, each tile one coherent 16-ray packet, from the
+/// precomputed directions: one rtcIntersect16 (width 16), or two 4x2 halves as rtcIntersect8
+/// (width 8), as raycast::intersect16 traces on hosts without 16-wide Embree kernels.
+std::size_t trace_band(const Setup& s, int band, int width) {
   const CameraModel& cam = s.camera;
   const TileRays& tr = tile_rays(s);
   const Eigen::Vector3f o = (s.T_world_cam * cam.center()).cast<float>();
@@ -187,21 +190,25 @@ std::size_t trace_band_rtc16(const Setup& s, int band) {
       rh.ray.flags[i] = 0;
       rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     }
-    rtcIntersect16(valid, s.world->rtc_scene(), &ctx, &rh);
+    raycast::intersect16(valid, s.world->rtc_scene(), &ctx, rh, width);
     for (int i = 0; i < 16; ++i) hits += valid[i] && rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
   }
   return hits;
 }
 
+/// The packet width of the bare loop that BM_Render interleaves: the faster of 16 and the
+/// native width, as measured by the BM_BarePrimary benchmarks before it (16 until then).
+std::map<int, int> g_bare_width;
+
 /// One bare frame: every band of the image on `nthreads` threads. Returns the hits.
-std::size_t bare_frame(const Setup& s, int nthreads) {
+std::size_t bare_frame(const Setup& s, int nthreads, int width) {
   const int bands = (s.camera.height + 3) / 4;
   std::atomic<int> next{0};
   std::atomic<std::size_t> hit_count{0};
   auto work = [&] {
     raycast::TracingThreadScope ftz;
     std::size_t h = 0;
-    for (int b = next++; b < bands; b = next++) h += trace_band_rtc16(s, b);
+    for (int b = next++; b < bands; b = next++) h += trace_band(s, b, width);
     hit_count += h;
   };
   std::vector<std::thread> pool;
@@ -211,19 +218,29 @@ std::size_t bare_frame(const Setup& s, int nthreads) {
   return hit_count;
 }
 
-void BM_BarePrimaryRtc16(benchmark::State& state) {
+// The bare loop, args: threads, packet width (16 = rtcIntersect16 always, 0 = the host's
+// native width, World::packet_width()). The ratios of the later benchmarks are against the
+// faster of the two at each thread count.
+void BM_BarePrimary(benchmark::State& state) {
   const Setup& s = setup();
   const int nthreads = thread_arg(state, 0);
+  const int width =
+      state.range(1) != 0 ? static_cast<int>(state.range(1)) : s.world->packet_width();
   std::size_t hits = 0;
   tile_rays(s);  // made before the timing
   Timer timer;
-  for (auto _ : state) timer.run([&] { hits = bare_frame(s, nthreads); });
-  g_bare_ms[nthreads] = timer.wall_ms / timer.n;
-  g_bare_cpu_ms[nthreads] = timer.cpu_ms / timer.n;
-  record(state, timer, nthreads);
+  for (auto _ : state) timer.run([&] { hits = bare_frame(s, nthreads, width); });
+  record(state, timer, nthreads);  // against the faster bare loop so far, if any
+  const double ms = timer.wall_ms / timer.n, cpu_ms = timer.cpu_ms / timer.n;
+  if (!g_bare_ms.count(nthreads) || ms < g_bare_ms[nthreads]) {
+    g_bare_ms[nthreads] = ms;
+    g_bare_cpu_ms[nthreads] = cpu_ms;
+    g_bare_width[nthreads] = width;
+  }
   const double rays = static_cast<double>(s.camera.width) * s.camera.height;
-  state.counters["Mrays/s"] = rays * 1e-3 / g_bare_ms[nthreads];
-  state.counters["Mrays/cpu_s"] = rays * 1e-3 / g_bare_cpu_ms[nthreads];
+  state.counters["width"] = width;
+  state.counters["Mrays/s"] = rays * 1e-3 / ms;
+  state.counters["Mrays/cpu_s"] = rays * 1e-3 / cpu_ms;
   state.counters["hit_frac"] = static_cast<double>(hits) / rays;
   state.counters["triangles"] = static_cast<double>(s.world->triangle_count());
 }
@@ -256,7 +273,8 @@ void BM_Render(benchmark::State& state) {
   // the other hardware thread of the core).
   Timer bare;
   for (auto _ : state) {
-    bare.run([&] { bare_frame(s, nthreads); });
+    const int bare_width = g_bare_width.count(nthreads) ? g_bare_width[nthreads] : 16;
+    bare.run([&] { bare_frame(s, nthreads, bare_width); });
     timer.run([&] { renderer.render(s.camera, pose, 0.0, 1, out, nthreads); });
     trace += out.timings.trace_s * 1e3;
     shade += out.timings.shade_s * 1e3;
@@ -405,7 +423,10 @@ void BM_WholeFrame(benchmark::State& state) {
 }  // namespace
 
 // Thread counts: 1, and 0 = all hardware threads (2 on the development machine).
-BENCHMARK(BM_BarePrimaryRtc16)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_BarePrimary)
+    ->ArgsProduct({{1, 0}, {16, 0}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_BarePrimaryWorld)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Render)
     ->ArgsProduct({{1, 0}, {1, 0}})

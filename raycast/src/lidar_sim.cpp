@@ -80,6 +80,7 @@ struct PacketContext {
   const LidarSimSettings* s = nullptr;
   const Knot* knots = nullptr;
   RTCScene rtc = nullptr;
+  int packet_width = 16;  ///< Embree's native packet width (World::packet_width)
   std::uint64_t seed = 0;
   float cos_grazing = 0.0f, inv_resolution = 0.0f, sigma = 0.0f, alpha = 0.0f, k_exp = 1.0f;
   float retro_gain = 0.0f, tfar = 0.0f;
@@ -229,7 +230,7 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  rtcIntersect16(valid, c.rtc, &context, &rh);
+  intersect16(valid, c.rtc, &context, rh, c.packet_width);
 
   // Beam divergence: sub-rays on the edge of the footprint; the nearest hit is the return.
   for (int sub = 1; sub < s.sub_rays; ++sub) {
@@ -260,7 +261,7 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
       sr.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       sr.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
     }
-    rtcIntersect16(valid, c.rtc, &context, &sr);
+    intersect16(valid, c.rtc, &context, sr, c.packet_width);
     for (std::size_t k = 0; k < n; ++k) {
       if (sr.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
       if (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID && sr.ray.tfar[k] >= rh.ray.tfar[k]) continue;
@@ -555,6 +556,7 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   ctx.s = &s;
   ctx.knots = knots.data();
   ctx.rtc = world_.rtc_scene();
+  ctx.packet_width = world_.packet_width();
   ctx.seed = seed;
   ctx.cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
   ctx.inv_resolution = 1.0f / tb.resolution;

@@ -1,6 +1,8 @@
 #include "calibench/raycast/world.hpp"
 
 #include <algorithm>
+#include <cstddef>
+#include <cstring>
 #include <mutex>
 #include <string>
 
@@ -61,6 +63,7 @@ struct World::Impl {
   std::unique_ptr<RTCSceneTy, SceneDeleter> rtc;
   std::vector<ObjectInfo> objects;
   std::size_t triangles = 0;
+  int packet_width = 16;
 
   void check(const char* what) const {
     const std::lock_guard<std::mutex> lock(errors->mutex);
@@ -79,6 +82,7 @@ World::World(const scenes::Scene& scene, const WorldSettings& settings)
     throw Error(fmt::format("raycast: cannot create an Embree device (error {})",
                             static_cast<int>(rtcGetDeviceError(nullptr))));
   rtcSetDeviceErrorFunction(w.device.get(), on_embree_error, w.errors.get());
+  w.packet_width = native_packet_width(w.device.get());
   w.rtc.reset(rtcNewScene(w.device.get()));
   rtcSetSceneFlags(w.rtc.get(), settings.robust ? RTC_SCENE_FLAG_ROBUST : RTC_SCENE_FLAG_NONE);
   rtcSetSceneBuildQuality(w.rtc.get(), quality);
@@ -238,7 +242,7 @@ void World::intersect(const Ray* rays, Hit* hits, std::size_t count, Coherence c
       packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
     }
-    rtcIntersect16(valid, impl_->rtc.get(), &context, &packet);
+    intersect16(valid, impl_->rtc.get(), &context, packet, impl_->packet_width);
     for (std::size_t k = 0; k < n; ++k) {
       Hit& hit = hits[start + k];
       hit = Hit{};
@@ -267,7 +271,7 @@ void World::occluded(const Ray* rays, std::uint8_t* out, std::size_t count,
   for (std::size_t start = 0; start < count; start += 16) {
     const std::size_t n = std::min<std::size_t>(16, count - start);
     fill_packet(packet, valid, rays + start, n);
-    rtcOccluded16(valid, impl_->rtc.get(), &context, &packet);
+    occluded16(valid, impl_->rtc.get(), &context, packet, impl_->packet_width);
     for (std::size_t k = 0; k < n; ++k) out[start + k] = packet.tfar[k] < 0.0f ? 1 : 0;
   }
 }
@@ -293,6 +297,147 @@ RTCScene World::rtc_scene() const {
 }
 RTCDevice World::rtc_device() const {
   return impl_->device.get();
+}
+int World::packet_width() const {
+  return impl_->packet_width;
+}
+
+int native_packet_width(RTCDevice device) {
+  if (rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED)) return 16;
+  if (rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED)) return 8;
+  if (rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED)) return 4;
+  return 1;
+}
+
+namespace {
+
+// Embree's SOA packets are arrays of 4-byte fields, one array of K lanes per field: the ray
+// has 12 (org, tnear, dir, time, tfar, mask, id, flags), the hit 8 with one instance level.
+constexpr int kRayFields = 12, kHitFields = 8, kTfarField = 8;
+static_assert(sizeof(RTCRay16) == kRayFields * 16 * 4 && sizeof(RTCRay8) == kRayFields * 8 * 4 &&
+                  sizeof(RTCRay4) == kRayFields * 4 * 4,
+              "unexpected Embree ray packet layout");
+static_assert(sizeof(RTCHit16) == kHitFields * 16 * 4 && sizeof(RTCHit8) == kHitFields * 8 * 4,
+              "unexpected Embree hit packet layout (RTC_MAX_INSTANCE_LEVEL_COUNT != 1?)");
+static_assert(offsetof(RTCRay16, tfar) == kTfarField * 16 * 4, "unexpected RTCRay16 layout");
+
+/// Copies lanes [first, first + K) of every field of a 16-lane SOA block to a K-lane one.
+template <int K>
+void gather_lanes(const void* wide, void* narrow, int fields, int first) {
+  const auto* src = static_cast<const unsigned char*>(wide);
+  auto* dst = static_cast<unsigned char*>(narrow);
+  for (int f = 0; f < fields; ++f) std::memcpy(dst + f * K * 4, src + (f * 16 + first) * 4, K * 4);
+}
+template <int K>
+void scatter_lanes(const void* narrow, void* wide, int fields, int first) {
+  const auto* src = static_cast<const unsigned char*>(narrow);
+  auto* dst = static_cast<unsigned char*>(wide);
+  for (int f = 0; f < fields; ++f) std::memcpy(dst + (f * 16 + first) * 4, src + f * K * 4, K * 4);
+}
+
+bool any_valid(const int* valid, int first, int count) {
+  for (int k = first; k < first + count; ++k)
+    if (valid[k]) return true;
+  return false;
+}
+
+template <int K, class RayHitK, class Trace>
+void intersect_parts(const int* valid, RTCRayHit16& packet, const Trace& trace) {
+  for (int first = 0; first < 16; first += K) {
+    if (!any_valid(valid, first, K)) continue;
+    alignas(64) RayHitK part;
+    gather_lanes<K>(&packet.ray, &part.ray, kRayFields, first);
+    gather_lanes<K>(&packet.hit, &part.hit, kHitFields, first);
+    trace(valid + first, part);
+    std::memcpy(&packet.ray.tfar[first], &part.ray.tfar[0], K * 4);
+    scatter_lanes<K>(&part.hit, &packet.hit, kHitFields, first);
+  }
+}
+
+template <int K, class RayK, class Trace>
+void occluded_parts(const int* valid, RTCRay16& packet, const Trace& trace) {
+  for (int first = 0; first < 16; first += K) {
+    if (!any_valid(valid, first, K)) continue;
+    alignas(64) RayK part;
+    gather_lanes<K>(&packet, &part, kRayFields, first);
+    trace(valid + first, part);
+    std::memcpy(&packet.tfar[first], &part.tfar[0], K * 4);
+  }
+}
+
+}  // namespace
+
+void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                 RTCRayHit16& packet, int width) {
+  if (width >= 16) {
+    rtcIntersect16(valid, scene, context, &packet);
+  } else if (width == 8) {
+    intersect_parts<8, RTCRayHit8>(
+        valid, packet, [&](const int* v, RTCRayHit8& p) { rtcIntersect8(v, scene, context, &p); });
+  } else {
+    intersect_parts<4, RTCRayHit4>(
+        valid, packet, [&](const int* v, RTCRayHit4& p) { rtcIntersect4(v, scene, context, &p); });
+  }
+}
+
+namespace {
+/// Packets of K lanes (`parts` of them) gathered from 16-lane packets, traced as one
+/// rtcIntersectNM stream, and scattered back.
+template <int K, class RayHitK>
+void stream_parts(RTCScene scene, RTCIntersectContext* context, RTCRayHit16* packets, int count) {
+  constexpr int kParts = 16 / K;
+  alignas(64) RayHitK parts[kStreamPackets * kParts];
+  for (int p = 0; p < count; ++p)
+    for (int j = 0; j < kParts; ++j) {
+      gather_lanes<K>(&packets[p].ray, &parts[p * kParts + j].ray, kRayFields, j * K);
+      gather_lanes<K>(&packets[p].hit, &parts[p * kParts + j].hit, kHitFields, j * K);
+    }
+  rtcIntersectNM(scene, context, reinterpret_cast<RTCRayHitN*>(parts), K,
+                 static_cast<unsigned>(count * kParts), sizeof(RayHitK));
+  for (int p = 0; p < count; ++p)
+    for (int j = 0; j < kParts; ++j) {
+      std::memcpy(&packets[p].ray.tfar[j * K], &parts[p * kParts + j].ray.tfar[0], K * 4);
+      scatter_lanes<K>(&parts[p * kParts + j].hit, &packets[p].hit, kHitFields, j * K);
+    }
+}
+}  // namespace
+
+void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                        RTCRayHit16* packets, int count, int width) {
+  if (count < 1 || count > kStreamPackets)
+    throw Error(
+        fmt::format("intersect16_stream: {} packets, expected 1 to {}", count, kStreamPackets));
+  // rtcIntersectNM has no lane mask: a masked-off lane becomes an empty segment (tfar below
+  // tnear), which Embree skips, and gets its tfar back afterwards.
+  float saved_tfar[kStreamPackets * 16];
+  for (int p = 0; p < count; ++p)
+    for (int k = 0; k < 16; ++k) {
+      saved_tfar[p * 16 + k] = packets[p].ray.tfar[k];
+      if (!valid[p * 16 + k]) packets[p].ray.tfar[k] = -std::numeric_limits<float>::infinity();
+    }
+  if (width >= 16)
+    rtcIntersectNM(scene, context, reinterpret_cast<RTCRayHitN*>(packets), 16,
+                   static_cast<unsigned>(count), sizeof(RTCRayHit16));
+  else if (width == 8)
+    stream_parts<8, RTCRayHit8>(scene, context, packets, count);
+  else
+    stream_parts<4, RTCRayHit4>(scene, context, packets, count);
+  for (int p = 0; p < count; ++p)
+    for (int k = 0; k < 16; ++k)
+      if (!valid[p * 16 + k]) packets[p].ray.tfar[k] = saved_tfar[p * 16 + k];
+}
+
+void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, RTCRay16& packet,
+                int width) {
+  if (width >= 16) {
+    rtcOccluded16(valid, scene, context, &packet);
+  } else if (width == 8) {
+    occluded_parts<8, RTCRay8>(
+        valid, packet, [&](const int* v, RTCRay8& p) { rtcOccluded8(v, scene, context, &p); });
+  } else {
+    occluded_parts<4, RTCRay4>(
+        valid, packet, [&](const int* v, RTCRay4& p) { rtcOccluded4(v, scene, context, &p); });
+  }
 }
 
 }  // namespace calibench::raycast

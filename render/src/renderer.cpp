@@ -396,6 +396,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   const float ground_bounce = static_cast<float>(s.ground_bounce);
   const bool cast_shadows = s.shading && s.shadows;
   const RTCScene rtc = world_.rtc_scene();
+  const int width = world_.packet_width();
   const scenes::Scene& scene = world_.scene();
   const DirectionCache::Table* centres = job.centres;
   std::atomic<int>& next_band = *job.next_band;
@@ -459,7 +460,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
           packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
         }
-        rtcIntersect16(valid, rtc, &context, &packet);
+        raycast::intersect16(valid, rtc, &context, packet, width);
         // Hit completion, only what shading and the ground truth need.
         for (int k = 0; k < kTile * kTile; ++k) {
           const int i = tile * kTile * kTile + k;
@@ -573,7 +574,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           shadow.id[k] = static_cast<unsigned>(k);
           shadow.flags[k] = 0;
         }
-        rtcOccluded16(valid, rtc, &context, &shadow);
+        raycast::occluded16(valid, rtc, &context, shadow, width);
         for (std::size_t k = 0; k < m; ++k)  // Embree sets tfar to -inf when blocked
           if (shadow.tfar[k] < 0.0f)
             sc.rays[static_cast<std::size_t>(sc.shadow_owner[start + k])].sun_cos = 0.f;

@@ -113,6 +113,125 @@ TEST(World, PacketsAgreeWithSingleRaysAndReportObjects) {
   EXPECT_FALSE(world.occluded1(short_ray));
 }
 
+// intersect16 / occluded16 / intersect16_stream at every width (16, halves of 8, quarters of
+// 4) give what rtcIntersect16 / rtcOccluded16 give, lane by lane; the split widths and the
+// streams leave masked-off lanes alone.
+TEST(World, SixteenRayPacketsAtEveryWidthAgreeWithRtcIntersect16) {
+  Scene scene = single_object_scene(scenes::make_sphere(1.0f, 24, 12));
+  scene.objects[0].mesh.transform(make_transform(Vec3(Vec3::Zero()), Vec3(4, 0, 0)));
+  scenes::Object wall{"wall", scenes::make_box({0.2f, 6.0f, 6.0f}), 0, SemanticClass::kBuilding, 4};
+  wall.mesh.transform(make_transform(Vec3(Vec3::Zero()), Vec3(8, 0, 0)));
+  scene.objects.push_back(std::move(wall));
+  const World world(scene);
+  const int native = world.packet_width();
+  EXPECT_TRUE(native == 16 || native == 8 || native == 4) << native;
+  EXPECT_EQ(native, native_packet_width(world.rtc_device()));
+
+  const TracingThreadScope ftz;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  constexpr int kTrials = 40;
+  Rng rng(11);
+  std::vector<RTCRayHit16> base(kTrials), reference(kTrials);
+  std::vector<RTCRay16> reference_shadow(kTrials);
+  std::vector<int> valid(kTrials * 16);
+  for (int trial = 0; trial < kTrials; ++trial) {
+    for (int k = 0; k < 16; ++k) {
+      // Trial 0 masks off the whole upper half, trial 1 all but lane 5; then random masks.
+      valid[trial * 16 + k] = trial == 0   ? (k < 8 ? -1 : 0)
+                              : trial == 1 ? (k == 5 ? -1 : 0)
+                                           : (rng.uniform() < 0.8 ? -1 : 0);
+      const Vec3f d = Vec3f(1.0f, static_cast<float>(rng.uniform(-0.45, 0.45)),
+                            static_cast<float>(rng.uniform(-0.45, 0.45)))
+                          .normalized();
+      RTCRayHit16& b = base[static_cast<std::size_t>(trial)];
+      b.ray.org_x[k] = 0.0f;
+      b.ray.org_y[k] = static_cast<float>(rng.uniform(-0.2, 0.2));
+      b.ray.org_z[k] = 0.0f;
+      b.ray.dir_x[k] = d.x();
+      b.ray.dir_y[k] = d.y();
+      b.ray.dir_z[k] = d.z();
+      b.ray.tnear[k] = 0.0f;
+      b.ray.tfar[k] = 100.0f + static_cast<float>(k);  // marks lanes left alone
+      b.ray.time[k] = 0.0f;
+      b.ray.mask[k] = 0xFFFFFFFFu;
+      b.ray.id[k] = static_cast<unsigned>(k);
+      b.ray.flags[k] = 0;
+      b.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      b.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    const auto t = static_cast<std::size_t>(trial);
+    reference[t] = base[t];
+    rtcIntersect16(&valid[t * 16], world.rtc_scene(), &context, &reference[t]);
+    reference_shadow[t] = base[t].ray;
+    rtcOccluded16(&valid[t * 16], world.rtc_scene(), &context, &reference_shadow[t]);
+  }
+
+  int compared = 0, hits = 0;
+  // Lane by lane against rtcIntersect16. Embree's rtcIntersect16 on hosts without 16-wide
+  // kernels ignores the mask (its emulation traces every lane with tnear <= tfar), so
+  // masked-off lanes are checked only where calibench splits or streams the packet.
+  auto check = [&](const RTCRayHit16& packet, int trial, bool check_masked) {
+    const auto t = static_cast<std::size_t>(trial);
+    for (int k = 0; k < 16; ++k) {
+      SCOPED_TRACE(::testing::Message() << "lane " << k);
+      if (!valid[t * 16 + k]) {
+        if (!check_masked) continue;
+        EXPECT_EQ(packet.ray.tfar[k], 100.0f + static_cast<float>(k));
+        EXPECT_EQ(packet.hit.geomID[k], RTC_INVALID_GEOMETRY_ID);
+        continue;
+      }
+      ++compared;
+      ASSERT_EQ(packet.hit.geomID[k], reference[t].hit.geomID[k]);
+      if (reference[t].hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+      ++hits;
+      EXPECT_EQ(packet.hit.primID[k], reference[t].hit.primID[k]);
+      EXPECT_NEAR(packet.ray.tfar[k], reference[t].ray.tfar[k], 1e-5f);
+      EXPECT_NEAR(packet.hit.u[k], reference[t].hit.u[k], 1e-4f);
+      EXPECT_NEAR(packet.hit.v[k], reference[t].hit.v[k], 1e-4f);
+      EXPECT_NEAR(packet.hit.Ng_x[k], reference[t].hit.Ng_x[k], 1e-5f);
+      EXPECT_NEAR(packet.hit.Ng_y[k], reference[t].hit.Ng_y[k], 1e-5f);
+      EXPECT_NEAR(packet.hit.Ng_z[k], reference[t].hit.Ng_z[k], 1e-5f);
+    }
+  };
+  for (const int width : {16, 8, 4}) {
+    SCOPED_TRACE(::testing::Message() << "width " << width);
+    for (int trial = 0; trial < kTrials; ++trial) {
+      SCOPED_TRACE(::testing::Message() << "trial " << trial);
+      const auto t = static_cast<std::size_t>(trial);
+      alignas(64) RTCRayHit16 packet = base[t];
+      intersect16(&valid[t * 16], world.rtc_scene(), &context, packet, width);
+      check(packet, trial, width < 16);
+      alignas(64) RTCRay16 shadow = base[t].ray;
+      occluded16(&valid[t * 16], world.rtc_scene(), &context, shadow, width);
+      for (int k = 0; k < 16; ++k) {
+        if (valid[t * 16 + k]) {
+          EXPECT_EQ(shadow.tfar[k] < 0.0f, reference_shadow[t].tfar[k] < 0.0f) << k;
+        } else if (width < 16) {
+          EXPECT_EQ(shadow.tfar[k], 100.0f + static_cast<float>(k)) << k;
+        }
+      }
+    }
+    // Streams of 1 to kStreamPackets packets, in groups of consecutive trials.
+    for (int count = 1; count <= kStreamPackets; ++count)
+      for (int first = 0; first + count <= kTrials; first += count) {
+        SCOPED_TRACE(::testing::Message() << "stream of " << count << " from trial " << first);
+        std::vector<RTCRayHit16> packets(base.begin() + first, base.begin() + first + count);
+        intersect16_stream(&valid[static_cast<std::size_t>(first) * 16], world.rtc_scene(),
+                           &context, packets.data(), count, width);
+        for (int p = 0; p < count; ++p)
+          check(packets[static_cast<std::size_t>(p)], first + p, true);
+      }
+  }
+  EXPECT_GT(compared, 4000);
+  EXPECT_GT(hits, 2500);  // most rays hit the sphere or the wall behind it
+  std::vector<RTCRayHit16> too_many(kStreamPackets + 1, base[0]);
+  EXPECT_THROW(intersect16_stream(valid.data(), world.rtc_scene(), &context, too_many.data(),
+                                  kStreamPackets + 1, native),
+               Error);
+}
+
 TEST(LidarModels, PresetsAndUserTables) {
   const std::map<std::string, std::size_t> lasers{
       {"hdl64e", 64}, {"vlp16", 16}, {"hdl32e", 32}, {"os128", 128}};

@@ -87,6 +87,31 @@ class TracingThreadScope {
   unsigned int saved_csr_;
 };
 
+/// Embree's widest native ray packet on this host: 16 where it has AVX-512 kernels, 8 with
+/// AVX/AVX2, 4 with SSE, 1 without packet kernels (RTC_DEVICE_PROPERTY_NATIVE_RAY*_SUPPORTED).
+int native_packet_width(RTCDevice device);
+
+/// A 16-ray packet traced with the host's native width (`width` from native_packet_width):
+/// one rtcIntersect16 where Embree has 16-wide kernels, else two rtcIntersect8 halves (four
+/// rtcIntersect4 quarters on SSE hosts). Without 16-wide kernels Embree runs rtcIntersect16
+/// through a slower emulation path (1.2-1.5x slower than 8-ray packets on an AVX2 EPYC, see
+/// raycast/README.md). Parts whose lanes are all masked off are not traced. The result is
+/// the same as rtcIntersect16's: tfar and the hit fields of every valid lane.
+void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                 RTCRayHit16& packet, int width);
+/// The same for occlusion rays (tfar set to -inf where blocked, as rtcOccluded16).
+void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, RTCRay16& packet,
+                int width);
+
+/// Up to kStreamPackets 16-ray packets (`count`; valid[16 p + k] for lane k of packet p)
+/// traced in one rtcIntersectNM call as packets of the native width: with the COHERENT flag
+/// Embree traverses the 64 rays together as one stream, 15-20% faster than 16-ray packets on
+/// an AVX2 EPYC (raycast/README.md). Masked-off lanes are left alone. Same results per lane as
+/// intersect16.
+constexpr int kStreamPackets = 4;
+void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                        RTCRayHit16* packets, int count, int width);
+
 /// The Embree device + committed scene for one calibench Scene. Immutable after construction;
 /// every const member is safe to call from many threads at once. The World keeps a reference
 /// to the Scene (for materials, textures and vertex normals): the Scene must outlive it.
@@ -128,6 +153,8 @@ class World {
   /// LiDAR inner loop). Owned by the World; valid for its lifetime.
   RTCScene rtc_scene() const;
   RTCDevice rtc_device() const;
+  /// native_packet_width(rtc_device()), read once.
+  int packet_width() const;
 
  private:
   struct Impl;
