@@ -497,8 +497,8 @@ int main(int argc, char** argv) {
     const double single = get("BM_rtcIntersect1");
     double best = 0.0;
     std::string best_name;
-    std::printf("%s: %zu triangles, Embree build %.3f s\n", s.name.c_str(),
-                s.world->triangle_count(), s.build_s);
+    std::printf("%s: %zu triangles, Embree build %.3f s, native packet width %d\n", s.name.c_str(),
+                s.world->triangle_count(), s.build_s, s.world->packet_width());
     // Every bare layout measured: the simulator's share is of the fastest of them.
     for (const char* n : {"BM_rtcIntersect1", "BM_rtcIntersect1M", "BM_rtcIntersect1M_coherent",
                           "BM_streamNM_azimuths_coherent", "BM_streamNM8_azimuths_coherent",

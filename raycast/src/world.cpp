@@ -380,53 +380,6 @@ void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
   }
 }
 
-namespace {
-/// Packets of K lanes (`parts` of them) gathered from 16-lane packets, traced as one
-/// rtcIntersectNM stream, and scattered back.
-template <int K, class RayHitK>
-void stream_parts(RTCScene scene, RTCIntersectContext* context, RTCRayHit16* packets, int count) {
-  constexpr int kParts = 16 / K;
-  alignas(64) RayHitK parts[kStreamPackets * kParts];
-  for (int p = 0; p < count; ++p)
-    for (int j = 0; j < kParts; ++j) {
-      gather_lanes<K>(&packets[p].ray, &parts[p * kParts + j].ray, kRayFields, j * K);
-      gather_lanes<K>(&packets[p].hit, &parts[p * kParts + j].hit, kHitFields, j * K);
-    }
-  rtcIntersectNM(scene, context, reinterpret_cast<RTCRayHitN*>(parts), K,
-                 static_cast<unsigned>(count * kParts), sizeof(RayHitK));
-  for (int p = 0; p < count; ++p)
-    for (int j = 0; j < kParts; ++j) {
-      std::memcpy(&packets[p].ray.tfar[j * K], &parts[p * kParts + j].ray.tfar[0], K * 4);
-      scatter_lanes<K>(&parts[p * kParts + j].hit, &packets[p].hit, kHitFields, j * K);
-    }
-}
-}  // namespace
-
-void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* context,
-                        RTCRayHit16* packets, int count, int width) {
-  if (count < 1 || count > kStreamPackets)
-    throw Error(
-        fmt::format("intersect16_stream: {} packets, expected 1 to {}", count, kStreamPackets));
-  // rtcIntersectNM has no lane mask: a masked-off lane becomes an empty segment (tfar below
-  // tnear), which Embree skips, and gets its tfar back afterwards.
-  float saved_tfar[kStreamPackets * 16];
-  for (int p = 0; p < count; ++p)
-    for (int k = 0; k < 16; ++k) {
-      saved_tfar[p * 16 + k] = packets[p].ray.tfar[k];
-      if (!valid[p * 16 + k]) packets[p].ray.tfar[k] = -std::numeric_limits<float>::infinity();
-    }
-  if (width >= 16)
-    rtcIntersectNM(scene, context, reinterpret_cast<RTCRayHitN*>(packets), 16,
-                   static_cast<unsigned>(count), sizeof(RTCRayHit16));
-  else if (width == 8)
-    stream_parts<8, RTCRayHit8>(scene, context, packets, count);
-  else
-    stream_parts<4, RTCRayHit4>(scene, context, packets, count);
-  for (int p = 0; p < count; ++p)
-    for (int k = 0; k < 16; ++k)
-      if (!valid[p * 16 + k]) packets[p].ray.tfar[k] = saved_tfar[p * 16 + k];
-}
-
 void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, RTCRay16& packet,
                 int width) {
   if (width >= 16) {

@@ -113,9 +113,9 @@ TEST(World, PacketsAgreeWithSingleRaysAndReportObjects) {
   EXPECT_FALSE(world.occluded1(short_ray));
 }
 
-// intersect16 / occluded16 / intersect16_stream at every width (16, halves of 8, quarters of
-// 4) give what rtcIntersect16 / rtcOccluded16 give, lane by lane; the split widths and the
-// streams leave masked-off lanes alone.
+// intersect16 / occluded16 at every width (16, halves of 8, quarters of 4) give what
+// rtcIntersect16 / rtcOccluded16 give, lane by lane; the split widths leave masked-off lanes
+// alone.
 TEST(World, SixteenRayPacketsAtEveryWidthAgreeWithRtcIntersect16) {
   Scene scene = single_object_scene(scenes::make_sphere(1.0f, 24, 12));
   scene.objects[0].mesh.transform(make_transform(Vec3(Vec3::Zero()), Vec3(4, 0, 0)));
@@ -213,23 +213,9 @@ TEST(World, SixteenRayPacketsAtEveryWidthAgreeWithRtcIntersect16) {
         }
       }
     }
-    // Streams of 1 to kStreamPackets packets, in groups of consecutive trials.
-    for (int count = 1; count <= kStreamPackets; ++count)
-      for (int first = 0; first + count <= kTrials; first += count) {
-        SCOPED_TRACE(::testing::Message() << "stream of " << count << " from trial " << first);
-        std::vector<RTCRayHit16> packets(base.begin() + first, base.begin() + first + count);
-        intersect16_stream(&valid[static_cast<std::size_t>(first) * 16], world.rtc_scene(),
-                           &context, packets.data(), count, width);
-        for (int p = 0; p < count; ++p)
-          check(packets[static_cast<std::size_t>(p)], first + p, true);
-      }
   }
-  EXPECT_GT(compared, 4000);
-  EXPECT_GT(hits, 2500);  // most rays hit the sphere or the wall behind it
-  std::vector<RTCRayHit16> too_many(kStreamPackets + 1, base[0]);
-  EXPECT_THROW(intersect16_stream(valid.data(), world.rtc_scene(), &context, too_many.data(),
-                                  kStreamPackets + 1, native),
-               Error);
+  EXPECT_GT(compared, 1500);
+  EXPECT_GT(hits, 900);  // most rays hit the sphere or the wall behind it
 }
 
 TEST(LidarModels, PresetsAndUserTables) {

@@ -103,15 +103,6 @@ void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
 void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, RTCRay16& packet,
                 int width);
 
-/// Up to kStreamPackets 16-ray packets (`count`; valid[16 p + k] for lane k of packet p)
-/// traced in one rtcIntersectNM call as packets of the native width: with the COHERENT flag
-/// Embree traverses the 64 rays together as one stream, 15-20% faster than 16-ray packets on
-/// an AVX2 EPYC (raycast/README.md). Masked-off lanes are left alone. Same results per lane as
-/// intersect16.
-constexpr int kStreamPackets = 4;
-void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* context,
-                        RTCRayHit16* packets, int count, int width);
-
 /// The Embree device + committed scene for one calibench Scene. Immutable after construction;
 /// every const member is safe to call from many threads at once. The World keeps a reference
 /// to the Scene (for materials, textures and vertex normals): the Scene must outlive it.
