@@ -1,6 +1,8 @@
-// The LiDAR sensor simulation. Rays are traced as rtcIntersect16 packets of 16 consecutive
-// firings of one laser with Embree's COHERENT flag: on a 2-core machine that layout beat
-// 16 lasers at one azimuth by 1.6x and rtcIntersect1 by about 3x (see raycast/README.md).
+// The LiDAR sensor simulation. Rays are traced as packets of 16 consecutive firings of one
+// laser with Embree's COHERENT flag, at the host's native packet width (raycast::intersect16:
+// one rtcIntersect16 with AVX-512, two rtcIntersect8 halves with AVX2). On the AVX-512 host of
+// the earlier sessions that layout beat 16 lasers at one azimuth by 1.6x and rtcIntersect1 by
+// about 3x (see raycast/README.md, which also has the AVX2 host's figures).
 //
 // Determinism: the packets are fixed (laser l, firings 16b .. 16b + 15); lane k of a packet
 // draws its random numbers from SplitMix64(key + 2k phi) (and + (2k + 1) phi for the random

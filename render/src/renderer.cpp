@@ -413,8 +413,8 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   for (int band = next_band++; band < bands; band = next_band++) {
     const int y0 = band * kTile;
     for (const Pass& pass : passes) {
-      // Primary rays: one coherent rtcIntersect16 packet per 4x4 tile, straight into
-      // Embree; lanes past the image edge are masked off.
+      // Primary rays: one coherent 16-ray packet per 4x4 tile, straight into Embree at its
+      // native width (raycast::intersect16); lanes past the image edge are masked off.
       auto ts = Clock::now();
       const Eigen::Matrix3d R = pass.T_world_cam.linear();
       const Eigen::Matrix3f Rf = R.cast<float>(), Rt = Rf.transpose();
