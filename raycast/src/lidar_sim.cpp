@@ -23,6 +23,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <memory>
 
 #include <fmt/format.h>
@@ -30,6 +31,7 @@
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/random.hpp"
+#include "calibench/core/simd.hpp"
 #include "calibench/raycast/lidar.hpp"
 #include "gaussian.hpp"
 
@@ -43,13 +45,6 @@ constexpr std::size_t kPacket = 16;
 constexpr std::size_t kTaskPackets = 32;
 
 enum Status : std::uint8_t { kPoint, kMiss, kGrazing, kRandom, kLowIntensity };
-
-struct SurfaceInfo {
-  float reflectivity;
-  bool retro;
-  std::uint16_t label;
-  std::uint32_t instance;
-};
 
 struct PacketCounts {
   std::size_t status[5];
@@ -65,7 +60,10 @@ struct SweepTables {
   double reference_offset_s = 0.05;
   float min_range = 0.0f, max_range = 120.0f, resolution = 0.002f;
   float tan_half_divergence = 0.0f;
-  std::vector<SurfaceInfo> surfaces;  // per scene object
+  // Per scene object (at least one entry): reflectivity, 1 for retro-reflectors else 0,
+  // semantic class and instance id, as separate arrays for gathers.
+  std::vector<float> surface_reflectivity, surface_retro;
+  std::vector<std::uint32_t> surface_label, surface_instance;
 };
 
 /// The sensor pose at the first firing of a packet (row-major R, then p).
@@ -76,6 +74,13 @@ struct Knot {
   bool moving;  ///< differs from the next knot (else the packet's pose is constant)
 };
 
+/// The settings of a packet's random draws (see draw_lanes).
+struct DrawSettings {
+  bool range_noise, drop_grazing, drop_low;
+  double p_random;  ///< the random drop's probability (0: off)
+  float cos_grazing, low_l, low_slope, low_floor, sigma;
+};
+
 /// Everything a packet needs, set up once per sweep.
 struct PacketContext {
   const SweepTables* tb = nullptr;
@@ -83,6 +88,8 @@ struct PacketContext {
   const Knot* knots = nullptr;
   RTCScene rtc = nullptr;
   int packet_width = 16;  ///< Embree's native packet width (World::packet_width)
+  bool avx2 = false;      ///< use the AVX2 draws (use_avx2())
+  DrawSettings draws{};
   std::uint64_t seed = 0;
   float cos_grazing = 0.0f, inv_resolution = 0.0f, sigma = 0.0f, alpha = 0.0f, k_exp = 1.0f;
   float retro_gain = 0.0f, tfar = 0.0f;
@@ -133,10 +140,277 @@ struct Staging {
   }
 };
 
+DrawSettings draw_settings(const LidarSimSettings& s, float cos_grazing, float sigma) {
+  DrawSettings d;
+  d.range_noise = s.range_noise;
+  d.drop_grazing = s.drop_grazing;
+  d.drop_low = s.drop_low_intensity;
+  d.p_random = s.drop_random_probability;
+  d.cos_grazing = cos_grazing;
+  d.low_l = static_cast<float>(s.drop_low_intensity_limit);
+  d.low_slope = static_cast<float>(s.drop_low_intensity_zero / s.drop_low_intensity_limit);
+  d.low_floor = static_cast<float>(1.0 - s.drop_low_intensity_zero);
+  d.sigma = sigma;
+  return d;
+}
+
+constexpr std::uint64_t kPhi = 0x9E3779B97F4A7C15ULL;
+
+/// The ziggurat beyond its rectangle test (1.2% of the draws): the wedge or the tail, from an
+/// Rng of the lane's own.
+float gaussian_slow_path(std::uint32_t bits, std::uint64_t key, std::size_t lane, float sigma) {
+  Rng rng(mix_seed(key, 0x5E11u, lane));
+  return sigma * static_cast<float>(detail::Ziggurat::instance().sample(bits, rng));
+}
+
+/// The random draws of lanes [0, n) of a packet whose key is `key`: each lane's status
+/// (point, miss or which drop), its range noise, and the status counts. Counter-based: one
+/// SplitMix64 value per lane, splitmix64(key + 2k phi). Its high 32 bits are the ziggurat's
+/// candidate (whose rectangle test accepts 98.8% at once; the rest finish from an Rng of their
+/// own), the low 32 bits the low-intensity drop's uniform; the random drop, off by default,
+/// draws a second value, splitmix64(key + (2k + 1) phi).
+void draw_lanes(const DrawSettings& d, std::uint64_t key, std::size_t n, const std::uint8_t* hit,
+                const float* cos_t, const float* inten, std::int32_t* status, float* noise,
+                std::size_t* n_status) {
+  const detail::Ziggurat& gauss = detail::Ziggurat::instance();
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::uint64_t v = splitmix64(key + 2 * k * kPhi);
+    const float u_low = static_cast<float>(static_cast<std::uint32_t>(v) >> 8) * 0x1.0p-24f;
+    const bool grazing = d.drop_grazing && cos_t[k] < d.cos_grazing;
+    const bool low =
+        d.drop_low && inten[k] < d.low_l && u_low >= d.low_slope * inten[k] + d.low_floor;
+    bool random = false;
+    if (d.p_random > 0.0) {
+      const std::uint64_t w = splitmix64(key + (2 * k + 1) * kPhi);
+      random = static_cast<double>(w >> 11) * 0x1.0p-53 < d.p_random;
+    }
+    const std::int32_t st = !hit[k]   ? kMiss
+                            : grazing ? kGrazing
+                            : random  ? kRandom
+                            : low     ? kLowIntensity
+                                      : kPoint;
+    status[k] = st;
+    ++n_status[st];
+    noise[k] = 0.0f;
+    if (d.range_noise && st == kPoint) {
+      // The ziggurat's rectangle test, then the wedge or tail if needed.
+      const auto bits = static_cast<std::uint32_t>(v >> 32);
+      const auto hz = static_cast<std::int32_t>(bits);
+      const std::uint32_t iz = bits & 127u;
+      const std::uint32_t mag = hz < 0 ? 0u - bits : bits;
+      if (mag < gauss.k32()[iz])
+        noise[k] = d.sigma * static_cast<float>(static_cast<double>(hz) * gauss.w()[iz]);
+      else
+        noise[k] = gaussian_slow_path(bits, key, k, d.sigma);
+    }
+  }
+}
+
+#if CALIBENCH_AVX2_DISPATCH
+/// (2k + 1) phi for the 16 lanes k: lane k's SplitMix64 input is key + 2k phi, plus the phi
+/// that splitmix64 adds first.
+struct LaneOffsets {
+  alignas(32) std::uint64_t v[kPacket];
+  LaneOffsets() {
+    for (std::size_t k = 0; k < kPacket; ++k) v[k] = (2 * k + 1) * kPhi;
+  }
+};
+const LaneOffsets kLaneOffsets;
+
+/// a * b mod 2^64 for four 64-bit lanes (AVX2 has no 64-bit multiply); b_hi = b >> 32.
+__attribute__((target("avx2"))) inline __m256i mul64(__m256i a, __m256i b, __m256i b_hi) {
+  const __m256i lo = _mm256_mul_epu32(a, b);
+  const __m256i cross =
+      _mm256_add_epi64(_mm256_mul_epu32(_mm256_srli_epi64(a, 32), b), _mm256_mul_epu32(a, b_hi));
+  return _mm256_add_epi64(lo, _mm256_slli_epi64(cross, 32));
+}
+
+/// splitmix64(x) for four 64-bit lanes, x already offset by its first phi.
+__attribute__((target("avx2"))) inline __m256i splitmix64_finish(__m256i x) {
+  const __m256i m1 = _mm256_set1_epi64x(static_cast<long long>(0xBF58476D1CE4E5B9ULL));
+  const __m256i m1_hi = _mm256_set1_epi64x(static_cast<long long>(0xBF58476D1CE4E5B9ULL >> 32));
+  const __m256i m2 = _mm256_set1_epi64x(static_cast<long long>(0x94D049BB133111EBULL));
+  const __m256i m2_hi = _mm256_set1_epi64x(static_cast<long long>(0x94D049BB133111EBULL >> 32));
+  x = mul64(_mm256_xor_si256(x, _mm256_srli_epi64(x, 30)), m1, m1_hi);
+  x = mul64(_mm256_xor_si256(x, _mm256_srli_epi64(x, 27)), m2, m2_hi);
+  return _mm256_xor_si256(x, _mm256_srli_epi64(x, 31));
+}
+
+/// draw_lanes for all 16 lanes, eight at a time, without the random drop (callers take the
+/// scalar loop when it is on): the same bits. Status and noise of lanes past n are computed
+/// but not counted.
+__attribute__((target("avx2"))) void draw_lanes_avx2(const DrawSettings& d, std::uint64_t key,
+                                                     std::size_t n, const std::uint8_t* hit,
+                                                     const float* cos_t, const float* inten,
+                                                     std::int32_t* status, float* noise,
+                                                     std::size_t* n_status) {
+  const detail::Ziggurat& gauss = detail::Ziggurat::instance();
+  const auto* k32 = reinterpret_cast<const int*>(gauss.k32());
+  const __m256i sign = _mm256_set1_epi32(static_cast<int>(0x80000000u));
+  const __m256 all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  const __m256 grazing_on = d.drop_grazing ? all : _mm256_setzero_ps();
+  const __m256 low_on = d.drop_low ? all : _mm256_setzero_ps();
+  for (std::size_t k0 = 0; k0 < kPacket; k0 += 8) {
+    // x = key + (2k + 1) phi for lanes k0 .. k0 + 7, as two vectors of four.
+    const __m256i keys = _mm256_set1_epi64x(static_cast<long long>(key));
+    __m256i x[2];
+    for (int h = 0; h < 2; ++h)
+      x[h] = splitmix64_finish(_mm256_add_epi64(
+          keys, _mm256_load_si256(reinterpret_cast<const __m256i*>(kLaneOffsets.v + k0 + 4 * h))));
+    // The low and high 32 bits of the eight values, in lane order.
+    const __m256 a = _mm256_castsi256_ps(x[0]), b = _mm256_castsi256_ps(x[1]);
+    const __m256i lo = _mm256_permute4x64_epi64(
+        _mm256_castps_si256(_mm256_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0))),
+        _MM_SHUFFLE(3, 1, 2, 0));
+    const __m256i hi = _mm256_permute4x64_epi64(
+        _mm256_castps_si256(_mm256_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1))),
+        _MM_SHUFFLE(3, 1, 2, 0));
+    const __m256 u_low =
+        _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_srli_epi32(lo, 8)), _mm256_set1_ps(0x1.0p-24f));
+    const __m256 c = _mm256_loadu_ps(cos_t + k0), in = _mm256_loadu_ps(inten + k0);
+    const __m256 grazing =
+        _mm256_and_ps(grazing_on, _mm256_cmp_ps(c, _mm256_set1_ps(d.cos_grazing), _CMP_LT_OQ));
+    const __m256 limit =
+        _mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(d.low_slope), in), _mm256_set1_ps(d.low_floor));
+    const __m256 low =
+        _mm256_and_ps(low_on, _mm256_and_ps(_mm256_cmp_ps(in, _mm256_set1_ps(d.low_l), _CMP_LT_OQ),
+                                            _mm256_cmp_ps(u_low, limit, _CMP_GE_OQ)));
+    const __m128i hit8 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(hit + k0));
+    const __m256 miss =
+        _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_cvtepu8_epi32(hit8), _mm256_setzero_si256()));
+    // Status by priority: miss, grazing, low intensity, else point.
+    __m256 st = _mm256_and_ps(low, _mm256_castsi256_ps(_mm256_set1_epi32(kLowIntensity)));
+    st = _mm256_blendv_ps(st, _mm256_castsi256_ps(_mm256_set1_epi32(kGrazing)), grazing);
+    st = _mm256_blendv_ps(st, _mm256_castsi256_ps(_mm256_set1_epi32(kMiss)), miss);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(status + k0), _mm256_castps_si256(st));
+    const int counted = k0 >= n ? 0 : n - k0 >= 8 ? 0xFF : (1 << (n - k0)) - 1;
+    const int m_miss = _mm256_movemask_ps(miss) & counted;
+    const int m_grazing = _mm256_movemask_ps(grazing) & ~m_miss & counted;
+    const int m_low = _mm256_movemask_ps(low) & ~m_miss & ~m_grazing & counted;
+    n_status[kMiss] += static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(m_miss)));
+    n_status[kGrazing] +=
+        static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(m_grazing)));
+    n_status[kLowIntensity] +=
+        static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(m_low)));
+    if (!d.range_noise) {
+      _mm256_storeu_ps(noise + k0, _mm256_setzero_ps());
+      continue;
+    }
+    // The ziggurat's rectangle test on the high bits: |hz| < k32[hz & 127] (unsigned).
+    const __m256i iz = _mm256_and_si256(hi, _mm256_set1_epi32(127));
+    const __m256i mag = _mm256_abs_epi32(hi);  // 0u - bits for negative hz, also for INT_MIN
+    const __m256i kz = _mm256_i32gather_epi32(k32, iz, 4);
+    const __m256i accept =
+        _mm256_cmpgt_epi32(_mm256_xor_si256(kz, sign), _mm256_xor_si256(mag, sign));
+    // (The masked form: GCC 12 warns that the unmasked one reads an undefined register.)
+    const __m256d every = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    const __m256d w0 = _mm256_mask_i32gather_pd(_mm256_setzero_pd(), gauss.w(),
+                                                _mm256_castsi256_si128(iz), every, 8);
+    const __m256d w1 = _mm256_mask_i32gather_pd(_mm256_setzero_pd(), gauss.w(),
+                                                _mm256_extracti128_si256(iz, 1), every, 8);
+    const __m256d v0 = _mm256_mul_pd(_mm256_cvtepi32_pd(_mm256_castsi256_si128(hi)), w0);
+    const __m256d v1 = _mm256_mul_pd(_mm256_cvtepi32_pd(_mm256_extracti128_si256(hi, 1)), w1);
+    const __m256 value = _mm256_mul_ps(
+        _mm256_set1_ps(d.sigma),
+        _mm256_insertf128_ps(_mm256_castps128_ps256(_mm256_cvtpd_ps(v0)), _mm256_cvtpd_ps(v1), 1));
+    const __m256 point =
+        _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_castps_si256(st), _mm256_setzero_si256()));
+    _mm256_storeu_ps(noise + k0,
+                     _mm256_and_ps(_mm256_and_ps(point, _mm256_castsi256_ps(accept)), value));
+    // Points whose candidate the rectangle rejects: the wedge or the tail, lane by lane.
+    int slow = _mm256_movemask_ps(_mm256_andnot_ps(_mm256_castsi256_ps(accept), point)) & counted;
+    while (slow) {
+      const int j = __builtin_ctz(static_cast<unsigned>(slow));
+      slow &= slow - 1;
+      const std::size_t k = k0 + static_cast<std::size_t>(j);
+      alignas(32) std::uint32_t bits[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(bits), hi);
+      noise[k] = gaussian_slow_path(bits[j], key, k, d.sigma);
+    }
+  }
+}
+
+/// A packet's per-lane outputs, as compact_lanes_avx2 reads them.
+struct PackedLanes {
+  const float *px, *py, *pz, *inten, *time, *range_true;
+  const std::uint16_t* label;
+  const std::uint32_t* instance;
+};
+
+/// For each 8-bit lane mask, the indices of its set lanes in order, then the rest: the
+/// permutation that packs the selected lanes to the front (AVX2 has no compress instruction).
+struct LeftPackTable {
+  std::uint64_t index[256];
+  LeftPackTable() {
+    for (int m = 0; m < 256; ++m) {
+      std::uint64_t packed = 0;
+      int out = 0;
+      for (int pass = 0; pass < 2; ++pass)
+        for (int j = 0; j < 8; ++j)
+          if (((m >> j) & 1) == (pass == 0 ? 1 : 0))
+            packed |= static_cast<std::uint64_t>(j) << (8 * out++);
+      index[m] = packed;
+    }
+  }
+};
+const LeftPackTable kLeftPack;
+
+__attribute__((target("avx2"))) inline __m256 left_pack8(const float* v, __m256i perm) {
+  return _mm256_permutevar8x32_ps(_mm256_loadu_ps(v), perm);
+}
+
+/// The scalar compaction loop of finish, eight lanes at a time: the point lanes among [0, n)
+/// written in order from index `o` on, every channel; returns the index past them. Writes up
+/// to 8 elements past the returned index (the staging buffer has room); the same bytes as the
+/// scalar loop where it matters, below the returned index.
+__attribute__((target("avx2"))) std::size_t compact_lanes_avx2(
+    const PackedLanes& in, const std::int32_t* status, std::size_t n, LidarPoint* points,
+    float* times, float* ranges, std::uint16_t* labels, std::uint32_t* instances, std::size_t o) {
+  static_assert(sizeof(LidarPoint) == 16, "LidarPoint is x, y, z, intensity as floats");
+  for (std::size_t k0 = 0; k0 < kPacket && k0 < n; k0 += 8) {
+    const int lanes = n - k0 >= 8 ? 0xFF : (1 << (n - k0)) - 1;
+    const __m256i st = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(status + k0));
+    const int mask =
+        _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(st, _mm256_setzero_si256()))) &
+        lanes;
+    if (mask == 0) continue;
+    const __m256i perm = _mm256_cvtepu8_epi32(
+        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(&kLeftPack.index[mask])));
+    const __m256 x = left_pack8(in.px + k0, perm), y = left_pack8(in.py + k0, perm),
+                 z = left_pack8(in.pz + k0, perm), i = left_pack8(in.inten + k0, perm);
+    // x, y, z, intensity of eight points, transposed to eight 16-byte LidarPoints.
+    const __m256 t0 = _mm256_unpacklo_ps(x, y), t1 = _mm256_unpackhi_ps(x, y);
+    const __m256 t2 = _mm256_unpacklo_ps(z, i), t3 = _mm256_unpackhi_ps(z, i);
+    const __m256 p0 = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));
+    const __m256 p1 = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
+    const __m256 p2 = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
+    const __m256 p3 = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
+    float* dst = reinterpret_cast<float*>(points + o);
+    _mm256_storeu_ps(dst, _mm256_permute2f128_ps(p0, p1, 0x20));
+    _mm256_storeu_ps(dst + 8, _mm256_permute2f128_ps(p2, p3, 0x20));
+    _mm256_storeu_ps(dst + 16, _mm256_permute2f128_ps(p0, p1, 0x31));
+    _mm256_storeu_ps(dst + 24, _mm256_permute2f128_ps(p2, p3, 0x31));
+    _mm256_storeu_ps(times + o, left_pack8(in.time + k0, perm));
+    _mm256_storeu_ps(ranges + o, left_pack8(in.range_true + k0, perm));
+    _mm256_storeu_ps(reinterpret_cast<float*>(instances + o),
+                     left_pack8(reinterpret_cast<const float*>(in.instance) + k0, perm));
+    const __m256i label32 = _mm256_permutevar8x32_epi32(
+        _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(in.label + k0))),
+        perm);
+    _mm_storeu_si128(
+        reinterpret_cast<__m128i*>(labels + o),
+        _mm_packus_epi32(_mm256_castsi256_si128(label32), _mm256_extracti128_si256(label32, 1)));
+    o += static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(mask)));
+  }
+  return o;
+}
+#endif
+
 /// Traces packet (laser, block) and writes its points to `out` from index `next` on, advancing
 /// `next` past them. Lanes are processed in
 /// arrays of 16 with branch-free code wherever no random number is drawn, so the compiler
 /// vectorises it; the draws go lane by lane in a fixed order.
+CALIBENCH_CLONES
 void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, Staging& out,
                   std::size_t& next, PacketCounts& counts) {
   const SweepTables& tb = *c.tb;
@@ -283,16 +557,28 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   alignas(64) std::uint32_t instance[kPacket];
   alignas(64) std::uint16_t label[kPacket];
   alignas(64) std::uint8_t hit[kPacket];
+  // Table look-ups without branches (a miss reads object 0's entries, unused), so that the
+  // AVX2 clone gathers them eight at a time.
+  const float* const surface_reflectivity = tb.surface_reflectivity.data();
+  const float* const surface_retro = tb.surface_retro.data();
+  const std::uint32_t* const surface_label = tb.surface_label.data();
+  const std::uint32_t* const surface_instance = tb.surface_instance.data();
+  alignas(64) std::uint32_t object[kPacket];
   for (std::size_t k = 0; k < kPacket; ++k) {
-    const bool h = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-    const SurfaceInfo& surface = tb.surfaces[h ? rh.hit.geomID[k] : 0];
-    hit[k] = h ? 1 : 0;
-    refl[k] = surface.reflectivity;
-    retro[k] = surface.retro ? 1.0f : 0.0f;
-    label[k] = surface.label;
-    instance[k] = surface.instance;
+    const std::uint32_t g = rh.hit.geomID[k];
+    const bool h = g != RTC_INVALID_GEOMETRY_ID;
+    object[k] = h ? g : 0u;
     r_true[k] = h ? rh.ray.tfar[k] : 0.0f;
   }
+  for (std::size_t k = 0; k < kPacket; ++k) {
+    refl[k] = surface_reflectivity[object[k]];
+    retro[k] = surface_retro[object[k]];
+    instance[k] = surface_instance[object[k]];
+  }
+  for (std::size_t k = 0; k < kPacket; ++k)
+    label[k] = static_cast<std::uint16_t>(surface_label[object[k]]);
+  for (std::size_t k = 0; k < kPacket; ++k)
+    hit[k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? 1 : 0;
   const float alpha = c.alpha, retro_gain = c.retro_gain;
   for (std::size_t k = 0; k < kPacket; ++k) {
     const float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
@@ -329,58 +615,18 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   else
     for (std::size_t k = 0; k < kPacket; ++k) inten[k] = std::clamp(inten[k], 0.0f, 1.0f);
 
-  // The random draws: counter-based, one SplitMix64 value per lane from the packet's key
-  // mix_seed(seed, laser, first firing) and the lane, so that no lane waits for another's
-  // draws and the drop tests need no branches. Its high 32 bits are the ziggurat's candidate
-  // (whose rectangle test accepts 98.8% at once; the rest finish from an Rng of their own),
-  // the low 32 bits the low-intensity drop's uniform; the random drop, off by default, draws
-  // a second value.
+  // The random draws (see draw_lanes), eight lanes at a time where the CPU has AVX2.
   alignas(64) float noise[kPacket];
-  alignas(64) std::uint8_t status[kPacket];
+  alignas(64) std::int32_t status[kPacket];
   {
-    const detail::Ziggurat& gauss = detail::Ziggurat::instance();
-    const bool range_noise = s.range_noise, drop_grazing = s.drop_grazing;
-    const bool drop_low = s.drop_low_intensity, drop_random = s.drop_random_probability > 0.0;
-    const double p_random = s.drop_random_probability;
-    const float low_l = static_cast<float>(s.drop_low_intensity_limit);
-    const float low_slope =
-        static_cast<float>(s.drop_low_intensity_zero / s.drop_low_intensity_limit);
-    const float low_floor = static_cast<float>(1.0 - s.drop_low_intensity_zero);
-    const float sigma = c.sigma, cos_grazing = c.cos_grazing;
     const std::uint64_t key = mix_seed(c.seed, laser, f0);
     std::size_t n_status[5] = {};
-    for (std::size_t k = 0; k < n; ++k) {
-      const std::uint64_t v = splitmix64(key + 2 * k * 0x9E3779B97F4A7C15ULL);
-      const float u_low = static_cast<float>(static_cast<std::uint32_t>(v) >> 8) * 0x1.0p-24f;
-      const bool grazing = drop_grazing && cos_t[k] < cos_grazing;
-      const bool low = drop_low && inten[k] < low_l && u_low >= low_slope * inten[k] + low_floor;
-      bool random = false;
-      if (drop_random) {
-        const std::uint64_t w = splitmix64(key + (2 * k + 1) * 0x9E3779B97F4A7C15ULL);
-        random = static_cast<double>(w >> 11) * 0x1.0p-53 < p_random;
-      }
-      const std::uint8_t st = !hit[k]   ? kMiss
-                              : grazing ? kGrazing
-                              : random  ? kRandom
-                              : low     ? kLowIntensity
-                                        : kPoint;
-      status[k] = st;
-      ++n_status[st];
-      noise[k] = 0.0f;
-      if (range_noise && st == kPoint) {
-        // The ziggurat's rectangle test, then the wedge or tail if needed.
-        const auto bits = static_cast<std::uint32_t>(v >> 32);
-        const auto hz = static_cast<std::int32_t>(bits);
-        const std::uint32_t iz = bits & 127u;
-        const std::uint32_t mag = hz < 0 ? 0u - bits : bits;
-        if (mag < gauss.k32()[iz]) {
-          noise[k] = sigma * static_cast<float>(static_cast<double>(hz) * gauss.w()[iz]);
-        } else {
-          Rng rng(mix_seed(key, 0x5E11u, k));
-          noise[k] = sigma * static_cast<float>(gauss.sample(bits, rng));
-        }
-      }
-    }
+#if CALIBENCH_AVX2_DISPATCH
+    if (c.avx2 && c.draws.p_random <= 0.0)
+      draw_lanes_avx2(c.draws, key, n, hit, cos_t, inten, status, noise, n_status);
+    else
+#endif
+      draw_lanes(c.draws, key, n, hit, cos_t, inten, status, noise, n_status);
     for (int i = 1; i < 5; ++i) counts.status[i] += n_status[i];
   }
 
@@ -390,10 +636,17 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   for (std::size_t k = 0; k < kPacket; ++k) range[k] = r_true[k] + noise[k];
   if (s.range_quantisation)
     for (std::size_t k = 0; k < kPacket; ++k) {
+      // Positive ranges only (a miss stays 0), blended by bit mask: GCC's AVX2 vectoriser
+      // does not if-convert the plain select here.
       const float q =
           static_cast<float>(static_cast<std::int32_t>(range[k] * inv_resolution + 0.5f)) *
           resolution;
-      range[k] = range[k] > 0.0f ? q : range[k];
+      std::uint32_t qb, rb;
+      std::memcpy(&qb, &q, 4);
+      std::memcpy(&rb, &range[k], 4);
+      const std::uint32_t positive = 0u - static_cast<std::uint32_t>(range[k] > 0.0f);
+      const std::uint32_t blended = (qb & positive) | (rb & ~positive);
+      std::memcpy(&range[k], &blended, 4);
     }
   if (!s.deskew) {
     for (std::size_t k = 0; k < kPacket; ++k) {
@@ -424,6 +677,15 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   float* ranges = out.range_true.data();
   std::uint16_t* labels = out.label.data();
   std::uint32_t* instances = out.instance.data();
+#if CALIBENCH_AVX2_DISPATCH
+  if (c.avx2) {
+    const PackedLanes lanes{px, py, pz, inten, lt, r_true, label, instance};
+    o = compact_lanes_avx2(lanes, status, n, points, times, ranges, labels, instances, o);
+    counts.status[kPoint] += o - first;
+    next = o;
+    return;
+  }
+#endif
   for (std::size_t k = 0; k < n; ++k) {
     points[o] = {px[k], py[k], pz[k], inten[k]};
     times[o] = lt[k];
@@ -511,8 +773,16 @@ LidarSimulator::LidarSimulator(const World& world, const LidarModel& model,
   for (std::size_t o = 0; o < world.object_count(); ++o) {
     const ObjectInfo& info = world.object(static_cast<std::uint32_t>(o));
     const scenes::Material& m = scene.materials[static_cast<std::size_t>(info.material)];
-    t.surfaces.push_back({std::clamp(m.reflectivity, 0.0f, 1.0f), m.retro_reflective,
-                          static_cast<std::uint16_t>(info.semantic), info.instance});
+    t.surface_reflectivity.push_back(std::clamp(m.reflectivity, 0.0f, 1.0f));
+    t.surface_retro.push_back(m.retro_reflective ? 1.0f : 0.0f);
+    t.surface_label.push_back(static_cast<std::uint16_t>(info.semantic));
+    t.surface_instance.push_back(info.instance);
+  }
+  if (t.surface_reflectivity.empty()) {  // an empty scene: misses still read entry 0
+    t.surface_reflectivity.push_back(0.0f);
+    t.surface_retro.push_back(0.0f);
+    t.surface_label.push_back(0);
+    t.surface_instance.push_back(0);
   }
   tables_ = std::move(tables);
 }
@@ -559,10 +829,12 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   ctx.knots = knots.data();
   ctx.rtc = world_.rtc_scene();
   ctx.packet_width = world_.packet_width();
+  ctx.avx2 = use_avx2();
   ctx.seed = seed;
   ctx.cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
   ctx.inv_resolution = 1.0f / tb.resolution;
   ctx.sigma = static_cast<float>(s.range_noise_sigma_m);
+  ctx.draws = draw_settings(s, ctx.cos_grazing, ctx.sigma);
   ctx.alpha = static_cast<float>(s.intensity_attenuation_per_m);
   ctx.k_exp = static_cast<float>(s.intensity_cos_exponent);
   ctx.retro_gain = static_cast<float>(s.retro_gain);
@@ -643,7 +915,7 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
     // then (the usual case) it goes straight to the output; if not, it waits in the staging
     // buffer for whoever learns its place.
     thread_local Staging local;
-    local.reserve(kTaskPackets * kPacket);
+    local.reserve(kTaskPackets * kPacket + kPacket);  // + room for the AVX2 compaction
 #pragma omp for schedule(dynamic, 1)
     for (std::size_t task = 0; task < tasks; ++task) {
       const std::size_t laser = task / tasks_per_laser;

@@ -11,6 +11,7 @@
 #include <xmmintrin.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/simd.hpp"
 
 namespace calibench::raycast {
 
@@ -321,49 +322,106 @@ static_assert(sizeof(RTCHit16) == kHitFields * 16 * 4 && sizeof(RTCHit8) == kHit
               "unexpected Embree hit packet layout (RTC_MAX_INSTANCE_LEVEL_COUNT != 1?)");
 static_assert(offsetof(RTCRay16, tfar) == kTfarField * 16 * 4, "unexpected RTCRay16 layout");
 
-/// Copies lanes [first, first + K) of every field of a 16-lane SOA block to a K-lane one.
-template <int K>
-void gather_lanes(const void* wide, void* narrow, int fields, int first) {
+/// Copies lanes [first, first + K) of each of `Fields` fields of a 16-lane SOA block to a
+/// K-lane one (Fields a constant, so that the copies unroll into vector moves).
+template <int K, int Fields>
+inline void gather_lanes(const void* wide, void* narrow, int first) {
   const auto* src = static_cast<const unsigned char*>(wide);
   auto* dst = static_cast<unsigned char*>(narrow);
-  for (int f = 0; f < fields; ++f) std::memcpy(dst + f * K * 4, src + (f * 16 + first) * 4, K * 4);
+  for (int f = 0; f < Fields; ++f) std::memcpy(dst + f * K * 4, src + (f * 16 + first) * 4, K * 4);
 }
-template <int K>
-void scatter_lanes(const void* narrow, void* wide, int fields, int first) {
+template <int K, int Fields>
+inline void scatter_lanes(const void* narrow, void* wide, int first) {
   const auto* src = static_cast<const unsigned char*>(narrow);
   auto* dst = static_cast<unsigned char*>(wide);
-  for (int f = 0; f < fields; ++f) std::memcpy(dst + (f * 16 + first) * 4, src + f * K * 4, K * 4);
+  for (int f = 0; f < Fields; ++f) std::memcpy(dst + (f * 16 + first) * 4, src + f * K * 4, K * 4);
 }
 
-bool any_valid(const int* valid, int first, int count) {
-  for (int k = first; k < first + count; ++k)
-    if (valid[k]) return true;
-  return false;
+template <int K>
+inline bool any_valid(const int* valid, int first) {
+  int any = 0;
+  for (int k = 0; k < K; ++k) any |= valid[first + k];
+  return any != 0;
 }
 
 template <int K, class RayHitK, class Trace>
 void intersect_parts(const int* valid, RTCRayHit16& packet, const Trace& trace) {
   for (int first = 0; first < 16; first += K) {
-    if (!any_valid(valid, first, K)) continue;
+    if (!any_valid<K>(valid, first)) continue;
     alignas(64) RayHitK part;
-    gather_lanes<K>(&packet.ray, &part.ray, kRayFields, first);
-    gather_lanes<K>(&packet.hit, &part.hit, kHitFields, first);
+    gather_lanes<K, kRayFields>(&packet.ray, &part.ray, first);
+    gather_lanes<K, kHitFields>(&packet.hit, &part.hit, first);
     trace(valid + first, part);
     std::memcpy(&packet.ray.tfar[first], &part.ray.tfar[0], K * 4);
-    scatter_lanes<K>(&part.hit, &packet.hit, kHitFields, first);
+    scatter_lanes<K, kHitFields>(&part.hit, &packet.hit, first);
   }
 }
 
 template <int K, class RayK, class Trace>
 void occluded_parts(const int* valid, RTCRay16& packet, const Trace& trace) {
   for (int first = 0; first < 16; first += K) {
-    if (!any_valid(valid, first, K)) continue;
+    if (!any_valid<K>(valid, first)) continue;
     alignas(64) RayK part;
-    gather_lanes<K>(&packet, &part, kRayFields, first);
+    gather_lanes<K, kRayFields>(&packet, &part, first);
     trace(valid + first, part);
     std::memcpy(&packet.tfar[first], &part.tfar[0], K * 4);
   }
 }
+
+#if CALIBENCH_AVX2_DISPATCH
+// The two-halves path of AVX2 hosts with 32-byte lane copies, unrolled: the generic copies
+// above cost about 30 instructions per ray (callgrind), more than the rest of the split.
+template <int Fields>
+__attribute__((target("avx2"))) inline void gather8(const float* wide, float* narrow, int first) {
+#pragma GCC unroll 32
+  for (int f = 0; f < Fields; ++f)
+    _mm256_store_ps(narrow + f * 8, _mm256_loadu_ps(wide + f * 16 + first));
+}
+template <int Fields>
+__attribute__((target("avx2"))) inline void scatter8(const float* narrow, float* wide, int first) {
+#pragma GCC unroll 32
+  for (int f = 0; f < Fields; ++f)
+    _mm256_storeu_ps(wide + f * 16 + first, _mm256_load_ps(narrow + f * 8));
+}
+__attribute__((target("avx2"))) inline bool any8(const int* valid) {
+  return !_mm256_testz_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(valid)),
+                             _mm256_set1_epi32(-1));
+}
+
+__attribute__((target("avx2"))) void intersect_halves_avx2(const int* valid, RTCScene scene,
+                                                           RTCIntersectContext* context,
+                                                           RTCRayHit16& packet) {
+  auto* ray = reinterpret_cast<float*>(&packet.ray);
+  auto* hit = reinterpret_cast<float*>(&packet.hit);
+  for (int first = 0; first < 16; first += 8) {
+    if (!any8(valid + first)) continue;
+    alignas(64) RTCRayHit8 part;
+    gather8<kRayFields>(ray, reinterpret_cast<float*>(&part.ray), first);
+    gather8<kHitFields>(hit, reinterpret_cast<float*>(&part.hit), first);
+    rtcIntersect8(valid + first, scene, context, &part);
+    _mm256_storeu_ps(&packet.ray.tfar[first], _mm256_load_ps(part.ray.tfar));
+    scatter8<kHitFields>(reinterpret_cast<const float*>(&part.hit), hit, first);
+  }
+}
+
+__attribute__((target("avx2"))) void occluded_halves_avx2(const int* valid, RTCScene scene,
+                                                          RTCIntersectContext* context,
+                                                          RTCRay16& packet) {
+  auto* ray = reinterpret_cast<float*>(&packet);
+  for (int first = 0; first < 16; first += 8) {
+    if (!any8(valid + first)) continue;
+    alignas(64) RTCRay8 part;
+    gather8<kRayFields>(ray, reinterpret_cast<float*>(&part), first);
+    rtcOccluded8(valid + first, scene, context, &part);
+    _mm256_storeu_ps(&packet.tfar[first], _mm256_load_ps(part.tfar));
+  }
+}
+
+bool cpu_has_avx2() {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  return avx2;
+}
+#endif
 
 }  // namespace
 
@@ -371,6 +429,10 @@ void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
                  RTCRayHit16& packet, int width) {
   if (width >= 16) {
     rtcIntersect16(valid, scene, context, &packet);
+#if CALIBENCH_AVX2_DISPATCH
+  } else if (width == 8 && cpu_has_avx2()) {
+    intersect_halves_avx2(valid, scene, context, packet);
+#endif
   } else if (width == 8) {
     intersect_parts<8, RTCRayHit8>(
         valid, packet, [&](const int* v, RTCRayHit8& p) { rtcIntersect8(v, scene, context, &p); });
@@ -384,6 +446,10 @@ void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, 
                 int width) {
   if (width >= 16) {
     rtcOccluded16(valid, scene, context, &packet);
+#if CALIBENCH_AVX2_DISPATCH
+  } else if (width == 8 && cpu_has_avx2()) {
+    occluded_halves_avx2(valid, scene, context, packet);
+#endif
   } else if (width == 8) {
     occluded_parts<8, RTCRay8>(
         valid, packet, [&](const int* v, RTCRay8& p) { rtcOccluded8(v, scene, context, &p); });

@@ -17,6 +17,7 @@
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/kitti.hpp"
 #include "calibench/core/random.hpp"
+#include "calibench/core/simd.hpp"
 #include "calibench/raycast/lidar.hpp"
 #include "calibench/raycast/sequence.hpp"
 #include "calibench/raycast/world.hpp"
@@ -712,6 +713,51 @@ TEST(LidarSim, StreetSweepHasIntensityContrast) {
   EXPECT_LT(mean(SemanticClass::kBuilding), 0.4);
   EXPECT_GT(sweep.cloud.size(), 80000u);
   EXPECT_LT(sweep.cloud.size(), model->rays_per_sweep());
+}
+
+// The sensor model's random draws run eight lanes at a time where the CPU has AVX2;
+// CALIBENCH_NO_AVX2 selects the scalar loop. On the street, with the default effects, with
+// drops that fire often (low intensity, grazing incidence), with the random drop (which takes
+// the scalar loop either way) and without noise: every byte of every channel must agree.
+TEST(LidarSim, Avx2AndScalarDrawsGiveTheSameBytes) {
+  if (!use_avx2()) GTEST_SKIP() << "no AVX2 on this CPU: one path only";
+  const Scene scene = scenes::load_scene(scenes::resolve_scene_path("street"));
+  const World world(scene);
+  const auto model = make_lidar("hdl64e");
+  std::vector<LidarSimSettings> variants(4);
+  variants[1].drop_low_intensity_limit = 0.3;
+  variants[1].drop_low_intensity_zero = 0.9;
+  variants[1].max_incidence_rad = 60.0 * kDeg;
+  variants[2].drop_random_probability = 0.1;
+  variants[3].range_noise = false;
+  auto bytes = [](const auto& v) {
+    return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
+  };
+  for (std::size_t i = 0; i < variants.size(); ++i) {
+    SCOPED_TRACE(::testing::Message() << "variant " << i);
+    const LidarSimulator sim(world, *model, scene.trajectory, scene.rig.T_vehicle_lidar,
+                             variants[i]);
+    const SweepResult fast = sim.simulate(2.0, 5 + i);
+    ASSERT_EQ(setenv("CALIBENCH_NO_AVX2", "1", 1), 0);
+    const SweepResult scalar = sim.simulate(2.0, 5 + i);
+    ASSERT_EQ(unsetenv("CALIBENCH_NO_AVX2"), 0);
+    ASSERT_EQ(fast.cloud.size(), scalar.cloud.size());
+    EXPECT_GT(fast.cloud.size(), 20000u);
+    EXPECT_TRUE(bytes(fast.cloud.points) == bytes(scalar.cloud.points));
+    EXPECT_TRUE(bytes(fast.cloud.label) == bytes(scalar.cloud.label));
+    EXPECT_TRUE(bytes(fast.cloud.instance) == bytes(scalar.cloud.instance));
+    EXPECT_TRUE(bytes(fast.cloud.range_true) == bytes(scalar.cloud.range_true));
+    EXPECT_TRUE(bytes(fast.cloud.time) == bytes(scalar.cloud.time));
+    EXPECT_TRUE(bytes(fast.laser) == bytes(scalar.laser));
+    EXPECT_EQ(fast.dropped_low_intensity, scalar.dropped_low_intensity);
+    EXPECT_EQ(fast.dropped_grazing, scalar.dropped_grazing);
+    EXPECT_EQ(fast.dropped_random, scalar.dropped_random);
+    EXPECT_EQ(fast.beyond_range, scalar.beyond_range);
+    if (i == 1) {  // the drops this variant makes frequent did fire
+      EXPECT_GT(fast.dropped_low_intensity, 1000u);
+      EXPECT_GT(fast.dropped_grazing, 1000u);
+    }
+  }
 }
 
 TEST(Sequence, WritesAKittiOdometrySequence) {
