@@ -91,6 +91,9 @@ struct PacketContext {
   bool avx2 = false;      ///< use the AVX2 draws (use_avx2())
   DrawSettings draws{};
   std::uint64_t seed = 0;
+  /// Per laser l: splitmix64(splitmix64(seed) ^ l phi), so that a packet's key
+  /// mix_seed(seed, l, f0) is one splitmix64 away (splitmix64(laser_key[l] ^ f0)).
+  const std::uint64_t* laser_key = nullptr;
   float cos_grazing = 0.0f, inv_resolution = 0.0f, sigma = 0.0f, alpha = 0.0f, k_exp = 1.0f;
   float retro_gain = 0.0f, tfar = 0.0f;
   float R_ref_T[9] = {}, t_ref[3] = {};  // deskew: world -> sensor frame at the reference time
@@ -619,7 +622,7 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   alignas(64) float noise[kPacket];
   alignas(64) std::int32_t status[kPacket];
   {
-    const std::uint64_t key = mix_seed(c.seed, laser, f0);
+    const std::uint64_t key = splitmix64(c.laser_key[laser] ^ f0);  // = mix_seed(seed, laser, f0)
     std::size_t n_status[5] = {};
 #if CALIBENCH_AVX2_DISPATCH
     if (c.avx2 && c.draws.p_random <= 0.0)
@@ -831,6 +834,10 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   ctx.packet_width = world_.packet_width();
   ctx.avx2 = use_avx2();
   ctx.seed = seed;
+  std::vector<std::uint64_t> laser_keys(tb.lasers);
+  for (std::size_t l = 0; l < tb.lasers; ++l)
+    laser_keys[l] = splitmix64(splitmix64(seed) ^ (l * 0x9E3779B97F4A7C15ULL));
+  ctx.laser_key = laser_keys.data();
   ctx.cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
   ctx.inv_resolution = 1.0f / tb.resolution;
   ctx.sigma = static_cast<float>(s.range_noise_sigma_m);

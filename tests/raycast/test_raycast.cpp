@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "calibench/core/dataset.hpp"
+#include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/kitti.hpp"
@@ -758,6 +759,18 @@ TEST(LidarSim, Avx2AndScalarDrawsGiveTheSameBytes) {
       EXPECT_GT(fast.dropped_grazing, 1000u);
     }
   }
+}
+
+// The simulator keys each packet's random draws by mix_seed(seed, laser, first firing) and
+// computes it as one splitmix64 from a per-laser key; the two must agree.
+TEST(LidarSim, PacketKeysAreMixSeedOfSeedLaserAndFiring) {
+  for (const std::uint64_t seed : {0ull, 1ull, 0xDEADBEEFull, ~0ull})
+    for (std::uint64_t laser = 0; laser < 128; laser += 7)
+      for (std::uint64_t f0 = 0; f0 < 4000; f0 += 16 * 37) {
+        const std::uint64_t laser_key =
+            splitmix64(splitmix64(seed) ^ (laser * 0x9E3779B97F4A7C15ULL));
+        EXPECT_EQ(splitmix64(laser_key ^ f0), mix_seed(seed, laser, f0));
+      }
 }
 
 TEST(Sequence, WritesAKittiOdometrySequence) {
