@@ -17,7 +17,10 @@
 // on the way (see raycast/README.md): a per-ray slot array and a per-ray gather into the
 // output, an xoshiro stream per packet drawn lane by lane with branches, and the product
 // with a pose that does not change over the packet. An OpenMP `ordered` hand-over cost more in
-// futex waits than it saved; an AVX2 clone of the packet code gained under 2%.
+// futex waits than it saved. Where the CPU has AVX2, trace_packet runs its x86-64-v3 clone
+// and the random draws and the compaction run as hand-written AVX2 (draw_lanes_avx2,
+// compact_lanes_avx2), bit-identical to the scalar loops (CALIBENCH_NO_AVX2=1 selects those;
+// tested): 227 -> 123 instructions per ray outside Embree (callgrind, seventh session).
 #include <omp.h>
 
 #include <algorithm>
