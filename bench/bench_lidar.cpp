@@ -90,158 +90,12 @@ void fill_ray(RTCRay& r, const Setup& s, std::size_t i) {
   r.flags = 0;
 }
 
-// The bare single-ray loop.
-void BM_rtcIntersect1(benchmark::State& state) {
-  const Setup& s = setup(int(state.range(0)));
-  const std::size_t n = s.lasers * s.firings;
-  std::size_t hits = 0;
-  for (auto _ : state) {
-    std::size_t h = 0;
-#pragma omp parallel reduction(+ : h)
-    {
-      const raycast::TracingThreadScope ftz;
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-#pragma omp for schedule(dynamic, 1024)
-      for (std::size_t i = 0; i < n; ++i) {
-        RTCRayHit rh;
-        fill_ray(rh.ray, s, i);
-        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        rtcIntersect1(s.world->rtc_scene(), &ctx, &rh);
-        h += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
-      }
-    }
-    hits = h;
-  }
-  set_counters(state, s, hits);
-}
-
-// rtcIntersect1M streams of 64 rays, as Open3D's RaycastingScene traces.
-void BM_rtcIntersect1M(benchmark::State& state) {
-  const Setup& s = setup(int(state.range(0)));
-  const std::size_t n = s.lasers * s.firings;
-  const std::size_t stream = 64;
-  std::size_t hits = 0;
-  for (auto _ : state) {
-    std::size_t h = 0;
-#pragma omp parallel reduction(+ : h)
-    {
-      const raycast::TracingThreadScope ftz;
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      std::vector<RTCRayHit> rh(stream);
-#pragma omp for schedule(dynamic, 16)
-      for (std::size_t b = 0; b < (n + stream - 1) / stream; ++b) {
-        const std::size_t m = std::min(stream, n - b * stream);
-        for (std::size_t k = 0; k < m; ++k) {
-          fill_ray(rh[k].ray, s, b * stream + k);
-          rh[k].hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect1M(s.world->rtc_scene(), &ctx, rh.data(), unsigned(m), sizeof(RTCRayHit));
-        for (std::size_t k = 0; k < m; ++k) h += rh[k].hit.geomID != RTC_INVALID_GEOMETRY_ID;
-      }
-    }
-    hits = h;
-  }
-  set_counters(state, s, hits);
-}
-
-// rtcIntersect1M streams of 64 consecutive azimuths of one laser, with the COHERENT flag:
-// Embree's stream mode, which traverses up to 64 rays together.
-void BM_rtcIntersect1M_coherent(benchmark::State& state) {
-  const Setup& s = setup(int(state.range(0)));
-  const std::size_t stream = 64;
-  const std::size_t blocks = (s.firings + stream - 1) / stream;
-  std::size_t hits = 0;
-  for (auto _ : state) {
-    std::size_t h = 0;
-#pragma omp parallel reduction(+ : h)
-    {
-      const raycast::TracingThreadScope ftz;
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-      std::vector<RTCRayHit> rh(stream);
-#pragma omp for schedule(dynamic, 2)
-      for (std::size_t p = 0; p < s.lasers * blocks; ++p) {
-        const std::size_t l = p / blocks, f0 = (p % blocks) * stream;
-        const std::size_t m = std::min(stream, s.firings - f0);
-        for (std::size_t k = 0; k < m; ++k) {
-          fill_ray(rh[k].ray, s, l * s.firings + f0 + k);
-          rh[k].hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect1M(s.world->rtc_scene(), &ctx, rh.data(), unsigned(m), sizeof(RTCRayHit));
-        for (std::size_t k = 0; k < m; ++k) h += rh[k].hit.geomID != RTC_INVALID_GEOMETRY_ID;
-      }
-    }
-    hits = h;
-  }
-  set_counters(state, s, hits);
-}
-
-// rtcIntersectNM: M packets of N consecutive azimuths of one laser (N * M = 64 rays) in one
-// coherent call. With N = Embree's native width (8 on AVX2, 16 on AVX-512) Embree traverses
-// the 64 rays together as one stream; other widths take its per-packet fallback.
-template <std::size_t N, std::size_t M, class RayHitN>
-void stream_nm(benchmark::State& state) {
-  const Setup& s = setup(int(state.range(0)));
-  const std::size_t blocks = (s.firings + N * M - 1) / (N * M);
-  std::size_t hits = 0;
-  for (auto _ : state) {
-    std::size_t h = 0;
-#pragma omp parallel reduction(+ : h)
-    {
-      const raycast::TracingThreadScope ftz;
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-      alignas(64) RayHitN rh[M];
-#pragma omp for schedule(dynamic, 2)
-      for (std::size_t p = 0; p < s.lasers * blocks; ++p) {
-        const std::size_t l = p / blocks, f0 = (p % blocks) * N * M;
-        for (std::size_t j = 0; j < M; ++j)
-          for (std::size_t k = 0; k < N; ++k) {
-            const std::size_t f = std::min(f0 + j * N + k, s.firings - 1);
-            const std::size_t i = l * s.firings + f;
-            rh[j].ray.org_x[k] = s.ox[i];
-            rh[j].ray.org_y[k] = s.oy[i];
-            rh[j].ray.org_z[k] = s.oz[i];
-            rh[j].ray.dir_x[k] = s.dx[i];
-            rh[j].ray.dir_y[k] = s.dy[i];
-            rh[j].ray.dir_z[k] = s.dz[i];
-            rh[j].ray.tnear[k] = 0.9f;
-            // Lanes past the sweep's end are empty segments (tnear > tfar): Embree skips them.
-            rh[j].ray.tfar[k] = f0 + j * N + k < s.firings ? 120.0f : -1.0f;
-            rh[j].ray.time[k] = 0.0f;
-            rh[j].ray.mask[k] = 0xFFFFFFFFu;
-            rh[j].ray.id[k] = unsigned(k);
-            rh[j].ray.flags[k] = 0;
-            rh[j].hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-          }
-        rtcIntersectNM(s.world->rtc_scene(), &ctx, reinterpret_cast<RTCRayHitN*>(rh), N, M,
-                       sizeof(RayHitN));
-        for (std::size_t j = 0; j < M; ++j)
-          for (std::size_t k = 0; k < N; ++k) h += rh[j].hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-      }
-    }
-    hits = h;
-  }
-  set_counters(state, s, hits);
-}
-void BM_streamNM_azimuths_coherent(benchmark::State& st) {
-  stream_nm<16, 4, RTCRayHit16>(st);
-}
-void BM_streamNM8_azimuths_coherent(benchmark::State& st) {
-  stream_nm<8, 8, RTCRayHit8>(st);
-}
-
-constexpr std::uint32_t kNoRay = 0xFFFFFFFFu;
-
-// Traces `packets` packets of N rays (RTCRayHit8 or RTCRayHit16): lane k of packet p is ray
-// lane_ray(p, k) of the sweep, or kNoRay for a masked-off lane.
-template <int N, class RayHitN, class LaneRay>
-void trace_packets(benchmark::State& state, const Setup& s, std::size_t packets, bool coherent,
-                   const LaneRay& lane_ray, int width = N) {
+// The frame of every bare loop: `work(item, context)` traces item `item` of [0, count) and
+// returns its hits, on all OpenMP threads (FTZ/DAZ set, one context per thread with the
+// given coherence flag), items handed out `chunk` at a time.
+template <class Work>
+void bare_loop(benchmark::State& state, const Setup& s, std::size_t count, std::size_t chunk,
+               bool coherent, const Work& work) {
   std::size_t hits = 0;
   for (auto _ : state) {
     std::size_t h = 0;
@@ -252,38 +106,128 @@ void trace_packets(benchmark::State& state, const Setup& s, std::size_t packets,
       rtcInitIntersectContext(&ctx);
       ctx.flags =
           coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
-#pragma omp for schedule(dynamic, 128 / N)
-      for (std::size_t p = 0; p < packets; ++p) {
-        alignas(64) RayHitN rh;
-        alignas(64) int valid[N];
-        for (int k = 0; k < N; ++k) {
-          const std::uint32_t ray = lane_ray(p, std::size_t(k));
-          const std::size_t i = ray == kNoRay ? 0 : ray;
-          valid[k] = ray == kNoRay ? 0 : -1;
-          rh.ray.org_x[k] = s.ox[i];
-          rh.ray.org_y[k] = s.oy[i];
-          rh.ray.org_z[k] = s.oz[i];
-          rh.ray.dir_x[k] = s.dx[i];
-          rh.ray.dir_y[k] = s.dy[i];
-          rh.ray.dir_z[k] = s.dz[i];
-          rh.ray.tnear[k] = 0.9f;
-          rh.ray.tfar[k] = 120.0f;
-          rh.ray.time[k] = 0.0f;
-          rh.ray.mask[k] = 0xFFFFFFFFu;
-          rh.ray.id[k] = unsigned(k);
-          rh.ray.flags[k] = 0;
-          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        if constexpr (N == 16)
-          raycast::intersect16(valid, s.world->rtc_scene(), &ctx, rh, width);
-        else
-          rtcIntersect8(valid, s.world->rtc_scene(), &ctx, &rh);
-        for (int k = 0; k < N; ++k) h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-      }
+#pragma omp for schedule(dynamic, chunk)
+      for (std::size_t i = 0; i < count; ++i) h += work(i, ctx);
     }
     hits = h;
   }
   set_counters(state, s, hits);
+}
+
+// The bare single-ray loop.
+void BM_rtcIntersect1(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  bare_loop(state, s, s.lasers * s.firings, 1024, false,
+            [&](std::size_t i, RTCIntersectContext& ctx) {
+              RTCRayHit rh;
+              fill_ray(rh.ray, s, i);
+              rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+              rtcIntersect1(s.world->rtc_scene(), &ctx, &rh);
+              return std::size_t(rh.hit.geomID != RTC_INVALID_GEOMETRY_ID);
+            });
+}
+
+// rtcIntersect1M streams of 64 consecutive rays of one laser (AOS): incoherent, as Open3D's
+// RaycastingScene traces, or with the COHERENT flag, Embree's stream mode, which traverses up
+// to 64 rays together.
+void stream_1m(benchmark::State& state, bool coherent) {
+  const Setup& s = setup(int(state.range(0)));
+  constexpr std::size_t kStream = 64;
+  const std::size_t blocks = (s.firings + kStream - 1) / kStream;
+  bare_loop(state, s, s.lasers * blocks, 2, coherent, [&](std::size_t p, RTCIntersectContext& ctx) {
+    const std::size_t l = p / blocks, f0 = (p % blocks) * kStream;
+    const std::size_t m = std::min(kStream, s.firings - f0);
+    RTCRayHit rh[kStream];
+    for (std::size_t k = 0; k < m; ++k) {
+      fill_ray(rh[k].ray, s, l * s.firings + f0 + k);
+      rh[k].hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect1M(s.world->rtc_scene(), &ctx, rh, unsigned(m), sizeof(RTCRayHit));
+    std::size_t h = 0;
+    for (std::size_t k = 0; k < m; ++k) h += rh[k].hit.geomID != RTC_INVALID_GEOMETRY_ID;
+    return h;
+  });
+}
+void BM_rtcIntersect1M(benchmark::State& state) {
+  stream_1m(state, false);
+}
+void BM_rtcIntersect1M_coherent(benchmark::State& state) {
+  stream_1m(state, true);
+}
+
+constexpr std::uint32_t kNoRay = 0xFFFFFFFFu;
+
+/// Lane k of an SOA packet set to ray i of the sweep (tnear 0.9 m, tfar 120 m), or to an empty
+/// segment (tfar < tnear, which Embree skips) where i is kNoRay.
+template <class RayHitN>
+void fill_lane(RayHitN& rh, int k, const Setup& s, std::uint32_t ray) {
+  const std::size_t i = ray == kNoRay ? 0 : ray;
+  rh.ray.org_x[k] = s.ox[i];
+  rh.ray.org_y[k] = s.oy[i];
+  rh.ray.org_z[k] = s.oz[i];
+  rh.ray.dir_x[k] = s.dx[i];
+  rh.ray.dir_y[k] = s.dy[i];
+  rh.ray.dir_z[k] = s.dz[i];
+  rh.ray.tnear[k] = 0.9f;
+  rh.ray.tfar[k] = ray == kNoRay ? -1.0f : 120.0f;
+  rh.ray.time[k] = 0.0f;
+  rh.ray.mask[k] = 0xFFFFFFFFu;
+  rh.ray.id[k] = unsigned(k);
+  rh.ray.flags[k] = 0;
+  rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+}
+
+// rtcIntersectNM: M packets of N consecutive azimuths of one laser (N * M = 64 rays) in one
+// coherent call. With N = Embree's native width (8 on AVX2, 16 on AVX-512) Embree traverses
+// the 64 rays together as one stream; other widths take its per-packet fallback.
+template <std::size_t N, std::size_t M, class RayHitN>
+void stream_nm(benchmark::State& state) {
+  const Setup& s = setup(int(state.range(0)));
+  const std::size_t blocks = (s.firings + N * M - 1) / (N * M);
+  bare_loop(state, s, s.lasers * blocks, 2, true, [&](std::size_t p, RTCIntersectContext& ctx) {
+    const std::size_t l = p / blocks, f0 = (p % blocks) * N * M;
+    alignas(64) RayHitN rh[M];
+    for (std::size_t j = 0; j < M; ++j)
+      for (std::size_t k = 0; k < N; ++k) {
+        const std::size_t f = f0 + j * N + k;
+        fill_lane(rh[j], int(k), s, f < s.firings ? std::uint32_t(l * s.firings + f) : kNoRay);
+      }
+    rtcIntersectNM(s.world->rtc_scene(), &ctx, reinterpret_cast<RTCRayHitN*>(rh), N, M,
+                   sizeof(RayHitN));
+    std::size_t h = 0;
+    for (std::size_t j = 0; j < M; ++j)
+      for (std::size_t k = 0; k < N; ++k) h += rh[j].hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+    return h;
+  });
+}
+void BM_streamNM_azimuths_coherent(benchmark::State& st) {
+  stream_nm<16, 4, RTCRayHit16>(st);
+}
+void BM_streamNM8_azimuths_coherent(benchmark::State& st) {
+  stream_nm<8, 8, RTCRayHit8>(st);
+}
+
+// Traces `packets` packets of N rays (RTCRayHit8 or RTCRayHit16): lane k of packet p is ray
+// lane_ray(p, k) of the sweep, or kNoRay for a masked-off lane.
+template <int N, class RayHitN, class LaneRay>
+void trace_packets(benchmark::State& state, const Setup& s, std::size_t packets, bool coherent,
+                   const LaneRay& lane_ray, int width = N) {
+  bare_loop(state, s, packets, 128 / N, coherent, [&](std::size_t p, RTCIntersectContext& ctx) {
+    alignas(64) RayHitN rh;
+    alignas(64) int valid[N];
+    for (int k = 0; k < N; ++k) {
+      const std::uint32_t ray = lane_ray(p, std::size_t(k));
+      valid[k] = ray == kNoRay ? 0 : -1;
+      fill_lane(rh, k, s, ray);
+    }
+    if constexpr (N == 16)
+      raycast::intersect16(valid, s.world->rtc_scene(), &ctx, rh, width);
+    else
+      rtcIntersect8(valid, s.world->rtc_scene(), &ctx, &rh);
+    std::size_t h = 0;
+    for (int k = 0; k < N; ++k) h += valid[k] && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+    return h;
+  });
 }
 
 // Packets of N consecutive azimuths (firings) of one laser.
