@@ -94,9 +94,10 @@ int native_packet_width(RTCDevice device);
 /// A 16-ray packet traced with the host's native width (`width` from native_packet_width):
 /// one rtcIntersect16 where Embree has 16-wide kernels, else two rtcIntersect8 halves (four
 /// rtcIntersect4 quarters on SSE hosts). Without 16-wide kernels Embree runs rtcIntersect16
-/// through a slower emulation path (1.2-1.5x slower than 8-ray packets on an AVX2 EPYC, see
-/// raycast/README.md). Parts whose lanes are all masked off are not traced. The result is
-/// the same as rtcIntersect16's: tfar and the hit fields of every valid lane.
+/// through an emulation that is slower than 8-ray packets (by 1.1-1.5x on an AVX2 EPYC, see
+/// raycast/README.md) and traces masked-off lanes too. Parts whose lanes are all masked off
+/// are not traced. The result is the same as rtcIntersect16's: tfar and the hit fields of
+/// every valid lane.
 void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
                  RTCRayHit16& packet, int width);
 /// The same for occlusion rays (tfar set to -inf where blocked, as rtcOccluded16).
