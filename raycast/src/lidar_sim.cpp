@@ -93,11 +93,10 @@ struct PacketContext {
   int packet_width = 16;  ///< Embree's native packet width (World::packet_width)
   bool avx2 = false;      ///< use the AVX2 draws (use_avx2())
   DrawSettings draws{};
-  std::uint64_t seed = 0;
   /// Per laser l: splitmix64(splitmix64(seed) ^ l phi), so that a packet's key
   /// mix_seed(seed, l, f0) is one splitmix64 away (splitmix64(laser_key[l] ^ f0)).
   const std::uint64_t* laser_key = nullptr;
-  float cos_grazing = 0.0f, inv_resolution = 0.0f, sigma = 0.0f, alpha = 0.0f, k_exp = 1.0f;
+  float inv_resolution = 0.0f, alpha = 0.0f, k_exp = 1.0f;
   float retro_gain = 0.0f, tfar = 0.0f;
   float R_ref_T[9] = {}, t_ref[3] = {};  // deskew: world -> sensor frame at the reference time
 };
@@ -146,17 +145,17 @@ struct Staging {
   }
 };
 
-DrawSettings draw_settings(const LidarSimSettings& s, float cos_grazing, float sigma) {
+DrawSettings draw_settings(const LidarSimSettings& s) {
   DrawSettings d;
   d.range_noise = s.range_noise;
   d.drop_grazing = s.drop_grazing;
   d.drop_low = s.drop_low_intensity;
   d.p_random = s.drop_random_probability;
-  d.cos_grazing = cos_grazing;
+  d.cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
   d.low_l = static_cast<float>(s.drop_low_intensity_limit);
   d.low_slope = static_cast<float>(s.drop_low_intensity_zero / s.drop_low_intensity_limit);
   d.low_floor = static_cast<float>(1.0 - s.drop_low_intensity_zero);
-  d.sigma = sigma;
+  d.sigma = static_cast<float>(s.range_noise_sigma_m);
   return d;
 }
 
@@ -563,8 +562,9 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   alignas(64) std::uint32_t instance[kPacket];
   alignas(64) std::uint16_t label[kPacket];
   alignas(64) std::uint8_t hit[kPacket];
-  // Table look-ups without branches (a miss reads object 0's entries, unused), so that the
-  // AVX2 clone gathers them eight at a time.
+  // Table look-ups without branches (a miss reads object 0's entries, unused), in loops of one
+  // kind each: the index and range loop and the label and hit loops vectorise; GCC keeps the
+  // three float/uint32 look-ups scalar (it does not use AVX2 gathers under generic tuning).
   const float* const surface_reflectivity = tb.surface_reflectivity.data();
   const float* const surface_retro = tb.surface_retro.data();
   const std::uint32_t* const surface_label = tb.surface_label.data();
@@ -836,15 +836,12 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   ctx.rtc = world_.rtc_scene();
   ctx.packet_width = world_.packet_width();
   ctx.avx2 = use_avx2();
-  ctx.seed = seed;
   std::vector<std::uint64_t> laser_keys(tb.lasers);
   for (std::size_t l = 0; l < tb.lasers; ++l)
-    laser_keys[l] = splitmix64(splitmix64(seed) ^ (l * 0x9E3779B97F4A7C15ULL));
+    laser_keys[l] = splitmix64(splitmix64(seed) ^ (l * kPhi));
   ctx.laser_key = laser_keys.data();
-  ctx.cos_grazing = static_cast<float>(std::cos(s.max_incidence_rad));
   ctx.inv_resolution = 1.0f / tb.resolution;
-  ctx.sigma = static_cast<float>(s.range_noise_sigma_m);
-  ctx.draws = draw_settings(s, ctx.cos_grazing, ctx.sigma);
+  ctx.draws = draw_settings(s);
   ctx.alpha = static_cast<float>(s.intensity_attenuation_per_m);
   ctx.k_exp = static_cast<float>(s.intensity_cos_exponent);
   ctx.retro_gain = static_cast<float>(s.retro_gain);

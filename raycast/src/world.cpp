@@ -369,28 +369,29 @@ void occluded_parts(const int* valid, RTCRay16& packet, const Trace& trace) {
 }
 
 #if CALIBENCH_AVX2_DISPATCH
-// The two-halves path of AVX2 hosts with 32-byte lane copies, unrolled: the generic copies
-// above cost about 30 instructions per ray (callgrind), more than the rest of the split.
+// The two-halves path with 32-byte lane copies, unrolled: the generic copies above cost about
+// 30 instructions per ray (callgrind), more than the rest of the split. Embree reports native
+// 8-ray packets only on AVX hosts, so width 8 can always take it (AVX instructions only).
 template <int Fields>
-__attribute__((target("avx2"))) inline void gather8(const float* wide, float* narrow, int first) {
+__attribute__((target("avx"))) inline void gather8(const float* wide, float* narrow, int first) {
 #pragma GCC unroll 32
   for (int f = 0; f < Fields; ++f)
     _mm256_store_ps(narrow + f * 8, _mm256_loadu_ps(wide + f * 16 + first));
 }
 template <int Fields>
-__attribute__((target("avx2"))) inline void scatter8(const float* narrow, float* wide, int first) {
+__attribute__((target("avx"))) inline void scatter8(const float* narrow, float* wide, int first) {
 #pragma GCC unroll 32
   for (int f = 0; f < Fields; ++f)
     _mm256_storeu_ps(wide + f * 16 + first, _mm256_load_ps(narrow + f * 8));
 }
-__attribute__((target("avx2"))) inline bool any8(const int* valid) {
+__attribute__((target("avx"))) inline bool any8(const int* valid) {
   return !_mm256_testz_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(valid)),
                              _mm256_set1_epi32(-1));
 }
 
-__attribute__((target("avx2"))) void intersect_halves_avx2(const int* valid, RTCScene scene,
-                                                           RTCIntersectContext* context,
-                                                           RTCRayHit16& packet) {
+__attribute__((target("avx"))) void intersect_halves_avx(const int* valid, RTCScene scene,
+                                                         RTCIntersectContext* context,
+                                                         RTCRayHit16& packet) {
   auto* ray = reinterpret_cast<float*>(&packet.ray);
   auto* hit = reinterpret_cast<float*>(&packet.hit);
   for (int first = 0; first < 16; first += 8) {
@@ -404,9 +405,9 @@ __attribute__((target("avx2"))) void intersect_halves_avx2(const int* valid, RTC
   }
 }
 
-__attribute__((target("avx2"))) void occluded_halves_avx2(const int* valid, RTCScene scene,
-                                                          RTCIntersectContext* context,
-                                                          RTCRay16& packet) {
+__attribute__((target("avx"))) void occluded_halves_avx(const int* valid, RTCScene scene,
+                                                        RTCIntersectContext* context,
+                                                        RTCRay16& packet) {
   auto* ray = reinterpret_cast<float*>(&packet);
   for (int first = 0; first < 16; first += 8) {
     if (!any8(valid + first)) continue;
@@ -417,10 +418,6 @@ __attribute__((target("avx2"))) void occluded_halves_avx2(const int* valid, RTCS
   }
 }
 
-bool cpu_has_avx2() {
-  static const bool avx2 = __builtin_cpu_supports("avx2");
-  return avx2;
-}
 #endif
 
 }  // namespace
@@ -429,13 +426,13 @@ void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
                  RTCRayHit16& packet, int width) {
   if (width >= 16) {
     rtcIntersect16(valid, scene, context, &packet);
-#if CALIBENCH_AVX2_DISPATCH
-  } else if (width == 8 && cpu_has_avx2()) {
-    intersect_halves_avx2(valid, scene, context, packet);
-#endif
   } else if (width == 8) {
+#if CALIBENCH_AVX2_DISPATCH
+    intersect_halves_avx(valid, scene, context, packet);
+#else
     intersect_parts<8, RTCRayHit8>(
         valid, packet, [&](const int* v, RTCRayHit8& p) { rtcIntersect8(v, scene, context, &p); });
+#endif
   } else {
     intersect_parts<4, RTCRayHit4>(
         valid, packet, [&](const int* v, RTCRayHit4& p) { rtcIntersect4(v, scene, context, &p); });
@@ -446,13 +443,13 @@ void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, 
                 int width) {
   if (width >= 16) {
     rtcOccluded16(valid, scene, context, &packet);
-#if CALIBENCH_AVX2_DISPATCH
-  } else if (width == 8 && cpu_has_avx2()) {
-    occluded_halves_avx2(valid, scene, context, packet);
-#endif
   } else if (width == 8) {
+#if CALIBENCH_AVX2_DISPATCH
+    occluded_halves_avx(valid, scene, context, packet);
+#else
     occluded_parts<8, RTCRay8>(
         valid, packet, [&](const int* v, RTCRay8& p) { rtcOccluded8(v, scene, context, &p); });
+#endif
   } else {
     occluded_parts<4, RTCRay4>(
         valid, packet, [&](const int* v, RTCRay4& p) { rtcOccluded4(v, scene, context, &p); });

@@ -198,6 +198,7 @@ TEST(World, SixteenRayPacketsAtEveryWidthAgreeWithRtcIntersect16) {
     }
   };
   for (const int width : {16, 8, 4}) {
+    if (width == 8 && native < 8) continue;  // the 8-wide path uses AVX, as Embree's 8-wide kernels
     SCOPED_TRACE(::testing::Message() << "width " << width);
     for (int trial = 0; trial < kTrials; ++trial) {
       SCOPED_TRACE(::testing::Message() << "trial " << trial);

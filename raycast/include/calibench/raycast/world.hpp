@@ -91,7 +91,8 @@ class TracingThreadScope {
 /// AVX/AVX2, 4 with SSE, 1 without packet kernels (RTC_DEVICE_PROPERTY_NATIVE_RAY*_SUPPORTED).
 int native_packet_width(RTCDevice device);
 
-/// A 16-ray packet traced with the host's native width (`width` from native_packet_width):
+/// A 16-ray packet traced with the host's native width (`width` from native_packet_width, or
+/// 16, or 4; 8 only where it is native, since that path uses AVX):
 /// one rtcIntersect16 where Embree has 16-wide kernels, else two rtcIntersect8 halves (four
 /// rtcIntersect4 quarters on SSE hosts). Without 16-wide kernels Embree runs rtcIntersect16
 /// through an emulation that is slower than 8-ray packets (by 1.1-1.5x on an AVX2 EPYC, see
