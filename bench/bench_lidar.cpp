@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <memory>
 
@@ -309,7 +310,9 @@ void BM_packet16_tiles_coherent(benchmark::State& state) {
 
 // The full simulator with its default effects (noise, quantisation, intensity, drops, motion
 // distortion, timestamps, ground truth), one ray per beam, including the PointCloud it returns.
-void BM_simulator(benchmark::State& state) {
+// It traces four packets at a time as one 64-ray stream; BM_simulator_packets traces packet
+// by packet (CALIBENCH_LIDAR_PACKETS), the same bytes, for comparison in the same run.
+void simulator(benchmark::State& state) {
   const Setup& s = setup(int(state.range(0)));
   const raycast::LidarSimulator sim(*s.world, *s.model, s.scene.trajectory,
                                     s.scene.rig.T_vehicle_lidar, {});
@@ -323,6 +326,14 @@ void BM_simulator(benchmark::State& state) {
   }
   set_counters(state, s, points);
   state.counters["points"] = double(points);
+}
+void BM_simulator(benchmark::State& state) {
+  simulator(state);
+}
+void BM_simulator_packets(benchmark::State& state) {
+  setenv("CALIBENCH_LIDAR_PACKETS", "1", 1);
+  simulator(state);
+  unsetenv("CALIBENCH_LIDAR_PACKETS");
 }
 
 // The simulator with every effect off (no noise, quantisation, drops, motion, timestamps or
@@ -362,6 +373,7 @@ LIDAR_BENCH(BM_packet16_native_coherent);
 LIDAR_BENCH(BM_packet16_tiles_coherent);
 LIDAR_BENCH(BM_packet8_azimuths_coherent);
 LIDAR_BENCH(BM_simulator);
+LIDAR_BENCH(BM_simulator_packets);
 LIDAR_BENCH(BM_simulator_no_effects);
 
 // Captures every run so main() can print the ratios.
@@ -458,7 +470,7 @@ int main(int argc, char** argv) {
         best_name = n;
       }
     }
-    for (const char* n : {"BM_simulator", "BM_simulator_no_effects"}) {
+    for (const char* n : {"BM_simulator", "BM_simulator_packets", "BM_simulator_no_effects"}) {
       const double sim = get(n);
       if (sim <= 0.0) continue;
       const auto wall = reporter.wall_sweeps.find(std::string(n) + suffix);

@@ -1,8 +1,12 @@
-// The LiDAR sensor simulation. Rays are traced as packets of 16 consecutive firings of one
-// laser with Embree's COHERENT flag, at the host's native packet width (raycast::intersect16:
-// one rtcIntersect16 with AVX-512, two rtcIntersect8 halves with AVX2). On the AVX-512 host of
-// the earlier sessions that layout beat 16 lasers at one azimuth by 1.6x and rtcIntersect1 by
-// about 3x (see raycast/README.md, which also has the AVX2 host's figures).
+// The LiDAR sensor simulation. Rays are set up as packets of 16 consecutive firings of one
+// laser, and four such packets (64 consecutive firings) are traced together as one coherent
+// stream, rtcIntersectNM over native-width packets (8 x 8 lanes with AVX2, 4 x 16 with
+// AVX-512), written in place by setup_lanes / write_native: Embree then traverses the 64 rays
+// together. On the AVX2 host of the eighth session that cut Embree's instructions per ray by
+// 17% and the simulator's time per sweep by about 10% against the same packets traced one by
+// one (CALIBENCH_LIDAR_PACKETS=1 selects that; the same bytes, tested). On the AVX-512 host of
+// the earlier sessions 16 azimuths of one laser beat 16 lasers at one azimuth by 1.6x and
+// rtcIntersect1 by about 3x. raycast/README.md has the figures.
 //
 // Determinism: the packets are fixed (laser l, firings 16b .. 16b + 15); lane k of a packet
 // draws its random numbers from SplitMix64(key + 2k phi) (and + (2k + 1) phi for the random
@@ -17,8 +21,8 @@
 // on the way (see raycast/README.md): a per-ray slot array and a per-ray gather into the
 // output, an xoshiro stream per packet drawn lane by lane with branches, and the product
 // with a pose that does not change over the packet. An OpenMP `ordered` hand-over cost more in
-// futex waits than it saved. Where the CPU has AVX2, trace_packet runs its x86-64-v3 clone
-// and the random draws and the compaction run as hand-written AVX2 (draw_lanes_avx2,
+// futex waits than it saved. Where the CPU has AVX2, setup_lanes and finish_lanes run their
+// x86-64-v3 clones and the random draws and the compaction run as hand-written AVX2 (draw_lanes_avx2,
 // compact_lanes_avx2), bit-identical to the scalar loops (CALIBENCH_NO_AVX2=1 selects those;
 // tested): 227 -> 123 instructions per ray outside Embree (callgrind, seventh session).
 #include <omp.h>
@@ -26,7 +30,9 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <memory>
 
 #include <fmt/format.h>
@@ -92,6 +98,7 @@ struct PacketContext {
   RTCScene rtc = nullptr;
   int packet_width = 16;  ///< Embree's native packet width (World::packet_width)
   bool avx2 = false;      ///< use the AVX2 draws (use_avx2())
+  bool streams = true;    ///< trace kGroup packets as one stream (else packet by packet)
   DrawSettings draws{};
   /// Per laser l: splitmix64(splitmix64(seed) ^ l phi), so that a packet's key
   /// mix_seed(seed, l, f0) is one splitmix64 away (splitmix64(laser_key[l] ^ f0)).
@@ -411,20 +418,32 @@ __attribute__((target("avx2"))) std::size_t compact_lanes_avx2(
 }
 #endif
 
-/// Traces packet (laser, block) and writes its points to `out` from index `next` on, advancing
-/// `next` past them. Lanes are processed in
-/// arrays of 16 with branch-free code wherever no random number is drawn, so the compiler
-/// vectorises it; the draws go lane by lane in a fixed order.
+/// A packet's rays: in the sensor frame (l*, with the last ray repeated into unused lanes) and
+/// in the world frame at each ray's own time (org, dir), and which lanes are real.
+struct PacketLanes {
+  alignas(64) float lx[kPacket], ly[kPacket], lz[kPacket], lt[kPacket];
+  alignas(64) float lox[kPacket], loy[kPacket], loz[kPacket];
+  alignas(64) float org[3][kPacket], dir[3][kPacket];
+  alignas(64) int valid[kPacket];
+  std::size_t laser = 0, f0 = 0, n = 0;
+};
+
+/// What each lane of a packet hit (geom RTC_INVALID_GEOMETRY_ID: nothing), as Embree left it.
+struct PacketHits {
+  alignas(64) float tfar[kPacket], ngx[kPacket], ngy[kPacket], ngz[kPacket];
+  alignas(64) std::uint32_t geom[kPacket];
+};
+
+/// Sets packet (laser, block) up: its rays from the tables, posed along the trajectory.
 CALIBENCH_CLONES
-void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, Staging& out,
-                  std::size_t& next, PacketCounts& counts) {
+void setup_lanes(const PacketContext& c, std::size_t laser, std::size_t block, PacketLanes& L) {
   const SweepTables& tb = *c.tb;
-  const LidarSimSettings& s = *c.s;
   const std::size_t f0 = block * kPacket;
   const std::size_t n = std::min(kPacket, tb.firings - f0);
   const std::size_t base = laser * tb.firings + f0;
 
-  // The packet's rays in the sensor frame (the last ray repeated into unused lanes).
+  // Computed in local arrays, which the compiler knows do not overlap (through pointers into
+  // L the pose loop stays scalar), and copied to L at the end.
   alignas(64) float lx[kPacket], ly[kPacket], lz[kPacket], lt[kPacket];
   alignas(64) float lox[kPacket], loy[kPacket], loz[kPacket];
   alignas(64) int valid[kPacket];
@@ -490,30 +509,112 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
       org[2][k] = a.p[2] + w * dp[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
     }
   }
+  L.laser = laser;
+  L.f0 = f0;
+  L.n = n;
+  std::memcpy(L.lx, lx, sizeof lx);
+  std::memcpy(L.ly, ly, sizeof ly);
+  std::memcpy(L.lz, lz, sizeof lz);
+  std::memcpy(L.lt, lt, sizeof lt);
+  std::memcpy(L.lox, lox, sizeof lox);
+  std::memcpy(L.loy, loy, sizeof loy);
+  std::memcpy(L.loz, loz, sizeof loz);
+  std::memcpy(L.org, org, sizeof org);
+  std::memcpy(L.dir, dir, sizeof dir);
+  std::memcpy(L.valid, valid, sizeof valid);
+}
 
-  alignas(64) RTCRayHit16 rh;
-  for (std::size_t k = 0; k < kPacket; ++k) {
-    rh.ray.org_x[k] = org[0][k];
-    rh.ray.org_y[k] = org[1][k];
-    rh.ray.org_z[k] = org[2][k];
-    rh.ray.dir_x[k] = dir[0][k];
-    rh.ray.dir_y[k] = dir[1][k];
-    rh.ray.dir_z[k] = dir[2][k];
-    rh.ray.tnear[k] = tb.min_range;
-    rh.ray.tfar[k] = c.tfar;
-    rh.ray.time[k] = 0.0f;
-    rh.ray.mask[k] = 0xFFFFFFFFu;
-    rh.ray.id[k] = static_cast<unsigned>(k);
-    rh.ray.flags[k] = 0;
-    rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+/// Embree's SOA packet type of K lanes, and its packet call.
+template <int K>
+struct NativePacket;
+template <>
+struct NativePacket<4> {
+  using type = RTCRayHit4;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit4& p) {
+    rtcIntersect4(v, s, c, &p);
   }
+};
+template <>
+struct NativePacket<8> {
+  using type = RTCRayHit8;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit8& p) {
+    rtcIntersect8(v, s, c, &p);
+  }
+};
+template <>
+struct NativePacket<16> {
+  using type = RTCRayHit16;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit16& p) {
+    rtcIntersect16(v, s, c, &p);
+  }
+};
+
+/// Writes packet L's 16 rays into 16 / K native packets of K lanes each. A lane past the
+/// packet's end gets an empty segment (tfar below tnear), which Embree skips even where it
+/// takes no lane mask (rtcIntersectNM).
+template <int K, class RayHitK>
+inline void write_native(const PacketLanes& L, float tnear, float tfar, RayHitK* parts) {
+  const float none = -std::numeric_limits<float>::infinity();
+  for (std::size_t h = 0; h < kPacket / K; ++h) {
+    RayHitK& r = parts[h];
+    for (std::size_t j = 0; j < K; ++j) {
+      const std::size_t k = h * K + j;
+      r.ray.org_x[j] = L.org[0][k];
+      r.ray.org_y[j] = L.org[1][k];
+      r.ray.org_z[j] = L.org[2][k];
+      r.ray.dir_x[j] = L.dir[0][k];
+      r.ray.dir_y[j] = L.dir[1][k];
+      r.ray.dir_z[j] = L.dir[2][k];
+      r.ray.tnear[j] = tnear;
+      r.ray.tfar[j] = L.valid[k] ? tfar : none;
+      r.ray.time[j] = 0.0f;
+      r.ray.mask[j] = 0xFFFFFFFFu;
+      r.ray.id[j] = static_cast<unsigned>(k);
+      r.ray.flags[j] = 0;
+      r.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
+      r.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
+    }
+  }
+}
+
+/// Reads what the 16 lanes of a packet hit back from its native packets.
+template <int K, class RayHitK>
+inline void read_native(const RayHitK* parts, PacketHits& H) {
+  for (std::size_t h = 0; h < kPacket / K; ++h)
+    for (std::size_t j = 0; j < K; ++j) {
+      const std::size_t k = h * K + j;
+      H.tfar[k] = parts[h].ray.tfar[j];
+      H.ngx[k] = parts[h].hit.Ng_x[j];
+      H.ngy[k] = parts[h].hit.Ng_y[j];
+      H.ngz[k] = parts[h].hit.Ng_z[j];
+      H.geom[k] = parts[h].hit.geomID[j];
+    }
+}
+
+/// Finishes packet L, whose hits are H: beam divergence, the sensor model, and its points
+/// written to `out` from index `next` on, advancing `next` past them. Lanes are processed in
+/// arrays of 16 with branch-free code wherever no random number is drawn, so the compiler
+/// vectorises it; the draws go eight lanes at a time (AVX2) or lane by lane, in a fixed order.
+CALIBENCH_CLONES
+void finish_lanes(const PacketContext& c, const PacketLanes& L, PacketHits& H, Staging& out,
+                  std::size_t& next, PacketCounts& counts) {
+  const SweepTables& tb = *c.tb;
+  const LidarSimSettings& s = *c.s;
+  const std::size_t laser = L.laser, f0 = L.f0, n = L.n;
+  const float* const lx = L.lx;
+  const float* const ly = L.ly;
+  const float* const lz = L.lz;
+  const float* const lt = L.lt;
+  const float* const lox = L.lox;
+  const float* const loy = L.loy;
+  const float* const loz = L.loz;
+  const float(&org)[3][kPacket] = L.org;
+  const float(&dir)[3][kPacket] = L.dir;
+
+  // Beam divergence: sub-rays on the edge of the footprint; the nearest hit is the return.
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  intersect16(valid, c.rtc, &context, rh, c.packet_width);
-
-  // Beam divergence: sub-rays on the edge of the footprint; the nearest hit is the return.
   for (int sub = 1; sub < s.sub_rays; ++sub) {
     alignas(64) RTCRayHit16 sr;
     const float angle =
@@ -542,17 +643,16 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
       sr.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       sr.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
     }
-    intersect16(valid, c.rtc, &context, sr, c.packet_width);
+    intersect16(L.valid, c.rtc, &context, sr, c.packet_width);
     for (std::size_t k = 0; k < n; ++k) {
       if (sr.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
-      if (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID && sr.ray.tfar[k] >= rh.ray.tfar[k]) continue;
+      if (H.geom[k] != RTC_INVALID_GEOMETRY_ID && sr.ray.tfar[k] >= H.tfar[k]) continue;
       // The range is the sub-ray's, measured along the central beam direction.
-      rh.ray.tfar[k] = sr.ray.tfar[k];
-      rh.hit.geomID[k] = sr.hit.geomID[k];
-      rh.hit.primID[k] = sr.hit.primID[k];
-      rh.hit.Ng_x[k] = sr.hit.Ng_x[k];
-      rh.hit.Ng_y[k] = sr.hit.Ng_y[k];
-      rh.hit.Ng_z[k] = sr.hit.Ng_z[k];
+      H.tfar[k] = sr.ray.tfar[k];
+      H.geom[k] = sr.hit.geomID[k];
+      H.ngx[k] = sr.hit.Ng_x[k];
+      H.ngy[k] = sr.hit.Ng_y[k];
+      H.ngz[k] = sr.hit.Ng_z[k];
     }
   }
 
@@ -571,10 +671,10 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   const std::uint32_t* const surface_instance = tb.surface_instance.data();
   alignas(64) std::uint32_t object[kPacket];
   for (std::size_t k = 0; k < kPacket; ++k) {
-    const std::uint32_t g = rh.hit.geomID[k];
+    const std::uint32_t g = H.geom[k];
     const bool h = g != RTC_INVALID_GEOMETRY_ID;
     object[k] = h ? g : 0u;
-    r_true[k] = h ? rh.ray.tfar[k] : 0.0f;
+    r_true[k] = h ? H.tfar[k] : 0.0f;
   }
   for (std::size_t k = 0; k < kPacket; ++k) {
     refl[k] = surface_reflectivity[object[k]];
@@ -584,10 +684,10 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   for (std::size_t k = 0; k < kPacket; ++k)
     label[k] = static_cast<std::uint16_t>(surface_label[object[k]]);
   for (std::size_t k = 0; k < kPacket; ++k)
-    hit[k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID ? 1 : 0;
+    hit[k] = H.geom[k] != RTC_INVALID_GEOMETRY_ID ? 1 : 0;
   const float alpha = c.alpha, retro_gain = c.retro_gain;
   for (std::size_t k = 0; k < kPacket; ++k) {
-    const float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
+    const float ngx = H.ngx[k], ngy = H.ngy[k], ngz = H.ngz[k];
     const float ng2 = ngx * ngx + ngy * ngy + ngz * ngz;
     const float dot = ngx * dir[0][k] + ngy * dir[1][k] + ngz * dir[2][k];
     const float cosine = std::abs(dot) / std::sqrt(ng2 > 0.0f ? ng2 : 1.0f);
@@ -702,6 +802,53 @@ void trace_packet(const PacketContext& c, std::size_t laser, std::size_t block, 
   }
   counts.status[kPoint] += o - first;
   next = o;
+}
+
+/// Packets traced together, as one stream of 64 rays.
+constexpr std::size_t kGroup = 4;
+
+/// Traces packets (laser, b0) .. (laser, b0 + count - 1), count <= kGroup, in native packets
+/// of K lanes: as one coherent rtcIntersectNM stream (Embree traverses the group's rays
+/// together), or packet by packet with rtcIntersectK. Their points go to `out` in order.
+template <int K>
+CALIBENCH_CLONES void trace_group(const PacketContext& c, std::size_t laser, std::size_t b0,
+                                  std::size_t count, Staging& out, std::size_t& next,
+                                  PacketCounts& counts) {
+  using RayHitK = typename NativePacket<K>::type;
+  constexpr std::size_t kParts = kPacket / K;
+  alignas(64) RayHitK rays[kGroup * kParts];
+  PacketLanes lanes[kGroup];
+  for (std::size_t p = 0; p < count; ++p) {
+    setup_lanes(c, laser, b0 + p, lanes[p]);
+    write_native<K>(lanes[p], c.tb->min_range, c.tfar, &rays[p * kParts]);
+  }
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  if (c.streams) {
+    rtcIntersectNM(c.rtc, &context, reinterpret_cast<RTCRayHitN*>(rays), K,
+                   static_cast<unsigned>(count * kParts), sizeof(RayHitK));
+  } else {
+    for (std::size_t p = 0; p < count; ++p)
+      for (std::size_t h = 0; h < kParts; ++h) {
+        const int* v = lanes[p].valid + h * K;
+        if (std::any_of(v, v + K, [](int x) { return x != 0; }))
+          NativePacket<K>::intersect(v, c.rtc, &context, rays[p * kParts + h]);
+      }
+  }
+  for (std::size_t p = 0; p < count; ++p) {
+    PacketHits hits;
+    read_native<K>(&rays[p * kParts], hits);
+    finish_lanes(c, lanes[p], hits, out, next, counts);
+  }
+}
+
+using GroupFn = void (*)(const PacketContext&, std::size_t, std::size_t, std::size_t, Staging&,
+                         std::size_t&, PacketCounts&);
+GroupFn group_tracer(int packet_width) {
+  if (packet_width >= 16) return &trace_group<16>;
+  if (packet_width == 8) return &trace_group<8>;
+  return &trace_group<4>;
 }
 
 }  // namespace
@@ -836,6 +983,10 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   ctx.rtc = world_.rtc_scene();
   ctx.packet_width = world_.packet_width();
   ctx.avx2 = use_avx2();
+  // CALIBENCH_LIDAR_PACKETS=1 traces packet by packet instead of in streams: the same bytes
+  // (tested), kept to measure the two against each other (bench_lidar).
+  ctx.streams = std::getenv("CALIBENCH_LIDAR_PACKETS") == nullptr;
+  const GroupFn trace_group = group_tracer(ctx.packet_width);
   std::vector<std::uint64_t> laser_keys(tb.lasers);
   for (std::size_t l = 0; l < tb.lasers; ++l)
     laser_keys[l] = splitmix64(splitmix64(seed) ^ (l * kPhi));
@@ -929,7 +1080,8 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
       const std::size_t b0 = (task % tasks_per_laser) * kTaskPackets;
       const std::size_t b1 = std::min(b0 + kTaskPackets, tb.blocks);
       std::size_t o = 0;
-      for (std::size_t b = b0; b < b1; ++b) trace_packet(ctx, laser, b, local, o, counts);
+      for (std::size_t b = b0; b < b1; b += kGroup)
+        trace_group(ctx, laser, b, std::min(kGroup, b1 - b), local, o, counts);
       points_of[task] = o;
       if (task_state[task].load(std::memory_order_acquire) & kPlaced) {
         place_from(task, local, 0);  // no one else places it: its kTraced is not set

@@ -717,6 +717,27 @@ TEST(LidarSim, StreetSweepHasIntensityContrast) {
   EXPECT_LT(sweep.cloud.size(), model->rays_per_sweep());
 }
 
+template <class V>
+std::string bytes_of(const V& v) {
+  return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
+}
+
+/// Two sweeps of the same rays: every byte of every channel, and every count, must agree.
+void expect_same_sweep(const SweepResult& a, const SweepResult& b) {
+  ASSERT_EQ(a.cloud.size(), b.cloud.size());
+  EXPECT_GT(a.cloud.size(), 20000u);
+  EXPECT_TRUE(bytes_of(a.cloud.points) == bytes_of(b.cloud.points));
+  EXPECT_TRUE(bytes_of(a.cloud.label) == bytes_of(b.cloud.label));
+  EXPECT_TRUE(bytes_of(a.cloud.instance) == bytes_of(b.cloud.instance));
+  EXPECT_TRUE(bytes_of(a.cloud.range_true) == bytes_of(b.cloud.range_true));
+  EXPECT_TRUE(bytes_of(a.cloud.time) == bytes_of(b.cloud.time));
+  EXPECT_TRUE(bytes_of(a.laser) == bytes_of(b.laser));
+  EXPECT_EQ(a.dropped_low_intensity, b.dropped_low_intensity);
+  EXPECT_EQ(a.dropped_grazing, b.dropped_grazing);
+  EXPECT_EQ(a.dropped_random, b.dropped_random);
+  EXPECT_EQ(a.beyond_range, b.beyond_range);
+}
+
 // The sensor model's random draws run eight lanes at a time where the CPU has AVX2;
 // CALIBENCH_NO_AVX2 selects the scalar loop. On the street, with the default effects, with
 // drops that fire often (low intensity, grazing incidence), with the random drop (which takes
@@ -732,9 +753,6 @@ TEST(LidarSim, Avx2AndScalarDrawsGiveTheSameBytes) {
   variants[1].max_incidence_rad = 60.0 * kDeg;
   variants[2].drop_random_probability = 0.1;
   variants[3].range_noise = false;
-  auto bytes = [](const auto& v) {
-    return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(v[0]));
-  };
   for (std::size_t i = 0; i < variants.size(); ++i) {
     SCOPED_TRACE(::testing::Message() << "variant " << i);
     const LidarSimulator sim(world, *model, scene.trajectory, scene.rig.T_vehicle_lidar,
@@ -743,22 +761,40 @@ TEST(LidarSim, Avx2AndScalarDrawsGiveTheSameBytes) {
     ASSERT_EQ(setenv("CALIBENCH_NO_AVX2", "1", 1), 0);
     const SweepResult scalar = sim.simulate(2.0, 5 + i);
     ASSERT_EQ(unsetenv("CALIBENCH_NO_AVX2"), 0);
-    ASSERT_EQ(fast.cloud.size(), scalar.cloud.size());
-    EXPECT_GT(fast.cloud.size(), 20000u);
-    EXPECT_TRUE(bytes(fast.cloud.points) == bytes(scalar.cloud.points));
-    EXPECT_TRUE(bytes(fast.cloud.label) == bytes(scalar.cloud.label));
-    EXPECT_TRUE(bytes(fast.cloud.instance) == bytes(scalar.cloud.instance));
-    EXPECT_TRUE(bytes(fast.cloud.range_true) == bytes(scalar.cloud.range_true));
-    EXPECT_TRUE(bytes(fast.cloud.time) == bytes(scalar.cloud.time));
-    EXPECT_TRUE(bytes(fast.laser) == bytes(scalar.laser));
-    EXPECT_EQ(fast.dropped_low_intensity, scalar.dropped_low_intensity);
-    EXPECT_EQ(fast.dropped_grazing, scalar.dropped_grazing);
-    EXPECT_EQ(fast.dropped_random, scalar.dropped_random);
-    EXPECT_EQ(fast.beyond_range, scalar.beyond_range);
+    expect_same_sweep(fast, scalar);
     if (i == 1) {  // the drops this variant makes frequent did fire
       EXPECT_GT(fast.dropped_low_intensity, 1000u);
       EXPECT_GT(fast.dropped_grazing, 1000u);
     }
+  }
+}
+
+// The simulator traces four packets at a time as one coherent stream (rtcIntersectNM);
+// CALIBENCH_LIDAR_PACKETS traces them packet by packet. Embree's stream and packet kernels
+// must find the same hits: every byte agrees, for the HDL-64E with the default effects (motion
+// distortion included), with beam divergence (sub-rays, traced per packet), for the VLP-16
+// (whose 1800 firings end in a part packet of 8), and de-skewed.
+TEST(LidarSim, StreamsAndPacketsGiveTheSameBytes) {
+  const Scene scene = scenes::load_scene(scenes::resolve_scene_path("street"));
+  const World world(scene);
+  struct Variant {
+    const char* lidar;
+    LidarSimSettings settings;
+  };
+  std::vector<Variant> variants = {{"hdl64e", {}}, {"hdl64e", {}}, {"vlp16", {}}, {"hdl64e", {}}};
+  variants[1].settings.sub_rays = 3;
+  variants[3].settings.deskew = true;
+  for (std::size_t i = 0; i < variants.size(); ++i) {
+    SCOPED_TRACE(::testing::Message() << "variant " << i << " (" << variants[i].lidar << ")");
+    const auto model = make_lidar(variants[i].lidar);
+    ASSERT_NE(model->firings_per_sweep() % 64, 0u);  // a part stream and a part packet
+    const LidarSimulator sim(world, *model, scene.trajectory, scene.rig.T_vehicle_lidar,
+                             variants[i].settings);
+    const SweepResult streams = sim.simulate(2.0, 11 + i);
+    ASSERT_EQ(setenv("CALIBENCH_LIDAR_PACKETS", "1", 1), 0);
+    const SweepResult packets = sim.simulate(2.0, 11 + i);
+    ASSERT_EQ(unsetenv("CALIBENCH_LIDAR_PACKETS"), 0);
+    expect_same_sweep(streams, packets);
   }
 }
 
