@@ -418,21 +418,64 @@ __attribute__((target("avx2"))) std::size_t compact_lanes_avx2(
 }
 #endif
 
-/// A packet's rays: in the sensor frame (l*, with the last ray repeated into unused lanes) and
-/// in the world frame at each ray's own time (org, dir), and which lanes are real.
+/// A packet's rays: in the sensor frame (l*: pointers into the sweep tables for a whole packet,
+/// else into `own`, with the last ray repeated into the lanes past n) and in the world frame
+/// at each ray's own time (org, dir), and which lanes are real.
 struct PacketLanes {
-  alignas(64) float lx[kPacket], ly[kPacket], lz[kPacket], lt[kPacket];
-  alignas(64) float lox[kPacket], loy[kPacket], loz[kPacket];
+  const float *lx, *ly, *lz, *lt, *lox, *loy, *loz;
+  alignas(64) float own[7][kPacket];
   alignas(64) float org[3][kPacket], dir[3][kPacket];
   alignas(64) int valid[kPacket];
   std::size_t laser = 0, f0 = 0, n = 0;
 };
+
+/// The beam origins of a sensor whose beams all start at its centre.
+alignas(64) constexpr float kZeroOrigins[kPacket] = {};
 
 /// What each lane of a packet hit (geom RTC_INVALID_GEOMETRY_ID: nothing), as Embree left it.
 struct PacketHits {
   alignas(64) float tfar[kPacket], ngx[kPacket], ngy[kPacket], ngz[kPacket];
   alignas(64) std::uint32_t geom[kPacket];
 };
+
+/// The world-frame rays of a packet: the sensor pose linear in time between knots a and b (b
+/// null: the pose is a's throughout), applied to the sensor-frame rays. The restrict
+/// qualifiers tell the compiler that the outputs overlap no input, so that the loops vectorise.
+__attribute__((always_inline)) inline void pose_lanes(
+    const Knot& a, const Knot* b, const float* __restrict lx, const float* __restrict ly,
+    const float* __restrict lz, const float* __restrict lt, const float* __restrict lox,
+    const float* __restrict loy, const float* __restrict loz, float* __restrict ox,
+    float* __restrict oy, float* __restrict oz, float* __restrict dx, float* __restrict dy,
+    float* __restrict dz) {
+  if (b == nullptr) {
+    const float* R = a.R;
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      dx[k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
+      dy[k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
+      dz[k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
+      ox[k] = a.p[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
+      oy[k] = a.p[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
+      oz[k] = a.p[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
+    }
+    return;
+  }
+  const float t0 = a.time;
+  const float inv_dt = 1.0f / std::max(b->time - t0, 1e-9f);
+  float dR[9];
+  for (int i = 0; i < 9; ++i) dR[i] = b->R[i] - a.R[i];
+  const float dp[3] = {b->p[0] - a.p[0], b->p[1] - a.p[1], b->p[2] - a.p[2]};
+  for (std::size_t k = 0; k < kPacket; ++k) {
+    const float w = (lt[k] - t0) * inv_dt;
+    float R[9];
+    for (int i = 0; i < 9; ++i) R[i] = a.R[i] + w * dR[i];
+    dx[k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
+    dy[k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
+    dz[k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
+    ox[k] = a.p[0] + w * dp[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
+    oy[k] = a.p[1] + w * dp[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
+    oz[k] = a.p[2] + w * dp[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
+  }
+}
 
 /// Sets packet (laser, block) up: its rays from the tables, posed along the trajectory.
 CALIBENCH_CLONES
@@ -441,87 +484,40 @@ void setup_lanes(const PacketContext& c, std::size_t laser, std::size_t block, P
   const std::size_t f0 = block * kPacket;
   const std::size_t n = std::min(kPacket, tb.firings - f0);
   const std::size_t base = laser * tb.firings + f0;
-
-  // Computed in local arrays, which the compiler knows do not overlap (through pointers into
-  // L the pose loop stays scalar), and copied to L at the end.
-  alignas(64) float lx[kPacket], ly[kPacket], lz[kPacket], lt[kPacket];
-  alignas(64) float lox[kPacket], loy[kPacket], loz[kPacket];
-  alignas(64) int valid[kPacket];
-  if (n == kPacket) {
-    std::copy_n(&tb.dx[base], kPacket, lx);
-    std::copy_n(&tb.dy[base], kPacket, ly);
-    std::copy_n(&tb.dz[base], kPacket, lz);
-    std::copy_n(&tb.time[base], kPacket, lt);
-    if (tb.has_origins) {
-      std::copy_n(&tb.ox[base], kPacket, lox);
-      std::copy_n(&tb.oy[base], kPacket, loy);
-      std::copy_n(&tb.oz[base], kPacket, loz);
-    }
-  } else {
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      const std::size_t i = base + std::min(k, n - 1);
-      lx[k] = tb.dx[i];
-      ly[k] = tb.dy[i];
-      lz[k] = tb.dz[i];
-      lt[k] = tb.time[i];
-      lox[k] = tb.ox[i];
-      loy[k] = tb.oy[i];
-      loz[k] = tb.oz[i];
-    }
-  }
-  if (!tb.has_origins) {
-    std::fill_n(lox, kPacket, 0.0f);
-    std::fill_n(loy, kPacket, 0.0f);
-    std::fill_n(loz, kPacket, 0.0f);
-  }
-  for (std::size_t k = 0; k < kPacket; ++k) valid[k] = k < n ? -1 : 0;
-
-  // Sensor pose per ray, linear between the knots at this packet's start and the next one;
-  // constant where the two are equal.
-  alignas(64) float org[3][kPacket], dir[3][kPacket];
-  const Knot& a = c.knots[block];
-  if (!a.moving) {
-    const float* R = a.R;
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      dir[0][k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
-      dir[1][k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
-      dir[2][k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
-      org[0][k] = a.p[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
-      org[1][k] = a.p[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
-      org[2][k] = a.p[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
-    }
-  } else {
-    const Knot& b = c.knots[block + 1];
-    const float t0 = a.time;
-    const float inv_dt = 1.0f / std::max(b.time - t0, 1e-9f);
-    float dR[9];
-    for (int i = 0; i < 9; ++i) dR[i] = b.R[i] - a.R[i];
-    const float dp[3] = {b.p[0] - a.p[0], b.p[1] - a.p[1], b.p[2] - a.p[2]};
-    for (std::size_t k = 0; k < kPacket; ++k) {  // vectorised by the compiler
-      const float w = (lt[k] - t0) * inv_dt;
-      float R[9];
-      for (int i = 0; i < 9; ++i) R[i] = a.R[i] + w * dR[i];
-      dir[0][k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
-      dir[1][k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
-      dir[2][k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
-      org[0][k] = a.p[0] + w * dp[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
-      org[1][k] = a.p[1] + w * dp[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
-      org[2][k] = a.p[2] + w * dp[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
-    }
-  }
   L.laser = laser;
   L.f0 = f0;
   L.n = n;
-  std::memcpy(L.lx, lx, sizeof lx);
-  std::memcpy(L.ly, ly, sizeof ly);
-  std::memcpy(L.lz, lz, sizeof lz);
-  std::memcpy(L.lt, lt, sizeof lt);
-  std::memcpy(L.lox, lox, sizeof lox);
-  std::memcpy(L.loy, loy, sizeof loy);
-  std::memcpy(L.loz, loz, sizeof loz);
-  std::memcpy(L.org, org, sizeof org);
-  std::memcpy(L.dir, dir, sizeof dir);
-  std::memcpy(L.valid, valid, sizeof valid);
+  if (n == kPacket) {
+    L.lx = &tb.dx[base];
+    L.ly = &tb.dy[base];
+    L.lz = &tb.dz[base];
+    L.lt = &tb.time[base];
+    L.lox = tb.has_origins ? &tb.ox[base] : kZeroOrigins;
+    L.loy = tb.has_origins ? &tb.oy[base] : kZeroOrigins;
+    L.loz = tb.has_origins ? &tb.oz[base] : kZeroOrigins;
+  } else {
+    const std::vector<float>* columns[7] = {&tb.dx, &tb.dy, &tb.dz, &tb.time,
+                                            &tb.ox, &tb.oy, &tb.oz};
+    for (int col = 0; col < 7; ++col)
+      for (std::size_t k = 0; k < kPacket; ++k)
+        L.own[col][k] = (*columns[col])[base + std::min(k, n - 1)];
+    L.lx = L.own[0];
+    L.ly = L.own[1];
+    L.lz = L.own[2];
+    L.lt = L.own[3];
+    L.lox = L.own[4];
+    L.loy = L.own[5];
+    L.loz = L.own[6];
+  }
+  if (n == kPacket)
+    std::fill_n(L.valid, kPacket, -1);
+  else
+    for (std::size_t k = 0; k < kPacket; ++k) L.valid[k] = k < n ? -1 : 0;
+  // Sensor pose per ray, linear between the knots at this packet's start and the next one;
+  // constant where the two are equal.
+  const Knot& a = c.knots[block];
+  pose_lanes(a, a.moving ? &c.knots[block + 1] : nullptr, L.lx, L.ly, L.lz, L.lt, L.lox, L.loy,
+             L.loz, L.org[0], L.org[1], L.org[2], L.dir[0], L.dir[1], L.dir[2]);
 }
 
 /// Embree's SOA packet type of K lanes, and its packet call.
@@ -591,6 +587,19 @@ inline void read_native(const RayHitK* parts, PacketHits& H) {
     }
 }
 
+/// The points at `range` along a packet's sensor-frame rays (restrict, as for pose_lanes).
+__attribute__((always_inline)) inline void sensor_points(
+    const float* __restrict lx, const float* __restrict ly, const float* __restrict lz,
+    const float* __restrict lox, const float* __restrict loy, const float* __restrict loz,
+    const float* __restrict range, float* __restrict px, float* __restrict py,
+    float* __restrict pz) {
+  for (std::size_t k = 0; k < kPacket; ++k) {
+    px[k] = lox[k] + lx[k] * range[k];
+    py[k] = loy[k] + ly[k] * range[k];
+    pz[k] = loz[k] + lz[k] * range[k];
+  }
+}
+
 /// Finishes packet L, whose hits are H: beam divergence, the sensor model, and its points
 /// written to `out` from index `next` on, advancing `next` past them. Lanes are processed in
 /// arrays of 16 with branch-free code wherever no random number is drawn, so the compiler
@@ -601,13 +610,7 @@ void finish_lanes(const PacketContext& c, const PacketLanes& L, PacketHits& H, S
   const SweepTables& tb = *c.tb;
   const LidarSimSettings& s = *c.s;
   const std::size_t laser = L.laser, f0 = L.f0, n = L.n;
-  const float* const lx = L.lx;
-  const float* const ly = L.ly;
-  const float* const lz = L.lz;
   const float* const lt = L.lt;
-  const float* const lox = L.lox;
-  const float* const loy = L.loy;
-  const float* const loz = L.loz;
   const float(&org)[3][kPacket] = L.org;
   const float(&dir)[3][kPacket] = L.dir;
 
@@ -755,11 +758,7 @@ void finish_lanes(const PacketContext& c, const PacketLanes& L, PacketHits& H, S
       std::memcpy(&range[k], &blended, 4);
     }
   if (!s.deskew) {
-    for (std::size_t k = 0; k < kPacket; ++k) {
-      px[k] = lox[k] + lx[k] * range[k];
-      py[k] = loy[k] + ly[k] * range[k];
-      pz[k] = loz[k] + lz[k] * range[k];
-    }
+    sensor_points(L.lx, L.ly, L.lz, L.lox, L.loy, L.loz, range, px, py, pz);
   } else {
     // In the sensor frame at the reference time, through the world frame.
     float M[9], t[3];
