@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <map>
 #include <memory>
+#include <set>
 
 #include "calibench/raycast/lidar.hpp"
 #include "calibench/raycast/world.hpp"
@@ -311,7 +312,7 @@ void BM_packet16_tiles_coherent(benchmark::State& state) {
 // The full simulator with its default effects (noise, quantisation, intensity, drops, motion
 // distortion, timestamps, ground truth), one ray per beam, including the PointCloud it returns.
 // It traces four packets at a time as one 64-ray stream; BM_simulator_packets traces packet
-// by packet (CALIBENCH_LIDAR_PACKETS), the same bytes, for comparison in the same run.
+// by packet (CALIBENCH_PACKETS), the same bytes, for comparison in the same run.
 void simulator(benchmark::State& state) {
   const Setup& s = setup(int(state.range(0)));
   const raycast::LidarSimulator sim(*s.world, *s.model, s.scene.trajectory,
@@ -331,9 +332,9 @@ void BM_simulator(benchmark::State& state) {
   simulator(state);
 }
 void BM_simulator_packets(benchmark::State& state) {
-  setenv("CALIBENCH_LIDAR_PACKETS", "1", 1);
+  setenv("CALIBENCH_PACKETS", "1", 1);
   simulator(state);
-  unsetenv("CALIBENCH_LIDAR_PACKETS");
+  unsetenv("CALIBENCH_PACKETS");
 }
 
 // The simulator with every effect off (no noise, quantisation, drops, motion, timestamps or
@@ -376,18 +377,27 @@ LIDAR_BENCH(BM_simulator);
 LIDAR_BENCH(BM_simulator_packets);
 LIDAR_BENCH(BM_simulator_no_effects);
 
-// Captures every run so main() can print the ratios.
+// Captures every run so main() can print the ratios. With --benchmark_repetitions the summary
+// takes each benchmark's median (this machine's speed swings by +-15-30% within a minute:
+// compare layouts with --benchmark_repetitions=12 --benchmark_enable_random_interleaving=true).
 class Capture : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const Run& r : runs) {
+      const bool median = r.run_type == Run::RT_Aggregate && r.aggregate_name == "median";
+      if (r.run_type != Run::RT_Iteration && !median) continue;
+      const std::string name = r.run_name.str();
+      if (!median && medians.count(name)) continue;
+      if (median) medians.insert(name);
       const auto it = r.counters.find("Mrays/s");
-      if (it != r.counters.end()) mrays[r.benchmark_name()] = it->second.value;
-      if (r.run_type == Run::RT_Iteration && r.real_accumulated_time > 0.0)
-        wall_sweeps[r.benchmark_name()] = double(r.iterations) / r.real_accumulated_time;
+      if (it != r.counters.end()) mrays[name] = it->second.value;
+      const double seconds =
+          r.GetAdjustedRealTime() / benchmark::GetTimeUnitMultiplier(r.time_unit);
+      if (seconds > 0.0) wall_sweeps[name] = 1.0 / seconds;
     }
     ConsoleReporter::ReportRuns(runs);
   }
+  std::set<std::string> medians;  ///< benchmarks whose median has been seen
   std::map<std::string, double> mrays;
   std::map<std::string, double> wall_sweeps;  ///< sweeps per wall-clock second
 };

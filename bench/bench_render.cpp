@@ -329,6 +329,14 @@ std::size_t encode_exr_imf_zip(const cv::Mat& img) {
   return sink.size();
 }
 
+// The full render with its shadow rays traced packet by packet (CALIBENCH_PACKETS) instead
+// of as 64-ray streams: the same bytes, for comparison in the same run.
+void BM_RenderPackets(benchmark::State& state) {
+  setenv("CALIBENCH_PACKETS", "1", 1);
+  BM_Render(state);
+  unsetenv("CALIBENCH_PACKETS");
+}
+
 /// Encoders of the ground truth on one rendered 1242x375 frame of the 1M-triangle street:
 /// arg 0 selects depth EXR, normals EXR, a 16-bit mask PNG or the 8-bit image PNG; arg 1 the
 /// variant (EXR: none, zip, rle, piz, and 4: ZIP through OpenEXR's C++ writer, whose deflate
@@ -430,6 +438,11 @@ BENCHMARK(BM_BarePrimary)
 BENCHMARK(BM_BarePrimaryWorld)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Render)
     ->ArgsProduct({{1, 0}, {1, 0}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
+BENCHMARK(BM_RenderPackets)
+    ->Args({1, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MeasureProcessCPUTime();

@@ -4,9 +4,9 @@
 // AVX-512), written in place by setup_lanes / write_native: Embree then traverses the 64 rays
 // together. On the AVX2 host of the eighth session that cut Embree's instructions per ray by
 // 17% and the simulator's time per sweep by about 10% against the same packets traced one by
-// one (CALIBENCH_LIDAR_PACKETS=1 selects that; the same bytes, tested). On the AVX-512 host of
-// the earlier sessions 16 azimuths of one laser beat 16 lasers at one azimuth by 1.6x and
-// rtcIntersect1 by about 3x. raycast/README.md has the figures.
+// one (CALIBENCH_PACKETS=1 selects that: raycast::use_streams; the same bytes, tested). On the
+// AVX-512 host of the earlier sessions 16 azimuths of one laser beat 16 lasers at one azimuth
+// by 1.6x and rtcIntersect1 by about 3x. raycast/README.md has the figures.
 //
 // Determinism: the packets are fixed (laser l, firings 16b .. 16b + 15); lane k of a packet
 // draws its random numbers from SplitMix64(key + 2k phi) (and + (2k + 1) phi for the random
@@ -22,9 +22,10 @@
 // output, an xoshiro stream per packet drawn lane by lane with branches, and the product
 // with a pose that does not change over the packet. An OpenMP `ordered` hand-over cost more in
 // futex waits than it saved. Where the CPU has AVX2, setup_lanes and finish_lanes run their
-// x86-64-v3 clones and the random draws and the compaction run as hand-written AVX2 (draw_lanes_avx2,
-// compact_lanes_avx2), bit-identical to the scalar loops (CALIBENCH_NO_AVX2=1 selects those;
-// tested): 227 -> 123 instructions per ray outside Embree (callgrind, seventh session).
+// x86-64-v3 clones and the random draws and the compaction run as hand-written AVX2
+// (draw_lanes_avx2, compact_lanes_avx2), bit-identical to the scalar loops (CALIBENCH_NO_AVX2=1
+// selects those; tested): 227 -> 123 instructions per ray outside Embree (callgrind, seventh
+// session).
 #include <omp.h>
 
 #include <algorithm>
@@ -442,11 +443,11 @@ struct PacketHits {
 /// null: the pose is a's throughout), applied to the sensor-frame rays. The restrict
 /// qualifiers tell the compiler that the outputs overlap no input, so that the loops vectorise.
 __attribute__((always_inline)) inline void pose_lanes(
-    const Knot& a, const Knot* b, const float* __restrict lx, const float* __restrict ly,
-    const float* __restrict lz, const float* __restrict lt, const float* __restrict lox,
-    const float* __restrict loy, const float* __restrict loz, float* __restrict ox,
-    float* __restrict oy, float* __restrict oz, float* __restrict dx, float* __restrict dy,
-    float* __restrict dz) {
+    const Knot& a, const Knot* b, bool origins, const float* __restrict lx,
+    const float* __restrict ly, const float* __restrict lz, const float* __restrict lt,
+    const float* __restrict lox, const float* __restrict loy, const float* __restrict loz,
+    float* __restrict ox, float* __restrict oy, float* __restrict oz, float* __restrict dx,
+    float* __restrict dy, float* __restrict dz) {
   if (b == nullptr) {
     const float* R = a.R;
     for (std::size_t k = 0; k < kPacket; ++k) {
@@ -471,6 +472,20 @@ __attribute__((always_inline)) inline void pose_lanes(
     dx[k] = R[0] * lx[k] + R[1] * ly[k] + R[2] * lz[k];
     dy[k] = R[3] * lx[k] + R[4] * ly[k] + R[5] * lz[k];
     dz[k] = R[6] * lx[k] + R[7] * ly[k] + R[8] * lz[k];
+  }
+  if (!origins) {  // every beam starts at the sensor centre: the products with 0 drop out
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const float w = (lt[k] - t0) * inv_dt;
+      ox[k] = a.p[0] + w * dp[0];
+      oy[k] = a.p[1] + w * dp[1];
+      oz[k] = a.p[2] + w * dp[2];
+    }
+    return;
+  }
+  for (std::size_t k = 0; k < kPacket; ++k) {
+    const float w = (lt[k] - t0) * inv_dt;
+    float R[9];
+    for (int i = 0; i < 9; ++i) R[i] = a.R[i] + w * dR[i];
     ox[k] = a.p[0] + w * dp[0] + R[0] * lox[k] + R[1] * loy[k] + R[2] * loz[k];
     oy[k] = a.p[1] + w * dp[1] + R[3] * lox[k] + R[4] * loy[k] + R[5] * loz[k];
     oz[k] = a.p[2] + w * dp[2] + R[6] * lox[k] + R[7] * loy[k] + R[8] * loz[k];
@@ -516,8 +531,8 @@ void setup_lanes(const PacketContext& c, std::size_t laser, std::size_t block, P
   // Sensor pose per ray, linear between the knots at this packet's start and the next one;
   // constant where the two are equal.
   const Knot& a = c.knots[block];
-  pose_lanes(a, a.moving ? &c.knots[block + 1] : nullptr, L.lx, L.ly, L.lz, L.lt, L.lox, L.loy,
-             L.loz, L.org[0], L.org[1], L.org[2], L.dir[0], L.dir[1], L.dir[2]);
+  pose_lanes(a, a.moving ? &c.knots[block + 1] : nullptr, tb.has_origins, L.lx, L.ly, L.lz, L.lt,
+             L.lox, L.loy, L.loz, L.org[0], L.org[1], L.org[2], L.dir[0], L.dir[1], L.dir[2]);
 }
 
 /// Embree's SOA packet type of K lanes, and its packet call.
@@ -686,8 +701,7 @@ void finish_lanes(const PacketContext& c, const PacketLanes& L, PacketHits& H, S
   }
   for (std::size_t k = 0; k < kPacket; ++k)
     label[k] = static_cast<std::uint16_t>(surface_label[object[k]]);
-  for (std::size_t k = 0; k < kPacket; ++k)
-    hit[k] = H.geom[k] != RTC_INVALID_GEOMETRY_ID ? 1 : 0;
+  for (std::size_t k = 0; k < kPacket; ++k) hit[k] = H.geom[k] != RTC_INVALID_GEOMETRY_ID ? 1 : 0;
   const float alpha = c.alpha, retro_gain = c.retro_gain;
   for (std::size_t k = 0; k < kPacket; ++k) {
     const float ngx = H.ngx[k], ngy = H.ngy[k], ngz = H.ngz[k];
@@ -982,9 +996,7 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   ctx.rtc = world_.rtc_scene();
   ctx.packet_width = world_.packet_width();
   ctx.avx2 = use_avx2();
-  // CALIBENCH_LIDAR_PACKETS=1 traces packet by packet instead of in streams: the same bytes
-  // (tested), kept to measure the two against each other (bench_lidar).
-  ctx.streams = std::getenv("CALIBENCH_LIDAR_PACKETS") == nullptr;
+  ctx.streams = use_streams();  // else packet by packet (CALIBENCH_PACKETS=1), to compare
   const GroupFn trace_group = group_tracer(ctx.packet_width);
   std::vector<std::uint64_t> laser_keys(tb.lasers);
   for (std::size_t l = 0; l < tb.lasers; ++l)

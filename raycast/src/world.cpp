@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <string>
@@ -437,6 +438,163 @@ void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
     intersect_parts<4, RTCRayHit4>(
         valid, packet, [&](const int* v, RTCRayHit4& p) { rtcIntersect4(v, scene, context, &p); });
   }
+}
+
+namespace {
+/// intersect16_stream through K-lane parts: each packet's lanes copied to 16 / K parts (a
+/// masked-off lane gets an empty segment, tfar = -inf, which Embree skips), one rtcIntersectNM
+/// over all the parts, and tfar (valid lanes only) and the hit fields copied back.
+template <int K, class RayHitK>
+void stream_parts(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                  RTCRayHit16* packets, int count) {
+  constexpr int kParts = 16 / K;
+  alignas(64) RayHitK parts[kStreamPackets * kParts];
+  const float none = -std::numeric_limits<float>::infinity();
+  for (int p = 0; p < count; ++p)
+    for (int j = 0; j < kParts; ++j) {
+      RayHitK& part = parts[p * kParts + j];
+#if CALIBENCH_AVX2_DISPATCH
+      if constexpr (K == 8) {
+        gather8<kRayFields>(reinterpret_cast<const float*>(&packets[p].ray),
+                            reinterpret_cast<float*>(&part.ray), j * K);
+        gather8<kHitFields>(reinterpret_cast<const float*>(&packets[p].hit),
+                            reinterpret_cast<float*>(&part.hit), j * K);
+      } else
+#endif
+      {
+        gather_lanes<K, kRayFields>(&packets[p].ray, &part.ray, j * K);
+        gather_lanes<K, kHitFields>(&packets[p].hit, &part.hit, j * K);
+      }
+      for (int k = 0; k < K; ++k)
+        if (!valid[16 * p + j * K + k]) part.ray.tfar[k] = none;
+    }
+  rtcIntersectNM(scene, context, reinterpret_cast<RTCRayHitN*>(parts), K,
+                 static_cast<unsigned>(count * kParts), sizeof(RayHitK));
+  for (int p = 0; p < count; ++p)
+    for (int j = 0; j < kParts; ++j) {
+      const RayHitK& part = parts[p * kParts + j];
+      for (int k = 0; k < K; ++k)
+        if (valid[16 * p + j * K + k]) packets[p].ray.tfar[j * K + k] = part.ray.tfar[k];
+#if CALIBENCH_AVX2_DISPATCH
+      if constexpr (K == 8) {
+        scatter8<kHitFields>(reinterpret_cast<const float*>(&part.hit),
+                             reinterpret_cast<float*>(&packets[p].hit), j * K);
+        continue;
+      }
+#endif
+      scatter_lanes<K, kHitFields>(&part.hit, &packets[p].hit, j * K);
+    }
+}
+}  // namespace
+
+void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                        RTCRayHit16* packets, int count, int width) {
+  if (count < 1 || count > kStreamPackets)
+    throw Error(
+        fmt::format("intersect16_stream: {} packets, expected 1 to {}", count, kStreamPackets));
+  if (width >= 16) {
+    // rtcIntersectNM has no lane mask: masked-off lanes become empty segments for the call.
+    float saved[kStreamPackets * 16];
+    for (int p = 0; p < count; ++p)
+      for (int k = 0; k < 16; ++k) {
+        saved[16 * p + k] = packets[p].ray.tfar[k];
+        if (!valid[16 * p + k]) packets[p].ray.tfar[k] = -std::numeric_limits<float>::infinity();
+      }
+    rtcIntersectNM(scene, context, reinterpret_cast<RTCRayHitN*>(packets), 16,
+                   static_cast<unsigned>(count), sizeof(RTCRayHit16));
+    for (int p = 0; p < count; ++p)
+      for (int k = 0; k < 16; ++k)
+        if (!valid[16 * p + k]) packets[p].ray.tfar[k] = saved[16 * p + k];
+  } else if (width == 8) {
+    stream_parts<8, RTCRayHit8>(valid, scene, context, packets, count);
+  } else {
+    stream_parts<4, RTCRayHit4>(valid, scene, context, packets, count);
+  }
+}
+
+bool use_streams() {
+  return std::getenv("CALIBENCH_PACKETS") == nullptr;
+}
+
+namespace {
+template <int K>
+struct OcclusionPacket;
+template <>
+struct OcclusionPacket<4> {
+  using type = RTCRay4;
+  static void trace(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay4& r) {
+    rtcOccluded4(v, s, c, &r);
+  }
+};
+template <>
+struct OcclusionPacket<8> {
+  using type = RTCRay8;
+  static void trace(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay8& r) {
+    rtcOccluded8(v, s, c, &r);
+  }
+};
+template <>
+struct OcclusionPacket<16> {
+  using type = RTCRay16;
+  static void trace(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay16& r) {
+    rtcOccluded16(v, s, c, &r);
+  }
+};
+
+template <int K>
+void occluded_toward_k(RTCScene scene, RTCIntersectContext* context, const Eigen::Vector3f* origins,
+                       std::size_t count, const Eigen::Vector3f& d, float tnear, float tfar,
+                       std::uint8_t* blocked) {
+  using RayK = typename OcclusionPacket<K>::type;
+  constexpr std::size_t kStream = 64, kParts = kStream / K;
+  const bool streams = use_streams();
+  alignas(64) RayK rays[kParts];
+  alignas(64) int valid[kStream];
+  for (std::size_t start = 0; start < count; start += kStream) {
+    const std::size_t m = std::min(kStream, count - start);
+    const std::size_t parts = (m + K - 1) / K;
+    for (std::size_t p = 0; p < parts; ++p)
+      for (std::size_t j = 0; j < K; ++j) {
+        const std::size_t i = p * K + j;
+        const bool live = i < m;
+        const Eigen::Vector3f& o = origins[start + (live ? i : 0)];
+        RayK& r = rays[p];
+        r.org_x[j] = o.x();
+        r.org_y[j] = o.y();
+        r.org_z[j] = o.z();
+        r.dir_x[j] = d.x();
+        r.dir_y[j] = d.y();
+        r.dir_z[j] = d.z();
+        // A lane past the end is an empty segment, which Embree skips without a lane mask.
+        r.tnear[j] = live ? tnear : 1.0f;
+        r.tfar[j] = live ? tfar : 0.0f;
+        r.time[j] = 0.0f;
+        r.mask[j] = 0xFFFFFFFFu;
+        r.id[j] = static_cast<unsigned>(i);
+        r.flags[j] = 0;
+        valid[i] = live ? -1 : 0;
+      }
+    if (streams)
+      rtcOccludedNM(scene, context, reinterpret_cast<RTCRayN*>(rays), K,
+                    static_cast<unsigned>(parts), sizeof(RayK));
+    else
+      for (std::size_t p = 0; p < parts; ++p)
+        OcclusionPacket<K>::trace(valid + p * K, scene, context, rays[p]);
+    for (std::size_t i = 0; i < m; ++i)  // Embree sets tfar to -inf where blocked
+      blocked[start + i] = rays[i / K].tfar[i % K] < tnear ? 1 : 0;
+  }
+}
+}  // namespace
+
+void occluded_toward(RTCScene scene, RTCIntersectContext* context, const Eigen::Vector3f* origins,
+                     std::size_t count, const Eigen::Vector3f& direction, float tnear, float tfar,
+                     std::uint8_t* blocked, int width) {
+  if (width >= 16)
+    occluded_toward_k<16>(scene, context, origins, count, direction, tnear, tfar, blocked);
+  else if (width == 8)
+    occluded_toward_k<8>(scene, context, origins, count, direction, tnear, tfar, blocked);
+  else
+    occluded_toward_k<4>(scene, context, origins, count, direction, tnear, tfar, blocked);
 }
 
 void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, RTCRay16& packet,

@@ -168,6 +168,7 @@ struct Scratch {
   std::vector<float> dir_z;  // camera-frame z of each primary direction (depth = t * dir_z)
   std::vector<Vector3f> shadow_origin;
   std::vector<int> shadow_owner;
+  std::vector<std::uint8_t> shadow_blocked;
   double trace_s = 0, shade_s = 0;
   std::size_t rays_traced = 0, shadow_traced = 0;
 };
@@ -407,14 +408,16 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   sc.dir_z.resize(static_cast<std::size_t>(band_rays));
   sc.shadow_origin.reserve(static_cast<std::size_t>(band_rays));
   sc.shadow_owner.reserve(static_cast<std::size_t>(band_rays));
-  alignas(64) RTCRayHit16 packet;
-  alignas(64) RTCRay16 shadow;
-  alignas(64) int valid[16];
+  alignas(64) RTCRayHit16 packets[raycast::kStreamPackets];
+  alignas(64) int valids[raycast::kStreamPackets * 16];
+  const bool streams = raycast::use_streams();
   for (int band = next_band++; band < bands; band = next_band++) {
     const int y0 = band * kTile;
     for (const Pass& pass : passes) {
-      // Primary rays: one coherent 16-ray packet per 4x4 tile, straight into Embree at its
-      // native width (raycast::intersect16); lanes past the image edge are masked off.
+      // Primary rays: one coherent 16-ray packet per 4x4 tile; four tiles side by side (16x4
+      // pixels) are traced as one stream at Embree's native width (raycast::intersect16_stream;
+      // CALIBENCH_PACKETS=1: tile by tile, raycast::intersect16). Lanes past the image edge
+      // are masked off.
       auto ts = Clock::now();
       const Eigen::Matrix3d R = pass.T_world_cam.linear();
       const Eigen::Matrix3f Rf = R.cast<float>(), Rt = Rf.transpose();
@@ -433,73 +436,88 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
         gt_instance[row] = out.instance.ptr<std::uint16_t>(y);
         gt_semantic[row] = out.semantic.ptr<std::uint16_t>(y);
       }
-      for (int tile = 0; tile < tiles_x; ++tile) {
-        for (int k = 0; k < kTile * kTile; ++k) {
-          const int x = std::min(tile * kTile + k % kTile, W - 1);
-          const int y = std::min(y0 + k / kTile, H - 1);
-          valid[k] = tile * kTile + k % kTile < W && y0 + k / kTile < H ? -1 : 0;
-          const Vector3f d =
-              at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
-                         : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
-          const Vector3f dw = Rf * d;
-          RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
-          r.direction = dw;
-          sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
-          packet.ray.org_x[k] = origin.x();
-          packet.ray.org_y[k] = origin.y();
-          packet.ray.org_z[k] = origin.z();
-          packet.ray.dir_x[k] = dw.x();
-          packet.ray.dir_y[k] = dw.y();
-          packet.ray.dir_z[k] = dw.z();
-          packet.ray.tnear[k] = 0.0f;
-          packet.ray.tfar[k] = tfar;
-          packet.ray.time[k] = 0.0f;
-          packet.ray.mask[k] = 0xFFFFFFFFu;
-          packet.ray.id[k] = static_cast<unsigned>(k);
-          packet.ray.flags[k] = 0;
-          packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-          packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        raycast::intersect16(valid, rtc, &context, packet, width);
-        // Hit completion, only what shading and the ground truth need.
-        for (int k = 0; k < kTile * kTile; ++k) {
-          const int i = tile * kTile * kTile + k;
-          RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-          const std::uint32_t object = packet.hit.geomID[k];
-          if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
-            r.object = Hit::kNone;
-            r.t = std::numeric_limits<float>::infinity();
-            if (valid[k] && pass.ground_truth) {
-              const int x = tile * kTile + k % kTile, row = k / kTile;
-              gt_depth[row][x] = 0.f;
-              float* np = gt_normals[row] + 3 * x;
-              np[0] = np[1] = np[2] = 0.f;
-              gt_instance[row][x] = 0;
-              gt_semantic[row][x] = 0;
-            }
-            continue;
+      for (int tile0 = 0; tile0 < tiles_x; tile0 += raycast::kStreamPackets) {
+        const int group = std::min(raycast::kStreamPackets, tiles_x - tile0);
+        for (int g = 0; g < group; ++g) {
+          const int tile = tile0 + g;
+          RTCRayHit16& packet = packets[g];
+          int* const valid = valids + 16 * g;
+          for (int k = 0; k < kTile * kTile; ++k) {
+            const int x = std::min(tile * kTile + k % kTile, W - 1);
+            const int y = std::min(y0 + k / kTile, H - 1);
+            valid[k] = tile * kTile + k % kTile < W && y0 + k / kTile < H ? -1 : 0;
+            const Vector3f d =
+                at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
+                           : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
+            const Vector3f dw = Rf * d;
+            RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
+            r.direction = dw;
+            sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
+            packet.ray.org_x[k] = origin.x();
+            packet.ray.org_y[k] = origin.y();
+            packet.ray.org_z[k] = origin.z();
+            packet.ray.dir_x[k] = dw.x();
+            packet.ray.dir_y[k] = dw.y();
+            packet.ray.dir_z[k] = dw.z();
+            packet.ray.tnear[k] = 0.0f;
+            packet.ray.tfar[k] = tfar;
+            packet.ray.time[k] = 0.0f;
+            packet.ray.mask[k] = 0xFFFFFFFFu;
+            packet.ray.id[k] = static_cast<unsigned>(k);
+            packet.ray.flags[k] = 0;
+            packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+            packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
           }
-          r.object = object;
-          r.t = packet.ray.tfar[k];
-          Vector3f ng(packet.hit.Ng_x[k], packet.hit.Ng_y[k], packet.hit.Ng_z[k]);
-          const float len = ng.norm();
-          ng = len > 0.f ? Vector3f(ng / len) : Vector3f::UnitZ();
-          if (ng.dot(r.direction) > 0.f) ng = -ng;
-          r.ng = ng;
-          r.ns = ng;
-          const ObjectLook& look = objects_[object];
-          if (look.smooth_normals || look.uv) {
-            const scenes::Mesh& mesh = scene.objects[object].mesh;
-            const auto& tri = mesh.triangles[packet.hit.primID[k]];
-            const float u = packet.hit.u[k], v = packet.hit.v[k], w0 = 1.f - u - v;
-            if (look.smooth_normals) {
-              const Vector3f sn =
-                  w0 * mesh.normals[tri[0]] + u * mesh.normals[tri[1]] + v * mesh.normals[tri[2]];
-              const float sl = sn.norm();
-              if (sl > 0.f) r.ns = sn.dot(ng) < 0.f ? Vector3f(-sn / sl) : Vector3f(sn / sl);
+        }
+        if (streams)
+          raycast::intersect16_stream(valids, rtc, &context, packets, group, width);
+        else
+          for (int g = 0; g < group; ++g)
+            raycast::intersect16(valids + 16 * g, rtc, &context, packets[g], width);
+        for (int g = 0; g < group; ++g) {
+          const int tile = tile0 + g;
+          const RTCRayHit16& packet = packets[g];
+          const int* const valid = valids + 16 * g;
+          // Hit completion, only what shading and the ground truth need.
+          for (int k = 0; k < kTile * kTile; ++k) {
+            const int i = tile * kTile * kTile + k;
+            RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+            const std::uint32_t object = packet.hit.geomID[k];
+            if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
+              r.object = Hit::kNone;
+              r.t = std::numeric_limits<float>::infinity();
+              if (valid[k] && pass.ground_truth) {
+                const int x = tile * kTile + k % kTile, row = k / kTile;
+                gt_depth[row][x] = 0.f;
+                float* np = gt_normals[row] + 3 * x;
+                np[0] = np[1] = np[2] = 0.f;
+                gt_instance[row][x] = 0;
+                gt_semantic[row][x] = 0;
+              }
+              continue;
             }
-            if (look.uv)  // texture coordinates only for image textures
-              r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
+            r.object = object;
+            r.t = packet.ray.tfar[k];
+            Vector3f ng(packet.hit.Ng_x[k], packet.hit.Ng_y[k], packet.hit.Ng_z[k]);
+            const float len = ng.norm();
+            ng = len > 0.f ? Vector3f(ng / len) : Vector3f::UnitZ();
+            if (ng.dot(r.direction) > 0.f) ng = -ng;
+            r.ng = ng;
+            r.ns = ng;
+            const ObjectLook& look = objects_[object];
+            if (look.smooth_normals || look.uv) {
+              const scenes::Mesh& mesh = scene.objects[object].mesh;
+              const auto& tri = mesh.triangles[packet.hit.primID[k]];
+              const float u = packet.hit.u[k], v = packet.hit.v[k], w0 = 1.f - u - v;
+              if (look.smooth_normals) {
+                const Vector3f sn =
+                    w0 * mesh.normals[tri[0]] + u * mesh.normals[tri[1]] + v * mesh.normals[tri[2]];
+                const float sl = sn.norm();
+                if (sl > 0.f) r.ns = sn.dot(ng) < 0.f ? Vector3f(-sn / sl) : Vector3f(sn / sl);
+              }
+              if (look.uv)  // texture coordinates only for image textures
+                r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
+            }
           }
         }
       }
@@ -553,32 +571,16 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       sc.shade_s += seconds_since(ts);
       if (!pass.shade) continue;
 
-      // Shadow rays toward the sun, compacted and in tile order: coherent packets of 16.
+      // Shadow rays toward the sun, compacted and in tile order: coherent streams of 64.
       ts = Clock::now();
       const std::size_t n_shadow = sc.shadow_owner.size();
-      for (std::size_t start = 0; start < n_shadow; start += 16) {
-        const std::size_t m = std::min<std::size_t>(16, n_shadow - start);
-        for (std::size_t k = 0; k < 16; ++k) {
-          const Vector3f& o = sc.shadow_origin[start + (k < m ? k : 0)];
-          valid[k] = k < m ? -1 : 0;
-          shadow.org_x[k] = o.x();
-          shadow.org_y[k] = o.y();
-          shadow.org_z[k] = o.z();
-          shadow.dir_x[k] = sun.x();
-          shadow.dir_y[k] = sun.y();
-          shadow.dir_z[k] = sun.z();
-          shadow.tnear[k] = 0.0f;
-          shadow.tfar[k] = std::numeric_limits<float>::infinity();
-          shadow.time[k] = 0.0f;
-          shadow.mask[k] = 0xFFFFFFFFu;
-          shadow.id[k] = static_cast<unsigned>(k);
-          shadow.flags[k] = 0;
-        }
-        raycast::occluded16(valid, rtc, &context, shadow, width);
-        for (std::size_t k = 0; k < m; ++k)  // Embree sets tfar to -inf when blocked
-          if (shadow.tfar[k] < 0.0f)
-            sc.rays[static_cast<std::size_t>(sc.shadow_owner[start + k])].sun_cos = 0.f;
-      }
+      sc.shadow_blocked.resize(n_shadow);
+      raycast::occluded_toward(rtc, &context, sc.shadow_origin.data(), n_shadow, sun, 0.0f,
+                               std::numeric_limits<float>::infinity(), sc.shadow_blocked.data(),
+                               width);
+      for (std::size_t k = 0; k < n_shadow; ++k)
+        if (sc.shadow_blocked[k])
+          sc.rays[static_cast<std::size_t>(sc.shadow_owner[k])].sun_cos = 0.f;
       sc.shadow_traced += n_shadow;
       sc.trace_s += seconds_since(ts);
 

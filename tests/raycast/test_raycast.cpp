@@ -118,7 +118,57 @@ TEST(World, PacketsAgreeWithSingleRaysAndReportObjects) {
 // intersect16 / occluded16 at every width (16, halves of 8, quarters of 4) give what
 // rtcIntersect16 / rtcOccluded16 give, lane by lane; the split widths leave masked-off lanes
 // alone.
-TEST(World, SixteenRayPacketsAtEveryWidthAgreeWithRtcIntersect16) {
+// Shadow rays toward one distant light, traced as 64-ray streams (or packet by packet with
+// CALIBENCH_PACKETS), must agree ray by ray with single occlusion rays, at every packet width,
+// for counts that end in a part stream and a part packet.
+TEST(World, OccludedTowardAgreesWithSingleRays) {
+  const Scene scene = scenes::load_scene(scenes::resolve_scene_path("street"));
+  const World world(scene);
+  const TracingThreadScope ftz;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  const Vec3f sun = Vec3f(0.4f, -0.3f, 0.6f).normalized();
+  Rng rng(23);
+  std::vector<Vec3f> origins(1000 + 13);
+  for (Vec3f& o : origins)  // near the ground along the street, some under parked cars or trees
+    o = Vec3f(static_cast<float>(rng.uniform(-60, 60)), static_cast<float>(rng.uniform(-12, 12)),
+              static_cast<float>(rng.uniform(0.05, 1.5)));
+  std::vector<std::uint8_t> expected(origins.size());
+  std::size_t blocked = 0;
+  for (std::size_t i = 0; i < origins.size(); ++i) {
+    Ray ray;
+    ray.origin = origins[i];
+    ray.direction = sun;
+    ray.tnear = 0.01f;
+    expected[i] = world.occluded1(ray) ? 1 : 0;
+    blocked += expected[i];
+  }
+  EXPECT_GT(blocked, origins.size() / 20);       // some shadow
+  EXPECT_LT(blocked, origins.size() * 19 / 20);  // and some sun
+  for (const bool streams : {true, false}) {
+    if (!streams) {
+      ASSERT_EQ(setenv("CALIBENCH_PACKETS", "1", 1), 0);
+    }
+    ASSERT_EQ(use_streams(), streams);
+    for (const int width : {16, 8, 4}) {
+      if (width == 8 && world.packet_width() < 8) continue;  // that path needs AVX
+      for (const std::size_t count : {origins.size(), std::size_t{64}, std::size_t{5}}) {
+        SCOPED_TRACE(::testing::Message()
+                     << "streams " << streams << ", width " << width << ", count " << count);
+        std::vector<std::uint8_t> got(count, 7);
+        occluded_toward(world.rtc_scene(), &context, origins.data(), count, sun, 0.01f,
+                        std::numeric_limits<float>::infinity(), got.data(), width);
+        EXPECT_TRUE(std::equal(got.begin(), got.end(), expected.begin()));
+      }
+    }
+    if (!streams) {
+      ASSERT_EQ(unsetenv("CALIBENCH_PACKETS"), 0);
+    }
+  }
+}
+
+TEST(World, SixteenRayPacketsAndStreamsAtEveryWidthAgreeWithRtcIntersect16) {
   Scene scene = single_object_scene(scenes::make_sphere(1.0f, 24, 12));
   scene.objects[0].mesh.transform(make_transform(Vec3(Vec3::Zero()), Vec3(4, 0, 0)));
   scenes::Object wall{"wall", scenes::make_box({0.2f, 6.0f, 6.0f}), 0, SemanticClass::kBuilding, 4};
@@ -216,9 +266,23 @@ TEST(World, SixteenRayPacketsAtEveryWidthAgreeWithRtcIntersect16) {
         }
       }
     }
+    // Groups of 1 to kStreamPackets packets as one stream: every lane as rtcIntersect16 gives
+    // it, masked-off lanes left alone.
+    for (int first = 0, count = 1; first + count <= kTrials;
+         first += count, count = count % kStreamPackets + 1) {
+      SCOPED_TRACE(::testing::Message() << "stream of " << count << " from trial " << first);
+      alignas(64) RTCRayHit16 group[kStreamPackets];
+      for (int p = 0; p < count; ++p) group[p] = base[static_cast<std::size_t>(first + p)];
+      intersect16_stream(&valid[static_cast<std::size_t>(first) * 16], world.rtc_scene(),
+                         &context, group, count, width);
+      for (int p = 0; p < count; ++p) check(group[p], first + p, true);
+    }
   }
-  EXPECT_GT(compared, 1500);
-  EXPECT_GT(hits, 900);  // most rays hit the sphere or the wall behind it
+  EXPECT_GT(compared, 3000);
+  EXPECT_GT(hits, 1800);  // most rays hit the sphere or the wall behind it
+  EXPECT_THROW(intersect16_stream(valid.data(), world.rtc_scene(), &context, base.data(),
+                                  kStreamPackets + 1, native),
+               Error);
 }
 
 TEST(LidarModels, PresetsAndUserTables) {
@@ -770,7 +834,7 @@ TEST(LidarSim, Avx2AndScalarDrawsGiveTheSameBytes) {
 }
 
 // The simulator traces four packets at a time as one coherent stream (rtcIntersectNM);
-// CALIBENCH_LIDAR_PACKETS traces them packet by packet. Embree's stream and packet kernels
+// CALIBENCH_PACKETS traces them packet by packet. Embree's stream and packet kernels
 // must find the same hits: every byte agrees, for the HDL-64E with the default effects (motion
 // distortion included), with beam divergence (sub-rays, traced per packet), for the VLP-16
 // (whose 1800 firings end in a part packet of 8), and de-skewed.
@@ -791,9 +855,9 @@ TEST(LidarSim, StreamsAndPacketsGiveTheSameBytes) {
     const LidarSimulator sim(world, *model, scene.trajectory, scene.rig.T_vehicle_lidar,
                              variants[i].settings);
     const SweepResult streams = sim.simulate(2.0, 11 + i);
-    ASSERT_EQ(setenv("CALIBENCH_LIDAR_PACKETS", "1", 1), 0);
+    ASSERT_EQ(setenv("CALIBENCH_PACKETS", "1", 1), 0);
     const SweepResult packets = sim.simulate(2.0, 11 + i);
-    ASSERT_EQ(unsetenv("CALIBENCH_LIDAR_PACKETS"), 0);
+    ASSERT_EQ(unsetenv("CALIBENCH_PACKETS"), 0);
     expect_same_sweep(streams, packets);
   }
 }

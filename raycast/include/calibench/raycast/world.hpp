@@ -105,6 +105,29 @@ void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
 void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, RTCRay16& packet,
                 int width);
 
+/// Rays that Embree traverses together: whether to trace groups of packets as one coherent
+/// stream (rtcIntersectNM / rtcOccludedNM over native-width packets), as the LiDAR simulator
+/// and the renderer's shadow rays do by default. CALIBENCH_PACKETS=1 in the environment
+/// traces them packet by packet instead: the same results (tested), kept so that the two can
+/// be measured against each other in one run.
+bool use_streams();
+
+/// Up to kStreamPackets 16-ray packets (`count`; valid[16 p + k] for lane k of packet p) traced
+/// in one rtcIntersectNM call as packets of the native `width`: with the COHERENT flag Embree
+/// traverses their rays together as one stream. The same results per lane as intersect16;
+/// masked-off lanes are left alone.
+constexpr int kStreamPackets = 4;
+void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                        RTCRayHit16* packets, int count, int width);
+
+/// Occlusion of `count` rays that share one direction (toward a distant light, such as the
+/// sun): ray i runs from origins[i] along `direction` over [tnear, tfar]; blocked[i] is set to
+/// 1 if anything lies on it, else 0. Traced as coherent streams of 64 rays in packets of the
+/// native `width` (see use_streams).
+void occluded_toward(RTCScene scene, RTCIntersectContext* context, const Eigen::Vector3f* origins,
+                     std::size_t count, const Eigen::Vector3f& direction, float tnear, float tfar,
+                     std::uint8_t* blocked, int width);
+
 /// The Embree device + committed scene for one calibench Scene. Immutable after construction;
 /// every const member is safe to call from many threads at once. The World keeps a reference
 /// to the Scene (for materials, textures and vertex normals): the Scene must outlive it.
