@@ -48,6 +48,7 @@
 #include "calibench/core/camera.hpp"
 #include "calibench/raycast/world.hpp"
 #include "calibench/render/generate.hpp"
+#include "calibench/render/png.hpp"
 #include "calibench/render/renderer.hpp"
 #include "calibench/scenes/scene_file.hpp"
 
@@ -341,7 +342,8 @@ void BM_RenderPackets(benchmark::State& state) {
 /// arg 0 selects depth EXR, normals EXR, a 16-bit mask PNG or the 8-bit image PNG; arg 1 the
 /// variant (EXR: none, zip, rle, piz, and 4: ZIP through OpenEXR's C++ writer, whose deflate
 /// is zlib's, at level 1 -- the generator's path before its libdeflate chunks, the baseline
-/// for "zip"; PNG: OpenCV's default, level 1, level 1 + RLE strategy). Single-threaded, as
+/// for "zip"; PNG: OpenCV's default, level 1, level 1 + RLE strategy, and 4, 5, 6: calibench's
+/// encoder, render::encode_png, with the filter Sub, Up or Paeth). Single-threaded, as
 /// each frame's encoding is in generation.
 void BM_Encode(benchmark::State& state) {
   Setup& s = setup();
@@ -367,6 +369,11 @@ void BM_Encode(benchmark::State& state) {
         bytes = encode_exr_imf_zip(what == 0 ? frame.depth : frame.normals);
       } else if (what < 2) {
         bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
+      } else if (variant >= 4) {  // calibench's encoder with filter Sub, Up or Paeth
+        const render::PngFilter filters[] = {render::PngFilter::kSub, render::PngFilter::kUp,
+                                             render::PngFilter::kPaeth};
+        bytes = render::encode_png(what == 2 ? frame.instance : frame.image, filters[variant - 4])
+                    .size();
       } else {
         std::vector<unsigned char> buf;
         cv::imencode(".png", what == 2 ? frame.instance : frame.image, buf, png[variant]);
@@ -448,12 +455,7 @@ BENCHMARK(BM_RenderPackets)
     ->MeasureProcessCPUTime();
 BENCHMARK(BM_Encode)
     ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4}})
-    ->Args({2, 0})
-    ->Args({2, 1})
-    ->Args({2, 2})
-    ->Args({3, 0})
-    ->Args({3, 1})
-    ->Args({3, 2})
+    ->ArgsProduct({{2, 3}, {0, 1, 2, 4, 5, 6}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_WholeFrame)

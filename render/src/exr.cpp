@@ -14,11 +14,11 @@
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <fmt/format.h>
-#include <libdeflate.h>
 #include <openexr.h>
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
+#include "deflate.hpp"
 
 namespace calibench::render {
 
@@ -101,17 +101,7 @@ void exr_check(exr_result_t rv, const char* what) {
                             exr_get_default_error_message(rv), core_error));
 }
 
-struct CompressorDeleter {
-  void operator()(libdeflate_compressor* c) const { libdeflate_free_compressor(c); }
-};
-
-/// One libdeflate level-1 compressor per thread (allocating one costs about as much as a block).
-libdeflate_compressor* thread_compressor() {
-  thread_local std::unique_ptr<libdeflate_compressor, CompressorDeleter> c(
-      libdeflate_alloc_compressor(1));
-  if (!c) throw Error("encode_exr: libdeflate_alloc_compressor failed");
-  return c.get();
-}
+using detail::thread_compressor;
 
 /// The ZIP block payload of lines [y0, y0 + lines): raw bytes in `raw`, the zlib stream (or
 /// the raw bytes, when that is not larger) in `out`.

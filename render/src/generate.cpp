@@ -12,7 +12,6 @@
 #include <thread>
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
@@ -21,6 +20,7 @@
 #include "calibench/core/kitti.hpp"
 #include "calibench/core/random.hpp"
 #include "calibench/core/version.hpp"
+#include "calibench/render/png.hpp"
 #include "calibench/scenes/scene_file.hpp"
 #include "json_fields.hpp"
 
@@ -149,14 +149,6 @@ kitti::Calibration make_calibration(const CameraModel& cam, const SE3& T_cam_lid
 
 std::string frame_file(const fs::path& dir, int which, std::size_t k) {
   return (dir / kFrameDirs[which] / (OdometryWriter::frame_name(k) + kFrameExt[which])).string();
-}
-
-std::string encode_png(const cv::Mat& image) {
-  std::vector<unsigned char> buf;
-  // OpenCV's defaults (zlib level 1 with the RLE strategy): 2.7x faster than naming level 1,
-  // which switches to the default strategy, for masks 1.6x larger (bench_render BM_Encode).
-  if (!cv::imencode(".png", image, buf)) throw Error("generate: PNG encoding failed");
-  return std::string(buf.begin(), buf.end());
 }
 
 void check_labels(const PointCloud& cloud) {
@@ -508,22 +500,26 @@ void SequenceGenerator::write_frame(GeneratedFrame& f, const fs::path& dir) cons
   auto t0 = Clock::now();
   const std::string depth = encode_exr(f.render.depth, exr_compression_);
   const std::string normals = encode_exr(f.render.normals, exr_compression_);
+  // PNGs through render::encode_png (libdeflate): 1.5x faster than OpenCV's encoder for the
+  // image, 1.6x for the masks, at the same size (bench_render BM_Encode).
   const std::string instance = encode_png(f.render.instance);
   const std::string semantic = encode_png(f.render.semantic);
+  const std::string image = encode_png(f.image);
   f.timings.encode_s += seconds_since(t0);
 
   t0 = Clock::now();
   for (const char* sub : kFrameDirs) fs::create_directories(dir / sub);
-  // Side files first, then image_2, velodyne and velodyne_labels through core's writer (the
-  // cloud carries label, instance, range_true and time). A kill between files leaves a frame
-  // that frame_complete() rejects, and --resume writes it again.
+  // Side files first, then image_2, then velodyne and velodyne_labels through core's writer
+  // (the cloud carries label, instance, range_true and time). A kill between files leaves a
+  // frame that frame_complete() rejects, and --resume writes it again.
   write_file_atomic(frame_file(dir, 2, f.index), depth);
   write_file_atomic(frame_file(dir, 3, f.index), normals);
   write_file_atomic(frame_file(dir, 4, f.index), instance);
   write_file_atomic(frame_file(dir, 5, f.index), semantic);
+  write_file_atomic(frame_file(dir, 0, f.index), image);
   check_labels(f.cloud);
   const OdometryWriter writer(dir, make_calibration(camera_, T_cam_lidar_));
-  writer.write_frame(f.index, f.image, f.cloud);
+  writer.write_frame(f.index, cv::Mat(), f.cloud);  // the sweep and its labels
   f.timings.write_s += seconds_since(t0);
 }
 

@@ -23,6 +23,7 @@
 #include "calibench/raycast/world.hpp"
 #include "calibench/render/exr.hpp"
 #include "calibench/render/generate.hpp"
+#include "calibench/render/png.hpp"
 #include "calibench/render/renderer.hpp"
 #include "calibench/scenes/primitives.hpp"
 #include "calibench/scenes/scene_file.hpp"
@@ -773,6 +774,50 @@ TEST(ImageFormation, Avx2AndScalarPathsGiveTheSameBytes) {
       EXPECT_EQ(cv::norm(fast, scalar, cv::NORM_INF), 0.0)
           << "noise " << noise << " filmic " << filmic;
     }
+}
+
+// calibench's PNG encoder: every filter, every supported type, odd sizes (1 x 1, a single
+// row, a single column), random and flat content, decoded by OpenCV's libpng reader to
+// exactly the pixels written; colour stays BGR in memory (RGB in the file); unsupported types
+// are refused.
+TEST(Png, EncoderRoundTripsThroughLibpngForEveryFilterAndType) {
+  cv::RNG rng(5);
+  std::vector<cv::Mat> images;
+  for (const int type : {CV_8UC1, CV_8UC3, CV_16UC1})
+    for (const cv::Size size :
+         {cv::Size(1, 1), cv::Size(17, 1), cv::Size(1, 9), cv::Size(53, 37)}) {
+      cv::Mat random(size, type), flat(size, type, cv::Scalar::all(type == CV_16UC1 ? 65535 : 200));
+      rng.fill(random, cv::RNG::UNIFORM, 0, type == CV_16UC1 ? 65536 : 256);
+      images.push_back(random);
+      images.push_back(flat);
+    }
+  cv::Mat gradient(40, 64, CV_8UC3);  // compressible: the file must be far smaller than raw
+  for (int y = 0; y < gradient.rows; ++y)
+    for (int x = 0; x < gradient.cols; ++x)
+      gradient.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uchar>(x), static_cast<uchar>(2 * y), 9);
+  images.push_back(gradient);
+  for (const PngFilter filter : {PngFilter::kSub, PngFilter::kUp, PngFilter::kPaeth})
+    for (std::size_t i = 0; i < images.size(); ++i) {
+      SCOPED_TRACE(::testing::Message() << "filter " << static_cast<int>(filter) << " image " << i);
+      const cv::Mat& img = images[i];
+      const std::string png = encode_png(img, filter);
+      const cv::Mat back = cv::imdecode(
+          cv::Mat(1, static_cast<int>(png.size()), CV_8U, const_cast<char*>(png.data())),
+          cv::IMREAD_UNCHANGED);
+      ASSERT_EQ(back.type(), img.type());
+      ASSERT_EQ(back.size(), img.size());
+      EXPECT_EQ(cv::norm(back, img, cv::NORM_INF), 0.0);
+    }
+  EXPECT_LT(encode_png(gradient).size(), gradient.total() * 3 / 4);
+  const cv::Mat blue(2, 2, CV_8UC3, cv::Scalar(255, 0, 0));  // BGR: pure blue
+  const std::string ours = encode_png(blue);
+  const cv::Mat back =
+      cv::imdecode(cv::Mat(1, static_cast<int>(ours.size()), CV_8U, const_cast<char*>(ours.data())),
+                   cv::IMREAD_COLOR);
+  EXPECT_EQ(back.at<cv::Vec3b>(1, 1), cv::Vec3b(255, 0, 0));
+  EXPECT_THROW(encode_png(cv::Mat(2, 2, CV_32F)), Error);
+  EXPECT_THROW(encode_png(cv::Mat(2, 2, CV_8UC4)), Error);
+  EXPECT_THROW(encode_png(cv::Mat()), Error);
 }
 
 TEST(Exr, RoundTripIsExactForEveryCompression) {

@@ -1,0 +1,22 @@
+#pragma once
+// A fast PNG encoder for the generated images and masks: each row filtered with one fixed
+// PNG filter (no per-row search), the zlib stream made by libdeflate at level 1. OpenCV's
+// imencode goes through libpng and zlib, and costs several times more per frame (bench_render
+// BM_Encode). The files are ordinary PNGs (8-bit grey or RGB, 16-bit grey), so every reader
+// decodes them to the same pixels (tested against cv::imdecode).
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace calibench::render {
+
+/// The PNG filter applied to every row (PNG filter types 1, 2 and 4). Up, the default, gave
+/// the best speed for its size on rendered frames: image 0.85 MB against Paeth's 0.83 MB at
+/// 1.4x the speed; masks 8 KB against Sub's 13 KB.
+enum class PngFilter { kSub = 1, kUp = 2, kPaeth = 4 };
+
+/// Encode a CV_8UC1, CV_8UC3 (BGR, as OpenCV stores colour; written as PNG's RGB) or CV_16UC1
+/// image. Other types throw Error.
+std::string encode_png(const cv::Mat& image, PngFilter filter = PngFilter::kUp);
+
+}  // namespace calibench::render
