@@ -343,7 +343,8 @@ void BM_RenderPackets(benchmark::State& state) {
 /// variant (EXR: none, zip, rle, piz, and 4: ZIP through OpenEXR's C++ writer, whose deflate
 /// is zlib's, at level 1 -- the generator's path before its libdeflate chunks, the baseline
 /// for "zip"; PNG: OpenCV's default, level 1, level 1 + RLE strategy, and 4, 5, 6: calibench's
-/// encoder, render::encode_png, with the filter Sub, Up or Paeth). Single-threaded, as
+/// encoder, render::encode_png, with the filter Sub, Up or Paeth, and 7: Up with Huffman coding
+/// only). Single-threaded, as
 /// each frame's encoding is in generation.
 void BM_Encode(benchmark::State& state) {
   Setup& s = setup();
@@ -369,10 +370,12 @@ void BM_Encode(benchmark::State& state) {
         bytes = encode_exr_imf_zip(what == 0 ? frame.depth : frame.normals);
       } else if (what < 2) {
         bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
-      } else if (variant >= 4) {  // calibench's encoder with filter Sub, Up or Paeth
+      } else if (variant >= 4) {  // calibench's encoder: Sub, Up, Paeth; Up + Huffman only
         const render::PngFilter filters[] = {render::PngFilter::kSub, render::PngFilter::kUp,
-                                             render::PngFilter::kPaeth};
-        bytes = render::encode_png(what == 2 ? frame.instance : frame.image, filters[variant - 4])
+                                             render::PngFilter::kPaeth, render::PngFilter::kUp};
+        bytes = render::encode_png(
+                    what == 2 ? frame.instance : frame.image, filters[variant - 4],
+                    variant == 7 ? render::PngCoder::kHuffman : render::PngCoder::kDeflate)
                     .size();
       } else {
         std::vector<unsigned char> buf;
@@ -455,7 +458,7 @@ BENCHMARK(BM_RenderPackets)
     ->MeasureProcessCPUTime();
 BENCHMARK(BM_Encode)
     ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4}})
-    ->ArgsProduct({{2, 3}, {0, 1, 2, 4, 5, 6}})
+    ->ArgsProduct({{2, 3}, {0, 1, 2, 4, 5, 6, 7}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_WholeFrame)

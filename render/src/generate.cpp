@@ -500,11 +500,12 @@ void SequenceGenerator::write_frame(GeneratedFrame& f, const fs::path& dir) cons
   auto t0 = Clock::now();
   const std::string depth = encode_exr(f.render.depth, exr_compression_);
   const std::string normals = encode_exr(f.render.normals, exr_compression_);
-  // PNGs through render::encode_png (libdeflate): 1.5x faster than OpenCV's encoder for the
-  // image, 1.6x for the masks, at the same size (bench_render BM_Encode).
+  // PNGs through render::encode_png (bench_render BM_Encode, one 1242x375 frame): the masks
+  // by libdeflate, 5.1 -> 3.1 ms each against OpenCV's encoder; the image, whose sensor noise
+  // leaves deflate few matches, by Huffman coding alone, 23 -> 5.3 ms, 4% smaller.
   const std::string instance = encode_png(f.render.instance);
   const std::string semantic = encode_png(f.render.semantic);
-  const std::string image = encode_png(f.image);
+  const std::string image = encode_png(f.image, PngFilter::kUp, PngCoder::kHuffman);
   f.timings.encode_s += seconds_since(t0);
 
   t0 = Clock::now();

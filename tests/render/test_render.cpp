@@ -776,8 +776,8 @@ TEST(ImageFormation, Avx2AndScalarPathsGiveTheSameBytes) {
     }
 }
 
-// calibench's PNG encoder: every filter, every supported type, odd sizes (1 x 1, a single
-// row, a single column), random and flat content, decoded by OpenCV's libpng reader to
+// calibench's PNG encoder: both coders, every filter, every supported type, odd sizes (1 x 1, a
+// single row, a single column), random and flat content, decoded by OpenCV's libpng reader to
 // exactly the pixels written; colour stays BGR in memory (RGB in the file); unsupported types
 // are refused.
 TEST(Png, EncoderRoundTripsThroughLibpngForEveryFilterAndType) {
@@ -796,19 +796,27 @@ TEST(Png, EncoderRoundTripsThroughLibpngForEveryFilterAndType) {
     for (int x = 0; x < gradient.cols; ++x)
       gradient.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uchar>(x), static_cast<uchar>(2 * y), 9);
   images.push_back(gradient);
-  for (const PngFilter filter : {PngFilter::kSub, PngFilter::kUp, PngFilter::kPaeth})
-    for (std::size_t i = 0; i < images.size(); ++i) {
-      SCOPED_TRACE(::testing::Message() << "filter " << static_cast<int>(filter) << " image " << i);
-      const cv::Mat& img = images[i];
-      const std::string png = encode_png(img, filter);
-      const cv::Mat back = cv::imdecode(
-          cv::Mat(1, static_cast<int>(png.size()), CV_8U, const_cast<char*>(png.data())),
-          cv::IMREAD_UNCHANGED);
-      ASSERT_EQ(back.type(), img.type());
-      ASSERT_EQ(back.size(), img.size());
-      EXPECT_EQ(cv::norm(back, img, cv::NORM_INF), 0.0);
-    }
+  for (const PngCoder coder : {PngCoder::kDeflate, PngCoder::kHuffman})
+    for (const PngFilter filter : {PngFilter::kSub, PngFilter::kUp, PngFilter::kPaeth})
+      for (std::size_t i = 0; i < images.size(); ++i) {
+        SCOPED_TRACE(::testing::Message() << "coder " << static_cast<int>(coder) << " filter "
+                                          << static_cast<int>(filter) << " image " << i);
+        const cv::Mat& img = images[i];
+        const std::string png = encode_png(img, filter, coder);
+        const cv::Mat back = cv::imdecode(
+            cv::Mat(1, static_cast<int>(png.size()), CV_8U, const_cast<char*>(png.data())),
+            cv::IMREAD_UNCHANGED);
+        ASSERT_EQ(back.type(), img.type());
+        ASSERT_EQ(back.size(), img.size());
+        EXPECT_EQ(cv::norm(back, img, cv::NORM_INF), 0.0);
+      }
   EXPECT_LT(encode_png(gradient).size(), gradient.total() * 3 / 4);
+  // Huffman coding alone: Gaussian noise of 3 grey levels (as in a rendered image), Up-filtered
+  // (sigma 4.2, entropy about 4.1 bits), packs to under 5 of its 8 bits per byte.
+  cv::Mat noisy(64, 64, CV_8UC3);
+  rng.fill(noisy, cv::RNG::NORMAL, 128, 3);
+  EXPECT_LT(encode_png(noisy, PngFilter::kUp, PngCoder::kHuffman).size(),
+            noisy.total() * 3 * 5 / 8);
   const cv::Mat blue(2, 2, CV_8UC3, cv::Scalar(255, 0, 0));  // BGR: pure blue
   const std::string ours = encode_png(blue);
   const cv::Mat back =

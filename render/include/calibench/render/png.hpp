@@ -17,6 +17,13 @@ enum class PngFilter { kSub = 1, kUp = 2, kPaeth = 4 };
 
 /// Encode a CV_8UC1, CV_8UC3 (BGR, as OpenCV stores colour; written as PNG's RGB) or CV_16UC1
 /// image. Other types throw Error.
-std::string encode_png(const cv::Mat& image, PngFilter filter = PngFilter::kUp);
+/// How the filtered rows are compressed: deflate (libdeflate, level 1: string matching, for
+/// masks and other images with flat regions), or Huffman coding of the bytes alone (zlib's
+/// Z_HUFFMAN_ONLY, written here: rendered images with sensor noise leave deflate few matches,
+/// so it gives a file as small at a fraction of the time).
+enum class PngCoder { kDeflate, kHuffman };
+
+std::string encode_png(const cv::Mat& image, PngFilter filter = PngFilter::kUp,
+                       PngCoder coder = PngCoder::kDeflate);
 
 }  // namespace calibench::render
