@@ -973,8 +973,10 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   // the sweep; each ray's pose is linear in time between its packet's two knots. Where the
   // knots of a packet are equal (no motion distortion, or the vehicle stands still) the pose is
   // applied as a constant.
+  // They are computed by the tracing threads (the trajectory's poses cost about 1% of a sweep,
+  // and a thread that waits spins on its core), before the packets.
   std::vector<Knot> knots(tb.blocks + 1);
-  for (std::size_t k = 0; k <= tb.blocks; ++k) {
+  const auto make_knot = [&](std::size_t k) {
     const float time = k < tb.blocks ? tb.time[k * kPacket] : static_cast<float>(tb.period_s);
     const SE3 T = s.motion_distortion ? trajectory_.pose_at(start_time_s + time) * T_vehicle_lidar_
                                       : result.T_world_lidar_reference;
@@ -982,12 +984,12 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
     knot.time = time;
     for (int c = 0; c < 9; ++c) knot.R[c] = static_cast<float>(T.linear()(c / 3, c % 3));
     for (int c = 0; c < 3; ++c) knot.p[c] = static_cast<float>(T.translation()(c));
-  }
-  for (std::size_t k = 0; k < tb.blocks; ++k) {
+  };
+  const auto mark_moving = [&](std::size_t k) {
     knots[k].moving = false;
     for (int c = 0; c < 9; ++c) knots[k].moving |= knots[k].R[c] != knots[k + 1].R[c];
     for (int c = 0; c < 3; ++c) knots[k].moving |= knots[k].p[c] != knots[k + 1].p[c];
-  }
+  };
 
   PacketContext ctx;
   ctx.tb = &tb;
@@ -1085,6 +1087,11 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
     // buffer for whoever learns its place.
     thread_local Staging local;
     local.reserve(kTaskPackets * kPacket + kPacket);  // + room for the AVX2 compaction
+    const auto blocks = static_cast<std::ptrdiff_t>(tb.blocks);
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t k = 0; k <= blocks; ++k) make_knot(static_cast<std::size_t>(k));
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t k = 0; k < blocks; ++k) mark_moving(static_cast<std::size_t>(k));
 #pragma omp for schedule(dynamic, 1)
     for (std::size_t task = 0; task < tasks; ++task) {
       const std::size_t laser = task / tasks_per_laser;
