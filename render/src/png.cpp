@@ -113,8 +113,11 @@ class BitWriter {
 };
 
 /// Huffman code lengths for symbol frequencies `freq` (0: unused), none above max_len: a
-/// Huffman tree, then lengths over the limit clamped and the Kraft sum restored by lengthening
-/// the longest codes below the limit (the rarest symbols).
+/// Huffman tree, then lengths over the limit clamped, the Kraft sum brought back under its
+/// limit by lengthening the longest codes below the limit (the rarest symbols), and the code
+/// made complete again by shortening codes while that still fits (the most frequent first).
+/// zlib's inflate rejects an incomplete literal/length or code-length code, so the result is
+/// always complete (Kraft sum exactly 1), except for a single symbol (one 1-bit code).
 std::vector<int> code_lengths(const std::vector<std::uint64_t>& freq, int max_len) {
   const int n = static_cast<int>(freq.size());
   std::vector<int> len(freq.size(), 0);
@@ -178,6 +181,20 @@ std::vector<int> code_lengths(const std::vector<std::uint64_t>& freq, int max_le
     }
     const int l = len[static_cast<std::size_t>(best)]++;
     kraft -= std::uint64_t{1} << (max_len - l - 1);
+  }
+  while (kraft < limit) {
+    // Shortening a code of length l adds 2^(max_len - l); some code always fits the deficit
+    // (the longest ones add the least, and the deficit is a multiple of what they add).
+    int best = -1;
+    for (int i = 0; i < n; ++i) {
+      const int l = len[static_cast<std::size_t>(i)];
+      if (l <= 1 || (std::uint64_t{1} << (max_len - l)) > limit - kraft) continue;
+      if (best < 0 || freq[static_cast<std::size_t>(i)] > freq[static_cast<std::size_t>(best)])
+        best = i;
+    }
+    if (best < 0) throw Error("encode_png: cannot complete the Huffman code (internal error)");
+    const int l = len[static_cast<std::size_t>(best)]--;
+    kraft += std::uint64_t{1} << (max_len - l);
   }
   return len;
 }

@@ -823,6 +823,32 @@ TEST(Png, EncoderRoundTripsThroughLibpngForEveryFilterAndType) {
       cv::imdecode(cv::Mat(1, static_cast<int>(ours.size()), CV_8U, const_cast<char*>(ours.data())),
                    cv::IMREAD_COLOR);
   EXPECT_EQ(back.at<cv::Vec3b>(1, 1), cv::Vec3b(255, 0, 0));
+  // Skewed histograms make Huffman trees deeper than deflate's 15 bits; the limited codes
+  // must still be complete, or zlib refuses the stream ("invalid literal/lengths set"). One row
+  // each, so that the Up filter leaves the bytes as they are: Fibonacci counts (a tree 24
+  // levels deep), then random heavy-tailed ones (byte v with weight ~ 2^-(v/k) for random k).
+  std::vector<std::vector<uchar>> rows(1);
+  for (std::uint64_t v = 0, a = 1, b = 1; v < 25; ++v, b = a + b, a = b - a)
+    rows[0].insert(rows[0].end(), static_cast<std::size_t>(a), static_cast<uchar>(v * 7));
+  std::mt19937 gen(17);
+  for (int trial = 0; trial < 60; ++trial) {
+    std::vector<double> weight(256);
+    const double k = std::uniform_real_distribution<double>(0.3, 3.0)(gen);
+    for (int v = 0; v < 256; ++v) weight[static_cast<std::size_t>(v)] = std::exp2(-v / k);
+    std::discrete_distribution<int> pick(weight.begin(), weight.end());
+    std::vector<uchar> row(static_cast<std::size_t>(2000 + 500 * trial));
+    for (uchar& x : row) x = static_cast<uchar>(pick(gen));
+    rows.push_back(std::move(row));
+  }
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    const cv::Mat row(1, static_cast<int>(rows[r].size()), CV_8UC1, rows[r].data());
+    const std::string png = encode_png(row, PngFilter::kUp, PngCoder::kHuffman);
+    const cv::Mat decoded =
+        cv::imdecode(cv::Mat(1, static_cast<int>(png.size()), CV_8U, const_cast<char*>(png.data())),
+                     cv::IMREAD_UNCHANGED);
+    ASSERT_FALSE(decoded.empty()) << "row " << r;
+    EXPECT_EQ(cv::norm(decoded, row, cv::NORM_INF), 0.0) << "row " << r;
+  }
   EXPECT_THROW(encode_png(cv::Mat(2, 2, CV_32F)), Error);
   EXPECT_THROW(encode_png(cv::Mat(2, 2, CV_8UC4)), Error);
   EXPECT_THROW(encode_png(cv::Mat()), Error);
