@@ -1,9 +1,10 @@
 #pragma once
 // A fast PNG encoder for the generated images and masks: each row filtered with one fixed
-// PNG filter (no per-row search), the zlib stream made by libdeflate at level 1. OpenCV's
-// imencode goes through libpng and zlib, and costs several times more per frame (bench_render
-// BM_Encode). The files are ordinary PNGs (8-bit grey or RGB, 16-bit grey), so every reader
-// decodes them to the same pixels (tested against cv::imdecode).
+// PNG filter (no per-row search), the zlib stream made by libdeflate at level 1 or by Huffman
+// coding alone. For a rendered 1242x375 frame that is 4.7 ms against OpenCV's 21 ms (libpng
+// and zlib), and masks 2.8x smaller at the same speed (bench_render BM_Encode). The files are
+// ordinary PNGs (8-bit grey or RGB, 16-bit grey), so every reader decodes them to the same
+// pixels (tested against cv::imdecode).
 #include <string>
 
 #include <opencv2/core.hpp>
