@@ -18,6 +18,7 @@
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
+#include "calibench/core/simd.hpp"
 #include "deflate.hpp"
 
 namespace calibench::render {
@@ -103,10 +104,29 @@ void exr_check(exr_result_t rv, const char* what) {
 
 using detail::thread_compressor;
 
+/// ZIP's byte reordering and predictor: the even bytes of `raw`, then the odd ones, then each
+/// byte replaced by its difference to the one before, + 128 (mod 256), the first kept. Loops
+/// of one kind each into separate buffers, so that the compiler vectorises them (in place, the
+/// predictor's dependence on the previous byte kept it scalar: 10 instructions per byte).
+CALIBENCH_CLONES
+void split_and_predict(const unsigned char* __restrict raw, std::size_t n,
+                       unsigned char* __restrict split, unsigned char* __restrict out) {
+  const std::size_t half = (n + 1) / 2;
+  for (std::size_t i = 0; i < n / 2; ++i) {
+    split[i] = raw[2 * i];
+    split[half + i] = raw[2 * i + 1];
+  }
+  if (n % 2) split[half - 1] = raw[n - 1];
+  if (n > 0) out[0] = split[0];
+  for (std::size_t i = 1; i < n; ++i)
+    out[i] = static_cast<unsigned char>(split[i] - split[i - 1] + 128);
+}
+
 /// The ZIP block payload of lines [y0, y0 + lines): raw bytes in `raw`, the zlib stream (or
 /// the raw bytes, when that is not larger) in `out`.
 void zip_block(const cv::Mat& img, int y0, int lines, std::vector<unsigned char>& raw,
-               std::vector<unsigned char>& split, std::vector<unsigned char>& out) {
+               std::vector<unsigned char>& split, std::vector<unsigned char>& predicted,
+               std::vector<unsigned char>& out) {
   const int W = img.cols, C = img.channels();
   const std::size_t n = sizeof(float) * static_cast<std::size_t>(W) * C * lines;
   raw.resize(n);
@@ -117,30 +137,24 @@ void zip_block(const cv::Mat& img, int y0, int lines, std::vector<unsigned char>
     const float* row = img.ptr<float>(y);
     if (C == 1) {
       std::memcpy(dst, row, sizeof(float) * static_cast<std::size_t>(W));
-      dst += W;
     } else {
-      for (int c = 0; c < C; ++c)
-        for (int x = 0; x < W; ++x) *dst++ = row[x * C + c];
+      float* b = dst;
+      float* g = dst + W;
+      float* r = dst + 2 * W;
+      for (int x = 0; x < W; ++x) {
+        b[x] = row[3 * x];
+        g[x] = row[3 * x + 1];
+        r[x] = row[3 * x + 2];
+      }
     }
+    dst += static_cast<std::size_t>(W) * C;
   }
-  // Even bytes to the first half, odd bytes to the second, then the byte-wise predictor.
   split.resize(n);
-  unsigned char* t1 = split.data();
-  unsigned char* t2 = split.data() + (n + 1) / 2;
-  for (std::size_t i = 0; i + 1 < n; i += 2) {
-    *t1++ = raw[i];
-    *t2++ = raw[i + 1];
-  }
-  if (n % 2) *t1 = raw[n - 1];
-  unsigned char prev = split[0];
-  for (std::size_t i = 1; i < n; ++i) {
-    const unsigned char cur = split[i];
-    split[i] = static_cast<unsigned char>(cur - prev + 128);
-    prev = cur;
-  }
+  predicted.resize(n);
+  split_and_predict(raw.data(), n, split.data(), predicted.data());
   out.resize(libdeflate_zlib_compress_bound(thread_compressor(), n));
   const std::size_t z =
-      libdeflate_zlib_compress(thread_compressor(), split.data(), n, out.data(), out.size());
+      libdeflate_zlib_compress(thread_compressor(), predicted.data(), n, out.data(), out.size());
   if (z == 0 || z >= n)
     out.assign(raw.begin(), raw.end());
   else
@@ -175,9 +189,9 @@ std::string encode_exr_zip(const cv::Mat& img) {
                               EXR_PERCEPTUALLY_LOGARITHMIC, 1, 1),
               "add_channel");
   exr_check(exr_write_header(ctxt), "write_header");
-  std::vector<unsigned char> raw, split, out;
+  std::vector<unsigned char> raw, split, predicted, out;
   for (int y0 = 0; y0 < img.rows; y0 += kZipLines) {
-    zip_block(img, y0, std::min(kZipLines, img.rows - y0), raw, split, out);
+    zip_block(img, y0, std::min(kZipLines, img.rows - y0), raw, split, predicted, out);
     exr_check(exr_write_scanline_chunk(ctxt, part, y0, out.data(), out.size()), "write_chunk");
   }
   exr_context_t done = ctxt;
