@@ -535,31 +535,6 @@ void setup_lanes(const PacketContext& c, std::size_t laser, std::size_t block, P
              L.lox, L.loy, L.loz, L.org[0], L.org[1], L.org[2], L.dir[0], L.dir[1], L.dir[2]);
 }
 
-/// Embree's SOA packet type of K lanes, and its packet call.
-template <int K>
-struct NativePacket;
-template <>
-struct NativePacket<4> {
-  using type = RTCRayHit4;
-  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit4& p) {
-    rtcIntersect4(v, s, c, &p);
-  }
-};
-template <>
-struct NativePacket<8> {
-  using type = RTCRayHit8;
-  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit8& p) {
-    rtcIntersect8(v, s, c, &p);
-  }
-};
-template <>
-struct NativePacket<16> {
-  using type = RTCRayHit16;
-  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit16& p) {
-    rtcIntersect16(v, s, c, &p);
-  }
-};
-
 /// Writes packet L's 16 rays into 16 / K native packets of K lanes each. A lane past the
 /// packet's end gets an empty segment (tfar below tnear), which Embree skips even where it
 /// takes no lane mask (rtcIntersectNM).
@@ -570,20 +545,9 @@ inline void write_native(const PacketLanes& L, float tnear, float tfar, RayHitK*
     RayHitK& r = parts[h];
     for (std::size_t j = 0; j < K; ++j) {
       const std::size_t k = h * K + j;
-      r.ray.org_x[j] = L.org[0][k];
-      r.ray.org_y[j] = L.org[1][k];
-      r.ray.org_z[j] = L.org[2][k];
-      r.ray.dir_x[j] = L.dir[0][k];
-      r.ray.dir_y[j] = L.dir[1][k];
-      r.ray.dir_z[j] = L.dir[2][k];
-      r.ray.tnear[j] = tnear;
-      r.ray.tfar[j] = L.valid[k] ? tfar : none;
-      r.ray.time[j] = 0.0f;
-      r.ray.mask[j] = 0xFFFFFFFFu;
-      r.ray.id[j] = static_cast<unsigned>(k);
-      r.ray.flags[j] = 0;
-      r.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
-      r.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
+      set_rayhit_lane(r, static_cast<int>(j), L.org[0][k], L.org[1][k], L.org[2][k], L.dir[0][k],
+                      L.dir[1][k], L.dir[2][k], tnear, L.valid[k] ? tfar : none,
+                      static_cast<unsigned>(k));
     }
   }
 }
@@ -646,20 +610,8 @@ void finish_lanes(const PacketContext& c, const PacketLanes& L, PacketHits& H, S
       const Eigen::Vector3f e1 = d.cross(helper).normalized();
       const Eigen::Vector3f e2 = d.cross(e1);
       const Eigen::Vector3f ds = (d + ca * e1 + sa * e2).normalized();
-      sr.ray.org_x[k] = org[0][k];
-      sr.ray.org_y[k] = org[1][k];
-      sr.ray.org_z[k] = org[2][k];
-      sr.ray.dir_x[k] = ds.x();
-      sr.ray.dir_y[k] = ds.y();
-      sr.ray.dir_z[k] = ds.z();
-      sr.ray.tnear[k] = tb.min_range;
-      sr.ray.tfar[k] = c.tfar;
-      sr.ray.time[k] = 0.0f;
-      sr.ray.mask[k] = 0xFFFFFFFFu;
-      sr.ray.id[k] = static_cast<unsigned>(k);
-      sr.ray.flags[k] = 0;
-      sr.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-      sr.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+      set_rayhit_lane(sr, static_cast<int>(k), org[0][k], org[1][k], org[2][k], ds.x(), ds.y(),
+                      ds.z(), tb.min_range, c.tfar, static_cast<unsigned>(k));
     }
     intersect16(L.valid, c.rtc, &context, sr, c.packet_width);
     for (std::size_t k = 0; k < n; ++k) {
@@ -827,7 +779,7 @@ template <int K>
 CALIBENCH_CLONES void trace_group(const PacketContext& c, std::size_t laser, std::size_t b0,
                                   std::size_t count, Staging& out, std::size_t& next,
                                   PacketCounts& counts) {
-  using RayHitK = typename NativePacket<K>::type;
+  using RayHitK = typename NativePacket<K>::RayHit;
   constexpr std::size_t kParts = kPacket / K;
   alignas(64) RayHitK rays[kGroup * kParts];
   PacketLanes lanes[kGroup];

@@ -518,34 +518,10 @@ bool use_streams() {
 
 namespace {
 template <int K>
-struct OcclusionPacket;
-template <>
-struct OcclusionPacket<4> {
-  using type = RTCRay4;
-  static void trace(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay4& r) {
-    rtcOccluded4(v, s, c, &r);
-  }
-};
-template <>
-struct OcclusionPacket<8> {
-  using type = RTCRay8;
-  static void trace(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay8& r) {
-    rtcOccluded8(v, s, c, &r);
-  }
-};
-template <>
-struct OcclusionPacket<16> {
-  using type = RTCRay16;
-  static void trace(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay16& r) {
-    rtcOccluded16(v, s, c, &r);
-  }
-};
-
-template <int K>
 void occluded_toward_k(RTCScene scene, RTCIntersectContext* context, const Eigen::Vector3f* origins,
                        std::size_t count, const Eigen::Vector3f& d, float tnear, float tfar,
                        std::uint8_t* blocked) {
-  using RayK = typename OcclusionPacket<K>::type;
+  using RayK = typename NativePacket<K>::Ray;
   constexpr std::size_t kStream = 64, kParts = kStream / K;
   const bool streams = use_streams();
   alignas(64) RayK rays[kParts];
@@ -558,20 +534,9 @@ void occluded_toward_k(RTCScene scene, RTCIntersectContext* context, const Eigen
         const std::size_t i = p * K + j;
         const bool live = i < m;
         const Eigen::Vector3f& o = origins[start + (live ? i : 0)];
-        RayK& r = rays[p];
-        r.org_x[j] = o.x();
-        r.org_y[j] = o.y();
-        r.org_z[j] = o.z();
-        r.dir_x[j] = d.x();
-        r.dir_y[j] = d.y();
-        r.dir_z[j] = d.z();
         // A lane past the end is an empty segment, which Embree skips without a lane mask.
-        r.tnear[j] = live ? tnear : 1.0f;
-        r.tfar[j] = live ? tfar : 0.0f;
-        r.time[j] = 0.0f;
-        r.mask[j] = 0xFFFFFFFFu;
-        r.id[j] = static_cast<unsigned>(i);
-        r.flags[j] = 0;
+        set_ray_lane(rays[p], static_cast<int>(j), o.x(), o.y(), o.z(), d.x(), d.y(), d.z(),
+                     live ? tnear : 1.0f, live ? tfar : 0.0f, static_cast<unsigned>(i));
         valid[i] = live ? -1 : 0;
       }
     if (streams)
@@ -579,7 +544,7 @@ void occluded_toward_k(RTCScene scene, RTCIntersectContext* context, const Eigen
                     static_cast<unsigned>(parts), sizeof(RayK));
     else
       for (std::size_t p = 0; p < parts; ++p)
-        OcclusionPacket<K>::trace(valid + p * K, scene, context, rays[p]);
+        NativePacket<K>::occluded(valid + p * K, scene, context, rays[p]);
     for (std::size_t i = 0; i < m; ++i)  // Embree sets tfar to -inf where blocked
       blocked[start + i] = rays[i / K].tfar[i % K] < tnear ? 1 : 0;
   }

@@ -453,20 +453,8 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
             RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
             r.direction = dw;
             sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
-            packet.ray.org_x[k] = origin.x();
-            packet.ray.org_y[k] = origin.y();
-            packet.ray.org_z[k] = origin.z();
-            packet.ray.dir_x[k] = dw.x();
-            packet.ray.dir_y[k] = dw.y();
-            packet.ray.dir_z[k] = dw.z();
-            packet.ray.tnear[k] = 0.0f;
-            packet.ray.tfar[k] = tfar;
-            packet.ray.time[k] = 0.0f;
-            packet.ray.mask[k] = 0xFFFFFFFFu;
-            packet.ray.id[k] = static_cast<unsigned>(k);
-            packet.ray.flags[k] = 0;
-            packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-            packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+            raycast::set_rayhit_lane(packet, k, origin.x(), origin.y(), origin.z(), dw.x(), dw.y(),
+                                     dw.z(), 0.0f, tfar, static_cast<unsigned>(k));
           }
         }
         if (streams)

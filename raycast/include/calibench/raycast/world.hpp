@@ -91,6 +91,70 @@ class TracingThreadScope {
 /// AVX/AVX2, 4 with SSE, 1 without packet kernels (RTC_DEVICE_PROPERTY_NATIVE_RAY*_SUPPORTED).
 int native_packet_width(RTCDevice device);
 
+/// Embree's SOA packet types of K lanes (4, 8 or 16) and their packet calls.
+template <int K>
+struct NativePacket;
+template <>
+struct NativePacket<4> {
+  using RayHit = RTCRayHit4;
+  using Ray = RTCRay4;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit4& p) {
+    rtcIntersect4(v, s, c, &p);
+  }
+  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay4& p) {
+    rtcOccluded4(v, s, c, &p);
+  }
+};
+template <>
+struct NativePacket<8> {
+  using RayHit = RTCRayHit8;
+  using Ray = RTCRay8;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit8& p) {
+    rtcIntersect8(v, s, c, &p);
+  }
+  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay8& p) {
+    rtcOccluded8(v, s, c, &p);
+  }
+};
+template <>
+struct NativePacket<16> {
+  using RayHit = RTCRayHit16;
+  using Ray = RTCRay16;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit16& p) {
+    rtcIntersect16(v, s, c, &p);
+  }
+  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay16& p) {
+    rtcOccluded16(v, s, c, &p);
+  }
+};
+
+/// Sets lane j of an SOA ray packet (RTCRayK): origin, direction, [tnear, tfar], id, and the
+/// fields every calibench ray shares (time 0, mask 0xFFFFFFFF, flags 0).
+template <class RayK>
+inline void set_ray_lane(RayK& r, int j, float ox, float oy, float oz, float dx, float dy, float dz,
+                         float tnear, float tfar, unsigned id) {
+  r.org_x[j] = ox;
+  r.org_y[j] = oy;
+  r.org_z[j] = oz;
+  r.dir_x[j] = dx;
+  r.dir_y[j] = dy;
+  r.dir_z[j] = dz;
+  r.tnear[j] = tnear;
+  r.tfar[j] = tfar;
+  r.time[j] = 0.0f;
+  r.mask[j] = 0xFFFFFFFFu;
+  r.id[j] = id;
+  r.flags[j] = 0;
+}
+/// The same for a ray-hit packet (RTCRayHitK), with its hit reset to none.
+template <class RayHitK>
+inline void set_rayhit_lane(RayHitK& rh, int j, float ox, float oy, float oz, float dx, float dy,
+                            float dz, float tnear, float tfar, unsigned id) {
+  set_ray_lane(rh.ray, j, ox, oy, oz, dx, dy, dz, tnear, tfar, id);
+  rh.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
+}
+
 /// A 16-ray packet traced with the host's native width (`width` from native_packet_width, or
 /// 16, or 4; 8 only where it is native, since that path uses AVX):
 /// one rtcIntersect16 where Embree has 16-wide kernels, else two rtcIntersect8 halves (four
