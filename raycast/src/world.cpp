@@ -345,26 +345,28 @@ inline bool any_valid(const int* valid, int first) {
   return any != 0;
 }
 
-template <int K, class RayHitK, class Trace>
-void intersect_parts(const int* valid, RTCRayHit16& packet, const Trace& trace) {
+template <int K>
+void intersect_parts(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                     RTCRayHit16& packet) {
   for (int first = 0; first < 16; first += K) {
     if (!any_valid<K>(valid, first)) continue;
-    alignas(64) RayHitK part;
+    alignas(64) typename NativePacket<K>::RayHit part;
     gather_lanes<K, kRayFields>(&packet.ray, &part.ray, first);
     gather_lanes<K, kHitFields>(&packet.hit, &part.hit, first);
-    trace(valid + first, part);
+    NativePacket<K>::intersect(valid + first, scene, context, part);
     std::memcpy(&packet.ray.tfar[first], &part.ray.tfar[0], K * 4);
     scatter_lanes<K, kHitFields>(&part.hit, &packet.hit, first);
   }
 }
 
-template <int K, class RayK, class Trace>
-void occluded_parts(const int* valid, RTCRay16& packet, const Trace& trace) {
+template <int K>
+void occluded_parts(const int* valid, RTCScene scene, RTCIntersectContext* context,
+                    RTCRay16& packet) {
   for (int first = 0; first < 16; first += K) {
     if (!any_valid<K>(valid, first)) continue;
-    alignas(64) RayK part;
+    alignas(64) typename NativePacket<K>::Ray part;
     gather_lanes<K, kRayFields>(&packet, &part, first);
-    trace(valid + first, part);
+    NativePacket<K>::occluded(valid + first, scene, context, part);
     std::memcpy(&packet.tfar[first], &part.tfar[0], K * 4);
   }
 }
@@ -431,12 +433,10 @@ void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
 #if CALIBENCH_AVX2_DISPATCH
     intersect_halves_avx(valid, scene, context, packet);
 #else
-    intersect_parts<8, RTCRayHit8>(
-        valid, packet, [&](const int* v, RTCRayHit8& p) { rtcIntersect8(v, scene, context, &p); });
+    intersect_parts<8>(valid, scene, context, packet);
 #endif
   } else {
-    intersect_parts<4, RTCRayHit4>(
-        valid, packet, [&](const int* v, RTCRayHit4& p) { rtcIntersect4(v, scene, context, &p); });
+    intersect_parts<4>(valid, scene, context, packet);
   }
 }
 
@@ -570,12 +570,10 @@ void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, 
 #if CALIBENCH_AVX2_DISPATCH
     occluded_halves_avx(valid, scene, context, packet);
 #else
-    occluded_parts<8, RTCRay8>(
-        valid, packet, [&](const int* v, RTCRay8& p) { rtcOccluded8(v, scene, context, &p); });
+    occluded_parts<8>(valid, scene, context, packet);
 #endif
   } else {
-    occluded_parts<4, RTCRay4>(
-        valid, packet, [&](const int* v, RTCRay4& p) { rtcOccluded4(v, scene, context, &p); });
+    occluded_parts<4>(valid, scene, context, packet);
   }
 }
 

@@ -308,18 +308,21 @@ std::string encode_png(const cv::Mat& image, PngFilter filter, PngCoder coder) {
     filter_row(filter, cur, prev, row_bytes, bpp, out + 1);
     std::swap(prev, cur);
   }
+  // The zlib stream: `idat`, n bytes.
+  const unsigned char* idat = packed.data();
   std::size_t n = 0;
+  thread_local std::string stream;
   if (coder == PngCoder::kHuffman) {
-    thread_local std::string stream;
     stream.clear();
     zlib_huffman_only(filtered.data(), filtered.size(), stream);
-    packed.assign(stream.begin(), stream.end());
-    n = packed.size();
+    idat = reinterpret_cast<const unsigned char*>(stream.data());
+    n = stream.size();
   } else {
     libdeflate_compressor* z = detail::thread_compressor();
     packed.resize(libdeflate_zlib_compress_bound(z, filtered.size()));
     n = libdeflate_zlib_compress(z, filtered.data(), filtered.size(), packed.data(), packed.size());
     if (n == 0) throw Error("encode_png: libdeflate_zlib_compress failed");
+    idat = packed.data();
   }
 
   std::string out;
@@ -335,7 +338,7 @@ std::string encode_png(const cv::Mat& image, PngFilter filter, PngCoder coder) {
   ihdr[9] = type == CV_8UC3 ? 2 : 0;    // colour type: truecolour or greyscale
   ihdr[10] = ihdr[11] = ihdr[12] = 0;   // deflate, adaptive filtering, no interlace
   put_chunk(out, "IHDR", ihdr, sizeof ihdr);
-  put_chunk(out, "IDAT", packed.data(), n);
+  put_chunk(out, "IDAT", idat, n);
   put_chunk(out, "IEND", nullptr, 0);
   return out;
 }
