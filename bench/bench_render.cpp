@@ -342,9 +342,10 @@ void BM_RenderPackets(benchmark::State& state) {
 /// arg 0 selects depth EXR, normals EXR, a 16-bit mask PNG or the 8-bit image PNG; arg 1 the
 /// variant (EXR: none, zip, rle, piz, and 4: ZIP through OpenEXR's C++ writer, whose deflate
 /// is zlib's, at level 1 -- the generator's path before its libdeflate chunks, the baseline
-/// for "zip"; PNG: OpenCV's default, level 1, level 1 + RLE strategy, and 4, 5, 6: calibench's
-/// encoder, render::encode_png, with the filter Sub, Up or Paeth, and 7: Up with Huffman coding
-/// only). Single-threaded, as
+/// for "zip", and 5: ZIP whose zlib streams match at fixed distances, ZlibCoder::kRuns; PNG:
+/// OpenCV's default, level 1, level 1 + RLE strategy, and 4, 5, 6: calibench's encoder,
+/// render::encode_png, with the filter Sub, Up or Paeth, 7: Up with Huffman coding only, and 8:
+/// Up with fixed-distance runs). Single-threaded, as
 /// each frame's encoding is in generation.
 void BM_Encode(benchmark::State& state) {
   Setup& s = setup();
@@ -368,14 +369,21 @@ void BM_Encode(benchmark::State& state) {
     timer.run([&] {
       if (what < 2 && variant == 4) {
         bytes = encode_exr_imf_zip(what == 0 ? frame.depth : frame.normals);
+      } else if (what < 2 && variant == 5) {
+        bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals,
+                                   render::ExrCompression::kZip, render::ZlibCoder::kRuns)
+                    .size();
       } else if (what < 2) {
         bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
-      } else if (variant >= 4) {  // calibench's encoder: Sub, Up, Paeth; Up + Huffman only
+      } else if (variant >= 4) {
+        // calibench's encoder: Sub, Up, Paeth; Up + Huffman only; Up + fixed-distance runs
         const render::PngFilter filters[] = {render::PngFilter::kSub, render::PngFilter::kUp,
-                                             render::PngFilter::kPaeth, render::PngFilter::kUp};
-        bytes = render::encode_png(
-                    what == 2 ? frame.instance : frame.image, filters[variant - 4],
-                    variant == 7 ? render::PngCoder::kHuffman : render::PngCoder::kDeflate)
+                                             render::PngFilter::kPaeth, render::PngFilter::kUp,
+                                             render::PngFilter::kUp};
+        bytes = render::encode_png(what == 2 ? frame.instance : frame.image, filters[variant - 4],
+                                   variant == 7   ? render::PngCoder::kHuffman
+                                   : variant == 8 ? render::PngCoder::kRuns
+                                                  : render::PngCoder::kDeflate)
                     .size();
       } else {
         std::vector<unsigned char> buf;
@@ -384,8 +392,9 @@ void BM_Encode(benchmark::State& state) {
       }
     });
   state.SetLabel(what < 2 ? std::string(what == 0 ? "depth exr " : "normals exr ") +
-                                (variant == 4 ? std::string("zip (OpenEXR C++, zlib)")
-                                              : render::to_string(exr[variant]))
+                                (variant == 4   ? std::string("zip (OpenEXR C++, zlib)")
+                                 : variant == 5 ? std::string("zip (fixed-distance runs)")
+                                                : render::to_string(exr[variant]))
                           : std::string(what == 2 ? "instance png " : "image png ") +
                                 std::to_string(variant));
   state.counters["ms"] = timer.wall_ms / timer.n;
@@ -457,8 +466,8 @@ BENCHMARK(BM_RenderPackets)
     ->UseRealTime()
     ->MeasureProcessCPUTime();
 BENCHMARK(BM_Encode)
-    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4}})
-    ->ArgsProduct({{2, 3}, {0, 1, 2, 4, 5, 6, 7}})
+    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4, 5}})
+    ->ArgsProduct({{2, 3}, {0, 1, 2, 4, 5, 6, 7, 8}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_WholeFrame)

@@ -6,7 +6,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libopencv-dev libopencv-contrib-dev
-  libembree-dev libassimp-dev libopenexr-dev libdeflate-dev
+  libembree-dev libassimp-dev libopenexr-dev libdeflate-dev zlib1g-dev
   libpcl-dev libmpich-dev libceres-dev
   libtorch-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev libspdlog-dev

@@ -1,7 +1,9 @@
 #pragma once
-// The deflate coder of the ground-truth writers (exr.cpp, png.cpp): libdeflate, several times
-// faster than zlib at the same level.
+// libdeflate for the ground-truth writers (exr.cpp, png.cpp), beside calibench's own coders
+// (calibench/render/deflate.hpp).
 #include <libdeflate.h>
+
+#include "calibench/render/deflate.hpp"
 
 namespace calibench::render::detail {
 

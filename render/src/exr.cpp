@@ -124,7 +124,8 @@ void split_and_predict(const unsigned char* __restrict raw, std::size_t n,
 
 /// The ZIP block payload of lines [y0, y0 + lines): raw bytes in `raw`, the zlib stream (or
 /// the raw bytes, when that is not larger) in `out`.
-void zip_block(const cv::Mat& img, int y0, int lines, std::vector<unsigned char>& raw,
+void zip_block(const cv::Mat& img, int y0, int lines, ZlibCoder coder,
+               std::vector<unsigned char>& raw,
                std::vector<unsigned char>& split, std::vector<unsigned char>& predicted,
                std::vector<unsigned char>& out) {
   const int W = img.cols, C = img.channels();
@@ -152,6 +153,24 @@ void zip_block(const cv::Mat& img, int y0, int lines, std::vector<unsigned char>
   split.resize(n);
   predicted.resize(n);
   split_and_predict(raw.data(), n, split.data(), predicted.data());
+  if (coder != ZlibCoder::kDeflate) {
+    thread_local std::string stream;
+    stream.clear();
+    if (coder == ZlibCoder::kHuffman) {
+      zlib_huffman_only(predicted.data(), n, stream);
+    } else {
+      // In each half, a pixel is 2 bytes, and the same channel one line up 2 * W * C bytes back.
+      std::vector<std::uint32_t> distances = {1, 2};
+      const std::size_t line = 2 * static_cast<std::size_t>(W) * C;
+      if (line <= 32768) distances.push_back(static_cast<std::uint32_t>(line));
+      zlib_fixed_distances(predicted.data(), n, distances, stream);
+    }
+    if (stream.size() >= n)
+      out.assign(raw.begin(), raw.end());
+    else
+      out.assign(stream.begin(), stream.end());
+    return;
+  }
   out.resize(libdeflate_zlib_compress_bound(thread_compressor(), n));
   const std::size_t z =
       libdeflate_zlib_compress(thread_compressor(), predicted.data(), n, out.data(), out.size());
@@ -161,9 +180,12 @@ void zip_block(const cv::Mat& img, int y0, int lines, std::vector<unsigned char>
     out.resize(z);
 }
 
-std::string encode_exr_zip(const cv::Mat& img) {
-  MemorySink sink;
-  sink.data.reserve(img.total() * img.elemSize() / 2 + 65536);
+std::string encode_exr_zip(const cv::Mat& img, ZlibCoder coder) {
+  // The file is assembled in this thread's buffer and copied out at its final size: a fresh
+  // buffer reserved for the worst case would be zeroed by the kernel page by page each time
+  // (2 MB huge pages here), which cost more than the copy.
+  thread_local MemorySink sink;
+  sink.data.clear();
   exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
   init.user_data = &sink;
   init.write_fn = &sink_write;
@@ -191,13 +213,13 @@ std::string encode_exr_zip(const cv::Mat& img) {
   exr_check(exr_write_header(ctxt), "write_header");
   std::vector<unsigned char> raw, split, predicted, out;
   for (int y0 = 0; y0 < img.rows; y0 += kZipLines) {
-    zip_block(img, y0, std::min(kZipLines, img.rows - y0), raw, split, predicted, out);
+    zip_block(img, y0, std::min(kZipLines, img.rows - y0), coder, raw, split, predicted, out);
     exr_check(exr_write_scanline_chunk(ctxt, part, y0, out.data(), out.size()), "write_chunk");
   }
   exr_context_t done = ctxt;
   ctxt = nullptr;
   exr_check(exr_finish(&done), "finish");
-  return std::move(sink.data);
+  return sink.data;
 }
 
 }  // namespace
@@ -224,11 +246,11 @@ ExrCompression parse_exr_compression(const std::string& name) {
       fmt::format("unknown EXR compression '{}': expected none, zip, piz or rle", name));
 }
 
-std::string encode_exr(const cv::Mat& image, ExrCompression compression) {
+std::string encode_exr(const cv::Mat& image, ExrCompression compression, ZlibCoder zip_coder) {
   if (image.empty() || (image.type() != CV_32FC1 && image.type() != CV_32FC3))
     throw Error("encode_exr: expected a non-empty CV_32F or CV_32FC3 image");
   const cv::Mat img = image.isContinuous() ? image : image.clone();
-  if (compression == ExrCompression::kZip) return encode_exr_zip(img);
+  if (compression == ExrCompression::kZip) return encode_exr_zip(img, zip_coder);
   const int channels = img.channels();
   Imf::Header header(img.cols, img.rows);
   header.compression() = imf_compression(compression);
@@ -256,8 +278,8 @@ std::string encode_exr(const cv::Mat& image, ExrCompression compression) {
 }
 
 void write_exr_atomic(const std::filesystem::path& path, const cv::Mat& image,
-                      ExrCompression compression) {
-  write_file_atomic(path, encode_exr(image, compression));
+                      ExrCompression compression, ZlibCoder zip_coder) {
+  write_file_atomic(path, encode_exr(image, compression, zip_coder));
 }
 
 // Reading is core's job (the dataset readers use it too); one implementation serves both.

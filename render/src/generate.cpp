@@ -498,13 +498,16 @@ bool SequenceGenerator::frame_complete(const fs::path& dir, std::size_t k) {
 
 void SequenceGenerator::write_frame(GeneratedFrame& f, const fs::path& dir) const {
   auto t0 = Clock::now();
+  // Coders by content (bench_render BM_Encode, one 1242x375 frame): the depth is smooth, and
+  // its repeats lie at many distances (libdeflate); the normals are the geometric normals of
+  // faceted meshes, constant over each face, and the masks are constant over each object, so
+  // string matching at the previous pixel and the row above finds what libdeflate finds
+  // (normals 2x, masks 9x faster); the image, whose sensor noise leaves string matching few
+  // matches, is Huffman coded alone (21 -> 4.7 ms against OpenCV, and 4% smaller).
   const std::string depth = encode_exr(f.render.depth, exr_compression_);
-  const std::string normals = encode_exr(f.render.normals, exr_compression_);
-  // PNGs through render::encode_png (bench_render BM_Encode, one 1242x375 frame): the masks
-  // by libdeflate, as fast as OpenCV's encoder and 2.8x smaller; the image, whose sensor noise
-  // leaves deflate few matches, by Huffman coding alone, 21 -> 4.7 ms and 4% smaller.
-  const std::string instance = encode_png(f.render.instance);
-  const std::string semantic = encode_png(f.render.semantic);
+  const std::string normals = encode_exr(f.render.normals, exr_compression_, ZlibCoder::kRuns);
+  const std::string instance = encode_png(f.render.instance, PngFilter::kUp, PngCoder::kRuns);
+  const std::string semantic = encode_png(f.render.semantic, PngFilter::kUp, PngCoder::kRuns);
   const std::string image = encode_png(f.image, PngFilter::kUp, PngCoder::kHuffman);
   f.timings.encode_s += seconds_since(t0);
 

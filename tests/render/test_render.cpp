@@ -9,11 +9,14 @@
 #include <fstream>
 #include <limits>
 #include <random>
+#include <tuple>
+#include <utility>
 
 #include <unistd.h>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <zlib.h>
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/error.hpp"
@@ -21,6 +24,7 @@
 #include "calibench/core/projection.hpp"
 #include "calibench/core/simd.hpp"
 #include "calibench/raycast/world.hpp"
+#include "calibench/render/deflate.hpp"
 #include "calibench/render/exr.hpp"
 #include "calibench/render/generate.hpp"
 #include "calibench/render/png.hpp"
@@ -796,7 +800,7 @@ TEST(Png, EncoderRoundTripsThroughLibpngForEveryFilterAndType) {
     for (int x = 0; x < gradient.cols; ++x)
       gradient.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uchar>(x), static_cast<uchar>(2 * y), 9);
   images.push_back(gradient);
-  for (const PngCoder coder : {PngCoder::kDeflate, PngCoder::kHuffman})
+  for (const PngCoder coder : {PngCoder::kDeflate, PngCoder::kHuffman, PngCoder::kRuns})
     for (const PngFilter filter : {PngFilter::kSub, PngFilter::kUp, PngFilter::kPaeth})
       for (std::size_t i = 0; i < images.size(); ++i) {
         SCOPED_TRACE(::testing::Message() << "coder " << static_cast<int>(coder) << " filter "
@@ -854,6 +858,85 @@ TEST(Png, EncoderRoundTripsThroughLibpngForEveryFilterAndType) {
   EXPECT_THROW(encode_png(cv::Mat()), Error);
 }
 
+TEST(Deflate, OwnCodersInflateToTheirInputThroughZlib) {
+  // zlib's inflate is the reference decoder: every stream must inflate to its input exactly,
+  // whatever the data and the distances, and compress what repeats at those distances.
+  std::mt19937 gen(23);
+  std::vector<std::vector<unsigned char>> inputs;
+  inputs.push_back({});
+  inputs.push_back({7});
+  inputs.push_back({1, 2, 3});
+  inputs.push_back({9, 9, 9, 9});
+  std::vector<unsigned char> noise(20000);
+  for (unsigned char& b : noise) b = static_cast<unsigned char>(gen());
+  inputs.push_back(noise);
+  inputs.push_back(std::vector<unsigned char>(100000, 128));  // one long run
+  std::vector<unsigned char> periodic(50000);                 // period 3: "abcabc..."
+  for (std::size_t i = 0; i < periodic.size(); ++i) periodic[i] = static_cast<unsigned char>(i % 3);
+  inputs.push_back(periodic);
+  // Image-like rows of 300 bytes: each row the one above with a few bytes changed.
+  constexpr std::size_t kRow = 300;
+  std::vector<unsigned char> rows(kRow * 200);
+  for (std::size_t i = 0; i < kRow; ++i) rows[i] = static_cast<unsigned char>(gen());
+  for (std::size_t i = kRow; i < rows.size(); ++i)
+    rows[i] = gen() % 50 == 0 ? static_cast<unsigned char>(gen()) : rows[i - kRow];
+  inputs.push_back(rows);
+  // Skewed bytes (codes deeper than 15 bits before limiting) with runs in between.
+  std::vector<unsigned char> skewed;
+  for (std::uint64_t v = 0, a = 1, b = 1; v < 25; ++v, b = a + b, a = b - a) {
+    skewed.insert(skewed.end(), static_cast<std::size_t>(a), static_cast<unsigned char>(v * 7));
+    skewed.push_back(static_cast<unsigned char>(gen()));
+  }
+  inputs.push_back(skewed);
+  const std::vector<std::vector<std::uint32_t>> distance_sets = {
+      {}, {1}, {1, 2}, {3}, {1, 2, static_cast<std::uint32_t>(kRow)}, {32768, 5, 1}};
+  const auto inflate = [](const std::string& z, std::size_t n) {
+    std::vector<unsigned char> back(n + 1);
+    uLongf size = static_cast<uLongf>(back.size());
+    const int rc = uncompress(back.data(), &size, reinterpret_cast<const Bytef*>(z.data()),
+                              static_cast<uLong>(z.size()));
+    back.resize(rc == Z_OK ? size : 0);
+    return std::make_pair(rc, back);
+  };
+  for (std::size_t k = 0; k < inputs.size(); ++k) {
+    const std::vector<unsigned char>& in = inputs[k];
+    std::string z;
+    zlib_huffman_only(in.data(), in.size(), z);
+    auto [rc, back] = inflate(z, in.size());
+    EXPECT_EQ(rc, Z_OK) << "input " << k << ", Huffman only";
+    EXPECT_EQ(back, in) << "input " << k << ", Huffman only";
+    for (std::size_t d = 0; d < distance_sets.size(); ++d) {
+      z.clear();
+      zlib_fixed_distances(in.data(), in.size(), distance_sets[d], z);
+      std::tie(rc, back) = inflate(z, in.size());
+      EXPECT_EQ(rc, Z_OK) << "input " << k << ", distances " << d;
+      EXPECT_EQ(back, in) << "input " << k << ", distances " << d;
+      // Noise does not grow by more than its Huffman header and a bit per 100 bytes.
+      EXPECT_LT(z.size(), in.size() + in.size() / 800 + 700) << "input " << k << ", set " << d;
+    }
+  }
+  const auto packed = [](const std::vector<unsigned char>& in, std::vector<std::uint32_t> d) {
+    std::string z;
+    zlib_fixed_distances(in.data(), in.size(), d, z);
+    return z.size();
+  };
+  EXPECT_LT(packed(inputs[5], {1}), 1000u);     // 100 kB of one byte: ~390 matches of 258
+  EXPECT_LT(packed(periodic, {3}), 1000u);      // period 3 at distance 3
+  EXPECT_GT(packed(periodic, {2}), 10000u);     // and no matches at distance 2
+  EXPECT_LT(packed(rows, {kRow}), rows.size() / 8);  // the row above
+  EXPECT_GT(packed(noise, {1, 2, 3}), noise.size());  // nothing to find in noise
+  // The same data always give the same stream.
+  std::string a, b;
+  zlib_fixed_distances(rows.data(), rows.size(), {1, kRow}, a);
+  zlib_fixed_distances(rows.data(), rows.size(), {1, kRow}, b);
+  EXPECT_EQ(a, b);
+  std::string z;
+  EXPECT_THROW(zlib_fixed_distances(rows.data(), rows.size(), {0}, z), Error);
+  EXPECT_THROW(zlib_fixed_distances(rows.data(), rows.size(), {32769}, z), Error);
+  EXPECT_THROW(zlib_fixed_distances(rows.data(), rows.size(), std::vector<std::uint32_t>(17, 1), z),
+               Error);
+}
+
 TEST(Exr, RoundTripIsExactForEveryCompression) {
   cv::Mat depth(7, 5, CV_32F), normals(7, 5, CV_32FC3);
   cv::randu(depth, 0.0, 100.0);
@@ -892,12 +975,15 @@ TEST(Exr, ZipBlocksReadBackBitExactThroughOpenExrsOwnReader) {
   };
   const fs::path d = temp_dir("exr_zip_blocks");
   fs::create_directories(d);
-  for (const cv::Mat* m : {&depth, &normals}) {
-    const std::string zip = encode_exr(*m, ExrCompression::kZip);
-    const std::string none = encode_exr(*m, ExrCompression::kNone);
-    EXPECT_LT(static_cast<double>(zip.size()), 0.9 * static_cast<double>(none.size()));
-    write_exr_atomic(d / "z.exr", *m, ExrCompression::kZip);
-    EXPECT_TRUE(same_bits(read_exr(d / "z.exr"), *m));
-  }
+  for (const ZlibCoder coder : {ZlibCoder::kDeflate, ZlibCoder::kHuffman, ZlibCoder::kRuns})
+    for (const cv::Mat* m : {&depth, &normals}) {
+      SCOPED_TRACE(::testing::Message() << "coder " << static_cast<int>(coder) << " channels "
+                                        << m->channels());
+      const std::string zip = encode_exr(*m, ExrCompression::kZip, coder);
+      const std::string none = encode_exr(*m, ExrCompression::kNone);
+      EXPECT_LT(static_cast<double>(zip.size()), 0.9 * static_cast<double>(none.size()));
+      write_exr_atomic(d / "z.exr", *m, ExrCompression::kZip, coder);
+      EXPECT_TRUE(same_bits(read_exr(d / "z.exr"), *m));
+    }
   fs::remove_all(d);
 }

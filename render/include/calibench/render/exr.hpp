@@ -11,6 +11,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "calibench/render/deflate.hpp"
+
 namespace calibench::render {
 
 enum class ExrCompression { kNone, kZip, kPiz, kRle };
@@ -19,10 +21,16 @@ std::string to_string(ExrCompression c);
 ExrCompression parse_exr_compression(const std::string& name);
 
 /// Encode a CV_32F (channel "Y") or CV_32FC3 (Mat channels 0, 1, 2 = "B", "G", "R") image.
-std::string encode_exr(const cv::Mat& image, ExrCompression compression = ExrCompression::kZip);
+/// `zip_coder` makes ZIP's zlib streams: kDeflate (libdeflate) for smooth images such as depth,
+/// whose repeats lie at many distances; kRuns for piecewise-constant ones such as the normals
+/// of faceted meshes, whose repeats lie at the previous pixel and the row above: as small, 2x
+/// faster (bench_render BM_Encode). Every reader decodes either.
+std::string encode_exr(const cv::Mat& image, ExrCompression compression = ExrCompression::kZip,
+                       ZlibCoder zip_coder = ZlibCoder::kDeflate);
 /// encode_exr + write_file_atomic.
 void write_exr_atomic(const std::filesystem::path& path, const cv::Mat& image,
-                      ExrCompression compression = ExrCompression::kZip);
+                      ExrCompression compression = ExrCompression::kZip,
+                      ZlibCoder zip_coder = ZlibCoder::kDeflate);
 /// Read a float EXR with a "Y" or "B", "G", "R" layout: CV_32F, or CV_32FC3 with Mat
 /// channels 0, 1, 2 = "B", "G", "R". Throws DataError naming the file.
 cv::Mat read_exr(const std::filesystem::path& path);

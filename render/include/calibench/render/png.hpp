@@ -9,6 +9,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "calibench/render/deflate.hpp"
+
 namespace calibench::render {
 
 /// The PNG filter applied to every row (PNG filter types 1, 2 and 4). Up, the default, gave
@@ -18,11 +20,13 @@ enum class PngFilter { kSub = 1, kUp = 2, kPaeth = 4 };
 
 /// Encode a CV_8UC1, CV_8UC3 (BGR, as OpenCV stores colour; written as PNG's RGB) or CV_16UC1
 /// image. Other types throw Error.
-/// How the filtered rows are compressed: deflate (libdeflate, level 1: string matching, for
-/// masks and other images with flat regions), or Huffman coding of the bytes alone (zlib's
-/// Z_HUFFMAN_ONLY, written here: rendered images with sensor noise leave deflate few matches,
-/// so it gives a file as small at a fraction of the time).
-enum class PngCoder { kDeflate, kHuffman };
+/// How the filtered rows are compressed: deflate (libdeflate, level 1), Huffman coding of the
+/// bytes alone (zlib's Z_HUFFMAN_ONLY: rendered images with sensor noise leave string
+/// matching few matches, so it gives a file as small at a fraction of the time), or string
+/// matching only at the distances where image rows repeat: the previous byte, the previous
+/// pixel, the row above (render::zlib_fixed_distances). For masks that is as small as
+/// deflate and 9x faster (bench_render BM_Encode).
+using PngCoder = ZlibCoder;
 
 std::string encode_png(const cv::Mat& image, PngFilter filter = PngFilter::kUp,
                        PngCoder coder = PngCoder::kDeflate);
