@@ -166,6 +166,8 @@ struct RayRecord {
 struct Scratch {
   std::vector<RayRecord> rays;
   std::vector<float> dir_z;  // camera-frame z of each primary direction (depth = t * dir_z)
+  std::vector<FbmQuery> queries;  // the textures' fbm noise of each ray's hit, and its value
+  std::vector<float> noise;
   std::vector<Vector3f> shadow_origin;
   std::vector<int> shadow_owner;
   std::vector<std::uint8_t> shadow_blocked;
@@ -341,6 +343,7 @@ Renderer::Renderer(const raycast::World& world, RenderSettings settings)
     const scenes::Material& mat = scene.materials[static_cast<std::size_t>(obj.material)];
     ObjectLook look;
     look.texture = resolve_texture(scene, i);
+    prepare(look.texture);
     if (look.texture.pattern == Pattern::kImage) {
       auto& img = images[mat.texture];
       if (!img) img = to_image_texture(scene.textures[static_cast<std::size_t>(mat.texture)].image);
@@ -406,6 +409,8 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   Scratch& sc = *(*job.scratch)[static_cast<std::size_t>(tid)];
   sc.rays.resize(static_cast<std::size_t>(band_rays));
   sc.dir_z.resize(static_cast<std::size_t>(band_rays));
+  sc.queries.resize(static_cast<std::size_t>(band_rays));
+  sc.noise.resize(static_cast<std::size_t>(band_rays));
   sc.shadow_origin.reserve(static_cast<std::size_t>(band_rays));
   sc.shadow_owner.reserve(static_cast<std::size_t>(band_rays));
   alignas(64) RTCRayHit16 packets[raycast::kStreamPackets];
@@ -512,17 +517,32 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       sc.rays_traced += static_cast<std::size_t>(W * std::min(kTile, H - y0));
       sc.trace_s += seconds_since(ts);
 
-      // Ground truth, textures and the shadow rays that lit surfaces need.
+      // Ground truth, textures and the shadow rays that lit surfaces need. The textures' fbm
+      // noise is asked for first and evaluated for the whole band at once (fbm_batch: eight
+      // pixels at a time in AVX2), then each pattern with its value.
       ts = Clock::now();
       sc.shadow_origin.clear();
       sc.shadow_owner.clear();
+      const bool textured = pass.shade && s.textures;
+      const auto surface_point = [&](const RayRecord& r, const ObjectLook& look) {
+        SurfacePoint sp;
+        sp.position = origin + r.t * r.direction;
+        sp.normal = r.ng;
+        sp.has_uv = look.uv;
+        sp.uv = r.uv;
+        const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
+        sp.footprint_m = r.t * footprint_per_m / cosv;
+        return sp;
+      };
       for (int i = 0; i < band_rays; ++i) {
         RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+        FbmQuery& query = sc.queries[static_cast<std::size_t>(i)];
+        query.octaves = 0;
         if (r.object == Hit::kNone) continue;
-        int x, y;
-        tile_pixel(i, y0, x, y);
         const ObjectLook& look = objects_[r.object];
         if (pass.ground_truth) {
+          int x, y;
+          tile_pixel(i, y0, x, y);
           const int row = y - y0;
           gt_depth[row][x] = r.t * sc.dir_z[static_cast<std::size_t>(i)];
           const Vector3f nc = Rt * r.ng;  // a rotation of a unit vector
@@ -533,20 +553,18 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           gt_instance[row][x] = look.instance;
           gt_semantic[row][x] = look.semantic;
         }
-        if (!pass.shade) continue;
+        if (textured) query = fbm_query(look.texture, surface_point(r, look));
+      }
+      if (textured)
+        fbm_batch(sc.queries.data(), static_cast<std::size_t>(band_rays), sc.noise.data());
+      for (int i = 0; pass.shade && i < band_rays; ++i) {
+        RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+        if (r.object == Hit::kNone) continue;
+        const ObjectLook& look = objects_[r.object];
         const Vector3f p = origin + r.t * r.direction;
-        if (s.textures) {
-          SurfacePoint sp;
-          sp.position = p;
-          sp.normal = r.ng;
-          sp.has_uv = look.uv;
-          sp.uv = r.uv;
-          const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
-          sp.footprint_m = r.t * footprint_per_m / cosv;
-          r.albedo = evaluate(look.texture, sp);
-        } else {
-          r.albedo = look.albedo;
-        }
+        r.albedo = textured ? evaluate(look.texture, surface_point(r, look),
+                                       sc.noise[static_cast<std::size_t>(i)])
+                            : look.albedo;
         const float nds = s.shading ? r.ns.dot(sun) : 0.f;
         r.sun_cos = std::max(0.f, nds);
         // A surface facing away from the sun (by its geometric normal) is in its own shadow.

@@ -86,24 +86,45 @@ Vector3f jitter_colour(const Vector3f& c, std::uint32_t seed, float amount) {
   return out.cwiseMax(0.f).cwiseMin(1.f);
 }
 
+// The patterns below that use fbm take its value (`noise`) from the caller, who asked for it
+// with fbm_query; the query and the pattern must agree on the arguments.
+
+bool is_roof(const SurfacePoint& sp) {
+  return std::abs(sp.normal.z()) > 0.7f;
+}
+
+FbmQuery facade_query(const Texture& t, const SurfacePoint& sp) {
+  const Eigen::Vector2f q = surface_coords(sp);
+  if (is_roof(sp)) return {q.x(), q.y(), sp.footprint_m, 3, t.seed};
+  return {q.x() * 0.6f, q.y() * 0.6f, sp.footprint_m, 4, t.seed + 17u};
+}
+
+Texture::FacadeLayout facade_layout(const Texture& t) {
+  const float scale = std::max(0.2f, t.scale_m);
+  Texture::FacadeLayout f;
+  f.style = hash(t.seed);
+  f.floor_h = 3.1f * scale * (0.92f + 0.16f * unit(f.style));
+  f.bay_w = (2.2f + 1.2f * unit(hash(f.style + 1u))) * scale;
+  f.offset = f.bay_w * unit(hash(f.style + 2u));
+  f.wall = jitter_colour(t.albedo, t.seed, 0.15f);  // plaster or brick
+  return f;
+}
+
 CALIBENCH_CLONES
-Vector3f facade(const Texture& t, const SurfacePoint& sp) {
+Vector3f facade(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
-  if (std::abs(sp.normal.z()) > 0.7f) {  // roof or floor slab: tar paper / gravel
-    const Eigen::Vector2f q = surface_coords(sp);
-    return Vector3f(0.11f, 0.105f, 0.10f) * (0.8f + 0.4f * fbm(q.x(), q.y(), 3, fp, t.seed));
-  }
+  if (is_roof(sp))  // roof or floor slab: tar paper / gravel
+    return Vector3f(0.11f, 0.105f, 0.10f) * (0.8f + 0.4f * noise);
   const Eigen::Vector2f q = surface_coords(sp);
   const float s = q.x(), h = q.y();
   const float scale = std::max(0.2f, t.scale_m);
-  const std::uint32_t style = hash(t.seed);
-  const float floor_h = 3.1f * scale * (0.92f + 0.16f * unit(style));
-  const float bay_w = (2.2f + 1.2f * unit(hash(style + 1u))) * scale;
-  const float offset = bay_w * unit(hash(style + 2u));
+  const Texture::FacadeLayout layout = t.facade ? *t.facade : facade_layout(t);
+  const std::uint32_t style = layout.style;
+  const float floor_h = layout.floor_h, bay_w = layout.bay_w, offset = layout.offset;
 
-  // Wall: plaster or brick with large-scale stains.
-  Vector3f wall = jitter_colour(t.albedo, t.seed, 0.15f);
-  wall *= 0.86f + 0.26f * fbm(s * 0.6f, h * 0.6f, 4, fp, t.seed + 17u);
+  // Wall with large-scale stains.
+  Vector3f wall = layout.wall;
+  wall *= 0.86f + 0.26f * noise;
   if (style & 1u) {  // brick courses: 0.075 m rows, 0.24 m bricks with running bond
     const float k = detail(0.075f, fp);
     if (k > 0.f) {
@@ -156,11 +177,16 @@ Vector3f facade(const Texture& t, const SurfacePoint& sp) {
   return wall;
 }
 
+FbmQuery asphalt_query(const Texture& t, const SurfacePoint& sp) {
+  const Eigen::Vector2f q = surface_coords(sp);
+  return {q.x() * 0.35f, q.y() * 0.35f, sp.footprint_m, 5, t.seed};
+}
+
 CALIBENCH_CLONES
-Vector3f asphalt(const Texture& t, const SurfacePoint& sp) {
+Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
-  float v = 0.78f + 0.44f * fbm(q.x() * 0.35f, q.y() * 0.35f, 5, fp, t.seed);
+  float v = 0.78f + 0.44f * noise;
   // Repaired patches: large dark blotches.
   const float patch = value_noise(q.x() * 0.08f, q.y() * 0.08f, t.seed + 5u);
   if (patch > 0.72f) v *= 0.78f;
@@ -175,12 +201,17 @@ Vector3f asphalt(const Texture& t, const SurfacePoint& sp) {
   return t.albedo * v;
 }
 
+FbmQuery concrete_query(const Texture& t, const SurfacePoint& sp) {
+  const Eigen::Vector2f q = surface_coords(sp);
+  return {q.x() * 0.8f, q.y() * 0.8f, sp.footprint_m, 4, t.seed};
+}
+
 CALIBENCH_CLONES
-Vector3f concrete(const Texture& t, const SurfacePoint& sp) {
+Vector3f concrete(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
   const float slab = std::max(0.3f, t.scale_m);
-  Vector3f c = t.albedo * (0.84f + 0.3f * fbm(q.x() * 0.8f, q.y() * 0.8f, 4, fp, t.seed));
+  Vector3f c = t.albedo * (0.84f + 0.3f * noise);
   // Slab joints, 2 cm wide.
   const float k = detail(0.02f, fp);
   const float jx = fract(q.x() / slab), jy = fract(q.y() / slab);
@@ -218,11 +249,16 @@ Vector3f bark(const Texture& t, const SurfacePoint& sp) {
   return t.albedo * (0.6f + 0.6f * stripes + 0.3f * fine);
 }
 
+FbmQuery lane_query(const Texture& t, const SurfacePoint& sp) {
+  const Eigen::Vector2f q = surface_coords(sp);
+  return {q.x() * 2.f, q.y() * 2.f, sp.footprint_m, 3, t.seed};
+}
+
 CALIBENCH_CLONES
-Vector3f lane_marking(const Texture& t, const SurfacePoint& sp) {
+Vector3f lane_marking(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
-  Vector3f paint = t.albedo * (0.88f + 0.12f * fbm(q.x() * 2.f, q.y() * 2.f, 3, fp, t.seed));
+  Vector3f paint = t.albedo * (0.88f + 0.12f * noise);
   // Worn spots where tyres cross the paint show the asphalt below.
   const float wear = value_noise(q.x() * 3.f, q.y() * 3.f, t.seed + 11u);
   const float k = detail(0.1f, fp);
@@ -387,29 +423,175 @@ float fbm(float x, float y, int octaves, float footprint, std::uint32_t seed) {
   return norm > 0.f ? 0.5f + sum / norm : 0.5f;
 }
 
+void prepare(Texture& t) {
+  t.facade.reset();
+  if (t.pattern == Pattern::kFacade) t.facade = facade_layout(t);
+}
+
+FbmQuery fbm_query(const Texture& t, const SurfacePoint& sp) {
+  switch (t.pattern) {
+    case Pattern::kFacade:
+      return facade_query(t, sp);
+    case Pattern::kAsphalt:
+      return asphalt_query(t, sp);
+    case Pattern::kConcrete:
+      return concrete_query(t, sp);
+    case Pattern::kLaneMarking:
+      return lane_query(t, sp);
+    default:
+      return {};
+  }
+}
+
 CALIBENCH_CLONES
-Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp) {
+Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp, float noise) {
   switch (t.pattern) {
     case Pattern::kPlain:
       return t.albedo;
     case Pattern::kChecker:
       return checker(t, sp);
     case Pattern::kFacade:
-      return facade(t, sp);
+      return facade(t, sp, noise);
     case Pattern::kAsphalt:
-      return asphalt(t, sp);
+      return asphalt(t, sp, noise);
     case Pattern::kConcrete:
-      return concrete(t, sp);
+      return concrete(t, sp, noise);
     case Pattern::kFoliage:
       return foliage(t, sp);
     case Pattern::kBark:
       return bark(t, sp);
     case Pattern::kLaneMarking:
-      return lane_marking(t, sp);
+      return lane_marking(t, sp, noise);
     case Pattern::kImage:
       return image(t, sp);
   }
   return t.albedo;
+}
+
+Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp) {
+  const FbmQuery q = fbm_query(t, sp);
+  return evaluate(t, sp, q.octaves > 0 ? fbm(q.x, q.y, q.octaves, q.footprint, q.seed) : 0.f);
+}
+
+#if CALIBENCH_AVX2_DISPATCH
+namespace {
+
+__attribute__((target("avx2"))) inline __m256i hash8(__m256i x) {
+  x = _mm256_xor_si256(x, _mm256_srli_epi32(x, 16));
+  x = _mm256_mullo_epi32(x, _mm256_set1_epi32(static_cast<int>(0x7feb352dU)));
+  x = _mm256_xor_si256(x, _mm256_srli_epi32(x, 15));
+  x = _mm256_mullo_epi32(x, _mm256_set1_epi32(static_cast<int>(0x846ca68bU)));
+  x = _mm256_xor_si256(x, _mm256_srli_epi32(x, 16));
+  return x;
+}
+
+/// Lattice's table entries at cells (ix & 255, iy & 255), hashed as the table was made rather
+/// than read: eight table reads would need a gather, slower here than the hashes.
+__attribute__((target("avx2"))) inline __m256 lattice8(__m256i ix, __m256i iy) {
+  const __m256i m = _mm256_set1_epi32(Lattice::kSize - 1);
+  const __m256i i =
+      _mm256_or_si256(_mm256_slli_epi32(_mm256_and_si256(iy, m), 8), _mm256_and_si256(ix, m));
+  const __m256i h = hash8(_mm256_xor_si256(i, _mm256_set1_epi32(0x5bd1e995)));
+  return _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_srli_epi32(h, 8)),
+                       _mm256_set1_ps(1.0f / 16777216.0f));
+}
+
+__attribute__((target("avx2"))) inline __m256 smooth8(__m256 t) {
+  return _mm256_mul_ps(_mm256_mul_ps(t, t),
+                       _mm256_sub_ps(_mm256_set1_ps(3.f), _mm256_mul_ps(_mm256_set1_ps(2.f), t)));
+}
+
+__attribute__((target("avx2"))) inline __m256 lerp8(__m256 a, __m256 b, __m256 t) {
+  return _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), t));
+}
+
+/// fbm of eight queries, one per lane: fbm's loop lane by lane, the same operations in the
+/// same order (so the same bits); a lane stops where fbm's loop breaks (its octaves are done,
+/// or the footprint fades the octave out), by a mask.
+__attribute__((target("avx2"))) void fbm8(const float* x, const float* y, const float* fp,
+                                          const int* octaves, const std::uint32_t* seed,
+                                          float* out) {
+  const __m256 vx = _mm256_loadu_ps(x), vy = _mm256_loadu_ps(y), vfp = _mm256_loadu_ps(fp);
+  const __m256i voct = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(octaves));
+  const __m256i vseed = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(seed));
+  const __m256i m = _mm256_set1_epi32(Lattice::kSize - 1), one = _mm256_set1_epi32(1);
+  const __m256 zero = _mm256_setzero_ps(), onef = _mm256_set1_ps(1.f);
+  const __m256 unfiltered = _mm256_cmp_ps(vfp, zero, _CMP_LE_OQ);  // footprint <= 0: k = 1
+  const __m256 two_fp = _mm256_mul_ps(_mm256_set1_ps(2.f), vfp);
+  __m256 sum = zero, norm = zero, amp = _mm256_set1_ps(0.5f), freq = onef;
+  __m256 active = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  for (int i = 0;; ++i) {
+    const __m256 k = _mm256_blendv_ps(
+        _mm256_min_ps(onef, _mm256_max_ps(zero, _mm256_sub_ps(_mm256_set1_ps(2.f),
+                                                              _mm256_mul_ps(two_fp, freq)))),
+        onef, unfiltered);
+    const __m256 more = _mm256_castsi256_ps(_mm256_cmpgt_epi32(voct, _mm256_set1_epi32(i)));
+    active = _mm256_and_ps(active, _mm256_and_ps(more, _mm256_cmp_ps(k, zero, _CMP_GT_OQ)));
+    if (_mm256_movemask_ps(active) == 0) break;
+    const __m256 px = _mm256_mul_ps(vx, freq), py = _mm256_mul_ps(vy, freq);
+    const __m256 fx = _mm256_floor_ps(px), fy = _mm256_floor_ps(py);
+    const __m256i h = hash8(_mm256_add_epi32(vseed, _mm256_set1_epi32(i)));
+    const __m256i ix = _mm256_add_epi32(_mm256_cvttps_epi32(fx), _mm256_and_si256(h, m));
+    const __m256i iy =
+        _mm256_add_epi32(_mm256_cvttps_epi32(fy), _mm256_and_si256(_mm256_srli_epi32(h, 8), m));
+    const __m256 tx = smooth8(_mm256_sub_ps(px, fx)), ty = smooth8(_mm256_sub_ps(py, fy));
+    const __m256i ix1 = _mm256_add_epi32(ix, one), iy1 = _mm256_add_epi32(iy, one);
+    const __m256 top = lerp8(lattice8(ix, iy), lattice8(ix1, iy), tx);
+    const __m256 bottom = lerp8(lattice8(ix, iy1), lattice8(ix1, iy1), tx);
+    const __m256 noise = lerp8(top, bottom, ty);
+    const __m256 term =
+        _mm256_mul_ps(_mm256_mul_ps(amp, k), _mm256_sub_ps(noise, _mm256_set1_ps(0.5f)));
+    sum = _mm256_blendv_ps(sum, _mm256_add_ps(sum, term), active);
+    norm = _mm256_blendv_ps(norm, _mm256_add_ps(norm, amp), active);
+    amp = _mm256_mul_ps(amp, _mm256_set1_ps(0.5f));
+    freq = _mm256_mul_ps(freq, _mm256_set1_ps(2.03f));
+  }
+  const __m256 value = _mm256_add_ps(_mm256_set1_ps(0.5f), _mm256_div_ps(sum, norm));
+  _mm256_storeu_ps(out, _mm256_blendv_ps(_mm256_set1_ps(0.5f), value,
+                                         _mm256_cmp_ps(norm, zero, _CMP_GT_OQ)));
+}
+
+}  // namespace
+#endif
+
+void fbm_batch(const FbmQuery* queries, std::size_t n, float* out) {
+#if CALIBENCH_AVX2_DISPATCH
+  if (use_avx2()) {
+    // The queries with octaves, eight at a time; the last group padded with no-octave lanes.
+    alignas(32) float x[8], y[8], fp[8], value[8];
+    alignas(32) int octaves[8];
+    alignas(32) std::uint32_t seed[8];
+    std::size_t index[8];
+    int lanes = 0;
+    const auto flush = [&] {
+      for (int l = lanes; l < 8; ++l) {
+        x[l] = y[l] = fp[l] = 0.f;
+        octaves[l] = 0;
+        seed[l] = 0;
+      }
+      fbm8(x, y, fp, octaves, seed, value);
+      for (int l = 0; l < lanes; ++l) out[index[l]] = value[l];
+      lanes = 0;
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+      const FbmQuery& q = queries[i];
+      if (q.octaves <= 0) continue;
+      x[lanes] = q.x;
+      y[lanes] = q.y;
+      fp[lanes] = q.footprint;
+      octaves[lanes] = q.octaves;
+      seed[lanes] = q.seed;
+      index[lanes] = i;
+      if (++lanes == 8) flush();
+    }
+    if (lanes > 0) flush();
+    return;
+  }
+#endif
+  for (std::size_t i = 0; i < n; ++i) {
+    const FbmQuery& q = queries[i];
+    if (q.octaves > 0) out[i] = fbm(q.x, q.y, q.octaves, q.footprint, q.seed);
+  }
 }
 
 }  // namespace calibench::render

@@ -704,6 +704,73 @@ TEST(Settings, JsonRoundTripAndUnknownKeys) {
   EXPECT_THROW(settings_from_json(bad, "test"), ConfigError);
 }
 
+TEST(Textures, BatchedNoiseAndPreparedTexturesGiveTheSameBits) {
+  // The renderer asks each hit for its fbm query, evaluates the band's queries eight at a time
+  // (AVX2 where the CPU has it) and then the pattern with the value, on textures whose
+  // per-object constants are prepared once. Every albedo must equal evaluate(texture, point),
+  // bit for bit, and every batched fbm value fbm's, on both paths.
+  std::mt19937 gen(31);
+  std::uniform_real_distribution<float> coord(-3000.f, 3000.f), small(-2.f, 2.f), fp(0.f, 1.5f);
+  std::vector<FbmQuery> queries(4001);
+  for (std::size_t i = 0; i < queries.size(); ++i) {
+    FbmQuery& q = queries[i];
+    q.x = i % 2 ? coord(gen) : small(gen);
+    q.y = i % 3 ? coord(gen) : small(gen);
+    q.octaves = static_cast<int>(i % 13);  // 0 (none) to 12, past one vector of eight
+    q.footprint = i % 4 == 0 ? 0.f : i % 4 == 1 ? 0.01f * fp(gen) : fp(gen);
+    q.seed = static_cast<std::uint32_t>(gen());
+  }
+  const auto same = [](float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  for (const bool scalar : {false, true}) {
+    if (scalar) setenv("CALIBENCH_NO_AVX2", "1", 1);
+    std::vector<float> out(queries.size(), -1.f);
+    fbm_batch(queries.data(), queries.size(), out.data());
+    std::size_t differ = 0, untouched = 0, faded = 0;
+    for (std::size_t i = 0; i < queries.size(); ++i) {
+      const FbmQuery& q = queries[i];
+      if (q.octaves == 0) {
+        untouched += out[i] == -1.f;
+        continue;
+      }
+      differ += !same(out[i], fbm(q.x, q.y, q.octaves, q.footprint, q.seed));
+      faded += out[i] == 0.5f;
+    }
+    if (scalar) unsetenv("CALIBENCH_NO_AVX2");
+    EXPECT_EQ(differ, 0u) << (scalar ? "scalar" : "AVX2");
+    EXPECT_EQ(untouched, queries.size() / 13 + 1);  // queries without octaves are left alone
+    EXPECT_GT(faded, 0u);  // footprints above 1 m fade every octave out
+  }
+  for (Pattern p : {Pattern::kFacade, Pattern::kAsphalt, Pattern::kConcrete, Pattern::kFoliage,
+                    Pattern::kBark, Pattern::kLaneMarking, Pattern::kChecker, Pattern::kPlain}) {
+    Texture t;
+    t.pattern = p;
+    t.seed = 12345u;
+    t.albedo = Eigen::Vector3f(0.4f, 0.3f, 0.2f);
+    Texture prepared = t;
+    prepare(prepared);
+    EXPECT_EQ(prepared.facade.has_value(), p == Pattern::kFacade);
+    std::vector<SurfacePoint> points(500);
+    std::vector<FbmQuery> q(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      SurfacePoint& sp = points[i];
+      sp.position = Eigen::Vector3f(coord(gen) * 0.01f, coord(gen) * 0.01f, small(gen) * 5.f);
+      sp.normal = i % 3 == 0 ? Eigen::Vector3f(0.f, 0.f, 1.f)
+                             : Eigen::Vector3f(small(gen), small(gen), 0.1f).normalized();
+      sp.footprint_m = i % 5 == 0 ? 0.f : 0.05f * fp(gen);
+      q[i] = fbm_query(prepared, sp);
+    }
+    std::vector<float> noise(points.size(), 0.f);
+    fbm_batch(q.data(), q.size(), noise.data());
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const Eigen::Vector3f a = evaluate(t, points[i]);
+      const Eigen::Vector3f b = evaluate(prepared, points[i], noise[i]);
+      differ += !(same(a.x(), b.x()) && same(a.y(), b.y()) && same(a.z(), b.z()));
+    }
+    EXPECT_EQ(differ, 0u) << to_string(p);
+  }
+}
+
 TEST(Textures, NoiseIsBoundedAndDeterministic) {
   for (int i = 0; i < 1000; ++i) {
     const float x = 0.37f * i - 100.f, y = 0.11f * i;

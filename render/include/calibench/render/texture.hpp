@@ -7,9 +7,11 @@
 // The world is z-up (LiDAR convention). Walls use a horizontal tangent coordinate along the
 // wall and the height z; floors use (x, y); the checkerboard and image textures project along
 // the dominant axis of the normal.
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <Eigen/Core>
@@ -56,7 +58,21 @@ struct Texture {
   std::uint32_t seed = 0;  ///< per-object variation (window layout, colour jitter)
   bool windows = true;     ///< facade: paint windows (off when the mesh has real ones)
   std::shared_ptr<const ImageTexture> image;  ///< for Pattern::kImage
+
+  /// The facade pattern's per-object constants (wall colour, floor height, bay width and
+  /// offset, style bits), functions of the fields above. prepare() makes them once; without
+  /// them the pattern makes them at every hit, with the same result.
+  struct FacadeLayout {
+    Eigen::Vector3f wall;
+    std::uint32_t style;
+    float floor_h, bay_w, offset;
+  };
+  std::optional<FacadeLayout> facade;
 };
+
+/// Makes the per-object constants that the texture's pattern can reuse from hit to hit (call
+/// again after changing the texture's fields).
+void prepare(Texture& texture);
 
 /// What a texture needs to know about the hit.
 struct SurfacePoint {
@@ -69,6 +85,22 @@ struct SurfacePoint {
 
 /// Linear RGB albedo in [0, 1] at the hit.
 Eigen::Vector3f evaluate(const Texture& texture, const SurfacePoint& point);
+
+/// The fbm noise a pattern needs at a hit (octaves 0: none). A renderer asks for it first,
+/// evaluates many queries at once (fbm_batch), then the pattern with the value: the same
+/// albedo as evaluate(texture, point), bit for bit.
+struct FbmQuery {
+  float x = 0.f, y = 0.f, footprint = 0.f;
+  int octaves = 0;
+  std::uint32_t seed = 0;
+};
+FbmQuery fbm_query(const Texture& texture, const SurfacePoint& point);
+/// `noise`: fbm of fbm_query(texture, point), ignored when it has no octaves.
+Eigen::Vector3f evaluate(const Texture& texture, const SurfacePoint& point, float noise);
+/// out[i] = fbm(queries[i]...) for every query with octaves; others leave out[i] as it is.
+/// Eight queries at a time, one per AVX2 lane, where the CPU has it (and CALIBENCH_NO_AVX2 is
+/// not set): the same bits as fbm.
+void fbm_batch(const FbmQuery* queries, std::size_t n, float* out);
 
 // Noise primitives (exposed for tests): deterministic, platform-independent.
 float value_noise(float x, float y, std::uint32_t seed);
