@@ -168,6 +168,7 @@ struct Scratch {
   std::vector<float> dir_z;  // camera-frame z of each primary direction (depth = t * dir_z)
   std::vector<FbmQuery> queries;  // the textures' fbm noise of each ray's hit, and its value
   std::vector<float> noise;
+  std::vector<SurfacePoint> points;  // the hit of each ray, for its texture
   std::vector<Vector3f> shadow_origin;
   std::vector<int> shadow_owner;
   std::vector<std::uint8_t> shadow_blocked;
@@ -411,8 +412,9 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   sc.dir_z.resize(static_cast<std::size_t>(band_rays));
   sc.queries.resize(static_cast<std::size_t>(band_rays));
   sc.noise.resize(static_cast<std::size_t>(band_rays));
-  sc.shadow_origin.reserve(static_cast<std::size_t>(band_rays));
-  sc.shadow_owner.reserve(static_cast<std::size_t>(band_rays));
+  sc.points.resize(static_cast<std::size_t>(band_rays));
+  sc.shadow_origin.resize(static_cast<std::size_t>(band_rays));
+  sc.shadow_owner.resize(static_cast<std::size_t>(band_rays));
   alignas(64) RTCRayHit16 packets[raycast::kStreamPackets];
   alignas(64) int valids[raycast::kStreamPackets * 16];
   const bool streams = raycast::use_streams();
@@ -447,10 +449,12 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           const int tile = tile0 + g;
           RTCRayHit16& packet = packets[g];
           int* const valid = valids + 16 * g;
+          const bool interior = tile * kTile + kTile <= W && y0 + kTile <= H;
           for (int k = 0; k < kTile * kTile; ++k) {
-            const int x = std::min(tile * kTile + k % kTile, W - 1);
-            const int y = std::min(y0 + k / kTile, H - 1);
-            valid[k] = tile * kTile + k % kTile < W && y0 + k / kTile < H ? -1 : 0;
+            const int kx = tile * kTile + (k & (kTile - 1)), ky = y0 + k / kTile;
+            const int x = interior ? kx : std::min(kx, W - 1);
+            const int y = interior ? ky : std::min(ky, H - 1);
+            valid[k] = interior || (kx < W && ky < H) ? -1 : 0;
             const Vector3f d =
                 at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
                            : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
@@ -521,8 +525,6 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       // noise is asked for first and evaluated for the whole band at once (fbm_batch: eight
       // pixels at a time in AVX2), then each pattern with its value.
       ts = Clock::now();
-      sc.shadow_origin.clear();
-      sc.shadow_owner.clear();
       const bool textured = pass.shade && s.textures;
       const auto surface_point = [&](const RayRecord& r, const ObjectLook& look) {
         SurfacePoint sp;
@@ -541,9 +543,8 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
         if (r.object == Hit::kNone) continue;
         const ObjectLook& look = objects_[r.object];
         if (pass.ground_truth) {
-          int x, y;
-          tile_pixel(i, y0, x, y);
-          const int row = y - y0;
+          const int x = (i / (kTile * kTile)) * kTile + (i & (kTile - 1));
+          const int row = (i / kTile) & (kTile - 1);
           gt_depth[row][x] = r.t * sc.dir_z[static_cast<std::size_t>(i)];
           const Vector3f nc = Rt * r.ng;  // a rotation of a unit vector
           float* np = gt_normals[row] + 3 * x;
@@ -553,16 +554,20 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           gt_instance[row][x] = look.instance;
           gt_semantic[row][x] = look.semantic;
         }
-        if (textured) query = fbm_query(look.texture, surface_point(r, look));
+        if (textured) {
+          SurfacePoint& sp = sc.points[static_cast<std::size_t>(i)];
+          sp = surface_point(r, look);
+          query = fbm_query(look.texture, sp);
+        }
       }
       if (textured)
         fbm_batch(sc.queries.data(), static_cast<std::size_t>(band_rays), sc.noise.data());
+      std::size_t n_shadow = 0;
       for (int i = 0; pass.shade && i < band_rays; ++i) {
         RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
         if (r.object == Hit::kNone) continue;
         const ObjectLook& look = objects_[r.object];
-        const Vector3f p = origin + r.t * r.direction;
-        r.albedo = textured ? evaluate(look.texture, surface_point(r, look),
+        r.albedo = textured ? evaluate(look.texture, sc.points[static_cast<std::size_t>(i)],
                                        sc.noise[static_cast<std::size_t>(i)])
                             : look.albedo;
         const float nds = s.shading ? r.ns.dot(sun) : 0.f;
@@ -570,8 +575,9 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
         // A surface facing away from the sun (by its geometric normal) is in its own shadow.
         if (cast_shadows && r.ng.dot(sun) <= 0.f) r.sun_cos = 0.f;
         if (cast_shadows && r.sun_cos > 0.f) {
-          sc.shadow_origin.push_back(p + r.ng * (bias + 1e-4f * r.t));
-          sc.shadow_owner.push_back(i);
+          const Vector3f p = origin + r.t * r.direction;
+          sc.shadow_origin[n_shadow] = p + r.ng * (bias + 1e-4f * r.t);
+          sc.shadow_owner[n_shadow++] = i;
         }
       }
       sc.shade_s += seconds_since(ts);
@@ -579,7 +585,6 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
 
       // Shadow rays toward the sun, compacted and in tile order: coherent streams of 64.
       ts = Clock::now();
-      const std::size_t n_shadow = sc.shadow_owner.size();
       sc.shadow_blocked.resize(n_shadow);
       raycast::occluded_toward(rtc, &context, sc.shadow_origin.data(), n_shadow, sun, 0.0f,
                                std::numeric_limits<float>::infinity(), sc.shadow_blocked.data(),
@@ -592,10 +597,12 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
 
       // Lighting: sun + sky (+ Fresnel sky reflection on glossy materials), haze.
       ts = Clock::now();
+      float* rad_row[kTile];
+      for (int row = 0; row < kTile; ++row) rad_row[row] = radiance.ptr<float>(std::min(y0 + row, H - 1));
       for (int i = 0; i < band_rays; ++i) {
-        int x, y;
-        tile_pixel(i, y0, x, y);
-        if (x >= W || y >= H) continue;
+        const int x = (i / (kTile * kTile)) * kTile + (i & (kTile - 1));
+        const int row = (i / kTile) & (kTile - 1);
+        if (x >= W || y0 + row >= H) continue;
         const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
         Vector3f L;
         if (r.object == Hit::kNone) {
@@ -622,7 +629,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           const float f = 1.f - std::exp(-r.t * haze_k);
           L = L * (1.f - f) + haze_colour * f;
         }
-        float* acc = radiance.ptr<float>(y) + 3 * x;
+        float* acc = rad_row[row] + 3 * x;
         if (single) {
           acc[0] = L.x();
           acc[1] = L.y();
