@@ -236,6 +236,10 @@ struct Renderer::DirectionCache {
   struct Table {
     CameraModel camera;
     std::vector<Vector3f> directions;
+    /// The same directions in the renderer's tile order (band, 4x4 tile, lane; pixels past
+    /// the image edge clamped to it), one array per axis, so that a tile's 16 directions are
+    /// contiguous and the packet set-up runs in vector registers.
+    std::vector<float> tile_x, tile_y, tile_z;
   };
   std::mutex mutex;
   std::shared_ptr<const Table> table;
@@ -254,6 +258,24 @@ struct Renderer::DirectionCache {
         for (int x = 0; x < camera.width; ++x)
           t->directions[static_cast<std::size_t>(y) * camera.width + x] =
               camera.ray_direction(x, y).cast<float>();
+      const int tiles_x = (camera.width + kTile - 1) / kTile;
+      const int bands = (camera.height + kTile - 1) / kTile;
+      const std::size_t n = static_cast<std::size_t>(bands) * tiles_x * kTile * kTile;
+      t->tile_x.resize(n);
+      t->tile_y.resize(n);
+      t->tile_z.resize(n);
+      for (int band = 0; band < bands; ++band)
+        for (int tile = 0; tile < tiles_x; ++tile)
+          for (int k = 0; k < kTile * kTile; ++k) {
+            const int x = std::min(tile * kTile + k % kTile, camera.width - 1);
+            const int y = std::min(band * kTile + k / kTile, camera.height - 1);
+            const Vector3f& d = t->directions[static_cast<std::size_t>(y) * camera.width + x];
+            const std::size_t i =
+                (static_cast<std::size_t>(band) * tiles_x + tile) * kTile * kTile + k;
+            t->tile_x[i] = d.x();
+            t->tile_y[i] = d.y();
+            t->tile_z[i] = d.z();
+          }
       table = std::move(t);
     }
     return table;
@@ -450,6 +472,39 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           RTCRayHit16& packet = packets[g];
           int* const valid = valids + 16 * g;
           const bool interior = tile * kTile + kTile <= W && y0 + kTile <= H;
+          if (interior && at_centres) {
+            // The tile's directions from the tile-order table, rotated into the world as
+            // Eigen's Rf * d does it (r0 d0 + (r1 d1 + r2 d2): the same bits), in one loop that
+            // the compiler vectorises.
+            const std::size_t base = static_cast<std::size_t>(band * tiles_x + tile) * kTile * kTile;
+            const float* __restrict cx = centres->tile_x.data() + base;
+            const float* __restrict cy = centres->tile_y.data() + base;
+            const float* __restrict cz = centres->tile_z.data() + base;
+            float* __restrict dz_cam = sc.dir_z.data() + tile * kTile * kTile;
+            for (int k = 0; k < kTile * kTile; ++k) {
+              const float dx = cx[k], dy = cy[k], dz = cz[k];
+              packet.ray.org_x[k] = origin.x();
+              packet.ray.org_y[k] = origin.y();
+              packet.ray.org_z[k] = origin.z();
+              packet.ray.dir_x[k] = Rf(0, 0) * dx + (Rf(0, 1) * dy + Rf(0, 2) * dz);
+              packet.ray.dir_y[k] = Rf(1, 0) * dx + (Rf(1, 1) * dy + Rf(1, 2) * dz);
+              packet.ray.dir_z[k] = Rf(2, 0) * dx + (Rf(2, 1) * dy + Rf(2, 2) * dz);
+              packet.ray.tnear[k] = 0.0f;
+              packet.ray.tfar[k] = tfar;
+              packet.ray.time[k] = 0.0f;
+              packet.ray.mask[k] = 0xFFFFFFFFu;
+              packet.ray.id[k] = static_cast<unsigned>(k);
+              packet.ray.flags[k] = 0;
+              packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+              packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+              valid[k] = -1;
+              dz_cam[k] = dz;
+            }
+            for (int k = 0; k < kTile * kTile; ++k)
+              sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)].direction =
+                  Vector3f(packet.ray.dir_x[k], packet.ray.dir_y[k], packet.ray.dir_z[k]);
+            continue;
+          }
           for (int k = 0; k < kTile * kTile; ++k) {
             const int kx = tile * kTile + (k & (kTile - 1)), ky = y0 + k / kTile;
             const int x = interior ? kx : std::min(kx, W - 1);
@@ -475,7 +530,23 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           const int tile = tile0 + g;
           const RTCRayHit16& packet = packets[g];
           const int* const valid = valids + 16 * g;
-          // Hit completion, only what shading and the ground truth need.
+          // Hit completion, only what shading and the ground truth need. First the geometric
+          // normals of all 16 lanes, unit and facing the ray, in one loop the compiler
+          // vectorises (Eigen's norm and dot: x0 y0 + (x1 y1 + x2 y2), the same bits).
+          alignas(64) float gx[kTile * kTile], gy[kTile * kTile], gz[kTile * kTile];
+          for (int k = 0; k < kTile * kTile; ++k) {
+            float nx = packet.hit.Ng_x[k], ny = packet.hit.Ng_y[k], nz = packet.hit.Ng_z[k];
+            const float len = std::sqrt(nx * nx + (ny * ny + nz * nz));
+            const bool ok = len > 0.f;
+            nx = ok ? nx / len : 0.f;
+            ny = ok ? ny / len : 0.f;
+            nz = ok ? nz / len : 1.f;
+            const float facing = nx * packet.ray.dir_x[k] +
+                                 (ny * packet.ray.dir_y[k] + nz * packet.ray.dir_z[k]);
+            gx[k] = facing > 0.f ? -nx : nx;
+            gy[k] = facing > 0.f ? -ny : ny;
+            gz[k] = facing > 0.f ? -nz : nz;
+          }
           for (int k = 0; k < kTile * kTile; ++k) {
             const int i = tile * kTile * kTile + k;
             RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
@@ -495,10 +566,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
             }
             r.object = object;
             r.t = packet.ray.tfar[k];
-            Vector3f ng(packet.hit.Ng_x[k], packet.hit.Ng_y[k], packet.hit.Ng_z[k]);
-            const float len = ng.norm();
-            ng = len > 0.f ? Vector3f(ng / len) : Vector3f::UnitZ();
-            if (ng.dot(r.direction) > 0.f) ng = -ng;
+            const Vector3f ng(gx[k], gy[k], gz[k]);
             r.ng = ng;
             r.ns = ng;
             const ObjectLook& look = objects_[object];
@@ -526,15 +594,13 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       // pixels at a time in AVX2), then each pattern with its value.
       ts = Clock::now();
       const bool textured = pass.shade && s.textures;
-      const auto surface_point = [&](const RayRecord& r, const ObjectLook& look) {
-        SurfacePoint sp;
+      const auto surface_point = [&](const RayRecord& r, const ObjectLook& look, SurfacePoint& sp) {
         sp.position = origin + r.t * r.direction;
         sp.normal = r.ng;
         sp.has_uv = look.uv;
-        sp.uv = r.uv;
+        if (look.uv) sp.uv = r.uv;
         const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
         sp.footprint_m = r.t * footprint_per_m / cosv;
-        return sp;
       };
       for (int i = 0; i < band_rays; ++i) {
         RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
@@ -556,7 +622,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
         }
         if (textured) {
           SurfacePoint& sp = sc.points[static_cast<std::size_t>(i)];
-          sp = surface_point(r, look);
+          surface_point(r, look, sp);
           query = fbm_query(look.texture, sp);
         }
       }
