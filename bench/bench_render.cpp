@@ -261,8 +261,6 @@ void BM_Render(benchmark::State& state) {
   Setup& s = setup();
   render::RenderSettings settings;
   settings.shadows = state.range(0) != 0;
-  if (std::getenv("XNOTEX")) settings.textures = false;
-  if (std::getenv("XNOHAZE")) settings.haze = false;
   const int nthreads = thread_arg(state, 1);
   const render::Renderer renderer(*s.world, settings);
   double trace = 0, shade = 0, develop = 0;

@@ -14,4 +14,4 @@ calibench_module(render
 # errno and selects without trap semantics, so that the lane loops vectorise (neither changes
 # any value).
 set_source_files_properties(src/renderer.cpp src/texture.cpp src/image_formation.cpp PROPERTIES
-  COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-g")
+  COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-ffp-contract=off")
