@@ -475,7 +475,9 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           if (interior && at_centres) {
             // The tile's directions from the tile-order table, rotated into the world as
             // Eigen's Rf * d does it (r0 d0 + (r1 d1 + r2 d2): the same bits), in one loop that
-            // the compiler vectorises.
+            // the compiler vectorises. The lane's fields are set here as set_rayhit_lane sets
+            // them: through that call the loop stays scalar (callgrind: 3% more instructions
+            // per frame).
             const std::size_t base = static_cast<std::size_t>(band * tiles_x + tile) * kTile * kTile;
             const float* __restrict cx = centres->tile_x.data() + base;
             const float* __restrict cy = centres->tile_y.data() + base;
