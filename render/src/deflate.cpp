@@ -31,30 +31,31 @@ libdeflate_compressor* thread_compressor() {
 
 namespace {
 
-/// LSB-first bit output, as deflate packs its bits, into a buffer sized beforehand.
+/// LSB-first bit output, as deflate packs its bits, into a buffer sized beforehand with 8
+/// bytes to spare: each put stores the whole 64-bit accumulator and moves on by the bytes it
+/// completed, without a branch (the branch on a full word mispredicts on Huffman codes of
+/// varying length).
 class BitSink {
  public:
   explicit BitSink(unsigned char* p) : p_(p) {}
   void put(std::uint32_t bits, int n) {  // n <= 32, bits < 2^n
     acc_ |= static_cast<std::uint64_t>(bits) << count_;
-    count_ += n;
-    if (count_ >= 32) {
-      p_[0] = static_cast<unsigned char>(acc_);
-      p_[1] = static_cast<unsigned char>(acc_ >> 8);
-      p_[2] = static_cast<unsigned char>(acc_ >> 16);
-      p_[3] = static_cast<unsigned char>(acc_ >> 24);
-      p_ += 4;
-      acc_ >>= 32;
-      count_ -= 32;
-    }
+    count_ += n;  // at most 7 + 32
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    std::memcpy(p_, &acc_, 8);
+#else
+    for (int b = 0; b < 8; ++b) p_[b] = static_cast<unsigned char>(acc_ >> (8 * b));
+#endif
+    const int bytes = count_ >> 3;
+    p_ += bytes;
+    acc_ >>= 8 * bytes;
+    count_ &= 7;
   }
   /// Pads to a byte boundary; returns the end of the output.
   unsigned char* flush() {
-    while (count_ > 0) {
-      *p_++ = static_cast<unsigned char>(acc_);
-      acc_ >>= 8;
-      count_ = count_ > 8 ? count_ - 8 : 0;
-    }
+    if (count_ > 0) *p_++ = static_cast<unsigned char>(acc_);
+    acc_ = 0;
+    count_ = 0;
     return p_;
   }
 
