@@ -223,86 +223,70 @@ struct ZlibOutput {
 }  // namespace
 
 std::vector<int> huffman_code_lengths(const std::vector<std::uint64_t>& freq, int max_len) {
-  const int n = static_cast<int>(freq.size());
+  // The used symbols by frequency (then symbol), the rarest first.
+  std::vector<int> sym;
+  for (std::size_t i = 0; i < freq.size(); ++i)
+    if (freq[i] > 0) sym.push_back(static_cast<int>(i));
   std::vector<int> len(freq.size(), 0);
-  struct Node {
-    std::uint64_t w;
-    int left, right;
-  };
-  std::vector<Node> nodes;
-  std::vector<int> heap;  // indices into nodes, min-heap on weight
-  auto heavier = [&](int a, int b) { return nodes[a].w > nodes[b].w; };
-  for (int i = 0; i < n; ++i)
-    if (freq[static_cast<std::size_t>(i)] > 0) {
-      nodes.push_back({freq[static_cast<std::size_t>(i)], -1 - i, 0});
-      heap.push_back(static_cast<int>(nodes.size()) - 1);
-    }
-  if (heap.empty()) return len;
-  if (heap.size() == 1) {  // one symbol still needs a one-bit code
-    len[static_cast<std::size_t>(-1 - nodes[0].left)] = 1;
+  const int L = static_cast<int>(sym.size());
+  if (L == 0) return len;
+  if (L == 1) {  // one symbol still needs a one-bit code
+    len[static_cast<std::size_t>(sym[0])] = 1;
     return len;
   }
-  std::make_heap(heap.begin(), heap.end(), heavier);
-  while (heap.size() > 1) {
-    std::pop_heap(heap.begin(), heap.end(), heavier);
-    const int a = heap.back();
-    heap.pop_back();
-    std::pop_heap(heap.begin(), heap.end(), heavier);
-    const int b = heap.back();
-    heap.pop_back();
-    nodes.push_back(
-        {nodes[static_cast<std::size_t>(a)].w + nodes[static_cast<std::size_t>(b)].w, a, b});
-    heap.push_back(static_cast<int>(nodes.size()) - 1);
-    std::push_heap(heap.begin(), heap.end(), heavier);
+  std::sort(sym.begin(), sym.end(), [&](int a, int b) {
+    const std::uint64_t fa = freq[static_cast<std::size_t>(a)], fb = freq[static_cast<std::size_t>(b)];
+    return fa != fb ? fa < fb : a < b;
+  });
+  // Huffman's tree by two queues: the sorted leaves 0 .. L-1, and the internal nodes L .. 2L-2,
+  // which are made in order of weight. Then each node's depth from its parent's.
+  std::vector<std::uint64_t> weight(static_cast<std::size_t>(2 * L - 1));
+  std::vector<int> parent(static_cast<std::size_t>(2 * L - 1), 0);
+  for (int i = 0; i < L; ++i)
+    weight[static_cast<std::size_t>(i)] = freq[static_cast<std::size_t>(sym[static_cast<std::size_t>(i)])];
+  int leaf = 0, inner = L;
+  const auto take = [&](int made) {
+    if (leaf < L && (inner >= made || weight[static_cast<std::size_t>(leaf)] <=
+                                          weight[static_cast<std::size_t>(inner)]))
+      return leaf++;
+    return inner++;
+  };
+  for (int made = L; made < 2 * L - 1; ++made) {
+    const int a = take(made), b = take(made);
+    weight[static_cast<std::size_t>(made)] =
+        weight[static_cast<std::size_t>(a)] + weight[static_cast<std::size_t>(b)];
+    parent[static_cast<std::size_t>(a)] = parent[static_cast<std::size_t>(b)] = made;
   }
-  // Depths by walking the tree from the root (leaves have left = -1 - symbol).
-  std::vector<std::pair<int, int>> stack = {{heap[0], 0}};
-  while (!stack.empty()) {
-    const auto [node, depth] = stack.back();
-    stack.pop_back();
-    const Node& nd = nodes[static_cast<std::size_t>(node)];
-    if (nd.left < 0) {
-      len[static_cast<std::size_t>(-1 - nd.left)] = std::min(depth, max_len);
-    } else {
-      stack.push_back({nd.left, depth + 1});
-      stack.push_back({nd.right, depth + 1});
+  // Depths from the root down, clamped at max_len, counted per length for the leaves; as in
+  // zlib's gen_bitlen, every clamped node (leaf or inner) counts as an overflow.
+  std::vector<int> depth(static_cast<std::size_t>(2 * L - 1), 0);
+  std::vector<int> count(static_cast<std::size_t>(std::max(max_len, 1)) + 1, 0);
+  int overflow = 0;
+  for (int n = 2 * L - 3; n >= 0; --n) {
+    int d = depth[static_cast<std::size_t>(parent[static_cast<std::size_t>(n)])] + 1;
+    if (d > max_len) {
+      d = max_len;
+      ++overflow;
     }
+    depth[static_cast<std::size_t>(n)] = d;
+    if (n < L) ++count[static_cast<std::size_t>(d)];
   }
-  // Kraft: the sum of 2^(max_len - len) must not exceed 2^max_len. Codes clamped to the limit
-  // overfill it: lengthen the longest codes below the limit (the rarest symbols) until it
-  // fits, then shorten codes while that still fits (the most frequent first), so that the
-  // code is complete again.
-  std::uint64_t kraft = 0;
-  for (int l : len)
-    if (l > 0) kraft += std::uint64_t{1} << (max_len - l);
-  const std::uint64_t limit = std::uint64_t{1} << max_len;
-  while (kraft > limit) {
-    int best = -1;  // a symbol with the longest code below the limit, the rarest among them
-    for (int i = 0; i < n; ++i) {
-      const int l = len[static_cast<std::size_t>(i)];
-      if (l == 0 || l >= max_len) continue;
-      if (best < 0 || l > len[static_cast<std::size_t>(best)] ||
-          (l == len[static_cast<std::size_t>(best)] &&
-           freq[static_cast<std::size_t>(i)] < freq[static_cast<std::size_t>(best)]))
-        best = i;
-    }
-    const int l = len[static_cast<std::size_t>(best)]++;
-    kraft -= std::uint64_t{1} << (max_len - l - 1);
+  // Codes beyond max_len moved up as zlib does (each step takes a leaf from a shorter length
+  // down one level, making room for two at max_len): the code stays complete (Kraft sum
+  // exactly 1, which zlib's inflate requires).
+  while (overflow > 0) {
+    int bits = max_len - 1;
+    while (count[static_cast<std::size_t>(bits)] == 0) --bits;
+    --count[static_cast<std::size_t>(bits)];
+    count[static_cast<std::size_t>(bits) + 1] += 2;
+    --count[static_cast<std::size_t>(max_len)];
+    overflow -= 2;
   }
-  while (kraft < limit) {
-    // Shortening a code of length l adds 2^(max_len - l); some code always fits the deficit
-    // (the longest ones add the least, and the deficit is a multiple of what they add).
-    int best = -1;
-    for (int i = 0; i < n; ++i) {
-      const int l = len[static_cast<std::size_t>(i)];
-      if (l <= 1 || (std::uint64_t{1} << (max_len - l)) > limit - kraft) continue;
-      if (best < 0 || freq[static_cast<std::size_t>(i)] > freq[static_cast<std::size_t>(best)])
-        best = i;
-    }
-    if (best < 0) throw Error("huffman_code_lengths: cannot complete the code (internal error)");
-    const int l = len[static_cast<std::size_t>(best)]--;
-    kraft += std::uint64_t{1} << (max_len - l);
-  }
+  // The longest codes to the rarest symbols.
+  int i = 0;
+  for (int l = max_len; l >= 1; --l)
+    for (int c = 0; c < count[static_cast<std::size_t>(l)]; ++c)
+      len[static_cast<std::size_t>(sym[static_cast<std::size_t>(i++)])] = l;
   return len;
 }
 

@@ -2,6 +2,7 @@
 // the LiDAR simulator's ground truth (the same Embree world).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -1002,6 +1003,58 @@ TEST(Deflate, OwnCodersInflateToTheirInputThroughZlib) {
   EXPECT_THROW(zlib_fixed_distances(rows.data(), rows.size(), {32769}, z), Error);
   EXPECT_THROW(zlib_fixed_distances(rows.data(), rows.size(), std::vector<std::uint32_t>(17, 1), z),
                Error);
+}
+
+TEST(Deflate, HuffmanCodeLengthsAreCompleteOptimalAndLimited) {
+  const auto kraft = [](const std::vector<int>& len, int max_len) {
+    std::uint64_t sum = 0;
+    for (int l : len)
+      if (l > 0) sum += std::uint64_t{1} << (max_len - l);
+    return sum;
+  };
+  // Uniform over 256 symbols: 8 bits each.
+  const std::vector<int> uniform = huffman_code_lengths(std::vector<std::uint64_t>(256, 7), 15);
+  for (int l : uniform) EXPECT_EQ(l, 8);
+  // Two symbols: one bit each; one symbol: one bit; none: no codes.
+  EXPECT_EQ(huffman_code_lengths({5, 0, 9}, 15), (std::vector<int>{1, 0, 1}));
+  EXPECT_EQ(huffman_code_lengths({0, 3}, 15), (std::vector<int>{0, 1}));
+  EXPECT_EQ(huffman_code_lengths({0, 0}, 15), (std::vector<int>{0, 0}));
+  // Dyadic frequencies 8:4:2:1:1 have the exact Huffman lengths 1, 2, 3, 4, 4.
+  EXPECT_EQ(huffman_code_lengths({8, 4, 2, 1, 1}, 15), (std::vector<int>{1, 2, 3, 4, 4}));
+  // Fibonacci frequencies make a tree 29 levels deep: limited to 15 and to 7 bits, the code
+  // must stay complete (Kraft sum exactly 1), and rarer symbols never get shorter codes.
+  std::vector<std::uint64_t> fib(30);
+  fib[0] = fib[1] = 1;
+  for (std::size_t i = 2; i < fib.size(); ++i) fib[i] = fib[i - 1] + fib[i - 2];
+  for (const int max_len : {15, 7, 5}) {
+    const std::vector<int> len = huffman_code_lengths(fib, max_len);
+    EXPECT_EQ(kraft(len, max_len), std::uint64_t{1} << max_len) << max_len;
+    for (std::size_t i = 0; i < len.size(); ++i) {
+      EXPECT_GE(len[i], 1);
+      EXPECT_LE(len[i], max_len);
+      if (i > 0) {
+        EXPECT_LE(len[i], len[i - 1]) << "symbol " << i;
+      }
+    }
+  }
+  // Random heavy-tailed histograms over 19, 30 and 286 symbols (deflate's alphabets), some
+  // symbols unused: every code complete and within its limit.
+  std::mt19937 gen(41);
+  for (int trial = 0; trial < 300; ++trial) {
+    const std::size_t n = trial % 3 == 0 ? 19 : trial % 3 == 1 ? 30 : 286;
+    const int max_len = n == 19 ? 7 : 15;
+    std::vector<std::uint64_t> f(n);
+    const double k = std::uniform_real_distribution<double>(0.2, 4.0)(gen);
+    for (std::size_t i = 0; i < n; ++i)
+      f[i] = gen() % 4 == 0 ? 0 : static_cast<std::uint64_t>(std::exp2(40.0 - i / k * 0.5)) + 1;
+    if (std::count_if(f.begin(), f.end(), [](std::uint64_t v) { return v > 0; }) < 2) continue;
+    const std::vector<int> len = huffman_code_lengths(f, max_len);
+    EXPECT_EQ(kraft(len, max_len), std::uint64_t{1} << max_len) << "trial " << trial;
+    for (std::size_t i = 0; i < n; ++i) {
+      EXPECT_EQ(len[i] > 0, f[i] > 0) << "trial " << trial;
+      EXPECT_LE(len[i], max_len);
+    }
+  }
 }
 
 TEST(Exr, RoundTripIsExactForEveryCompression) {
