@@ -94,10 +94,9 @@ constexpr int kLengthBase[29] = {3,  4,  5,  6,  7,  8,  9,  10, 11,  13,  15,  
                                  31, 35, 43, 51, 59, 67, 83, 99, 115, 131, 163, 195, 227, 258};
 constexpr int kLengthExtra[29] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2,
                                   2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0};
-constexpr int kDistanceBase[30] = {1,    2,    3,    4,    5,    7,     9,     13,    17,  25,
-                                   33,   49,   65,   97,   129,  193,   257,   385,   513, 769,
-                                   1025, 1537, 2049, 3073, 4097, 6145,  8193,  12289, 16385,
-                                   24577};
+constexpr int kDistanceBase[30] = {1,    2,    3,    4,    5,    7,    9,    13,    17,    25,
+                                   33,   49,   65,   97,   129,  193,  257,  385,   513,   769,
+                                   1025, 1537, 2049, 3073, 4097, 6145, 8193, 12289, 16385, 24577};
 constexpr int kDistanceExtra[30] = {0, 0, 0, 0, 1, 1, 2, 2,  3,  3,  4,  4,  5,  5,  6,
                                     6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13};
 constexpr int kMinMatch = 4, kMaxMatch = 258, kMaxDistance = 32768;
@@ -235,7 +234,8 @@ std::vector<int> huffman_code_lengths(const std::vector<std::uint64_t>& freq, in
     return len;
   }
   std::sort(sym.begin(), sym.end(), [&](int a, int b) {
-    const std::uint64_t fa = freq[static_cast<std::size_t>(a)], fb = freq[static_cast<std::size_t>(b)];
+    const std::uint64_t fa = freq[static_cast<std::size_t>(a)],
+                        fb = freq[static_cast<std::size_t>(b)];
     return fa != fb ? fa < fb : a < b;
   });
   // Huffman's tree by two queues: the sorted leaves 0 .. L-1, and the internal nodes L .. 2L-2,
@@ -243,7 +243,8 @@ std::vector<int> huffman_code_lengths(const std::vector<std::uint64_t>& freq, in
   std::vector<std::uint64_t> weight(static_cast<std::size_t>(2 * L - 1));
   std::vector<int> parent(static_cast<std::size_t>(2 * L - 1), 0);
   for (int i = 0; i < L; ++i)
-    weight[static_cast<std::size_t>(i)] = freq[static_cast<std::size_t>(sym[static_cast<std::size_t>(i)])];
+    weight[static_cast<std::size_t>(i)] =
+        freq[static_cast<std::size_t>(sym[static_cast<std::size_t>(i)])];
   int leaf = 0, inner = L;
   const auto take = [&](int made) {
     if (leaf < L && (inner >= made || weight[static_cast<std::size_t>(leaf)] <=
@@ -309,7 +310,8 @@ void zlib_huffman_only(const unsigned char* data, std::size_t n, std::string& ou
   const std::vector<int> lit_len = huffman_code_lengths(freq, 15);
   const std::vector<std::uint32_t> lit_code = canonical_codes(lit_len);
   std::uint64_t body_bits = 0;
-  for (std::size_t s = 0; s < 257; ++s) body_bits += freq[s] * static_cast<std::uint64_t>(lit_len[s]);
+  for (std::size_t s = 0; s < 257; ++s)
+    body_bits += freq[s] * static_cast<std::uint64_t>(lit_len[s]);
   ZlibOutput z(out, body_bits);
   BitSink bw(z.body());
   // One distance code (length 1, never used): zlib's convention for a block of literals.
@@ -330,12 +332,12 @@ void zlib_fixed_distances(const unsigned char* data, std::size_t n,
   constexpr std::size_t kMaxCandidates = 16;
   const std::size_t nc = distances.size();
   if (nc > kMaxCandidates)
-    throw Error(fmt::format("zlib_fixed_distances: {} distances, at most {} allowed", nc,
-                            kMaxCandidates));
+    throw Error(
+        fmt::format("zlib_fixed_distances: {} distances, at most {} allowed", nc, kMaxCandidates));
   for (const std::uint32_t d : distances)
     if (d < 1 || d > static_cast<std::uint32_t>(kMaxDistance))
-      throw Error(fmt::format("zlib_fixed_distances: distance {} outside 1 .. {}", d,
-                              kMaxDistance));
+      throw Error(
+          fmt::format("zlib_fixed_distances: distance {} outside 1 .. {}", d, kMaxDistance));
   const LengthTable& lt = length_table();
   // Parse: a token per literal (its byte) or match (bit 31, the distance's index in bits
   // 24..27, the length in the low bits).
@@ -405,8 +407,8 @@ void zlib_fixed_distances(const unsigned char* data, std::size_t n,
     const std::size_t s = static_cast<std::size_t>(dist_sym[c]);
     const int extra = kDistanceExtra[s];
     if (matches[c] == 0) continue;
-    dist_bits[c] = dist_code[s] |
-                   (static_cast<std::uint32_t>(distances[c]) - kDistanceBase[s]) << dist_len[s];
+    dist_bits[c] = dist_code[s] | (static_cast<std::uint32_t>(distances[c]) - kDistanceBase[s])
+                                      << dist_len[s];
     dist_nbits[c] = dist_len[s] + extra;
     body_bits += matches[c] * static_cast<std::uint64_t>(dist_nbits[c]);
   }

@@ -125,9 +125,8 @@ void split_and_predict(const unsigned char* __restrict raw, std::size_t n,
 /// The ZIP block payload of lines [y0, y0 + lines): raw bytes in `raw`, the zlib stream (or
 /// the raw bytes, when that is not larger) in `out`.
 void zip_block(const cv::Mat& img, int y0, int lines, ZlibCoder coder,
-               std::vector<unsigned char>& raw,
-               std::vector<unsigned char>& split, std::vector<unsigned char>& predicted,
-               std::vector<unsigned char>& out) {
+               std::vector<unsigned char>& raw, std::vector<unsigned char>& split,
+               std::vector<unsigned char>& predicted, std::vector<unsigned char>& out) {
   const int W = img.cols, C = img.channels();
   const std::size_t n = sizeof(float) * static_cast<std::size_t>(W) * C * lines;
   raw.resize(n);

@@ -165,7 +165,7 @@ struct RayRecord {
 /// Scratch buffers of one thread, sized once per render (no allocation per band).
 struct Scratch {
   std::vector<RayRecord> rays;
-  std::vector<float> dir_z;  // camera-frame z of each primary direction (depth = t * dir_z)
+  std::vector<float> dir_z;       // camera-frame z of each primary direction (depth = t * dir_z)
   std::vector<FbmQuery> queries;  // the textures' fbm noise of each ray's hit, and its value
   std::vector<float> noise;
   std::vector<SurfacePoint> points;  // the hit of each ray, for its texture
@@ -478,7 +478,8 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
             // the compiler vectorises. The lane's fields are set here as set_rayhit_lane sets
             // them: through that call the loop stays scalar (callgrind: 3% more instructions
             // per frame).
-            const std::size_t base = static_cast<std::size_t>(band * tiles_x + tile) * kTile * kTile;
+            const std::size_t base =
+                static_cast<std::size_t>(band * tiles_x + tile) * kTile * kTile;
             const float* __restrict cx = centres->tile_x.data() + base;
             const float* __restrict cy = centres->tile_y.data() + base;
             const float* __restrict cz = centres->tile_z.data() + base;
@@ -543,8 +544,8 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
             nx = ok ? nx / len : 0.f;
             ny = ok ? ny / len : 0.f;
             nz = ok ? nz / len : 1.f;
-            const float facing = nx * packet.ray.dir_x[k] +
-                                 (ny * packet.ray.dir_y[k] + nz * packet.ray.dir_z[k]);
+            const float facing =
+                nx * packet.ray.dir_x[k] + (ny * packet.ray.dir_y[k] + nz * packet.ray.dir_z[k]);
             gx[k] = facing > 0.f ? -nx : nx;
             gy[k] = facing > 0.f ? -ny : ny;
             gz[k] = facing > 0.f ? -nz : nz;
@@ -666,7 +667,8 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       // Lighting: sun + sky (+ Fresnel sky reflection on glossy materials), haze.
       ts = Clock::now();
       float* rad_row[kTile];
-      for (int row = 0; row < kTile; ++row) rad_row[row] = radiance.ptr<float>(std::min(y0 + row, H - 1));
+      for (int row = 0; row < kTile; ++row)
+        rad_row[row] = radiance.ptr<float>(std::min(y0 + row, H - 1));
       for (int i = 0; i < band_rays; ++i) {
         const int x = (i / (kTile * kTile)) * kTile + (i & (kTile - 1));
         const int row = (i / kTile) & (kTile - 1);

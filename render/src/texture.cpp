@@ -547,8 +547,8 @@ __attribute__((target("avx2"))) void fbm8(const float* x, const float* y, const 
     freq = _mm256_mul_ps(freq, _mm256_set1_ps(2.03f));
   }
   const __m256 value = _mm256_add_ps(_mm256_set1_ps(0.5f), _mm256_div_ps(sum, norm));
-  _mm256_storeu_ps(out, _mm256_blendv_ps(_mm256_set1_ps(0.5f), value,
-                                         _mm256_cmp_ps(norm, zero, _CMP_GT_OQ)));
+  _mm256_storeu_ps(
+      out, _mm256_blendv_ps(_mm256_set1_ps(0.5f), value, _mm256_cmp_ps(norm, zero, _CMP_GT_OQ)));
 }
 
 }  // namespace

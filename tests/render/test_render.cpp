@@ -15,9 +15,9 @@
 
 #include <unistd.h>
 
+#include <zlib.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <zlib.h>
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/error.hpp"
@@ -739,7 +739,7 @@ TEST(Textures, BatchedNoiseAndPreparedTexturesGiveTheSameBits) {
     if (scalar) unsetenv("CALIBENCH_NO_AVX2");
     EXPECT_EQ(differ, 0u) << (scalar ? "scalar" : "AVX2");
     EXPECT_EQ(untouched, queries.size() / 13 + 1);  // queries without octaves are left alone
-    EXPECT_GT(faded, 0u);  // footprints above 1 m fade every octave out
+    EXPECT_GT(faded, 0u);                           // footprints above 1 m fade every octave out
   }
   for (Pattern p : {Pattern::kFacade, Pattern::kAsphalt, Pattern::kConcrete, Pattern::kFoliage,
                     Pattern::kBark, Pattern::kLaneMarking, Pattern::kChecker, Pattern::kPlain}) {
@@ -988,10 +988,10 @@ TEST(Deflate, OwnCodersInflateToTheirInputThroughZlib) {
     zlib_fixed_distances(in.data(), in.size(), d, z);
     return z.size();
   };
-  EXPECT_LT(packed(inputs[5], {1}), 1000u);     // 100 kB of one byte: ~390 matches of 258
-  EXPECT_LT(packed(periodic, {3}), 1000u);      // period 3 at distance 3
-  EXPECT_GT(packed(periodic, {2}), 10000u);     // and no matches at distance 2
-  EXPECT_LT(packed(rows, {kRow}), rows.size() / 8);  // the row above
+  EXPECT_LT(packed(inputs[5], {1}), 1000u);           // 100 kB of one byte: ~390 matches of 258
+  EXPECT_LT(packed(periodic, {3}), 1000u);            // period 3 at distance 3
+  EXPECT_GT(packed(periodic, {2}), 10000u);           // and no matches at distance 2
+  EXPECT_LT(packed(rows, {kRow}), rows.size() / 8);   // the row above
   EXPECT_GT(packed(noise, {1, 2, 3}), noise.size());  // nothing to find in noise
   // The same data always give the same stream.
   std::string a, b;
@@ -1097,8 +1097,8 @@ TEST(Exr, ZipBlocksReadBackBitExactThroughOpenExrsOwnReader) {
   fs::create_directories(d);
   for (const ZlibCoder coder : {ZlibCoder::kDeflate, ZlibCoder::kHuffman, ZlibCoder::kRuns})
     for (const cv::Mat* m : {&depth, &normals}) {
-      SCOPED_TRACE(::testing::Message() << "coder " << static_cast<int>(coder) << " channels "
-                                        << m->channels());
+      SCOPED_TRACE(::testing::Message()
+                   << "coder " << static_cast<int>(coder) << " channels " << m->channels());
       const std::string zip = encode_exr(*m, ExrCompression::kZip, coder);
       const std::string none = encode_exr(*m, ExrCompression::kNone);
       EXPECT_LT(static_cast<double>(zip.size()), 0.9 * static_cast<double>(none.size()));

@@ -4,8 +4,8 @@
 // EXR channels "B", "G", "R", OpenCV's order, so a CV_32FC3 normal image (x, y, z) stores x
 // in "B" and reads back identically through core, this module and cv::imread. This encoder
 // adds a choice of compression (core's writer is ZIP only); its ZIP files are made through
-// OpenEXRCore with libdeflate as the deflate coder, 1.8x faster than OpenEXR 3.1's zlib path. Writes go through memory and
-// write_file_atomic, so a killed run never leaves a half-written file.
+// OpenEXRCore with libdeflate as the deflate coder, 1.8x faster than OpenEXR 3.1's zlib path.
+// Writes go through memory and write_file_atomic, so a killed run never leaves a half-written file.
 #include <filesystem>
 #include <string>
 
