@@ -5,6 +5,7 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -439,6 +440,9 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   sc.shadow_owner.resize(static_cast<std::size_t>(band_rays));
   alignas(64) RTCRayHit16 packets[raycast::kStreamPackets];
   alignas(64) int valids[raycast::kStreamPackets * 16];
+  // Hit completion reads every lane's normal, also where Embree wrote none (a miss): zeros,
+  // never indeterminate values.
+  std::memset(packets, 0, sizeof packets);
   const bool streams = raycast::use_streams();
   for (int band = next_band++; band < bands; band = next_band++) {
     const int y0 = band * kTile;
