@@ -529,8 +529,7 @@ void occluded_toward_k(RTCScene scene, RTCIntersectContext* context, const Eigen
   for (std::size_t start = 0; start < count; start += kStream) {
     const std::size_t m = std::min(kStream, count - start);
     const std::size_t parts = (m + K - 1) / K, full = m / K;
-    // Full parts field by field, in loops the compiler vectorises (the fields set_ray_lane
-    // sets, with the same values); the last part lane by lane.
+    // Full parts field by field, in loops the compiler vectorises; the last part lane by lane.
     for (std::size_t p = 0; p < full; ++p) {
       RayK& r = rays[p];
       const Eigen::Vector3f* o = origins + start + p * K;
@@ -543,14 +542,9 @@ void occluded_toward_k(RTCScene scene, RTCIntersectContext* context, const Eigen
         r.dir_x[j] = d.x();
         r.dir_y[j] = d.y();
         r.dir_z[j] = d.z();
-        r.tnear[j] = tnear;
-        r.tfar[j] = tfar;
-        r.time[j] = 0.0f;
-        r.mask[j] = 0xFFFFFFFFu;
-        r.id[j] = static_cast<unsigned>(p * K + j);
-        r.flags[j] = 0;
         valid[p * K + j] = -1;
       }
+      set_ray_lanes_common(r, 0, K, tnear, tfar, static_cast<unsigned>(p * K));
     }
     for (std::size_t p = full; p < parts; ++p)
       for (std::size_t j = 0; j < K; ++j) {

@@ -478,10 +478,9 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           const bool interior = tile * kTile + kTile <= W && y0 + kTile <= H;
           if (interior && at_centres) {
             // The tile's directions from the tile-order table, rotated into the world as
-            // Eigen's Rf * d does it (r0 d0 + (r1 d1 + r2 d2): the same bits), in one loop that
-            // the compiler vectorises. The lane's fields are set here as set_rayhit_lane sets
-            // them: through that call the loop stays scalar (callgrind: 3% more instructions
-            // per frame).
+            // Eigen's Rf * d does it (r0 d0 + (r1 d1 + r2 d2): the same bits), field by field
+            // in loops the compiler vectorises (set_rayhit_lane per lane keeps them scalar:
+            // callgrind, 3% more instructions per frame).
             const std::size_t base =
                 static_cast<std::size_t>(band * tiles_x + tile) * kTile * kTile;
             const float* __restrict cx = centres->tile_x.data() + base;
@@ -496,17 +495,11 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
               packet.ray.dir_x[k] = Rf(0, 0) * dx + (Rf(0, 1) * dy + Rf(0, 2) * dz);
               packet.ray.dir_y[k] = Rf(1, 0) * dx + (Rf(1, 1) * dy + Rf(1, 2) * dz);
               packet.ray.dir_z[k] = Rf(2, 0) * dx + (Rf(2, 1) * dy + Rf(2, 2) * dz);
-              packet.ray.tnear[k] = 0.0f;
-              packet.ray.tfar[k] = tfar;
-              packet.ray.time[k] = 0.0f;
-              packet.ray.mask[k] = 0xFFFFFFFFu;
-              packet.ray.id[k] = static_cast<unsigned>(k);
-              packet.ray.flags[k] = 0;
-              packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-              packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
               valid[k] = -1;
               dz_cam[k] = dz;
             }
+            raycast::set_ray_lanes_common(packet.ray, 0, kTile * kTile, 0.0f, tfar, 0u);
+            raycast::reset_hit_lanes(packet, 0, kTile * kTile);
             for (int k = 0; k < kTile * kTile; ++k)
               sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)].direction =
                   Vector3f(packet.ray.dir_x[k], packet.ray.dir_y[k], packet.ray.dir_z[k]);

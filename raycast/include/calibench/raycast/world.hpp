@@ -92,44 +92,53 @@ class TracingThreadScope {
 int native_packet_width(RTCDevice device);
 
 /// Embree's SOA packet types of K lanes (4, 8 or 16) and their packet calls.
+template <class RayHitK, class RayK,
+          void (*Intersect)(const int*, RTCScene, RTCIntersectContext*, RayHitK*),
+          void (*Occluded)(const int*, RTCScene, RTCIntersectContext*, RayK*)>
+struct PacketCalls {
+  using RayHit = RayHitK;
+  using Ray = RayK;
+  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RayHitK& p) {
+    Intersect(v, s, c, &p);
+  }
+  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, RayK& p) {
+    Occluded(v, s, c, &p);
+  }
+};
 template <int K>
 struct NativePacket;
 template <>
-struct NativePacket<4> {
-  using RayHit = RTCRayHit4;
-  using Ray = RTCRay4;
-  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit4& p) {
-    rtcIntersect4(v, s, c, &p);
-  }
-  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay4& p) {
-    rtcOccluded4(v, s, c, &p);
-  }
-};
+struct NativePacket<4> : PacketCalls<RTCRayHit4, RTCRay4, rtcIntersect4, rtcOccluded4> {};
 template <>
-struct NativePacket<8> {
-  using RayHit = RTCRayHit8;
-  using Ray = RTCRay8;
-  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit8& p) {
-    rtcIntersect8(v, s, c, &p);
-  }
-  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay8& p) {
-    rtcOccluded8(v, s, c, &p);
-  }
-};
+struct NativePacket<8> : PacketCalls<RTCRayHit8, RTCRay8, rtcIntersect8, rtcOccluded8> {};
 template <>
-struct NativePacket<16> {
-  using RayHit = RTCRayHit16;
-  using Ray = RTCRay16;
-  static void intersect(const int* v, RTCScene s, RTCIntersectContext* c, RTCRayHit16& p) {
-    rtcIntersect16(v, s, c, &p);
+struct NativePacket<16> : PacketCalls<RTCRayHit16, RTCRay16, rtcIntersect16, rtcOccluded16> {};
+
+/// Lanes [first, first + n) of an SOA ray packet (RTCRayK): [tnear, tfar], id (id0 for the
+/// first lane, counting up), and the fields every calibench ray shares (time 0, mask
+/// 0xFFFFFFFF, flags 0). One loop per field run over whole packets vectorises.
+template <class RayK>
+inline void set_ray_lanes_common(RayK& r, int first, int n, float tnear, float tfar, unsigned id0) {
+  for (int j = first; j < first + n; ++j) {
+    r.tnear[j] = tnear;
+    r.tfar[j] = tfar;
+    r.time[j] = 0.0f;
+    r.mask[j] = 0xFFFFFFFFu;
+    r.id[j] = id0 + static_cast<unsigned>(j - first);
+    r.flags[j] = 0;
   }
-  static void occluded(const int* v, RTCScene s, RTCIntersectContext* c, RTCRay16& p) {
-    rtcOccluded16(v, s, c, &p);
+}
+/// Lanes [first, first + n) of an SOA ray-hit packet (RTCRayHitK): the hit reset to none.
+template <class RayHitK>
+inline void reset_hit_lanes(RayHitK& rh, int first, int n) {
+  for (int j = first; j < first + n; ++j) {
+    rh.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
   }
-};
+}
 
 /// Sets lane j of an SOA ray packet (RTCRayK): origin, direction, [tnear, tfar], id, and the
-/// fields every calibench ray shares (time 0, mask 0xFFFFFFFF, flags 0).
+/// fields every calibench ray shares (set_ray_lanes_common).
 template <class RayK>
 inline void set_ray_lane(RayK& r, int j, float ox, float oy, float oz, float dx, float dy, float dz,
                          float tnear, float tfar, unsigned id) {
@@ -139,20 +148,14 @@ inline void set_ray_lane(RayK& r, int j, float ox, float oy, float oz, float dx,
   r.dir_x[j] = dx;
   r.dir_y[j] = dy;
   r.dir_z[j] = dz;
-  r.tnear[j] = tnear;
-  r.tfar[j] = tfar;
-  r.time[j] = 0.0f;
-  r.mask[j] = 0xFFFFFFFFu;
-  r.id[j] = id;
-  r.flags[j] = 0;
+  set_ray_lanes_common(r, j, 1, tnear, tfar, id);
 }
 /// The same for a ray-hit packet (RTCRayHitK), with its hit reset to none.
 template <class RayHitK>
 inline void set_rayhit_lane(RayHitK& rh, int j, float ox, float oy, float oz, float dx, float dy,
                             float dz, float tnear, float tfar, unsigned id) {
   set_ray_lane(rh.ray, j, ox, oy, oz, dx, dy, dz, tnear, tfar, id);
-  rh.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
+  reset_hit_lanes(rh, j, 1);
 }
 
 /// A 16-ray packet traced with the host's native width (`width` from native_packet_width, or
