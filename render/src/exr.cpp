@@ -126,7 +126,7 @@ void split_and_predict(const unsigned char* __restrict raw, std::size_t n,
 /// the raw bytes, when that is not larger) in `out`.
 void zip_block(const cv::Mat& img, int y0, int lines, ZlibCoder coder,
                std::vector<unsigned char>& raw, std::vector<unsigned char>& split,
-               std::vector<unsigned char>& predicted, std::vector<unsigned char>& out) {
+               std::vector<unsigned char>& predicted, std::string& out) {
   const int W = img.cols, C = img.channels();
   const std::size_t n = sizeof(float) * static_cast<std::size_t>(W) * C * lines;
   raw.resize(n);
@@ -152,31 +152,23 @@ void zip_block(const cv::Mat& img, int y0, int lines, ZlibCoder coder,
   split.resize(n);
   predicted.resize(n);
   split_and_predict(raw.data(), n, split.data(), predicted.data());
-  if (coder != ZlibCoder::kDeflate) {
-    thread_local std::string stream;
-    stream.clear();
-    if (coder == ZlibCoder::kHuffman) {
-      zlib_huffman_only(predicted.data(), n, stream);
-    } else {
-      // In each half, a pixel is 2 bytes, and the same channel one line up 2 * W * C bytes back.
-      std::vector<std::uint32_t> distances = {1, 2};
-      const std::size_t line = 2 * static_cast<std::size_t>(W) * C;
-      if (line <= 32768) distances.push_back(static_cast<std::uint32_t>(line));
-      zlib_fixed_distances(predicted.data(), n, distances, stream);
-    }
-    if (stream.size() >= n)
-      out.assign(raw.begin(), raw.end());
-    else
-      out.assign(stream.begin(), stream.end());
-    return;
+  out.clear();
+  if (coder == ZlibCoder::kHuffman) {
+    zlib_huffman_only(predicted.data(), n, out);
+  } else if (coder == ZlibCoder::kRuns) {
+    // In each half, a pixel is 2 bytes, and the same channel one line up 2 * W * C bytes back.
+    std::vector<std::uint32_t> distances = {1, 2};
+    const std::size_t line = 2 * static_cast<std::size_t>(W) * C;
+    if (line <= 32768) distances.push_back(static_cast<std::uint32_t>(line));
+    zlib_fixed_distances(predicted.data(), n, distances, out);
+  } else {
+    out.resize(libdeflate_zlib_compress_bound(thread_compressor(), n));
+    const std::size_t z =
+        libdeflate_zlib_compress(thread_compressor(), predicted.data(), n,
+                                 reinterpret_cast<unsigned char*>(&out[0]), out.size());
+    out.resize(z == 0 ? n : z);  // 0: did not fit; stored raw below
   }
-  out.resize(libdeflate_zlib_compress_bound(thread_compressor(), n));
-  const std::size_t z =
-      libdeflate_zlib_compress(thread_compressor(), predicted.data(), n, out.data(), out.size());
-  if (z == 0 || z >= n)
-    out.assign(raw.begin(), raw.end());
-  else
-    out.resize(z);
+  if (out.size() >= n) out.assign(raw.begin(), raw.end());
 }
 
 std::string encode_exr_zip(const cv::Mat& img, ZlibCoder coder) {
@@ -210,7 +202,8 @@ std::string encode_exr_zip(const cv::Mat& img, ZlibCoder coder) {
                               EXR_PERCEPTUALLY_LOGARITHMIC, 1, 1),
               "add_channel");
   exr_check(exr_write_header(ctxt), "write_header");
-  std::vector<unsigned char> raw, split, predicted, out;
+  std::vector<unsigned char> raw, split, predicted;
+  std::string out;
   for (int y0 = 0; y0 < img.rows; y0 += kZipLines) {
     zip_block(img, y0, std::min(kZipLines, img.rows - y0), coder, raw, split, predicted, out);
     exr_check(exr_write_scanline_chunk(ctxt, part, y0, out.data(), out.size()), "write_chunk");
