@@ -342,7 +342,8 @@ void BM_RenderPackets(benchmark::State& state) {
 /// arg 0 selects depth EXR, normals EXR, a 16-bit mask PNG or the 8-bit image PNG; arg 1 the
 /// variant (EXR: none, zip, rle, piz, and 4: ZIP through OpenEXR's C++ writer, whose deflate
 /// is zlib's, at level 1 -- the generator's path before its libdeflate chunks, the baseline
-/// for "zip", and 5: ZIP whose zlib streams match at fixed distances, ZlibCoder::kRuns; PNG:
+/// for "zip", 5: ZIP whose zlib streams match at fixed distances, ZlibCoder::kRuns, and 6: ZIP
+/// whose zlib streams are Huffman coded alone, ZlibCoder::kHuffman; PNG:
 /// OpenCV's default, level 1, level 1 + RLE strategy, and 4, 5, 6: calibench's encoder,
 /// render::encode_png, with the filter Sub, Up or Paeth, 7: Up with Huffman coding only, and 8:
 /// Up with fixed-distance runs). Single-threaded, as
@@ -369,9 +370,10 @@ void BM_Encode(benchmark::State& state) {
     timer.run([&] {
       if (what < 2 && variant == 4) {
         bytes = encode_exr_imf_zip(what == 0 ? frame.depth : frame.normals);
-      } else if (what < 2 && variant == 5) {
-        bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals,
-                                   render::ExrCompression::kZip, render::ZlibCoder::kRuns)
+      } else if (what < 2 && (variant == 5 || variant == 6)) {
+        bytes = render::encode_exr(
+                    what == 0 ? frame.depth : frame.normals, render::ExrCompression::kZip,
+                    variant == 5 ? render::ZlibCoder::kRuns : render::ZlibCoder::kHuffman)
                     .size();
       } else if (what < 2) {
         bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
@@ -394,6 +396,7 @@ void BM_Encode(benchmark::State& state) {
   state.SetLabel(what < 2 ? std::string(what == 0 ? "depth exr " : "normals exr ") +
                                 (variant == 4   ? std::string("zip (OpenEXR C++, zlib)")
                                  : variant == 5 ? std::string("zip (fixed-distance runs)")
+                                 : variant == 6 ? std::string("zip (Huffman only)")
                                                 : render::to_string(exr[variant]))
                           : std::string(what == 2 ? "instance png " : "image png ") +
                                 std::to_string(variant));
@@ -466,7 +469,7 @@ BENCHMARK(BM_RenderPackets)
     ->UseRealTime()
     ->MeasureProcessCPUTime();
 BENCHMARK(BM_Encode)
-    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4, 5}})
+    ->ArgsProduct({{0, 1}, {0, 1, 2, 3, 4, 5, 6}})
     ->ArgsProduct({{2, 3}, {0, 1, 2, 4, 5, 6, 7, 8}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

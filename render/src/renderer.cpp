@@ -623,7 +623,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
         if (textured) {
           SurfacePoint& sp = sc.points[static_cast<std::size_t>(i)];
           surface_point(r, look, sp);
-          query = fbm_query(look.texture, sp);
+          fbm_query(look.texture, sp, query);
         }
       }
       if (textured)

@@ -93,12 +93,6 @@ bool is_roof(const SurfacePoint& sp) {
   return std::abs(sp.normal.z()) > 0.7f;
 }
 
-FbmQuery facade_query(const Texture& t, const SurfacePoint& sp) {
-  const Eigen::Vector2f q = surface_coords(sp);
-  if (is_roof(sp)) return {q.x(), q.y(), sp.footprint_m, 3, t.seed};
-  return {q.x() * 0.6f, q.y() * 0.6f, sp.footprint_m, 4, t.seed + 17u};
-}
-
 Texture::FacadeLayout facade_layout(const Texture& t) {
   const float scale = std::max(0.2f, t.scale_m);
   Texture::FacadeLayout f;
@@ -177,11 +171,6 @@ Vector3f facade(const Texture& t, const SurfacePoint& sp, float noise) {
   return wall;
 }
 
-FbmQuery asphalt_query(const Texture& t, const SurfacePoint& sp) {
-  const Eigen::Vector2f q = surface_coords(sp);
-  return {q.x() * 0.35f, q.y() * 0.35f, sp.footprint_m, 5, t.seed};
-}
-
 CALIBENCH_CLONES
 Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
@@ -199,11 +188,6 @@ Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
     v *= 1.f + k * 0.5f * (stone - 0.5f);
   }
   return t.albedo * v;
-}
-
-FbmQuery concrete_query(const Texture& t, const SurfacePoint& sp) {
-  const Eigen::Vector2f q = surface_coords(sp);
-  return {q.x() * 0.8f, q.y() * 0.8f, sp.footprint_m, 4, t.seed};
 }
 
 CALIBENCH_CLONES
@@ -247,11 +231,6 @@ Vector3f bark(const Texture& t, const SurfacePoint& sp) {
   const float fine =
       detail(0.05f, sp.footprint_m) * (value_noise(ang * 30.f, p.z() * 12.f, t.seed + 1u) - 0.5f);
   return t.albedo * (0.6f + 0.6f * stripes + 0.3f * fine);
-}
-
-FbmQuery lane_query(const Texture& t, const SurfacePoint& sp) {
-  const Eigen::Vector2f q = surface_coords(sp);
-  return {q.x() * 2.f, q.y() * 2.f, sp.footprint_m, 3, t.seed};
 }
 
 CALIBENCH_CLONES
@@ -428,19 +407,45 @@ void prepare(Texture& t) {
   if (t.pattern == Pattern::kFacade) t.facade = facade_layout(t);
 }
 
-FbmQuery fbm_query(const Texture& t, const SurfacePoint& sp) {
+void fbm_query(const Texture& t, const SurfacePoint& sp, FbmQuery& query) {
+  // Every pattern's noise lies in its surface coordinates, scaled, with its own octave count:
+  // the facade's walls at 0.6 (seed + 17) and its roofs at 1, asphalt 0.35, concrete 0.8,
+  // lane paint 2.
+  float scale = 1.f;
+  int octaves = 0;
+  std::uint32_t seed = t.seed;
   switch (t.pattern) {
     case Pattern::kFacade:
-      return facade_query(t, sp);
+      if (is_roof(sp)) {
+        octaves = 3;
+      } else {
+        scale = 0.6f;
+        octaves = 4;
+        seed += 17u;
+      }
+      break;
     case Pattern::kAsphalt:
-      return asphalt_query(t, sp);
+      scale = 0.35f;
+      octaves = 5;
+      break;
     case Pattern::kConcrete:
-      return concrete_query(t, sp);
+      scale = 0.8f;
+      octaves = 4;
+      break;
     case Pattern::kLaneMarking:
-      return lane_query(t, sp);
+      scale = 2.f;
+      octaves = 3;
+      break;
     default:
-      return {};
+      query = FbmQuery{};
+      return;
   }
+  const Eigen::Vector2f q = surface_coords(sp);
+  query.x = q.x() * scale;  // x * 1 is x, bit for bit
+  query.y = q.y() * scale;
+  query.footprint = sp.footprint_m;
+  query.octaves = octaves;
+  query.seed = seed;
 }
 
 CALIBENCH_CLONES
@@ -469,7 +474,8 @@ Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp, float noise) 
 }
 
 Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp) {
-  const FbmQuery q = fbm_query(t, sp);
+  FbmQuery q;
+  fbm_query(t, sp, q);
   return evaluate(t, sp, q.octaves > 0 ? fbm(q.x, q.y, q.octaves, q.footprint, q.seed) : 0.f);
 }
 

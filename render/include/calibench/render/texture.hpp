@@ -94,7 +94,13 @@ struct FbmQuery {
   int octaves = 0;
   std::uint32_t seed = 0;
 };
-FbmQuery fbm_query(const Texture& texture, const SurfacePoint& point);
+/// Writes the query into `query` (a band's array of them, with no temporary to copy).
+void fbm_query(const Texture& texture, const SurfacePoint& point, FbmQuery& query);
+inline FbmQuery fbm_query(const Texture& texture, const SurfacePoint& point) {
+  FbmQuery query;
+  fbm_query(texture, point, query);
+  return query;
+}
 /// `noise`: fbm of fbm_query(texture, point), ignored when it has no octaves.
 Eigen::Vector3f evaluate(const Texture& texture, const SurfacePoint& point, float noise);
 /// out[i] = fbm(queries[i]...) for every query with octaves; others leave out[i] as it is.
