@@ -368,6 +368,7 @@ Renderer::Renderer(const raycast::World& world, RenderSettings settings)
     ObjectLook look;
     look.texture = resolve_texture(scene, i);
     prepare(look.texture);
+    look.fbm = fbm_rule(look.texture);
     if (look.texture.pattern == Pattern::kImage) {
       auto& img = images[mat.texture];
       if (!img) img = to_image_texture(scene.textures[static_cast<std::size_t>(mat.texture)].image);
@@ -456,6 +457,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       const Eigen::Matrix3f Rf = R.cast<float>(), Rt = Rf.transpose();
       const Vector3f origin = to_f(pass.T_world_cam * centre);
       const bool at_centres = pass.ox == 0.0 && pass.oy == 0.0;
+      const bool textured = pass.shade && s.textures;
       // The band's rows of the ground-truth images, looked up once (rows past the image are
       // never written: their lanes are masked off).
       float* gt_depth[kTile];
@@ -530,9 +532,13 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           const int tile = tile0 + g;
           const RTCRayHit16& packet = packets[g];
           const int* const valid = valids + 16 * g;
-          // Hit completion, only what shading and the ground truth need. First the geometric
-          // normals of all 16 lanes, unit and facing the ray, in one loop the compiler
-          // vectorises (Eigen's norm and dot: x0 y0 + (x1 y1 + x2 y2), the same bits).
+          // Hit completion, only what shading and the ground truth need. First, for all 16
+          // lanes in loops the compiler vectorises: the geometric normals, unit and facing the
+          // ray; the ground truth (depth, camera-frame normal); the surface point and pixel
+          // footprint of the textures, and the surface coordinates of their noise. The
+          // arithmetic follows Eigen's operation order (dot products, norms and 3x3 products:
+          // x0 y0 + (x1 y1 + x2 y2)), so the bits are those of the per-hit expressions.
+          // Missed lanes compute values nothing reads.
           alignas(64) float gx[kTile * kTile], gy[kTile * kTile], gz[kTile * kTile];
           for (int k = 0; k < kTile * kTile; ++k) {
             float nx = packet.hit.Ng_x[k], ny = packet.hit.Ng_y[k], nz = packet.hit.Ng_z[k];
@@ -547,15 +553,40 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
             gy[k] = facing > 0.f ? -ny : ny;
             gz[k] = facing > 0.f ? -nz : nz;
           }
+          alignas(64) float depth[kTile * kTile], cam_x[kTile * kTile], cam_y[kTile * kTile],
+              cam_z[kTile * kTile];
+          alignas(64) float px[kTile * kTile], py[kTile * kTile], pz[kTile * kTile],
+              foot[kTile * kTile], su[kTile * kTile], sv[kTile * kTile];
+          const float* const dz_cam = sc.dir_z.data() + tile * kTile * kTile;
+          for (int k = 0; k < kTile * kTile; ++k) {
+            const float t = packet.ray.tfar[k];
+            const float dx = packet.ray.dir_x[k], dy = packet.ray.dir_y[k],
+                        dz = packet.ray.dir_z[k];
+            const float nx = gx[k], ny = gy[k], nz = gz[k];
+            depth[k] = t * dz_cam[k];
+            cam_x[k] = Rt(0, 0) * nx + (Rt(0, 1) * ny + Rt(0, 2) * nz);
+            cam_y[k] = Rt(1, 0) * nx + (Rt(1, 1) * ny + Rt(1, 2) * nz);
+            cam_z[k] = Rt(2, 0) * nx + (Rt(2, 1) * ny + Rt(2, 2) * nz);
+            px[k] = origin.x() + t * dx;
+            py[k] = origin.y() + t * dy;
+            pz[k] = origin.z() + t * dz;
+            const float cosv = std::max(0.1f, std::abs(nx * dx + (ny * dy + nz * dz)));
+            foot[k] = t * footprint_per_m / cosv;
+            const bool floor = is_floor(nz);
+            const float along = along_wall(px[k], py[k], nx, ny);
+            su[k] = floor ? px[k] : along;
+            sv[k] = floor ? py[k] : pz[k];
+          }
           for (int k = 0; k < kTile * kTile; ++k) {
             const int i = tile * kTile * kTile + k;
             RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
             const std::uint32_t object = packet.hit.geomID[k];
+            const int x = tile * kTile + (k & (kTile - 1)), row = k / kTile;
             if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
               r.object = Hit::kNone;
               r.t = std::numeric_limits<float>::infinity();
+              sc.queries[static_cast<std::size_t>(i)].octaves = 0;
               if (valid[k] && pass.ground_truth) {
-                const int x = tile * kTile + k % kTile, row = k / kTile;
                 gt_depth[row][x] = 0.f;
                 float* np = gt_normals[row] + 3 * x;
                 np[0] = np[1] = np[2] = 0.f;
@@ -583,49 +614,42 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
               if (look.uv)  // texture coordinates only for image textures
                 r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
             }
+            if (pass.ground_truth) {
+              gt_depth[row][x] = depth[k];
+              float* np = gt_normals[row] + 3 * x;  // a rotation of a unit vector
+              np[0] = cam_x[k];
+              np[1] = cam_y[k];
+              np[2] = cam_z[k];
+              gt_instance[row][x] = look.instance;
+              gt_semantic[row][x] = look.semantic;
+            }
+            FbmQuery& query = sc.queries[static_cast<std::size_t>(i)];
+            if (textured) {
+              SurfacePoint& sp = sc.points[static_cast<std::size_t>(i)];
+              sp.position = Vector3f(px[k], py[k], pz[k]);
+              sp.normal = ng;
+              sp.has_uv = look.uv;
+              if (look.uv) sp.uv = r.uv;
+              sp.footprint_m = foot[k];
+              const FbmRule::Side& side = is_floor(gz[k]) ? look.fbm.floor : look.fbm.wall;
+              query.x = su[k] * side.scale;
+              query.y = sv[k] * side.scale;
+              query.footprint = foot[k];
+              query.octaves = side.octaves;
+              query.seed = side.seed;
+            } else {
+              query.octaves = 0;
+            }
           }
         }
       }
       sc.rays_traced += static_cast<std::size_t>(W * std::min(kTile, H - y0));
       sc.trace_s += seconds_since(ts);
 
-      // Ground truth, textures and the shadow rays that lit surfaces need. The textures' fbm
-      // noise is asked for first and evaluated for the whole band at once (fbm_batch: eight
+      // Textures and the shadow rays that lit surfaces need. The textures' fbm noise, asked
+      // for in hit completion, is evaluated for the whole band at once (fbm_batch: eight
       // pixels at a time in AVX2), then each pattern with its value.
       ts = Clock::now();
-      const bool textured = pass.shade && s.textures;
-      const auto surface_point = [&](const RayRecord& r, const ObjectLook& look, SurfacePoint& sp) {
-        sp.position = origin + r.t * r.direction;
-        sp.normal = r.ng;
-        sp.has_uv = look.uv;
-        if (look.uv) sp.uv = r.uv;
-        const float cosv = std::max(0.1f, std::abs(r.ng.dot(r.direction)));
-        sp.footprint_m = r.t * footprint_per_m / cosv;
-      };
-      for (int i = 0; i < band_rays; ++i) {
-        RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-        FbmQuery& query = sc.queries[static_cast<std::size_t>(i)];
-        query.octaves = 0;
-        if (r.object == Hit::kNone) continue;
-        const ObjectLook& look = objects_[r.object];
-        if (pass.ground_truth) {
-          const int x = (i / (kTile * kTile)) * kTile + (i & (kTile - 1));
-          const int row = (i / kTile) & (kTile - 1);
-          gt_depth[row][x] = r.t * sc.dir_z[static_cast<std::size_t>(i)];
-          const Vector3f nc = Rt * r.ng;  // a rotation of a unit vector
-          float* np = gt_normals[row] + 3 * x;
-          np[0] = nc.x();
-          np[1] = nc.y();
-          np[2] = nc.z();
-          gt_instance[row][x] = look.instance;
-          gt_semantic[row][x] = look.semantic;
-        }
-        if (textured) {
-          SurfacePoint& sp = sc.points[static_cast<std::size_t>(i)];
-          surface_point(r, look, sp);
-          fbm_query(look.texture, sp, query);
-        }
-      }
       if (textured)
         fbm_batch(sc.queries.data(), static_cast<std::size_t>(band_rays), sc.noise.data());
       std::size_t n_shadow = 0;

@@ -61,10 +61,8 @@ inline float detail(float size, float footprint) {
 /// Surface coordinates: (along-wall, height) on walls, (x, y) on floors and roofs.
 inline Eigen::Vector2f surface_coords(const SurfacePoint& sp) {
   const Vector3f& n = sp.normal;
-  if (std::abs(n.z()) > 0.7f) return {sp.position.x(), sp.position.y()};
-  const float inv = 1.0f / std::sqrt(n.x() * n.x() + n.y() * n.y());
-  // Tangent t = z x n, horizontal and along the wall.
-  return {(-n.y() * sp.position.x() + n.x() * sp.position.y()) * inv, sp.position.z()};
+  if (is_floor(n.z())) return {sp.position.x(), sp.position.y()};
+  return {along_wall(sp.position.x(), sp.position.y(), n.x(), n.y()), sp.position.z()};
 }
 
 /// Projection along the dominant normal axis, with a consistent orientation per axis.
@@ -90,7 +88,7 @@ Vector3f jitter_colour(const Vector3f& c, std::uint32_t seed, float amount) {
 // with fbm_query; the query and the pattern must agree on the arguments.
 
 bool is_roof(const SurfacePoint& sp) {
-  return std::abs(sp.normal.z()) > 0.7f;
+  return is_floor(sp.normal.z());
 }
 
 Texture::FacadeLayout facade_layout(const Texture& t) {
@@ -407,45 +405,44 @@ void prepare(Texture& t) {
   if (t.pattern == Pattern::kFacade) t.facade = facade_layout(t);
 }
 
-void fbm_query(const Texture& t, const SurfacePoint& sp, FbmQuery& query) {
-  // Every pattern's noise lies in its surface coordinates, scaled, with its own octave count:
-  // the facade's walls at 0.6 (seed + 17) and its roofs at 1, asphalt 0.35, concrete 0.8,
-  // lane paint 2.
-  float scale = 1.f;
-  int octaves = 0;
-  std::uint32_t seed = t.seed;
+FbmRule fbm_rule(const Texture& t) {
+  // The facade's walls at 0.6 (seed + 17) and its roofs at 1, asphalt 0.35, concrete 0.8,
+  // lane paint 2; the other patterns ask for no noise.
+  FbmRule r;
+  const auto both = [&](float scale, int octaves) { r.wall = r.floor = {scale, octaves, t.seed}; };
   switch (t.pattern) {
     case Pattern::kFacade:
-      if (is_roof(sp)) {
-        octaves = 3;
-      } else {
-        scale = 0.6f;
-        octaves = 4;
-        seed += 17u;
-      }
+      r.wall = {0.6f, 4, t.seed + 17u};
+      r.floor = {1.f, 3, t.seed};
       break;
     case Pattern::kAsphalt:
-      scale = 0.35f;
-      octaves = 5;
+      both(0.35f, 5);
       break;
     case Pattern::kConcrete:
-      scale = 0.8f;
-      octaves = 4;
+      both(0.8f, 4);
       break;
     case Pattern::kLaneMarking:
-      scale = 2.f;
-      octaves = 3;
+      both(2.f, 3);
       break;
     default:
-      query = FbmQuery{};
-      return;
+      break;
+  }
+  return r;
+}
+
+void fbm_query(const Texture& t, const SurfacePoint& sp, FbmQuery& query) {
+  const FbmRule rule = fbm_rule(t);
+  const FbmRule::Side& side = is_roof(sp) ? rule.floor : rule.wall;
+  if (side.octaves == 0) {
+    query = FbmQuery{};
+    return;
   }
   const Eigen::Vector2f q = surface_coords(sp);
-  query.x = q.x() * scale;  // x * 1 is x, bit for bit
-  query.y = q.y() * scale;
+  query.x = q.x() * side.scale;  // x * 1 is x, bit for bit
+  query.y = q.y() * side.scale;
   query.footprint = sp.footprint_m;
-  query.octaves = octaves;
-  query.seed = seed;
+  query.octaves = side.octaves;
+  query.seed = side.seed;
 }
 
 CALIBENCH_CLONES

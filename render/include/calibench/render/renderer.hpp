@@ -96,6 +96,7 @@ class Renderer {
   /// What shading needs of a scene object, resolved once.
   struct ObjectLook {
     Texture texture;
+    FbmRule fbm;                               ///< fbm_rule(texture)
     Eigen::Vector3f albedo{0.5f, 0.5f, 0.5f};  ///< material albedo (textures off)
     float gloss = 0;                           ///< 1 - roughness
     std::uint16_t instance = 0, semantic = 0;  ///< for the ground-truth masks

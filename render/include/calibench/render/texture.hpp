@@ -7,6 +7,7 @@
 // The world is z-up (LiDAR convention). Walls use a horizontal tangent coordinate along the
 // wall and the height z; floors use (x, y); the checkerboard and image textures project along
 // the dominant axis of the normal.
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -101,6 +102,32 @@ inline FbmQuery fbm_query(const Texture& texture, const SurfacePoint& point) {
   fbm_query(texture, point, query);
   return query;
 }
+
+/// Surface coordinates, in which the patterns lie: (along the wall, height) on walls, (x, y)
+/// on floors and roofs (|n.z| > 0.7). The along-wall coordinate runs along the tangent z x n
+/// of the unit normal n. Written for loops over many hits, which the compiler vectorises.
+inline float along_wall(float px, float py, float nx, float ny) {
+  const float inv = 1.0f / std::sqrt(nx * nx + ny * ny);
+  return (-ny * px + nx * py) * inv;
+}
+inline bool is_floor(float nz) {
+  return std::abs(nz) > 0.7f;
+}
+
+/// What fbm_query asks for, by the side of the hit: the surface coordinates times `scale`,
+/// `octaves` octaves (0: no noise) and `seed`. A renderer that makes the surface coordinates of
+/// many hits at once (along_wall, is_floor) makes the same queries from it, bit for bit:
+/// {u * scale, v * scale, footprint, octaves, seed}.
+struct FbmRule {
+  struct Side {
+    float scale = 1.f;
+    int octaves = 0;
+    std::uint32_t seed = 0;
+  };
+  Side wall, floor;
+};
+FbmRule fbm_rule(const Texture& texture);
+
 /// `noise`: fbm of fbm_query(texture, point), ignored when it has no octaves.
 Eigen::Vector3f evaluate(const Texture& texture, const SurfacePoint& point, float noise);
 /// out[i] = fbm(queries[i]...) for every query with octaves; others leave out[i] as it is.
