@@ -8,6 +8,8 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
+#include <new>
 #include <numeric>
 
 #include <opencv2/imgcodecs.hpp>
@@ -187,7 +189,14 @@ TEST(World, SixteenRayPacketsAndStreamsAtEveryWidthAgreeWithRtcIntersect16) {
   Rng rng(11);
   std::vector<RTCRayHit16> base(kTrials), reference(kTrials);
   std::vector<RTCRay16> reference_shadow(kTrials);
-  std::vector<int> valid(kTrials * 16);
+  // Embree's native 16-wide kernels (AVX-512 hosts) read the valid masks with aligned loads,
+  // so each packet's 16 lanes start on a 64-byte boundary, as in the renderer and simulator.
+  struct AlignedDelete {
+    void operator()(int* p) const { ::operator delete[](p, std::align_val_t{64}); }
+  };
+  const std::unique_ptr<int[], AlignedDelete> valid_storage(
+      static_cast<int*>(::operator new[](kTrials * 16 * sizeof(int), std::align_val_t{64})));
+  int* const valid = valid_storage.get();
   for (int trial = 0; trial < kTrials; ++trial) {
     for (int k = 0; k < 16; ++k) {
       // Trial 0 masks off the whole upper half, trial 1 all but lane 5; then random masks.
@@ -273,14 +282,14 @@ TEST(World, SixteenRayPacketsAndStreamsAtEveryWidthAgreeWithRtcIntersect16) {
       SCOPED_TRACE(::testing::Message() << "stream of " << count << " from trial " << first);
       alignas(64) RTCRayHit16 group[kStreamPackets];
       for (int p = 0; p < count; ++p) group[p] = base[static_cast<std::size_t>(first + p)];
-      intersect16_stream(&valid[static_cast<std::size_t>(first) * 16], world.rtc_scene(),
-                         &context, group, count, width);
+      intersect16_stream(&valid[static_cast<std::size_t>(first) * 16], world.rtc_scene(), &context,
+                         group, count, width);
       for (int p = 0; p < count; ++p) check(group[p], first + p, true);
     }
   }
   EXPECT_GT(compared, 3000);
   EXPECT_GT(hits, 1800);  // most rays hit the sphere or the wall behind it
-  EXPECT_THROW(intersect16_stream(valid.data(), world.rtc_scene(), &context, base.data(),
+  EXPECT_THROW(intersect16_stream(valid, world.rtc_scene(), &context, base.data(),
                                   kStreamPackets + 1, native),
                Error);
 }
