@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
@@ -423,10 +424,19 @@ __attribute__((target("avx"))) void occluded_halves_avx(const int* valid, RTCSce
 
 #endif
 
+/// Embree's 16-wide kernels load the valid mask with aligned 64-byte loads: an unaligned mask
+/// crashes on AVX-512 hosts only. Checked on every host, so the mistake shows everywhere.
+void check_mask(const int* valid, const char* what) {
+  if (reinterpret_cast<std::uintptr_t>(valid) % 64 != 0)
+    throw Error(
+        fmt::format("{}: the valid mask is not 64-byte aligned (Embree needs alignas(64))", what));
+}
+
 }  // namespace
 
 void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
                  RTCRayHit16& packet, int width) {
+  check_mask(valid, "intersect16");
   if (width >= 16) {
     rtcIntersect16(valid, scene, context, &packet);
   } else if (width == 8) {
@@ -492,6 +502,7 @@ void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* c
   if (count < 1 || count > kStreamPackets)
     throw Error(
         fmt::format("intersect16_stream: {} packets, expected 1 to {}", count, kStreamPackets));
+  check_mask(valid, "intersect16_stream");
   if (width >= 16) {
     // rtcIntersectNM has no lane mask: masked-off lanes become empty segments for the call.
     float saved[kStreamPackets * 16];
@@ -581,6 +592,7 @@ void occluded_toward(RTCScene scene, RTCIntersectContext* context, const Eigen::
 
 void occluded16(const int* valid, RTCScene scene, RTCIntersectContext* context, RTCRay16& packet,
                 int width) {
+  check_mask(valid, "occluded16");
   if (width >= 16) {
     rtcOccluded16(valid, scene, context, &packet);
   } else if (width == 8) {

@@ -8,8 +8,6 @@
 #include <cstring>
 #include <fstream>
 #include <map>
-#include <memory>
-#include <new>
 #include <numeric>
 
 #include <opencv2/imgcodecs.hpp>
@@ -189,14 +187,9 @@ TEST(World, SixteenRayPacketsAndStreamsAtEveryWidthAgreeWithRtcIntersect16) {
   Rng rng(11);
   std::vector<RTCRayHit16> base(kTrials), reference(kTrials);
   std::vector<RTCRay16> reference_shadow(kTrials);
-  // Embree's native 16-wide kernels (AVX-512 hosts) read the valid masks with aligned loads,
-  // so each packet's 16 lanes start on a 64-byte boundary, as in the renderer and simulator.
-  struct AlignedDelete {
-    void operator()(int* p) const { ::operator delete[](p, std::align_val_t{64}); }
-  };
-  const std::unique_ptr<int[], AlignedDelete> valid_storage(
-      static_cast<int*>(::operator new[](kTrials * 16 * sizeof(int), std::align_val_t{64})));
-  int* const valid = valid_storage.get();
+  // Embree's 16-wide kernels load the valid masks aligned: each packet's 16 lanes start on a
+  // 64-byte boundary.
+  alignas(64) int valid[kTrials * 16];
   for (int trial = 0; trial < kTrials; ++trial) {
     for (int k = 0; k < 16; ++k) {
       // Trial 0 masks off the whole upper half, trial 1 all but lane 5; then random masks.
@@ -291,6 +284,12 @@ TEST(World, SixteenRayPacketsAndStreamsAtEveryWidthAgreeWithRtcIntersect16) {
   EXPECT_GT(hits, 1800);  // most rays hit the sphere or the wall behind it
   EXPECT_THROW(intersect16_stream(valid, world.rtc_scene(), &context, base.data(),
                                   kStreamPackets + 1, native),
+               Error);
+  // An unaligned mask is refused on every host (it crashes Embree's 16-wide kernels).
+  EXPECT_THROW(intersect16(valid + 1, world.rtc_scene(), &context, base[0], native), Error);
+  EXPECT_THROW(occluded16(valid + 1, world.rtc_scene(), &context, reference_shadow[0], native),
+               Error);
+  EXPECT_THROW(intersect16_stream(valid + 1, world.rtc_scene(), &context, base.data(), 1, native),
                Error);
 }
 

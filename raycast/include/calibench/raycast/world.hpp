@@ -165,7 +165,8 @@ inline void set_rayhit_lane(RayHitK& rh, int j, float ox, float oy, float oz, fl
 /// through an emulation that is slower than 8-ray packets (by 1.1-1.5x on an AVX2 EPYC, see
 /// raycast/README.md) and traces masked-off lanes too. Parts whose lanes are all masked off
 /// are not traced. The result is the same as rtcIntersect16's: tfar and the hit fields of
-/// every valid lane.
+/// every valid lane. `valid` must be 64-byte aligned, as Embree requires (Error otherwise, on
+/// every host; the packet types carry their alignment).
 void intersect16(const int* valid, RTCScene scene, RTCIntersectContext* context,
                  RTCRayHit16& packet, int width);
 /// The same for occlusion rays (tfar set to -inf where blocked, as rtcOccluded16).
@@ -182,7 +183,7 @@ bool use_streams();
 /// Up to kStreamPackets 16-ray packets (`count`; valid[16 p + k] for lane k of packet p) traced
 /// in one rtcIntersectNM call as packets of the native `width`: with the COHERENT flag Embree
 /// traverses their rays together as one stream. The same results per lane as intersect16;
-/// masked-off lanes are left alone.
+/// masked-off lanes are left alone. `valid` 64-byte aligned, as for intersect16.
 constexpr int kStreamPackets = 4;
 void intersect16_stream(const int* valid, RTCScene scene, RTCIntersectContext* context,
                         RTCRayHit16* packets, int count, int width);
