@@ -132,6 +132,16 @@ bool has_smooth_normals(const scenes::Mesh& mesh) {
   return false;
 }
 
+/// Asks for the cache lines of [p, p + bytes) ahead of use (for writing when `write`).
+template <bool write>
+inline void prefetch_bytes(const void* p, std::size_t bytes) {
+  const auto* c = static_cast<const char*>(p);
+  const auto* end = c + bytes;
+  for (c = reinterpret_cast<const char*>(reinterpret_cast<std::uintptr_t>(c) & ~std::uintptr_t{63});
+       c < end; c += 64)
+    __builtin_prefetch(c, write ? 1 : 0, 3);
+}
+
 inline Vector3f to_f(const Vec3& v) {
   return v.cast<float>();
 }
@@ -473,6 +483,30 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       }
       for (int tile0 = 0; tile0 < tiles_x; tile0 += raycast::kStreamPackets) {
         const int group = std::min(raycast::kStreamPackets, tiles_x - tile0);
+        // The next stream's direction-table entries and ground-truth pixels, asked for while
+        // Embree traces this one: between two streams its traversal has swept them out of the
+        // caches, and the hardware prefetchers lose the 19 sequential streams (perf: a load
+        // of the table was the band loop's most expensive line).
+        if (const int next = tile0 + raycast::kStreamPackets; next < tiles_x) {
+          const int n_tiles = std::min(raycast::kStreamPackets, tiles_x - next);
+          if (at_centres) {
+            const std::size_t base =
+                static_cast<std::size_t>(band * tiles_x + next) * kTile * kTile;
+            const std::size_t bytes = sizeof(float) * n_tiles * kTile * kTile;
+            prefetch_bytes<false>(centres->tile_x.data() + base, bytes);
+            prefetch_bytes<false>(centres->tile_y.data() + base, bytes);
+            prefetch_bytes<false>(centres->tile_z.data() + base, bytes);
+          }
+          if (pass.ground_truth) {
+            const int x0 = next * kTile, nx = std::min(W, x0 + n_tiles * kTile) - x0;
+            for (int row = 0; row < kTile && y0 + row < H; ++row) {
+              prefetch_bytes<true>(gt_depth[row] + x0, sizeof(float) * nx);
+              prefetch_bytes<true>(gt_normals[row] + 3 * x0, 3 * sizeof(float) * nx);
+              prefetch_bytes<true>(gt_instance[row] + x0, sizeof(std::uint16_t) * nx);
+              prefetch_bytes<true>(gt_semantic[row] + x0, sizeof(std::uint16_t) * nx);
+            }
+          }
+        }
         for (int g = 0; g < group; ++g) {
           const int tile = tile0 + g;
           RTCRayHit16& packet = packets[g];

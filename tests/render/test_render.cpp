@@ -706,10 +706,10 @@ TEST(Settings, JsonRoundTripAndUnknownKeys) {
 }
 
 TEST(Textures, BatchedNoiseAndPreparedTexturesGiveTheSameBits) {
-  // The renderer asks each hit for its fbm query, evaluates the band's queries eight at a time
-  // (AVX2 where the CPU has it) and then the pattern with the value, on textures whose
-  // per-object constants are prepared once. Every albedo must equal evaluate(texture, point),
-  // bit for bit, and every batched fbm value fbm's, on both paths.
+  // The renderer asks each hit for its fbm query, evaluates the band's queries sixteen or eight
+  // at a time (AVX-512 or AVX2 where the CPU has it) and then the pattern with the value, on
+  // textures whose per-object constants are prepared once. Every albedo must equal
+  // evaluate(texture, point), bit for bit, and every batched fbm value fbm's, on every path.
   std::mt19937 gen(31);
   std::uniform_real_distribution<float> coord(-3000.f, 3000.f), small(-2.f, 2.f), fp(0.f, 1.5f);
   std::vector<FbmQuery> queries(4001);
@@ -722,8 +722,10 @@ TEST(Textures, BatchedNoiseAndPreparedTexturesGiveTheSameBits) {
     q.seed = static_cast<std::uint32_t>(gen());
   }
   const auto same = [](float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; };
-  for (const bool scalar : {false, true}) {
-    if (scalar) setenv("CALIBENCH_NO_AVX2", "1", 1);
+  // Each kernel the host can run: AVX-512 (16 lanes), AVX2 (8 lanes), scalar.
+  for (const char* path : {"fastest", "CALIBENCH_NO_AVX512", "CALIBENCH_NO_AVX2"}) {
+    const bool narrower = std::strcmp(path, "fastest") != 0;
+    if (narrower) setenv(path, "1", 1);
     std::vector<float> out(queries.size(), -1.f);
     fbm_batch(queries.data(), queries.size(), out.data());
     std::size_t differ = 0, untouched = 0, faded = 0;
@@ -736,8 +738,8 @@ TEST(Textures, BatchedNoiseAndPreparedTexturesGiveTheSameBits) {
       differ += !same(out[i], fbm(q.x, q.y, q.octaves, q.footprint, q.seed));
       faded += out[i] == 0.5f;
     }
-    if (scalar) unsetenv("CALIBENCH_NO_AVX2");
-    EXPECT_EQ(differ, 0u) << (scalar ? "scalar" : "AVX2");
+    if (narrower) unsetenv(path);
+    EXPECT_EQ(differ, 0u) << path;
     EXPECT_EQ(untouched, queries.size() / 13 + 1);  // queries without octaves are left alone
     EXPECT_GT(faded, 0u);                           // footprints above 1 m fade every octave out
   }

@@ -11,7 +11,8 @@
 /// CALIBENCH_AVX2_DISPATCH is 1 where hand-written AVX2 kernels are compiled (functions with
 /// __attribute__((target("avx2")))); use_avx2() says whether they may run: the CPU has AVX2
 /// and the environment does not set CALIBENCH_NO_AVX2 (the tests set it to compare the two
-/// paths bit for bit; it does not affect the CALIBENCH_CLONES functions).
+/// paths bit for bit; it does not affect the CALIBENCH_CLONES functions). use_avx512() says the
+/// same of the AVX-512 kernels.
 #include <cstdlib>
 
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
@@ -23,12 +24,24 @@ inline bool use_avx2() {
   static const bool cpu = __builtin_cpu_supports("avx2");
   return cpu && std::getenv("CALIBENCH_NO_AVX2") == nullptr;
 }
+/// Whether the hand-written AVX-512 kernels (__attribute__((target("avx512f,avx512bw,
+/// avx512dq,avx512vl")))) may run: the CPU and the OS support AVX-512 F, BW, DQ and VL, AVX2
+/// may run, and the environment does not set CALIBENCH_NO_AVX512 (which selects the AVX2
+/// kernels instead, as the tests do to compare the three paths).
+inline bool use_avx512() {
+  static const bool cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
+  return cpu && use_avx2() && std::getenv("CALIBENCH_NO_AVX512") == nullptr;
+}
 }  // namespace calibench
 #else
 #define CALIBENCH_CLONES
 #define CALIBENCH_AVX2_DISPATCH 0
 namespace calibench {
 inline bool use_avx2() {
+  return false;
+}
+inline bool use_avx512() {
   return false;
 }
 }  // namespace calibench
