@@ -109,7 +109,9 @@ struct DevelopParams {
   double cx, cy;
   bool sensor_noise;
   std::uint64_t noise_seed;
-  bool avx2;  ///< run develop_values_avx2
+  bool avx2;         ///< run develop_values_avx2
+  bool avx512;       ///< run develop_block16 (AVX-512 with VBMI)
+  const float* dx2;  ///< (x - cx)^2 of every column, as float: the vignetting's x term
 };
 
 /// The exposed value of one channel to 8 bits: noise, then the tone table.
@@ -150,6 +152,106 @@ __attribute__((target("avx2"))) void develop_values_avx2(const float* e, const f
   for (; j < count; ++j)
     out[j] = noise ? develop_value(e[j], n[j], shot2, read2, tone) : tone(e[j]);
 }
+
+#define CALIBENCH_AVX512_VBMI \
+  __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl,avx512vbmi")))
+// GCC 12's AVX-512 intrinsics start some results from _mm512_undefined_*(), a deliberately
+// uninitialised value, and warn about it where they are inlined (a false positive).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
+/// Index vectors for develop_block16: three interleaved RGB vectors to planes, and the three
+/// 8-bit planes (B, G, R at bytes 0, 16, 32) back to interleaved BGR.
+struct Interleave16 {
+  alignas(64) std::int32_t first[3][16], second[3][16];
+  alignas(64) std::uint8_t bgr[64];
+  Interleave16() {
+    for (int c = 0; c < 3; ++c)
+      for (int j = 0; j < 16; ++j) {
+        // Element 3j + c of the 48: from the first two vectors (indices 0-31 of the first
+        // permutation), else from the third (16 + its index in the second permutation).
+        const int e = 3 * j + c;
+        first[c][j] = e < 32 ? e : 0;
+        second[c][j] = e < 32 ? j : 16 + (e - 32);
+      }
+    for (int j = 0; j < 64; ++j) {
+      const int pixel = j / 3, c = j % 3;  // output byte j: channel c of the BGR pixel
+      bgr[j] = static_cast<std::uint8_t>(j < 48 ? 16 * c + pixel : 0);
+    }
+  }
+};
+
+/// develop_rows' work for the 16 pixels from column x of one row, in registers: exposure and
+/// vignetting, the SplitMix64 draws (64-bit lanes), the noise table and tone table gathers,
+/// and the BGR bytes. Every operation is the scalar code's, in the same order and with the same
+/// NaN handling, so the bytes are identical (tested against the AVX2 and scalar paths).
+CALIBENCH_AVX512_VBMI void develop_block16(const DevelopParams& p, const Interleave16& il,
+                                           const float* in, unsigned char* o, int x,
+                                           std::uint64_t row_key, float dy2, float shot2,
+                                           float read2) {
+  const ToneTable& tone = *p.tone;
+  const __m512 a = _mm512_loadu_ps(in + 3 * x), b = _mm512_loadu_ps(in + 3 * x + 16),
+               c = _mm512_loadu_ps(in + 3 * x + 32);
+  // v = gain * (1 - vig * (dx^2 + dy^2) * inv_r2)
+  const __m512 r2 = _mm512_add_ps(_mm512_loadu_ps(p.dx2 + x), _mm512_set1_ps(dy2));
+  const __m512 v = _mm512_mul_ps(
+      _mm512_set1_ps(p.gain),
+      _mm512_sub_ps(_mm512_set1_ps(1.f), _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(p.vig), r2),
+                                                       _mm512_set1_ps(p.inv_r2))));
+  __m512 e[3];
+  for (int ch = 0; ch < 3; ++ch) {
+    const __m512 ab = _mm512_permutex2var_ps(a, _mm512_load_si512(il.first[ch]), b);
+    e[ch] = _mm512_mul_ps(_mm512_permutex2var_ps(ab, _mm512_load_si512(il.second[ch]), c), v);
+  }
+  const __m512 zero = _mm512_setzero_ps();
+  if (p.sensor_noise) {
+    // splitmix64(noise_seed ^ (y << 32 | x)) for pixels x..x+7 and x+8..x+15.
+    __m512i h[2];
+    for (int half = 0; half < 2; ++half) {
+      const __m512i cols = _mm512_add_epi64(_mm512_set1_epi64(x + 8 * half),
+                                            _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0));
+      __m512i k = _mm512_xor_si512(_mm512_set1_epi64(static_cast<long long>(row_key)), cols);
+      k = _mm512_add_epi64(k, _mm512_set1_epi64(static_cast<long long>(0x9E3779B97F4A7C15ULL)));
+      k = _mm512_mullo_epi64(_mm512_xor_si512(k, _mm512_srli_epi64(k, 30)),
+                             _mm512_set1_epi64(static_cast<long long>(0xBF58476D1CE4E5B9ULL)));
+      k = _mm512_mullo_epi64(_mm512_xor_si512(k, _mm512_srli_epi64(k, 27)),
+                             _mm512_set1_epi64(static_cast<long long>(0x94D049BB133111EBULL)));
+      h[half] = _mm512_xor_si512(k, _mm512_srli_epi64(k, 31));
+    }
+    const __m512i low16 = _mm512_set1_epi64(0xFFFF);
+    const __m512 s2 = _mm512_set1_ps(shot2), rd2 = _mm512_set1_ps(read2);
+    for (int ch = 0; ch < 3; ++ch) {
+      // Bits 16 ch .. 16 ch + 15 of each draw, as sixteen 32-bit table indices.
+      const __m256i lo = _mm512_cvtepi64_epi32(
+          _mm512_and_si512(_mm512_srli_epi64(h[0], static_cast<unsigned>(16 * ch)), low16));
+      const __m256i hi = _mm512_cvtepi64_epi32(
+          _mm512_and_si512(_mm512_srli_epi64(h[1], static_cast<unsigned>(16 * ch)), low16));
+      const __m512i idx = _mm512_inserti64x4(_mm512_castsi256_si512(lo), hi, 1);
+      const __m512 n = _mm512_i32gather_ps(idx, p.gauss, 4);
+      // std::max(v, 0) is (v < 0 ? 0 : v): max_ps(0, v) gives the same, NaN included.
+      const __m512 sd =
+          _mm512_sqrt_ps(_mm512_add_ps(_mm512_mul_ps(s2, _mm512_max_ps(zero, e[ch])), rd2));
+      e[ch] = _mm512_add_ps(e[ch], _mm512_mul_ps(n, sd));
+    }
+  }
+  const __m512 e_max = _mm512_set1_ps(tone.e_max), scale = _mm512_set1_ps(tone.scale),
+               half = _mm512_set1_ps(0.5f);
+  __m128i bytes[3];
+  for (int ch = 0; ch < 3; ++ch) {
+    // std::min(std::max(v, 0), e_max): min_ps(e_max, max_ps(0, v)).
+    const __m512 t = _mm512_sqrt_ps(_mm512_min_ps(e_max, _mm512_max_ps(zero, e[ch])));
+    const __m512i idx = _mm512_cvttps_epi32(_mm512_add_ps(_mm512_mul_ps(t, scale), half));
+    bytes[ch] = _mm512_cvtepi32_epi8(_mm512_i32gather_epi32(idx, tone.lut32, 4));
+  }
+  // B, G, R at bytes 0, 16, 32, then interleaved.
+  __m512i planes = _mm512_castsi128_si512(bytes[2]);
+  planes = _mm512_inserti32x4(planes, bytes[1], 1);
+  planes = _mm512_inserti32x4(planes, bytes[0], 2);
+  const __m512i out = _mm512_permutexvar_epi8(_mm512_load_si512(il.bgr), planes);
+  _mm512_mask_storeu_epi8(o + 3 * x, (__mmask64{1} << 48) - 1, out);
+}
+#pragma GCC diagnostic pop
 #endif
 
 /// Rows [y_begin, y_end) of develop(): exposure, vignetting, noise, tone curve, 8 bits (BGR).
@@ -166,11 +268,23 @@ void develop_rows(const DevelopParams& p, int y_begin, int y_end) {
   const float shot2 = p.shot * p.shot, read2 = p.read * p.read;
   std::vector<float> exposed(3 * static_cast<std::size_t>(W)), noise(exposed.size());
   std::vector<unsigned char> rgb(exposed.size());
+#if CALIBENCH_AVX2_DISPATCH
+  static const Interleave16 interleave;
+#endif
   for (int y = y_begin; y < y_end; ++y) {
     const float* in = radiance.ptr<float>(y);
     unsigned char* o = p.out->ptr<unsigned char>(y);
     const float dy = static_cast<float>(y - p.cy);
-    for (int x = 0; x < W; ++x) {
+    int x_begin = 0;  // the columns before it are done
+#if CALIBENCH_AVX2_DISPATCH
+    if (p.avx512) {
+      const std::uint64_t row_key = p.noise_seed ^ (static_cast<std::uint64_t>(y) << 32);
+      for (; x_begin + 16 <= W; x_begin += 16)
+        develop_block16(p, interleave, in, o, x_begin, row_key, dy * dy, shot2, read2);
+      if (x_begin == W) continue;
+    }
+#endif
+    for (int x = x_begin; x < W; ++x) {
       const float dx = static_cast<float>(x - p.cx);
       const float v = p.gain * (1.f - p.vig * (dx * dx + dy * dy) * p.inv_r2);
       for (int c = 0; c < 3; ++c) exposed[3 * x + c] = in[3 * x + c] * v;
@@ -183,18 +297,21 @@ void develop_rows(const DevelopParams& p, int y_begin, int y_end) {
       }
     }
 #if CALIBENCH_AVX2_DISPATCH
+    const std::size_t j0 = 3 * static_cast<std::size_t>(x_begin);
     if (p.avx2) {
-      develop_values_avx2(exposed.data(), noise.data(), 3 * W, p.sensor_noise, shot2, read2, tone,
-                          rgb.data());
+      develop_values_avx2(exposed.data() + j0, noise.data() + j0, 3 * (W - x_begin), p.sensor_noise,
+                          shot2, read2, tone, rgb.data() + j0);
     } else
+#else
+    const std::size_t j0 = 3 * static_cast<std::size_t>(x_begin);
 #endif
         if (p.sensor_noise) {
-      for (std::size_t j = 0; j < exposed.size(); ++j)
+      for (std::size_t j = j0; j < exposed.size(); ++j)
         rgb[j] = develop_value(exposed[j], noise[j], shot2, read2, tone);
     } else {
-      for (std::size_t j = 0; j < exposed.size(); ++j) rgb[j] = tone(exposed[j]);
+      for (std::size_t j = j0; j < exposed.size(); ++j) rgb[j] = tone(exposed[j]);
     }
-    for (int x = 0; x < W; ++x) {  // BGR output order
+    for (int x = x_begin; x < W; ++x) {  // BGR output order
       o[3 * x] = rgb[3 * x + 2];
       o[3 * x + 1] = rgb[3 * x + 1];
       o[3 * x + 2] = rgb[3 * x];
@@ -234,9 +351,21 @@ void develop(const cv::Mat& radiance_in, const CameraModel& camera, const Render
   const float inv_r2 = static_cast<float>(1.0 / (far_x * far_x + far_y * far_y));
   const float vig = s.vignetting ? static_cast<float>(s.vignetting_strength) : 0.f;
   const float shot = static_cast<float>(s.shot_noise), read = static_cast<float>(s.read_noise);
+  // (x - cx)^2 of each column as develop_rows computes it, for the 16-pixel blocks.
+  std::vector<float> dx2(static_cast<std::size_t>(W));
+  for (int x = 0; x < W; ++x) {
+    const float dx = static_cast<float>(x - camera.cx);
+    dx2[static_cast<std::size_t>(x)] = dx * dx;
+  }
+#if CALIBENCH_AVX2_DISPATCH
+  static const bool vbmi = __builtin_cpu_supports("avx512vbmi");
+#else
+  constexpr bool vbmi = false;
+#endif
   const DevelopParams p{&radiance, &out,           &tone,      gauss.data(), gain,
                         vig,       inv_r2,         shot,       read,         camera.cx,
-                        camera.cy, s.sensor_noise, noise_seed, use_avx2()};
+                        camera.cy, s.sensor_noise, noise_seed, use_avx2(),   vbmi && use_avx512(),
+                        dx2.data()};
   auto rows = [&](int y_begin, int y_end) { develop_rows(p, y_begin, y_end); };
   const int n = std::max(1, std::min(threads, H));
   std::vector<std::thread> pool;

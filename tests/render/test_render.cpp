@@ -825,11 +825,12 @@ TEST(ImageFormation, SensorNoiseHasTheConfiguredSigma) {
   EXPECT_GT(cv::norm(out, develop(radiance, cam, s, 98, 1), cv::NORM_INF), 0.0);
 }
 
-TEST(ImageFormation, Avx2AndScalarPathsGiveTheSameBytes) {
-  // develop() runs its noise and tone curve eight values at a time where the CPU has AVX2;
-  // CALIBENCH_NO_AVX2 selects the scalar loop. Radiance from below 0 to past the filmic
-  // curve's end, an odd width (a partial vector per row), vignetting, both tone curves, with
-  // and without noise: every byte must agree.
+TEST(ImageFormation, Avx512Avx2AndScalarPathsGiveTheSameBytes) {
+  // develop() runs whole rows sixteen pixels at a time where the CPU has AVX-512 (with VBMI),
+  // and its noise and tone curve eight values at a time where it has AVX2;
+  // CALIBENCH_NO_AVX512 selects the AVX2 path, CALIBENCH_NO_AVX2 the scalar loop. Radiance
+  // from below 0 to past the filmic curve's end, an odd width (partial vectors in each row),
+  // vignetting, both tone curves, with and without noise: every byte must agree.
   if (!calibench::use_avx2()) GTEST_SKIP() << "no AVX2 on this CPU: one path only";
   cv::Mat radiance(37, 203, CV_32FC3);
   cv::randu(radiance, -0.2, 12.0);
@@ -842,10 +843,15 @@ TEST(ImageFormation, Avx2AndScalarPathsGiveTheSameBytes) {
       s.filmic = filmic;
       s.vignetting = true;
       const cv::Mat fast = develop(radiance, cam, s, 7, 2);
+      ASSERT_EQ(setenv("CALIBENCH_NO_AVX512", "1", 1), 0);
+      const cv::Mat avx2 = develop(radiance, cam, s, 7, 2);
+      ASSERT_EQ(unsetenv("CALIBENCH_NO_AVX512"), 0);
       ASSERT_EQ(setenv("CALIBENCH_NO_AVX2", "1", 1), 0);
       const cv::Mat scalar = develop(radiance, cam, s, 7, 2);
       ASSERT_EQ(unsetenv("CALIBENCH_NO_AVX2"), 0);
       EXPECT_EQ(cv::norm(fast, scalar, cv::NORM_INF), 0.0)
+          << "noise " << noise << " filmic " << filmic;
+      EXPECT_EQ(cv::norm(avx2, scalar, cv::NORM_INF), 0.0)
           << "noise " << noise << " filmic " << filmic;
     }
 }
