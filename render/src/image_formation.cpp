@@ -13,28 +13,6 @@
 
 namespace calibench::render {
 
-Eigen::Vector3f Sky::radiance(const Eigen::Vector3f& d) const {
-  const float up = d.z();
-  Eigen::Vector3f c;
-  if (up >= 0.f) {
-    // Zenith-to-horizon blend by sqrt(elevation sine): most of the sky is near zenith colour,
-    // with a bright band at the horizon.
-    c = horizon + (zenith - horizon) * std::sqrt(up);
-  } else {
-    // Below the horizon: a hazy ground-coloured fade (only seen past the scene's edge).
-    c = horizon * (0.55f + 0.45f * std::exp(8.f * up));
-  }
-  const float cs = d.dot(sun_direction);
-  if (cs > 0.99996f) return c + sun_colour * 60.f;  // disc of ~0.5 degrees
-  if (cs > 0.f) {
-    // Glow around the sun: cs^64 and cs^6 by repeated squaring (pow is slow per pixel).
-    const float c2 = cs * cs, c4 = c2 * c2, c6 = c4 * c2, c8 = c4 * c4, c16 = c8 * c8;
-    const float c64 = (c16 * c16) * (c16 * c16);
-    c += sun_colour * (0.35f * c64 + 0.08f * c6);
-  }
-  return c;
-}
-
 namespace {
 
 /// Inverse of the standard normal CDF (Acklam's rational approximation, relative error

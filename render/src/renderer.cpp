@@ -179,6 +179,7 @@ struct Scratch {
   std::vector<float> dir_z;       // camera-frame z of each primary direction (depth = t * dir_z)
   std::vector<FbmQuery> queries;  // the textures' fbm noise of each ray's hit, and its value
   std::vector<float> noise;
+  std::vector<float> haze;           // e^(-t / haze distance) of each ray's hit
   std::vector<SurfacePoint> points;  // the hit of each ray, for its texture
   std::vector<Vector3f> shadow_origin;
   std::vector<int> shadow_owner;
@@ -446,6 +447,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   sc.dir_z.resize(static_cast<std::size_t>(band_rays));
   sc.queries.resize(static_cast<std::size_t>(band_rays));
   sc.noise.resize(static_cast<std::size_t>(band_rays));
+  sc.haze.resize(static_cast<std::size_t>(band_rays));
   sc.points.resize(static_cast<std::size_t>(band_rays));
   sc.shadow_origin.resize(static_cast<std::size_t>(band_rays));
   sc.shadow_owner.resize(static_cast<std::size_t>(band_rays));
@@ -724,6 +726,14 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
       float* rad_row[kTile];
       for (int row = 0; row < kTile; ++row)
         rad_row[row] = radiance.ptr<float>(std::min(y0 + row, H - 1));
+      // The haze's e^(-t / haze distance) in a loop of its own: a libm call in the lighting
+      // loop spilled all of its vector registers at every hit.
+      if (s.haze)
+        for (int i = 0; i < band_rays; ++i) {
+          const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+          if (r.object != Hit::kNone)
+            sc.haze[static_cast<std::size_t>(i)] = std::exp(-r.t * haze_k);
+        }
       for (int i = 0; i < band_rays; ++i) {
         const int x = (i / (kTile * kTile)) * kTile + (i & (kTile - 1));
         const int row = (i / kTile) & (kTile - 1);
@@ -751,7 +761,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
           }
         }
         if (r.object != Hit::kNone && s.haze) {
-          const float f = 1.f - std::exp(-r.t * haze_k);
+          const float f = 1.f - sc.haze[static_cast<std::size_t>(i)];
           L = L * (1.f - f) + haze_colour * f;
         }
         float* acc = rad_row[row] + 3 * x;
