@@ -5,7 +5,8 @@
 //                         only, 1242x375, ray directions made before the timing (the "bare
 //                         primary rays" figure); args: threads, width 16 = rtcIntersect16,
 //                         0 = the host's native width (two 4x2 rtcIntersect8 halves on AVX2
-//                         hosts). The faster of the two is the baseline of every ratio
+//                         hosts), 1 = single rays (rtcIntersect1). The fastest is the
+//                         baseline of every ratio
 //   BM_BarePrimaryWorld   the same pixels through World::intersect (hit completion included)
 //   BM_Render             full image at 1 spp: textures, sun + sky shading, shadow rays,
 //                         camera response and noise, plus depth/normal/mask buffers
@@ -161,7 +162,8 @@ const TileRays& tile_rays(const Setup& s) {
 
 /// One band of 4 image rows in 4x4 tiles, each tile one coherent 16-ray packet, from the
 /// precomputed directions: one rtcIntersect16 (width 16), or two 4x2 halves as rtcIntersect8
-/// (width 8), as raycast::intersect16 traces on hosts without 16-wide Embree kernels.
+/// (width 8), as raycast::intersect16 traces on hosts without 16-wide Embree kernels; width 1:
+/// the same rays one rtcIntersect1 at a time (the issue's "single rays").
 std::size_t trace_band(const Setup& s, int band, int width) {
   const CameraModel& cam = s.camera;
   const TileRays& tr = tile_rays(s);
@@ -190,6 +192,27 @@ std::size_t trace_band(const Setup& s, int band, int width) {
       rh.ray.time[i] = 0.f;
       rh.ray.flags[i] = 0;
       rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    }
+    if (width == 1) {
+      for (int i = 0; i < 16; ++i) {
+        if (!valid[i]) continue;
+        RTCRayHit r;
+        r.ray.org_x = rh.ray.org_x[i];
+        r.ray.org_y = rh.ray.org_y[i];
+        r.ray.org_z = rh.ray.org_z[i];
+        r.ray.dir_x = rh.ray.dir_x[i];
+        r.ray.dir_y = rh.ray.dir_y[i];
+        r.ray.dir_z = rh.ray.dir_z[i];
+        r.ray.tnear = 0.f;
+        r.ray.tfar = 1e30f;
+        r.ray.mask = 0xFFFFFFFFu;
+        r.ray.time = 0.f;
+        r.ray.flags = 0;
+        r.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(s.world->rtc_scene(), &ctx, &r);
+        hits += r.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+      }
+      continue;
     }
     raycast::intersect16(valid, s.world->rtc_scene(), &ctx, rh, width);
     for (int i = 0; i < 16; ++i) hits += valid[i] && rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
@@ -220,8 +243,8 @@ std::size_t bare_frame(const Setup& s, int nthreads, int width) {
 }
 
 // The bare loop, args: threads, packet width (16 = rtcIntersect16 always, 0 = the host's
-// native width, World::packet_width()). The ratios of the later benchmarks are against the
-// faster of the two at each thread count.
+// native width, World::packet_width(), 1 = single rays). The ratios of the later benchmarks
+// are against the fastest at each thread count.
 void BM_BarePrimary(benchmark::State& state) {
   const Setup& s = setup();
   const int nthreads = thread_arg(state, 0);
@@ -454,7 +477,7 @@ void BM_WholeFrame(benchmark::State& state) {
 
 // Thread counts: 1, and 0 = all hardware threads (2 on the development machine).
 BENCHMARK(BM_BarePrimary)
-    ->ArgsProduct({{1, 0}, {16, 0}})
+    ->ArgsProduct({{1, 0}, {16, 0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_BarePrimaryWorld)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
