@@ -540,6 +540,41 @@ TEST(Generate, CoreReadersOpenTheSequenceLikeKitti) {
   // Our EXR reader and core's agree.
   const cv::Mat mine = read_exr(sh.dir / "normals_2" / "000000.exr");
   EXPECT_EQ(cv::norm(mine, f.normals, cv::NORM_INF), 0.0);
+  // What `calibench inspect` prints (summarize_dataset), against the files: every frame loads,
+  // at the fixture camera's size, with labels, simulator ground truth and the times of
+  // times.txt; the points it counts in the image are those the ground-truth calibration
+  // projects into it, and they land on rendered surfaces (depth > 0), not on the sky.
+  const DatasetSummary summary = summarize_dataset(*dataset);
+  EXPECT_TRUE(summary.has_images);
+  EXPECT_EQ(summary.n_failed, 0u);
+  EXPECT_TRUE(summary.warnings.empty());
+  ASSERT_EQ(summary.frames.size(), 2u);
+  const std::vector<double> times = kitti::read_times(sh.dir / "times.txt");
+  ASSERT_EQ(times.size(), 2u);
+  for (std::size_t k = 0; k < summary.frames.size(); ++k) {
+    const FrameSummary& fk = summary.frames[k];
+    const Frame frame = dataset->load(k);
+    EXPECT_TRUE(fk.error.empty()) << fk.error;
+    EXPECT_EQ(fk.width, expect.width);
+    EXPECT_EQ(fk.height, expect.height);
+    EXPECT_TRUE(fk.has_labels);
+    EXPECT_TRUE(fk.has_ground_truth);
+    EXPECT_NEAR(fk.timestamp, times[k], 1e-12);
+    EXPECT_EQ(fk.n_points, frame.cloud.size());
+    std::size_t in_image = 0, on_surface = 0;
+    for (const LidarPoint& p : frame.cloud.points) {
+      const Vec3 pc = frame.T_cam_lidar * Vec3(p.x, p.y, p.z);
+      Eigen::Vector2d uv;
+      if (!frame.camera.project(pc, uv) || !frame.camera.in_image(uv.x(), uv.y())) continue;
+      ++in_image;
+      const int x = std::clamp(static_cast<int>(std::lround(uv.x())), 0, expect.width - 1);
+      const int y = std::clamp(static_cast<int>(std::lround(uv.y())), 0, expect.height - 1);
+      on_surface += frame.depth.at<float>(y, x) > 0.f;
+    }
+    EXPECT_EQ(fk.n_in_image, in_image);
+    EXPECT_GT(in_image, frame.cloud.size() / 20);  // the camera sees part of the 360 sweep
+    EXPECT_GE(static_cast<double>(on_surface), 0.95 * static_cast<double>(in_image));
+  }
   // The fixture is small enough to commit.
   std::uintmax_t bytes = 0;
   for (const auto& e : fs::recursive_directory_iterator(sh.dir))
