@@ -5,8 +5,9 @@
 //                         only, 1242x375, ray directions made before the timing (the "bare
 //                         primary rays" figure); args: threads, width 16 = rtcIntersect16,
 //                         0 = the host's native width (two 4x2 rtcIntersect8 halves on AVX2
-//                         hosts), 1 = single rays (rtcIntersect1). The fastest is the
-//                         baseline of every ratio
+//                         hosts), 1 = single rays (rtcIntersect1), 2 = one rtcIntersect1M
+//                         stream per band, as Open3D's RaycastingScene calls Embree. The
+//                         fastest is the baseline of every ratio
 //   BM_BarePrimaryWorld   the same pixels through World::intersect (hit completion included)
 //   BM_Render             full image at 1 spp: textures, sun + sky shading, shadow rays,
 //                         camera response and noise, plus depth/normal/mask buffers
@@ -163,11 +164,40 @@ const TileRays& tile_rays(const Setup& s) {
 /// One band of 4 image rows in 4x4 tiles, each tile one coherent 16-ray packet, from the
 /// precomputed directions: one rtcIntersect16 (width 16), or two 4x2 halves as rtcIntersect8
 /// (width 8), as raycast::intersect16 traces on hosts without 16-wide Embree kernels; width 1:
-/// the same rays one rtcIntersect1 at a time (the issue's "single rays").
+/// the same rays one rtcIntersect1 at a time (the issue's "single rays"); width 2: the band's
+/// rays as one rtcIntersect1M stream of RTCRayHit records in an incoherent context, as Open3D's
+/// RaycastingScene::CastRays calls Embree (its ROBUST scene flag aside).
 std::size_t trace_band(const Setup& s, int band, int width) {
   const CameraModel& cam = s.camera;
   const TileRays& tr = tile_rays(s);
   const Eigen::Vector3f o = (s.T_world_cam * cam.center()).cast<float>();
+  if (width == 2) {
+    thread_local std::vector<RTCRayHit> stream;
+    const std::size_t begin = static_cast<std::size_t>(band) * ((cam.width + 3) / 4) * 16;
+    const std::size_t end = begin + static_cast<std::size_t>((cam.width + 3) / 4) * 16;
+    stream.clear();
+    for (std::size_t i = begin; i < end; ++i) {
+      if (!tr.valid[i]) continue;
+      RTCRayHit r{};
+      r.ray.org_x = o.x();
+      r.ray.org_y = o.y();
+      r.ray.org_z = o.z();
+      r.ray.dir_x = tr.dx[i];
+      r.ray.dir_y = tr.dy[i];
+      r.ray.dir_z = tr.dz[i];
+      r.ray.tfar = 1e30f;
+      r.ray.mask = 0xFFFFFFFFu;
+      r.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+      stream.push_back(r);
+    }
+    RTCIntersectContext incoherent;
+    rtcInitIntersectContext(&incoherent);
+    rtcIntersect1M(s.world->rtc_scene(), &incoherent, stream.data(),
+                   static_cast<unsigned>(stream.size()), sizeof(RTCRayHit));
+    std::size_t hits = 0;
+    for (const RTCRayHit& r : stream) hits += r.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+    return hits;
+  }
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
@@ -243,8 +273,8 @@ std::size_t bare_frame(const Setup& s, int nthreads, int width) {
 }
 
 // The bare loop, args: threads, packet width (16 = rtcIntersect16 always, 0 = the host's
-// native width, World::packet_width(), 1 = single rays). The ratios of the later benchmarks
-// are against the fastest at each thread count.
+// native width, World::packet_width(), 1 = single rays, 2 = Open3D's call pattern). The ratios
+// of the later benchmarks are against the fastest at each thread count.
 void BM_BarePrimary(benchmark::State& state) {
   const Setup& s = setup();
   const int nthreads = thread_arg(state, 0);
@@ -477,7 +507,7 @@ void BM_WholeFrame(benchmark::State& state) {
 
 // Thread counts: 1, and 0 = all hardware threads (2 on the development machine).
 BENCHMARK(BM_BarePrimary)
-    ->ArgsProduct({{1, 0}, {16, 0, 1}})
+    ->ArgsProduct({{1, 0}, {16, 0, 1, 2}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_BarePrimaryWorld)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
