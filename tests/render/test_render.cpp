@@ -177,49 +177,81 @@ TEST(RenderAnalytic, PlaneAtKnownDistanceGivesConstantDepth) {
 }
 
 TEST(RenderAnalytic, CheckerboardCornersLandWhereTheCameraModelPredicts) {
+  // Through the pinhole "half" camera and the same camera with plumb-bob distortion (barrel,
+  // tangential and k3 terms): the renderer traces CameraModel::ray_direction, so the board's
+  // edges must cross the image where CameraModel::project puts them. Each edge is checked 6 px
+  // from a corner, where the projection of the world edge (a straight line on the wall,
+  // curved by the distortion) crosses that row or column.
   const double d = 5.0;
   const scenes::Scene scene = wall_scene(d, "checker");  // 1 m squares on the world y-z grid
   const raycast::World world(scene);
   const Renderer renderer(world, flat_settings(8));
-  const CameraModel cam = camera_preset("half");  // with the P2 offset
-  const SE3 T_world_cam = camera_looking_along_x(Vec3(0, 0.3, 0.2));
-  const RenderOutput out = renderer.render(cam, T_world_cam, 1, 1);
-  cv::Mat grey;
-  cv::cvtColor(out.image, grey, cv::COLOR_BGR2GRAY);
-  const SE3 T_cam_world = T_world_cam.inverse();
-  int corners = 0;
-  double max_err = 0;
-  // Sub-pixel edge crossing where the profile passes the midpoint between the two colours.
-  const double lo = 0.032 * 255, hi = 0.8 * 255, mid = 0.5 * (lo + hi);
-  auto crossing = [&](auto value, double guess) {
-    const int g = static_cast<int>(std::round(guess));
-    for (int x = g - 3; x <= g + 2; ++x) {
-      const double a = value(x), b = value(x + 1);
-      if ((a - mid) * (b - mid) <= 0 && a != b) return x + (mid - a) / (b - a);
-    }
-    return std::nan("");
-  };
-  for (int j = -6; j <= 6; ++j)
-    for (int k = -3; k <= 3; ++k) {
-      const Vec3 corner_world(d, j, k);
+  CameraModel distorted = camera_preset("half");  // with the P2 offset
+  distorted.distortion = {-0.18, 0.05, 0.002, -0.0015, -0.01};
+  for (const CameraModel& cam : {camera_preset("half"), distorted}) {
+    SCOPED_TRACE(cam.has_distortion() ? "plumb-bob" : "pinhole");
+    const SE3 T_world_cam = camera_looking_along_x(Vec3(0, 0.3, 0.2));
+    const RenderOutput out = renderer.render(cam, T_world_cam, 1, 1);
+    cv::Mat grey;
+    cv::cvtColor(out.image, grey, cv::COLOR_BGR2GRAY);
+    const SE3 T_cam_world = T_world_cam.inverse();
+    const auto project = [&](const Vec3& world_point) {
       Eigen::Vector2d uv;
-      ASSERT_TRUE(cam.project(Vec3(T_cam_world * corner_world), uv));
-      if (uv.x() < 12 || uv.y() < 12 || uv.x() > cam.width - 13 || uv.y() > cam.height - 13)
-        continue;
-      // The vertical edge through the corner, 6 px above and below it; the horizontal edge
-      // 6 px left and right of it (a square is ~72 px here).
-      for (int side : {-6, 6}) {
-        const int row = static_cast<int>(std::round(uv.y())) + side;
-        const int col = static_cast<int>(std::round(uv.x())) + side;
-        const double ex = crossing([&](int x) { return double(grey.at<uchar>(row, x)); }, uv.x());
-        const double ey = crossing([&](int y) { return double(grey.at<uchar>(y, col)); }, uv.y());
-        ASSERT_FALSE(std::isnan(ex) || std::isnan(ey)) << "corner " << j << "," << k;
-        max_err = std::max({max_err, std::abs(ex - uv.x()), std::abs(ey - uv.y())});
+      EXPECT_TRUE(cam.project(Vec3(T_cam_world * world_point), uv));
+      return uv;
+    };
+    // The point of the world edge p(s) = a + s b, s in [-0.5, 0.5], whose image coordinate
+    // `axis` equals `target` (bisection: the coordinate is monotonic in s along the edge).
+    const auto edge_at = [&](const Vec3& a, const Vec3& b, int axis, double target) {
+      double s0 = -0.5, s1 = 0.5;
+      const bool rising = project(a + s1 * b)[axis] > project(a + s0 * b)[axis];
+      for (int it = 0; it < 60; ++it) {
+        const double sm = 0.5 * (s0 + s1);
+        ((project(a + sm * b)[axis] < target) == rising ? s0 : s1) = sm;
       }
-      ++corners;
-    }
-  EXPECT_GE(corners, 12);
-  EXPECT_LT(max_err, 0.1) << "pixels";
+      return project(a + 0.5 * (s0 + s1) * b);
+    };
+    int corners = 0;
+    double max_err = 0;
+    // Sub-pixel edge crossing where the profile passes the midpoint between the two colours.
+    const double lo = 0.032 * 255, hi = 0.8 * 255, mid = 0.5 * (lo + hi);
+    auto crossing = [&](auto value, double guess) {
+      const int g = static_cast<int>(std::round(guess));
+      for (int x = g - 3; x <= g + 2; ++x) {
+        const double a = value(x), b = value(x + 1);
+        if ((a - mid) * (b - mid) <= 0 && a != b) return x + (mid - a) / (b - a);
+      }
+      return std::nan("");
+    };
+    for (int j = -6; j <= 6; ++j)
+      for (int k = -3; k <= 3; ++k) {
+        const Vec3 corner_world(d, j, k);
+        const Eigen::Vector2d uv = project(corner_world);
+        if (uv.x() < 12 || uv.y() < 12 || uv.x() > cam.width - 13 || uv.y() > cam.height - 13)
+          continue;
+        // The vertical edge through the corner, 6 px above and below it; the horizontal edge
+        // 6 px left and right of it (a square is ~72 px here).
+        for (int side : {-6, 6}) {
+          const int row = static_cast<int>(std::round(uv.y())) + side;
+          const int col = static_cast<int>(std::round(uv.x())) + side;
+          const double expect_x = edge_at(corner_world, Vec3(0, 0, 1), 1, row).x();
+          const double expect_y = edge_at(corner_world, Vec3(0, 1, 0), 0, col).y();
+          const double ex =
+              crossing([&](int x) { return double(grey.at<uchar>(row, x)); }, expect_x);
+          const double ey =
+              crossing([&](int y) { return double(grey.at<uchar>(y, col)); }, expect_y);
+          ASSERT_FALSE(std::isnan(ex) || std::isnan(ey)) << "corner " << j << "," << k;
+          max_err = std::max({max_err, std::abs(ex - expect_x), std::abs(ey - expect_y)});
+        }
+        ++corners;
+      }
+    EXPECT_GE(corners, 12);
+    // The crossing is interpolated linearly between two pixels of an edge ramp about a pixel
+    // wide, which alone misplaces it by up to 0.1 px (0.096 measured on the pinhole camera,
+    // with 8x8 or 16x16 samples alike); the distortion tilts and bends the edges, which widens
+    // the ramp (0.137 measured). Ignoring the distortion misses the edges by pixels.
+    EXPECT_LT(max_err, cam.has_distortion() ? 0.15 : 0.1) << "pixels";
+  }
 }
 
 TEST(RenderAnalytic, SceneImageTextureLandsWhereTheCameraModelPredicts) {
