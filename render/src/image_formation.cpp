@@ -131,13 +131,7 @@ __attribute__((target("avx2"))) void develop_values_avx2(const float* e, const f
     out[j] = noise ? develop_value(e[j], n[j], shot2, read2, tone) : tone(e[j]);
 }
 
-#define CALIBENCH_AVX512_VBMI \
-  __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl,avx512vbmi")))
-// GCC 12's AVX-512 intrinsics start some results from _mm512_undefined_*(), a deliberately
-// uninitialised value, and warn about it where they are inlined (a false positive).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+CALIBENCH_AVX512_KERNELS_BEGIN
 
 /// Index vectors for develop_block16: three interleaved RGB vectors to planes, and the three
 /// 8-bit planes (B, G, R at bytes 0, 16, 32) back to interleaved BGR.
@@ -229,7 +223,7 @@ CALIBENCH_AVX512_VBMI void develop_block16(const DevelopParams& p, const Interle
   const __m512i out = _mm512_permutexvar_epi8(_mm512_load_si512(il.bgr), planes);
   _mm512_mask_storeu_epi8(o + 3 * x, (__mmask64{1} << 48) - 1, out);
 }
-#pragma GCC diagnostic pop
+CALIBENCH_AVX512_KERNELS_END
 #endif
 
 /// Rows [y_begin, y_end) of develop(): exposure, vignetting, noise, tone curve, 8 bits (BGR).
@@ -335,14 +329,9 @@ void develop(const cv::Mat& radiance_in, const CameraModel& camera, const Render
     const float dx = static_cast<float>(x - camera.cx);
     dx2[static_cast<std::size_t>(x)] = dx * dx;
   }
-#if CALIBENCH_AVX2_DISPATCH
-  static const bool vbmi = __builtin_cpu_supports("avx512vbmi");
-#else
-  constexpr bool vbmi = false;
-#endif
   const DevelopParams p{&radiance, &out,           &tone,      gauss.data(), gain,
                         vig,       inv_r2,         shot,       read,         camera.cx,
-                        camera.cy, s.sensor_noise, noise_seed, use_avx2(),   vbmi && use_avx512(),
+                        camera.cy, s.sensor_noise, noise_seed, use_avx2(),   use_avx512_vbmi(),
                         dx2.data()};
   auto rows = [&](int y_begin, int y_end) { develop_rows(p, y_begin, y_end); };
   const int n = std::max(1, std::min(threads, H));

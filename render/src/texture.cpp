@@ -554,12 +554,7 @@ __attribute__((target("avx2"))) void fbm8(const float* x, const float* y, const 
       out, _mm256_blendv_ps(_mm256_set1_ps(0.5f), value, _mm256_cmp_ps(norm, zero, _CMP_GT_OQ)));
 }
 
-#define CALIBENCH_AVX512 __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl")))
-// GCC 12's AVX-512 intrinsics start some results from _mm512_undefined_*(), a deliberately
-// uninitialised value, and warn about it where they are inlined (a false positive).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+CALIBENCH_AVX512_KERNELS_BEGIN
 
 CALIBENCH_AVX512 inline __m512i hash16(__m512i x) {
   x = _mm512_xor_si512(x, _mm512_srli_epi32(x, 16));
@@ -634,7 +629,7 @@ CALIBENCH_AVX512 void fbm16(const float* x, const float* y, const float* fp, con
                                              _mm512_set1_ps(0.5f), value));
 }
 
-#pragma GCC diagnostic pop
+CALIBENCH_AVX512_KERNELS_END
 
 /// fbm_batch through a kernel of L lanes: the queries with octaves, L at a time, the last
 /// group padded with no-octave lanes.

@@ -33,6 +33,23 @@ inline bool use_avx512() {
                           __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
   return cpu && use_avx2() && std::getenv("CALIBENCH_NO_AVX512") == nullptr;
 }
+/// use_avx512() and the CPU has AVX-512 VBMI (byte permutations): for CALIBENCH_AVX512_VBMI.
+inline bool use_avx512_vbmi() {
+  static const bool cpu = __builtin_cpu_supports("avx512vbmi");
+  return cpu && use_avx512();
+}
+/// The targets of the hand-written AVX-512 kernels, which use_avx512() and use_avx512_vbmi()
+/// check for.
+#define CALIBENCH_AVX512 __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl")))
+#define CALIBENCH_AVX512_VBMI \
+  __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl,avx512vbmi")))
+/// Around AVX-512 kernels: GCC 12's AVX-512 intrinsics start some results from
+/// _mm512_undefined_*(), a deliberately uninitialised value, and warn about it where they are
+/// inlined (a false positive).
+#define CALIBENCH_AVX512_KERNELS_BEGIN                                                 \
+  _Pragma("GCC diagnostic push") _Pragma("GCC diagnostic ignored \"-Wuninitialized\"") \
+      _Pragma("GCC diagnostic ignored \"-Wmaybe-uninitialized\"")
+#define CALIBENCH_AVX512_KERNELS_END _Pragma("GCC diagnostic pop")
 }  // namespace calibench
 #else
 #define CALIBENCH_CLONES
@@ -42,6 +59,9 @@ inline bool use_avx2() {
   return false;
 }
 inline bool use_avx512() {
+  return false;
+}
+inline bool use_avx512_vbmi() {
   return false;
 }
 }  // namespace calibench
