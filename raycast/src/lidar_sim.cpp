@@ -167,7 +167,7 @@ DrawSettings draw_settings(const LidarSimSettings& s) {
   return d;
 }
 
-constexpr std::uint64_t kPhi = 0x9E3779B97F4A7C15ULL;
+constexpr std::uint64_t kPhi = kSplitMix64Increment;
 
 /// The ziggurat beyond its rectangle test (1.2% of the draws): the wedge or the tail, from an
 /// Rng of the lane's own.
@@ -240,10 +240,10 @@ __attribute__((target("avx2"))) inline __m256i mul64(__m256i a, __m256i b, __m25
 
 /// splitmix64(x) for four 64-bit lanes, x already offset by its first phi.
 __attribute__((target("avx2"))) inline __m256i splitmix64_finish(__m256i x) {
-  const __m256i m1 = _mm256_set1_epi64x(static_cast<long long>(0xBF58476D1CE4E5B9ULL));
-  const __m256i m1_hi = _mm256_set1_epi64x(static_cast<long long>(0xBF58476D1CE4E5B9ULL >> 32));
-  const __m256i m2 = _mm256_set1_epi64x(static_cast<long long>(0x94D049BB133111EBULL));
-  const __m256i m2_hi = _mm256_set1_epi64x(static_cast<long long>(0x94D049BB133111EBULL >> 32));
+  const __m256i m1 = _mm256_set1_epi64x(static_cast<long long>(kSplitMix64Mul1));
+  const __m256i m1_hi = _mm256_set1_epi64x(static_cast<long long>(kSplitMix64Mul1 >> 32));
+  const __m256i m2 = _mm256_set1_epi64x(static_cast<long long>(kSplitMix64Mul2));
+  const __m256i m2_hi = _mm256_set1_epi64x(static_cast<long long>(kSplitMix64Mul2 >> 32));
   x = mul64(_mm256_xor_si256(x, _mm256_srli_epi64(x, 30)), m1, m1_hi);
   x = mul64(_mm256_xor_si256(x, _mm256_srli_epi64(x, 27)), m2, m2_hi);
   return _mm256_xor_si256(x, _mm256_srli_epi64(x, 31));

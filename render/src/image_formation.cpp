@@ -184,11 +184,11 @@ CALIBENCH_AVX512_VBMI void develop_block16(const DevelopParams& p, const Interle
       const __m512i cols = _mm512_add_epi64(_mm512_set1_epi64(x + 8 * half),
                                             _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0));
       __m512i k = _mm512_xor_si512(_mm512_set1_epi64(static_cast<long long>(row_key)), cols);
-      k = _mm512_add_epi64(k, _mm512_set1_epi64(static_cast<long long>(0x9E3779B97F4A7C15ULL)));
+      k = _mm512_add_epi64(k, _mm512_set1_epi64(static_cast<long long>(kSplitMix64Increment)));
       k = _mm512_mullo_epi64(_mm512_xor_si512(k, _mm512_srli_epi64(k, 30)),
-                             _mm512_set1_epi64(static_cast<long long>(0xBF58476D1CE4E5B9ULL)));
+                             _mm512_set1_epi64(static_cast<long long>(kSplitMix64Mul1)));
       k = _mm512_mullo_epi64(_mm512_xor_si512(k, _mm512_srli_epi64(k, 27)),
-                             _mm512_set1_epi64(static_cast<long long>(0x94D049BB133111EBULL)));
+                             _mm512_set1_epi64(static_cast<long long>(kSplitMix64Mul2)));
       h[half] = _mm512_xor_si512(k, _mm512_srli_epi64(k, 31));
     }
     const __m512i low16 = _mm512_set1_epi64(0xFFFF);

@@ -9,10 +9,16 @@
 
 namespace calibench {
 
+/// SplitMix64's increment and multipliers, for the vectorised copies of splitmix64 (the
+/// renderer's and the LiDAR simulator's), which must give its bits.
+inline constexpr std::uint64_t kSplitMix64Increment = 0x9E3779B97F4A7C15ULL;
+inline constexpr std::uint64_t kSplitMix64Mul1 = 0xBF58476D1CE4E5B9ULL;
+inline constexpr std::uint64_t kSplitMix64Mul2 = 0x94D049BB133111EBULL;
+
 constexpr std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ULL;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+  x += kSplitMix64Increment;
+  x = (x ^ (x >> 30)) * kSplitMix64Mul1;
+  x = (x ^ (x >> 27)) * kSplitMix64Mul2;
   return x ^ (x >> 31);
 }
 
