@@ -11,6 +11,7 @@ PACKAGES=(
   libtorch-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev libspdlog-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest
   gnuplot-nox chromium
 )
 
