@@ -13,6 +13,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
   gnuplot-nox chromium
+  slurm-wlm munge
 )
 
 missing=()
