@@ -29,6 +29,9 @@ struct Context {
   /// Other frames of the same sequence for methods that optimise jointly over several frames
   /// (optional; empty for single-frame calibration). Each has the same rig as `frame`.
   std::vector<const Frame*> extra_frames;
+  /// Folder for the method's own logs (a sweep gives each method entry one beside its
+  /// records); empty when there is none. Methods that write no logs ignore it.
+  std::string log_dir;
   bool cancelled() const { return cancel != nullptr && cancel->load(); }
 };
 
