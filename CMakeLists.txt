@@ -31,7 +31,8 @@ if(CALIBENCH_LEARNING_ONLY)
   set(CALIBENCH_TEST_DIRS core learning lccnet regnet calibnet)
 else()
   set(CALIBENCH_MODULES core scenes raycast render methods validate reports cli)
-  set(CALIBENCH_METHOD_DIRS reference learning lccnet regnet calibnet calib_anything all)
+  set(CALIBENCH_METHOD_DIRS reference learning lccnet regnet calibnet calib_anything edges
+      mutual_info all)
   set(CALIBENCH_TEST_DIRS "")  # every folder of tests/
 endif()
 foreach(module ${CALIBENCH_MODULES})

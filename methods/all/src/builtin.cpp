@@ -19,6 +19,12 @@
 #if CALIBENCH_HAVE_CALIB_ANYTHING
 #include "calibench/calib_anything/calib_anything.hpp"
 #endif
+#if CALIBENCH_HAVE_EDGES
+#include "calibench/edges/edges.hpp"
+#endif
+#if CALIBENCH_HAVE_MUTUAL_INFO
+#include "calibench/mutual_info/mutual_info.hpp"
+#endif
 
 namespace calibench::methods {
 
@@ -39,6 +45,12 @@ void register_builtin_methods() {
 #endif
 #if CALIBENCH_HAVE_CALIB_ANYTHING
     calib_anything::register_calib_anything_method(MethodRegistry::instance());
+#endif
+#if CALIBENCH_HAVE_EDGES
+    edges::register_edges_method(MethodRegistry::instance());
+#endif
+#if CALIBENCH_HAVE_MUTUAL_INFO
+    mutual_info::register_mutual_info_method(MethodRegistry::instance());
 #endif
   });
 }

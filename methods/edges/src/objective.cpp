@@ -1,0 +1,256 @@
+// The edge-alignment objective of Levinson & Thrun (RSS 2013, eq. 2): the inverse distance
+// transform summed at the projected LiDAR edge points, over every frame fitted jointly,
+// written as Ceres residuals r = sqrt(w) (1 - D(pi(T p))) under a Cauchy loss and minimised
+// coarse to fine by Levenberg-Marquardt.
+#include <chrono>
+#include <cmath>
+
+#include <ceres/ceres.h>
+#include <ceres/cubic_interpolation.h>
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "calibench/edges/edges.hpp"
+#include "calibench/methods/ceres_pose.hpp"
+
+namespace calibench::edges {
+
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+constexpr int kPad = 3;  // zero border around each IDT: points outside the image see D = 0
+
+using Grid = ceres::Grid2D<double, 1>;
+using Interpolator = ceres::BiCubicInterpolator<Grid>;
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// One residual per edge point, templated so that Ceres's Jets run through the camera model
+// and the bicubic interpolation (automatic derivatives).
+struct EdgeResidual {
+  const CameraModel* camera;
+  const Interpolator* idt;
+  Vec3 p0;  // the point in the camera frame at T_init
+  double sqrt_w;
+  template <typename T>
+  bool operator()(const T* x, T* residual) const {
+    const Eigen::Matrix<T, 3, 1> p = methods::apply_twist(x, p0);
+    Eigen::Matrix<T, 2, 1> uv;
+    if (!camera->project(p, uv, 0.1)) {
+      residual[0] = T(sqrt_w);  // behind the camera: as far from any edge as can be
+      return true;
+    }
+    T d;
+    idt->Evaluate(uv.y() + T(kPad), uv.x() + T(kPad), &d);
+    residual[0] = T(sqrt_w) * (T(1.0) - d);
+    return true;
+  }
+};
+
+double level_blur(const EdgeSettings& s, int level) {
+  if (level >= s.levels - 1) return 0.0;
+  return s.coarse_blur_px / std::pow(2.0, level);
+}
+
+methods::Estimate failed(const SE3& T_init, const std::string& reason) {
+  methods::Estimate est;
+  est.T_est = T_init;
+  est.ok = false;
+  est.converged = false;
+  est.failure_reason = "edges: " + reason;
+  return est;
+}
+
+}  // namespace
+
+struct EdgeObjective::FrameData {
+  struct Level {
+    std::vector<double> values;
+    std::unique_ptr<Grid> grid;
+    std::unique_ptr<Interpolator> interpolator;
+  };
+  CameraModel camera;
+  std::vector<Vec3> p0;
+  std::vector<double> sqrt_w;
+  std::vector<std::unique_ptr<Level>> levels;
+};
+
+EdgeObjective::EdgeObjective(const std::vector<const Frame*>& frames, const SE3& T_init,
+                             const EdgeSettings& settings)
+    : T_init_(T_init), settings_(settings) {
+  for (const Frame* frame : frames) {
+    const std::string which = frames.size() > 1 ? fmt::format("frame {}: ", frame->id) : "";
+    auto data = std::make_unique<FrameData>();
+    data->camera = frame->camera;
+    const std::vector<EdgePoint> points = lidar_edge_points(frame->cloud, settings_);
+    // Keep the points in front of the camera and near the image (a margin of a fifth of its
+    // size on each side), the ones a correction can bring into view.
+    const double mu = 0.2 * frame->camera.width, mv = 0.2 * frame->camera.height;
+    double weight_sum = 0.0;
+    std::vector<double> weights;
+    for (const EdgePoint& e : points) {
+      const Vec3 p0 = T_init * e.p_lidar;
+      Eigen::Vector2d uv;
+      if (!frame->camera.project(p0, uv, 0.5)) continue;
+      if (uv.x() < -mu || uv.y() < -mv || uv.x() > frame->camera.width + mu ||
+          uv.y() > frame->camera.height + mv)
+        continue;
+      if (frame->camera.in_image(uv.x(), uv.y())) ++n_in_view_;
+      data->p0.push_back(p0);
+      weights.push_back(e.weight);
+      weight_sum += e.weight;
+    }
+    n_points_ += data->p0.size();
+    // Weights relative to their mean, so the loss scale means the same for every scan.
+    const double mean = weights.empty() ? 1.0 : weight_sum / static_cast<double>(weights.size());
+    for (double w : weights) data->sqrt_w.push_back(std::sqrt(w / mean));
+
+    const cv::Mat edges = image_edges(frame->image, settings_);
+    double max_edge = 0.0;
+    cv::minMaxLoc(edges, nullptr, &max_edge);
+    if (!(max_edge > 0)) {
+      failure_ = which + "flat cost: the image has no edges";
+      return;
+    }
+    const cv::Mat idt =
+        inverse_distance_transform(edges, settings_.idt_alpha, settings_.idt_gamma);
+    for (int l = 0; l < settings_.levels; ++l) {
+      cv::Mat blurred = idt;
+      const double sigma = level_blur(settings_, l);
+      if (sigma > 0) cv::GaussianBlur(idt, blurred, cv::Size(0, 0), sigma);
+      double peak = 0.0;
+      cv::minMaxLoc(blurred, nullptr, &peak);
+      cv::Mat padded = cv::Mat::zeros(blurred.rows + 2 * kPad, blurred.cols + 2 * kPad, CV_64F);
+      blurred.copyTo(padded(cv::Rect(kPad, kPad, blurred.cols, blurred.rows)));
+      if (peak > 0) padded /= peak;
+      auto level = std::make_unique<FrameData::Level>();
+      level->values.assign(padded.begin<double>(), padded.end<double>());
+      level->grid = std::make_unique<Grid>(level->values.data(), 0, padded.rows, 0, padded.cols);
+      level->interpolator = std::make_unique<Interpolator>(*level->grid);
+      data->levels.push_back(std::move(level));
+    }
+    frames_.push_back(std::move(data));
+  }
+  if (n_in_view_ < static_cast<std::size_t>(settings_.min_edge_points))
+    failure_ = fmt::format(
+        "too few edge points: {} LiDAR depth edges project into the image at T_init ({} "
+        "frame(s)), at least {} needed",
+        n_in_view_, frames.size(), settings_.min_edge_points);
+}
+
+EdgeObjective::~EdgeObjective() = default;
+
+int EdgeObjective::levels() const {
+  return settings_.levels;
+}
+
+// Adds every edge point of every frame at `level` as one residual block on x.
+void EdgeObjective::add_residuals(ceres::Problem& problem, double* x, int level,
+                                  ceres::LossFunction* loss) const {
+  for (const auto& f : frames_) {
+    const Interpolator* idt = f->levels[static_cast<std::size_t>(level)]->interpolator.get();
+    for (std::size_t i = 0; i < f->p0.size(); ++i)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<EdgeResidual, 1, 6>(
+                                   new EdgeResidual{&f->camera, idt, f->p0[i], f->sqrt_w[i]}),
+                               loss, x);
+  }
+}
+
+double EdgeObjective::cost(const double x_in[6], int level, double gradient[6]) const {
+  double x[6];
+  std::copy(x_in, x_in + 6, x);
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  ceres::CauchyLoss loss(settings_.loss_scale);
+  add_residuals(problem, x, level, &loss);
+  if (problem.NumResidualBlocks() == 0) return 0.0;
+  double c = 0.0;
+  std::vector<double> g;
+  problem.Evaluate(ceres::Problem::EvaluateOptions(), &c, nullptr, gradient ? &g : nullptr,
+                   nullptr);
+  if (gradient)
+    for (int k = 0; k < 6; ++k) gradient[k] = g[static_cast<std::size_t>(k)];
+  return c;
+}
+
+double EdgeObjective::cost(const SE3& T_cam_lidar, int level) const {
+  double x[6];
+  methods::twist_from_pose(T_cam_lidar, T_init_, x);
+  return cost(x, level);
+}
+
+methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
+  if (!failure_.empty()) return failed(T_init_, failure_);
+  methods::Estimate est;
+  est.T_est = T_init_;
+  double x[6] = {0, 0, 0, 0, 0, 0};
+
+  // A flat cost (nothing changes when the pose moves by 5 cm or 1 degree along any axis) has
+  // no optimum to find.
+  const double c0 = cost(x, 0);
+  double change = 0.0;
+  for (int k = 0; k < 6; ++k)
+    for (double sign : {-1.0, 1.0}) {
+      double probe[6] = {0, 0, 0, 0, 0, 0};
+      probe[k] = sign * (k < 3 ? 0.05 : 1.0 * kDeg);
+      change = std::max(change, std::abs(cost(probe, 0) - c0));
+    }
+  if (!(change > settings_.flat_tolerance * std::max(c0, 1e-300)))
+    return failed(T_init_, fmt::format("flat cost: it changes by {:.3g} (of {:.3g}) when the "
+                                       "pose moves by 5 cm or 1 deg",
+                                       change, c0));
+  est.diagnostics["cost_init"] = c0;
+
+  int iterations = 0;
+  double final_cost = c0;
+  for (int l = 0; l < settings_.levels; ++l) {
+    if (context.cancelled()) return failed(T_init_, "cancelled");
+    const auto start = std::chrono::steady_clock::now();
+    ceres::Problem::Options po;
+    po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem problem(po);
+    ceres::CauchyLoss loss(settings_.loss_scale);
+    add_residuals(problem, x, l, &loss);
+    ceres::Solver::Options options;
+    options.linear_solver_type = ceres::DENSE_QR;
+    options.max_num_iterations = settings_.max_iterations;
+    options.num_threads = settings_.threads;
+    options.logging_type = ceres::SILENT;
+    options.minimizer_progress_to_stdout = false;
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &problem, &summary);
+    iterations += static_cast<int>(summary.iterations.size());
+    final_cost = summary.final_cost;
+    const double sigma = level_blur(settings_, l);
+    est.stages.push_back({sigma > 0 ? fmt::format("edges-blur{:g}px", sigma) : "edges",
+                          methods::pose_from_twist(x, T_init_), seconds_since(start)});
+    if (summary.termination_type == ceres::FAILURE || !summary.IsSolutionUsable())
+      return failed(T_init_, fmt::format("Ceres failed at level {}: {}", l, summary.message));
+    if (l == settings_.levels - 1 && summary.termination_type != ceres::CONVERGENCE)
+      return failed(T_init_, fmt::format("Ceres did not converge in {} iterations: {}",
+                                         settings_.max_iterations, summary.message));
+  }
+  const double rot = Vec3(x[3], x[4], x[5]).norm(), trans = Vec3(x[0], x[1], x[2]).norm();
+  const double f = settings_.max_correction_factor;
+  if ((context.max_rotation_rad > 0 && rot > f * std::sqrt(3.0) * context.max_rotation_rad) ||
+      (context.max_translation_m > 0 &&
+       trans > f * std::sqrt(3.0) * context.max_translation_m))
+    return failed(T_init_,
+                  fmt::format("diverged: the correction ({:.2f} deg, {:.1f} cm) lies far outside "
+                              "the decalibration range",
+                              rot / kDeg, trans * 100));
+  est.T_est = methods::pose_from_twist(x, T_init_);
+  est.iterations = iterations;
+  est.diagnostics["cost_final"] = final_cost;
+  est.diagnostics["edge_points"] = static_cast<double>(n_points_);
+  est.diagnostics["edge_points_in_view"] = static_cast<double>(n_in_view_);
+  est.diagnostics["frames"] = static_cast<double>(frames_.size());
+  est.diagnostics["correction_rot_deg"] = rot / kDeg;
+  est.diagnostics["correction_trans_cm"] = trans * 100;
+  return est;
+}
+
+}  // namespace calibench::edges
