@@ -20,12 +20,12 @@
 #include "calibench/core/version.hpp"
 #include "calibench/methods/builtin.hpp"
 #include "calibench/methods/method.hpp"
+#include "calibench/validate/metrics.hpp"
 #include "command.hpp"
 
 namespace calibench::cli {
 namespace {
 
-constexpr double kDegPerRad = 57.29577951308232;
 
 struct CalibrateOptions {
   std::string method;
@@ -38,17 +38,15 @@ struct CalibrateOptions {
   std::string protocol = "uniform";
   std::uint64_t trial = 0;
   std::size_t frames_joint = 1;
+  bool knows_range = false;
   std::string out;
   std::string overlay;
 };
 
-struct Errors {
-  double rotation_deg, translation_cm;
-};
-
+// The validator's definitions: translation |t(E)|, E = T_est T_gt^-1, beside |t_est - t_gt|.
+using Errors = validate::PoseErrors;
 Errors errors(const SE3& T, const SE3& T_gt) {
-  return {rotation_distance(T.linear(), T_gt.linear()) * kDegPerRad,
-          (T.translation() - T_gt.translation()).norm() * 100.0};
+  return validate::pose_errors(T, T_gt);
 }
 
 nlohmann::json to_json(const SE3& T) {
@@ -110,7 +108,7 @@ int run_calibrate(const CalibrateOptions& o) {
   const SE3 T_init = sampler ? sampler->perturb(T_gt, o.trial) : T_gt;
   methods::Context context;
   context.seed = mix_seed(o.seed, 0x63616c6962ULL, o.trial);
-  if (sampler) {
+  if (sampler && o.knows_range) {
     context.max_rotation_rad = sampler->range().max_rotation_rad;
     context.max_translation_m = sampler->range().max_translation_m;
   }
@@ -128,11 +126,13 @@ int run_calibrate(const CalibrateOptions& o) {
                to_string(sampler->protocol()), o.seed, o.trial);
   }
   print_matrix("T_est", est.T_est);
-  fmt::print("init     {:.3f} deg, {:.2f} cm from ground truth\n", init.rotation_deg,
-             init.translation_cm);
+  fmt::print("init     {:.3f} deg, {:.2f} cm |t(E)| ({:.2f} cm |t_est - t_gt|) from ground truth\n",
+             init.rotation_deg, init.translation_cm, init.translation_diff_cm);
   if (est.ok) {
-    fmt::print("result   {:.3f} deg, {:.2f} cm from ground truth ({:.2f} s)\n", fin.rotation_deg,
-               fin.translation_cm, est.seconds);
+    fmt::print(
+        "result   {:.3f} deg, {:.2f} cm |t(E)| ({:.2f} cm |t_est - t_gt|) from ground truth "
+        "({:.2f} s)\n",
+        fin.rotation_deg, fin.translation_cm, fin.translation_diff_cm, est.seconds);
   } else {
     fmt::print("FAILED   {} ({:.2f} s)\n", est.failure_reason, est.seconds);
   }
@@ -165,9 +165,13 @@ int run_calibrate(const CalibrateOptions& o) {
     j["ok"] = est.ok;
     j["failure_reason"] = est.failure_reason;
     j["rot_err_deg"] = fin.rotation_deg;
+    j["metrics_version"] = validate::kMetricsVersion;
+    j["knows_range"] = o.knows_range;
     j["trans_err_cm"] = fin.translation_cm;
+    j["trans_diff_cm"] = fin.translation_diff_cm;
     j["init_rot_err_deg"] = init.rotation_deg;
     j["init_trans_err_cm"] = init.translation_cm;
+    j["init_trans_diff_cm"] = init.translation_diff_cm;
     j["seconds"] = est.seconds;
     j["iterations"] = est.iterations;
     j["converged"] = est.converged;
@@ -177,7 +181,8 @@ int run_calibrate(const CalibrateOptions& o) {
       stages.push_back({{"name", st.name},
                         {"seconds", st.seconds},
                         {"rot_err_deg", e.rotation_deg},
-                        {"trans_err_cm", e.translation_cm}});
+                        {"trans_err_cm", e.translation_cm},
+                        {"trans_diff_cm", e.translation_diff_cm}});
     }
     j["stages"] = stages;
     nlohmann::json diagnostics = nlohmann::json::object();
@@ -224,6 +229,9 @@ CALIBENCH_COMMAND(
       sub.add_option("--frames-joint", o->frames_joint,
                      "Optimise jointly over this many consecutive frames")
           ->capture_default_str();
+      sub.add_flag("--knows-range", o->knows_range,
+                   "Tell the method the --decalib range (as `knows_range: true` in a sweep "
+                   "spec); by default it searches its own configured range");
       sub.add_option("--out", o->out, "Write the result as JSON");
       sub.add_option("--overlay", o->overlay, "Draw the points with T_est on the image");
       return [o] { return run_calibrate(*o); };

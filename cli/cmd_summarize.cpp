@@ -28,6 +28,7 @@ std::string num(double v, int precision) {
 // one (varied value, protocol, method, range), pooled from the records.
 struct Cell {
   std::vector<double> rot, trans;
+  std::vector<double> rot_conservative, trans_conservative;  ///< failures at their initial error
   std::size_t n = 0, n_failed = 0;
 };
 
@@ -74,6 +75,8 @@ int run_summarize(const SummarizeOptions& o) {
                      -r.range_rot_deg, r.range};
     Cell& c = rows[key][r.domain];
     ++c.n;
+    c.rot_conservative.push_back(r.ok ? r.rot_err_deg : r.init_rot_err_deg);
+    c.trans_conservative.push_back(r.ok ? r.trans_err_cm : r.init_trans_err_cm);
     if (!r.ok) {
       ++c.n_failed;
       continue;
@@ -93,12 +96,24 @@ int run_summarize(const SummarizeOptions& o) {
       s.second += g.n;
     }
 
+  std::size_t n_recomputed = 0;
+  for (const auto& r : records) n_recomputed += r.recomputed ? 1 : 0;
   fmt::print(
-      "rotation in degrees, translation in cm; success among all trials (failures "
-      "count as unsuccessful)\n\n");
+      "rotation: angle of R_E, degrees; translation: |t(E)|, cm, with E = T_est T_gt^-1 (the "
+      "papers' metric; |t_est - t_gt| is trans_diff_cm in the records); means and medians over "
+      "successful trials; fail: share of failed trials; cons: conservative means, a failed "
+      "trial counted with its initial error; success among all trials (failures count as "
+      "unsuccessful)\n");
+  if (n_recomputed > 0)
+    fmt::print("note: {} of {} records were written by an older calibench (metrics version 1); "
+               "their errors were recomputed from the stored poses\n",
+               n_recomputed, records.size());
+  fmt::print("\n");
+  const std::size_t width = 54 + 11 * thresholds.size();
   fmt::print("{:<10} {:<18} {:<12} | {:^{}} | {:^{}}\n", "protocol", "method", "range", "sim",
-             34 + 11 * thresholds.size(), "real", 34 + 11 * thresholds.size());
-  std::string head = fmt::format("{:>6} {:>13} {:>13}", "n", "rot mean/med", "tr mean/med");
+             width, "real", width);
+  std::string head = fmt::format("{:>6} {:>13} {:>13} {:>5} {:>13}", "n", "rot mean/med",
+                                 "tr mean/med", "fail", "cons rot/tr");
   for (const auto& t : thresholds) head += fmt::format(" {:>10}", t);
   fmt::print("{:<10} {:<18} {:<12} | {} | {}\n", "", "", "", head, head);
   std::string last_varied = "\x01";
@@ -112,15 +127,18 @@ int run_summarize(const SummarizeOptions& o) {
     for (const char* domain : {"sim", "real"}) {
       const auto it = cells.find(domain);
       if (it == cells.end()) {
-        line += fmt::format(" | {:>6} {:>13} {:>13}", "-", "", "");
+        line += fmt::format(" | {:>6} {:>13} {:>13} {:>5} {:>13}", "-", "", "", "", "");
         for (std::size_t i = 0; i < thresholds.size(); ++i) line += fmt::format(" {:>10}", "");
         continue;
       }
       const Cell& c = it->second;
-      line +=
-          fmt::format(" | {:>6} {:>13} {:>13}", c.n,
-                      num(validate::mean(c.rot), 2) + "/" + num(validate::median(c.rot), 2),
-                      num(validate::mean(c.trans), 1) + "/" + num(validate::median(c.trans), 1));
+      line += fmt::format(
+          " | {:>6} {:>13} {:>13} {:>4}% {:>13}", c.n,
+          num(validate::mean(c.rot), 2) + "/" + num(validate::median(c.rot), 2),
+          num(validate::mean(c.trans), 1) + "/" + num(validate::median(c.trans), 1),
+          num(100.0 * static_cast<double>(c.n_failed) / static_cast<double>(c.n), 0),
+          num(validate::mean(c.rot_conservative), 2) + "/" +
+              num(validate::mean(c.trans_conservative), 1));
       for (const auto& t : thresholds) {
         const auto s =
             success.find({varied, protocol, method, range, std::string(domain) + "|" + t});

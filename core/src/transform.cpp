@@ -123,6 +123,18 @@ double rotation_distance(const Mat3& R_a, const Mat3& R_b) {
   return rotation_angle(R_a * R_b.transpose());
 }
 
+CalibrationError calibration_error(const SE3& T_est, const SE3& T_gt) {
+  CalibrationError e;
+  // The general inverse, not the isometry's transpose: KITTI's Tr is orthonormal to ~1e-7
+  // only, and R_gt^T would leave that much of T_gt in E (so an estimate of T_delta * T_gt
+  // would not give back T_delta to machine precision).
+  e.E.matrix() = T_est.matrix() * T_gt.matrix().inverse();
+  e.rotation_rad = rotation_angle(e.E.linear());
+  e.translation_m = e.E.translation().norm();
+  e.translation_diff_m = (T_est.translation() - T_gt.translation()).norm();
+  return e;
+}
+
 Mat3 nearest_rotation(const Mat3& M) {
   Eigen::JacobiSVD<Mat3> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Mat3 D = Mat3::Identity();

@@ -39,6 +39,10 @@ std::string section_runtime(ReportContext& ctx);
 std::string runtime_figure(ReportContext& ctx);
 std::string section_provenance(ReportContext& ctx);
 
+/// The metric definitions, stated once at the top of the report (HTML and Markdown).
+std::string metric_definitions_html();
+std::string metric_definitions_markdown();
+
 /// Degree sign and units for metric keys.
 std::string metric_label(const std::string& metric);
 

@@ -22,6 +22,13 @@ std::vector<const PublishedEntry*> PublishedNumbers::for_method(const std::strin
   return out;
 }
 
+const PublishedEntry* PublishedNumbers::table2(const std::string& method,
+                                              const std::string& kind) const {
+  for (const PublishedEntry& e : entries)
+    if (e.method == method && e.kind == kind && e.source == kSeedStudySource) return &e;
+  return nullptr;
+}
+
 fs::path default_published_path() {
   return fs::path(CALIBENCH_REPORTS_DATA_DIR) / "published.yaml";
 }

@@ -127,6 +127,7 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
     runs.push_back(&f);
     result.partial |= f.partial;
     for (const std::string& p : f.problems) result.warnings.push_back(p);
+    for (const std::string& n : f.notes) result.notes.push_back(n);
     result.n_records += f.records.size();
   }
   ReportContext ctx{settings,
@@ -186,6 +187,12 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
     for (const std::string& w : result.warnings) html += "<li>" + html_escape(w) + "</li>";
     html += "</ul></div>\n";
   }
+  html += metric_definitions_html();
+  if (!result.notes.empty()) {
+    html += "<div class=\"notes\" id=\"notes\"><b>Notes.</b><ul>";
+    for (const std::string& n : result.notes) html += "<li>" + html_escape(n) + "</li>";
+    html += "</ul></div>\n";
+  }
   html += "<nav><ol>";
   for (const SectionSpec& s : kSections)
     html += fmt::format("<li><a href=\"#{}\">{}</a></li>", s.id, s.title + 3);
@@ -211,6 +218,8 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
   std::string md = "# " + title + "\n\n";
   md += fmt::format("Results: {} · {} trials · calibench {}\n\n", runs_text, result.n_records,
                     version());
+  md += metric_definitions_markdown() + "\n";
+  for (const std::string& n : result.notes) md += "> Note: " + n + "\n\n";
   if (result.partial) {
     md += "> **PARTIAL**: the results are incomplete.\n";
     for (const std::string& w : result.warnings) md += ">\n> - " + w + "\n";

@@ -69,11 +69,14 @@ std::size_t trials_in_summary(const json& summary) {
 }
 
 /// A summary written before calibench kept per-stage statistics (sixth session) lacks the
-/// "stages" and "init_rot_deg_ok" fields of its groups.
+/// "stages" and "init_rot_deg_ok" fields of its groups; one written before metrics version 2
+/// lacks the conservative statistics.
 bool older_summary_format(const json& summary) {
   if (!summary.is_object() || !summary.contains("groups")) return false;
   for (const json& g : summary["groups"])
-    if (!g.contains("stages") || !g.contains("init_rot_deg_ok")) return true;
+    if (!g.contains("stages") || !g.contains("init_rot_deg_ok") ||
+        !g.contains("trans_cm_conservative"))
+      return true;
   return false;
 }
 
@@ -92,6 +95,14 @@ ResultsFolder read_results_folder(const fs::path& dir) {
     out.label = fs::absolute(dir).lexically_normal().parent_path().filename().string();
   out.manifest = read_json_file(dir / "manifest.json", out.problems);
   out.records = read_records(dir / "records.jsonl", out.problems);
+  out.n_records_recomputed = upgrade_records(out.records, out.problems);
+  if (out.n_records_recomputed > 0)
+    out.notes.push_back(fmt::format(
+        "{}: {} of {} records were written by an older calibench (metrics version 1, "
+        "translation error |t_est - t_gt|); their errors were recomputed from the stored poses "
+        "as |t(E)|, and the old figure is kept as trans_diff_cm. Ladder stages of those records "
+        "carry no pose, so their |t(E)| is unknown and left out.",
+        (dir / "records.jsonl").string(), out.n_records_recomputed, out.records.size()));
 
   if (out.manifest.is_object()) {
     if (!out.manifest.value("complete", false)) {
@@ -118,19 +129,24 @@ ResultsFolder read_results_folder(const fs::path& dir) {
                     ? read_json_file(dir / "summary.json", summary_problems)
                     : json(nullptr);
   out.problems.insert(out.problems.end(), summary_problems.begin(), summary_problems.end());
-  const bool older = older_summary_format(out.summary);
+  const bool older = older_summary_format(out.summary) || out.n_records_recomputed > 0;
   const bool stale =
       !out.summary.is_object() || trials_in_summary(out.summary) != out.records.size() || older;
   if (stale && !out.records.empty()) {
     try {
       json recomputed = summarize_records(out.records, out.manifest);
-      out.problems.push_back(
-          fmt::format("{}: {}; statistics recomputed from the {} recorded trials",
-                      (dir / "summary.json").string(),
-                      !out.summary.is_object() ? "missing"
-                      : older ? "written by an older calibench (no per-stage statistics)"
-                              : "does not match records.jsonl",
-                      out.records.size()));
+      const bool missing = !out.summary.is_object();
+      const bool mismatch = !missing && trials_in_summary(out.summary) != out.records.size();
+      // A summary that is merely of an older format is not a problem of the results: it is
+      // recomputed, and the reader is told so in a note.
+      (missing || mismatch ? out.problems : out.notes)
+          .push_back(fmt::format("{}: {}; statistics recomputed from the {} recorded trials",
+                                 (dir / "summary.json").string(),
+                                 missing    ? "missing"
+                                 : mismatch ? "does not match records.jsonl"
+                                            : "written by an older calibench (older statistics "
+                                              "or metrics)",
+                                 out.records.size()));
       if (out.summary.is_object() && out.summary.contains("provenance")) {
         recomputed["provenance"] = out.summary["provenance"];
       }

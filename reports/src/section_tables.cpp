@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
 #include <tuple>
@@ -60,19 +61,167 @@ std::string literature_text(const ReportContext& ctx, const std::string& method,
   return out.empty() ? "–" : out;
 }
 
+// Whether the manifest's spec lets a method label see the decalibration range.
+bool knows_range(const ReportModel& m, const std::string& run, const std::string& method) {
+  for (const ResultsFolder* f : m.runs) {
+    if (f->label != run || !f->manifest.is_object() || !f->manifest.contains("spec")) continue;
+    const json& spec = f->manifest["spec"];
+    if (!spec.is_object() || !spec.contains("methods") || !spec["methods"].is_array()) continue;
+    for (const json& e : spec["methods"])
+      if (e.is_object() && e.value("label", std::string()) == method)
+        return e.value("knows_range", false);
+  }
+  return false;
+}
+
+// The range the method's first stage was trained for, from its records' diagnostics
+// (learned methods write it); {NaN, NaN} when no record says.
+std::pair<double, double> trained_range(const ReportModel& m, const std::string& run,
+                                        const std::string& method) {
+  for (const RecordRef& r : m.records) {
+    if (r.run != run || json_string(*r.r, "method") != method) continue;
+    if (!r.r->contains("diagnostics") || !(*r.r)["diagnostics"].is_object()) continue;
+    const json& d = (*r.r)["diagnostics"];
+    const double rot = json_number(d, "trained_max_rotation_deg");
+    const double trans = json_number(d, "trained_max_translation_m");
+    if (std::isfinite(rot) && std::isfinite(trans)) return {rot, trans};
+  }
+  return {kNaN, kNaN};
+}
+
+// Parses "20deg/1.5m" into degrees and metres; NaN when it is not such a label.
+std::pair<double, double> parse_range_label(const std::string& label) {
+  double deg = kNaN, m = kNaN;
+  if (std::sscanf(label.c_str(), "%lfdeg/%lfm", &deg, &m) != 2) return {kNaN, kNaN};
+  return {deg, m};
+}
+
+std::string table2_html(ReportContext& ctx) {
+  const ReportModel& m = ctx.model;
+  Table t;
+  t.id = "table2";
+  t.title = "Table 2: calibench beside the literature";
+  t.caption =
+      "Laid out as the seed study's Table 2. Published: the figures each paper published, "
+      "as the seed study quotes them, with their range. Re-run: the seed study's own re-run of "
+      "the public code. calibench: mean over trials with its 95% bootstrap CI, at the range "
+      "and protocol the row names; translation |t(E)| and rotation angle of E = T_est T_gt^-1, "
+      "the papers' metrics. Failed trials are left out of those means and counted in the "
+      "failure rate; the conservative mean counts each failed trial with its initial error.";
+  t.columns = {{"Method", "method"},
+               {"Range", "published_range", 3, false, "Published"},
+               {"t (cm)", "published_trans_cm", 4, false, "Published"},
+               {"r (°)", "published_rot_deg", 4, false, "Published"},
+               {"Range", "rerun_range", 3, false, "Re-run (seed study)"},
+               {"t (cm)", "rerun_trans_cm", 4, false, "Re-run (seed study)"},
+               {"r (°)", "rerun_rot_deg", 4, false, "Re-run (seed study)"},
+               {"Range", "range", 3, false, "calibench"},
+               {"Protocol", "protocol", 3, false, "calibench"}};
+  if (m.multi_run()) t.columns.push_back({"Run", "run", 3, false, "calibench"});
+  for (const std::string& d : m.domains) {
+    const std::string grp =
+        d == "sim" ? "calibench, synthetic" : d == "real" ? "calibench, real KITTI" : d;
+    t.columns.push_back({"n", d + "_n", 6, false, grp});
+    t.columns.push_back({"t mean (cm)", d + "_trans_mean_cm", 3, true, grp});
+    t.columns.push_back({"r mean (°)", d + "_rot_mean_deg", 3, true, grp});
+    t.columns.push_back({"failed (%)", d + "_failed_pct", 3, false, grp});
+    t.columns.push_back({"conservative t (cm)", d + "_trans_conservative_mean_cm", 3, false, grp});
+    t.columns.push_back({"conservative r (°)", d + "_rot_conservative_mean_deg", 3, false, grp});
+  }
+  t.columns.push_back({"Note", "note"});
+  std::vector<std::string> seeing;
+  for (const auto& [key, by_domain] : main_rows(m)) {
+    std::vector<Cell> row{Cell::str(key.method)};
+    for (const char* kind : {"published", "rerun"}) {
+      const PublishedEntry* e = ctx.published.table2(key.method, kind);
+      row.push_back(Cell::str(e ? e->range : "–"));
+      row.push_back(e ? Cell::num(e->trans_cm) : Cell::str("–"));
+      row.push_back(e ? Cell::num(e->rot_deg) : Cell::str("–"));
+      for (std::size_t k = row.size() - 3; k < row.size(); ++k) row[k].css = "litnum";
+    }
+    row.push_back(Cell::str(key.range));
+    row.push_back(Cell::str(key.protocol));
+    if (m.multi_run()) row.push_back(Cell::str(key.run));
+    for (const std::string& d : m.domains) {
+      auto it = by_domain.find(d);
+      if (it == by_domain.end()) {
+        for (int i = 0; i < 6; ++i) row.push_back(Cell::str("–"));
+        continue;
+      }
+      const GroupRef& g = *it->second;
+      const double n = json_number(*g.g, "n");
+      row.push_back(Cell::num(n));
+      row.push_back(Cell::num(g.stat("trans_cm", "mean"), g.ci("trans_cm", "mean_ci", 0),
+                              g.ci("trans_cm", "mean_ci", 1)));
+      row.push_back(Cell::num(g.stat("rot_deg", "mean"), g.ci("rot_deg", "mean_ci", 0),
+                              g.ci("rot_deg", "mean_ci", 1)));
+      row.push_back(Cell::num(n > 0 ? 100.0 * json_number(*g.g, "n_failed") / n : kNaN));
+      row.push_back(Cell::num(g.stat("trans_cm_conservative", "mean")));
+      row.push_back(Cell::num(g.stat("rot_deg_conservative", "mean")));
+    }
+    std::vector<std::string> notes;
+    const auto [trained_rot, trained_trans] = trained_range(m, key.run, key.method);
+    const auto [range_rot, range_trans] = parse_range_label(key.range);
+    if (std::isfinite(trained_rot) &&
+        (range_rot > trained_rot + 1e-9 || range_trans > trained_trans + 1e-9))
+      notes.push_back(fmt::format(
+          "starts outside the trained range: the first stage was trained for {}deg/{}m",
+          format_number(trained_rot), format_number(trained_trans)));
+    const PublishedEntry* rerun = ctx.published.table2(key.method, "rerun");
+    if (rerun && rerun->range != key.range)
+      notes.push_back("not the re-run's range (" + rerun->range + ")");
+    if (knows_range(m, key.run, key.method)) {
+      notes.push_back("was told the range (knows_range)");
+      if (std::find(seeing.begin(), seeing.end(), key.method) == seeing.end())
+        seeing.push_back(key.method);
+    }
+    std::string note;
+    for (const std::string& n : notes) note += (note.empty() ? "" : "; ") + n;
+    row.push_back(Cell::str(note.empty() ? "–" : note));
+    t.rows.push_back(std::move(row));
+  }
+  std::string seen;
+  for (const std::string& s : seeing) seen += (seen.empty() ? "" : ", ") + s;
+  t.caption += seeing.empty()
+                   ? " No method was told the decalibration range: each searched or regressed "
+                     "over its own configured range (the papers' configurations by default)."
+                   : " Told the decalibration range of each trial (knows_range: true): " + seen +
+                         "; every other method searched its own configured range.";
+  return ctx.table(std::move(t), true);
+}
+
 }  // namespace
+
+std::string metric_definitions_html() {
+  return "<div class=\"metrics\" id=\"metrics\"><b>Metrics.</b> With E = T_est T_gt<sup>-1</sup> "
+         "(the residual decalibration in the camera frame): rotation error = the geodesic "
+         "angle of R_E; <b>translation error = |t(E)|</b>, the norm of E's translation, as "
+         "LCCNet's evaluation and the re-implementations the literature compares against "
+         "report it. The translation difference |t_est - t_gt| is kept as a second, named "
+         "figure (trans_diff); it differs from |t(E)| by the rotated lever arm "
+         "(R_E - I) t_gt.</div>\n";
+}
+
+std::string metric_definitions_markdown() {
+  return "**Metrics.** With E = T_est T_gt^-1: rotation error = the geodesic angle of R_E; "
+         "**translation error = |t(E)|** (as LCCNet's evaluation reports it); the translation "
+         "difference |t_est - t_gt| is a second, named figure (trans_diff), which differs from "
+         "|t(E)| by the rotated lever arm (R_E - I) t_gt.\n";
+}
 
 std::string section_paper_table(ReportContext& ctx) {
   const ReportModel& m = ctx.model;
+  std::string table2 = table2_html(ctx);
   Table t;
   t.id = "paper";
   t.title = "Errors per method and decalibration range";
   t.caption =
       "Mean and median over trials, with 95% bootstrap confidence intervals in brackets "
-      "(as computed by the validator). Rotation error is the geodesic angle of R_est R_gt^T, "
-      "translation error |t_est - t_gt|. Failed trials are excluded here and counted in the "
-      "success-rate table. The last two columns quote the literature for the same method, "
-      "with the range it was measured from and its source (see the list below).";
+      "(as computed by the validator). Rotation error is the geodesic angle of R_E, "
+      "translation error |t(E)| with E = T_est T_gt^-1; the last column of each domain is "
+      "the mean translation difference |t_est - t_gt|. Failed trials are excluded here and "
+      "counted in the failure rate. The last two columns quote the literature for the same "
+      "method, with the range it was measured from and its source (see the list below).";
   t.columns = {{"Method", "method"}, {"Range", "range"}, {"Protocol", "protocol"}};
   if (m.multi_run()) t.columns.push_back({"Run", "run"});
   for (const std::string& d : m.domains) {
@@ -82,6 +231,7 @@ std::string section_paper_table(ReportContext& ctx) {
     t.columns.push_back({"rot median (°)", d + "_rot_median_deg", 3, true, grp});
     t.columns.push_back({"trans mean (cm)", d + "_trans_mean_cm", 3, true, grp});
     t.columns.push_back({"trans median (cm)", d + "_trans_median_cm", 3, true, grp});
+    t.columns.push_back({"|t_est - t_gt| mean (cm)", d + "_trans_diff_mean_cm", 3, true, grp});
   }
   t.columns.push_back({"Published", "published", 3, false, "Literature"});
   t.columns.push_back({"Independent re-run", "rerun", 3, false, "Literature"});
@@ -91,7 +241,7 @@ std::string section_paper_table(ReportContext& ctx) {
     for (const std::string& d : m.domains) {
       auto it = by_domain.find(d);
       if (it == by_domain.end()) {
-        for (int i = 0; i < 5; ++i) row.push_back(Cell::str("–"));
+        for (int i = 0; i < 6; ++i) row.push_back(Cell::str("–"));
         continue;
       }
       const GroupRef& g = *it->second;
@@ -102,6 +252,8 @@ std::string section_paper_table(ReportContext& ctx) {
         row.push_back(Cell::num(g.stat(metric, "median"), g.ci(metric, "median_ci", 0),
                                 g.ci(metric, "median_ci", 1)));
       }
+      row.push_back(Cell::num(g.stat("trans_diff_cm", "mean"), g.ci("trans_diff_cm", "mean_ci", 0),
+                              g.ci("trans_diff_cm", "mean_ci", 1)));
     }
     row.push_back(Cell::str(literature_text(ctx, key.method, "published")));
     row.push_back(Cell::str(literature_text(ctx, key.method, "rerun")));
@@ -109,7 +261,7 @@ std::string section_paper_table(ReportContext& ctx) {
     row[row.size() - 2].css = "lit";
     t.rows.push_back(std::move(row));
   }
-  std::string html = ctx.table(std::move(t), true);
+  std::string html = table2 + ctx.table(std::move(t), true);
 
   Table lit;
   lit.id = "literature";

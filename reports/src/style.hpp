@@ -22,6 +22,8 @@ nav a { color: var(--accent); text-decoration: none; font-weight: 600; }
 .partial-tag { background: #c0392b; color: #fff; font-size: 14px; padding: 2px 8px; border-radius: 4px; vertical-align: middle; }
 .partial { border: 2px solid #c0392b; background: #fdf0ee; padding: 8px 14px; margin: 10px 0; border-radius: 6px; }
 .partial ul { margin: 4px 0 0 18px; padding: 0; }
+.metrics, .notes { border: 1px solid #c9d3e0; background: #f4f7fb; padding: 6px 12px; margin: 8px 0; border-radius: 6px; font-size: 13px; }
+.notes ul { margin: 4px 0 0 18px; padding: 0; }
 .tablewrap { overflow-x: auto; }
 table.data { border-collapse: collapse; font-size: 12.5px; margin: 4px 0; }
 table.data th, table.data td { padding: 4px 8px; border-bottom: 1px solid var(--line); text-align: left; white-space: nowrap; }
@@ -29,6 +31,7 @@ table.data thead th { background: var(--soft); border-bottom: 2px solid #c9ced8;
 table.data thead th.grp { text-align: center; border-left: 2px solid #fff; color: var(--accent); }
 table.data tbody tr:nth-child(even) { background: #fafbfd; }
 table.data td.num { text-align: right; font-variant-numeric: tabular-nums; }
+table.data td.litnum { color: #6b4e16; }
 table.data td.lit { color: #6b4e16; white-space: normal; min-width: 200px; font-size: 12px; }
 table.data td.sig { font-weight: 700; color: #b03a2e; }
 .ci { color: var(--muted); font-size: 10.5px; display: block; line-height: 1.1; }

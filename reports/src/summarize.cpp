@@ -12,6 +12,26 @@
 
 namespace calibench::reports {
 
+std::size_t upgrade_records(std::vector<nlohmann::json>& records,
+                            std::vector<std::string>& problems) {
+  std::size_t n = 0;
+#if CALIBENCH_HAVE_VALIDATE
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    try {
+      n += validate::upgrade_record_json(records[i], fmt::format("records.jsonl record {}", i + 1))
+               ? 1
+               : 0;
+    } catch (const Error& e) {
+      problems.push_back(e.what());
+    }
+  }
+#else
+  (void)records;
+  (void)problems;
+#endif
+  return n;
+}
+
 nlohmann::json summarize_records(const std::vector<nlohmann::json>& records,
                                  const nlohmann::json& manifest) {
 #if CALIBENCH_HAVE_VALIDATE

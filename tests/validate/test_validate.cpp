@@ -147,17 +147,138 @@ TEST(Metrics, HandComputedRotationAndTranslation) {
   EXPECT_NEAR(e.axis.yaw_deg, 30.0, 1e-9);
   EXPECT_NEAR(e.axis.roll_deg, 0.0, 1e-9);
   EXPECT_NEAR(e.axis.pitch_deg, 0.0, 1e-9);
-  // E's translation is the (camera-frame) delta; |t_est - t_gt| includes the rotated lever arm.
+  // E's translation is the (camera-frame) delta: the translation error |t(E)| is its norm;
+  // |t_est - t_gt| also holds the rotated lever arm.
   EXPECT_NEAR(e.axis.x_cm, 3.0, 1e-9);
   EXPECT_NEAR(e.axis.y_cm, 4.0, 1e-9);
+  EXPECT_NEAR(e.translation_cm, 5.0, 1e-9);
   const Vec3 dt = T_est.translation() - T_gt.translation();
-  EXPECT_NEAR(e.translation_cm, 100 * dt.norm(), 1e-9);
+  EXPECT_NEAR(e.translation_diff_cm, 100 * dt.norm(), 1e-9);
+  EXPECT_GT(std::abs(e.translation_diff_cm - e.translation_cm), 1.0);
   // A pure translation error: both measures agree.
   SE3 T_t = T_gt;
   T_t.translation() += Vec3(-0.01, 0.02, -0.02);
   EXPECT_NEAR(pose_errors(T_t, T_gt).translation_cm, 3.0, 1e-9);
+  EXPECT_NEAR(pose_errors(T_t, T_gt).translation_diff_cm, 3.0, 1e-9);
   EXPECT_NEAR(pose_errors(T_t, T_gt).rotation_deg, 0.0, 1e-9);
   EXPECT_NEAR(pose_errors(T_gt, T_gt).rotation_deg, 0.0, 1e-12);
+}
+
+TEST(Metrics, LeverArmSeparatesTheTwoTranslationDefinitions) {
+  // T_est rotates about the camera origin while keeping T_gt's translation: |t_est - t_gt|
+  // is 0, but the residual E = T_est T_gt^-1 = [R | (I - R) t_gt] moves the LiDAR by the
+  // rotated lever arm. 90 deg about z with t_gt = (1, 0, 0) m: (I - R) t_gt = (1, -1, 0).
+  const SE3 T_gt = make_transform(Mat3(Mat3::Identity()), Vec3(1.0, 0.0, 0.0));
+  const SE3 T_est = make_transform(so3_exp(Vec3(0, 0, M_PI / 2)), Vec3(1.0, 0.0, 0.0));
+  const PoseErrors e = pose_errors(T_est, T_gt);
+  EXPECT_NEAR(e.rotation_deg, 90.0, 1e-9);
+  EXPECT_NEAR(e.translation_diff_cm, 0.0, 1e-9);
+  EXPECT_NEAR(e.translation_cm, 100.0 * std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(e.axis.x_cm, 100.0, 1e-9);
+  EXPECT_NEAR(e.axis.y_cm, -100.0, 1e-9);
+  // In general the two differ by exactly the rotated lever arm: t(E) = t_est - R_E t_gt.
+  Rng rng(41);
+  for (int i = 0; i < 50; ++i) {
+    const SE3 gt = make_transform(Vec3(0.3 * rng.unit_vector()),
+                                  Vec3(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)));
+    const SE3 est = make_transform(Vec3(rng.uniform(0, 0.4) * rng.unit_vector()),
+                                   Vec3(rng.uniform(-1, 1), rng.uniform(-1, 1), 0)) *
+                    gt;
+    const PoseErrors p = pose_errors(est, gt);
+    const Mat3 R_E = est.linear() * gt.linear().transpose();
+    const Vec3 lever = (R_E - Mat3::Identity()) * gt.translation();
+    const Vec3 t_E = est.translation() - gt.translation() - lever;
+    EXPECT_NEAR(p.translation_cm, 100.0 * t_E.norm(), 1e-9);
+    EXPECT_NEAR(p.translation_diff_cm, 100.0 * (t_E + lever).norm(), 1e-9);
+  }
+}
+
+TEST(Metrics, IdentityUnderTheFixedProtocolGivesExactlyTheRange) {
+  // The real KITTI calibration as ground truth (its Tr is orthonormal to ~1e-7 only), every
+  // range of the seed study: the identity's errors are the range's angle and length to 1e-9.
+  const fs::path calib = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object/calib/000001.txt";
+  ASSERT_TRUE(fs::exists(calib)) << "missing the real KITTI calibration " << calib;
+  const SE3 T_gt = kitti::read_object_calib(calib).T_cam_lidar;
+  // The premise: this T_gt is not orthonormal to machine precision.
+  EXPECT_GT((T_gt.linear() * T_gt.linear().transpose() - Mat3::Identity()).norm(), 1e-12);
+  for (const auto& [deg, m] : std::vector<std::pair<double, double>>{
+           {5, 0.2}, {10, 0.5}, {20, 1.5}, {25, 1.5}}) {
+    const DecalibrationSampler sampler(DecalibRange::from_deg_m(deg, m),
+                                       DecalibProtocol::kFixedMagnitude, 17);
+    for (std::uint64_t k = 0; k < 20; ++k) {
+      const PoseErrors e = pose_errors(sampler.perturb(T_gt, k), T_gt);
+      EXPECT_NEAR(e.rotation_deg, deg, 1e-9);
+      EXPECT_NEAR(e.translation_cm, 100.0 * m, 1e-9);
+    }
+  }
+}
+
+TEST(Records, OlderRecordsAreRecomputedFromTheirPoses) {
+  const SE3 T_gt = make_transform(Mat3(Mat3::Identity()), Vec3(1.0, 0.0, 0.0));
+  const SE3 T_est = make_transform(so3_exp(Vec3(0, 0, M_PI / 2)), Vec3(1.0, 0.0, 0.0));
+  const SE3 T_init = make_transform(so3_exp(Vec3(0.1, 0, 0)), Vec3(1.2, 0.0, 0.0));
+  TrialRecord r;
+  r.key = "d|0|m|10deg/0.5m|uniform|-|0";
+  r.T_gt = T_gt;
+  r.T_est = T_est;
+  r.T_init = T_init;
+  nlohmann::json j = to_json(r);
+  // As metrics version 1 wrote it: no version, trans_err_cm = |t_est - t_gt|, stages without
+  // their pose.
+  j.erase("metrics_version");
+  j.erase("trans_diff_cm");
+  j.erase("init_trans_diff_cm");
+  j["trans_err_cm"] = 0.0;
+  j["init_trans_err_cm"] = 20.0;
+  j["stages"] = nlohmann::json::array({{{"name", "s1"}, {"seconds", 0.1},
+                                        {"rot_err_deg", 1.0}, {"trans_err_cm", 7.0}}});
+  const TrialRecord back = record_from_json(j);
+  EXPECT_TRUE(back.recomputed);
+  EXPECT_EQ(back.metrics_version, kMetricsVersion);
+  EXPECT_NEAR(back.trans_err_cm, 100.0 * std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(back.trans_diff_cm, 0.0, 1e-9);
+  EXPECT_NEAR(back.init_trans_err_cm, pose_errors(T_init, T_gt).translation_cm, 1e-9);
+  EXPECT_NEAR(back.init_trans_diff_cm, 20.0, 1e-9);
+  ASSERT_EQ(back.stages.size(), 1u);
+  EXPECT_TRUE(std::isnan(back.stages[0].trans_err_cm));
+  EXPECT_NEAR(back.stages[0].trans_diff_cm, 7.0, 1e-12);
+  // A current record is read as written; a version from the future is refused.
+  nlohmann::json now = to_json(r);
+  EXPECT_FALSE(upgrade_record_json(now));
+  now["metrics_version"] = kMetricsVersion + 1;
+  EXPECT_THROW(record_from_json(now), DataError);
+}
+
+TEST(Summary, ConservativeMeanCountsFailuresAtTheirInitialError) {
+  std::vector<TrialRecord> records;
+  const double final_rot[4] = {1.0, 2.0, 3.0, 0.0}, final_trans[4] = {10, 20, 30, 0};
+  for (int i = 0; i < 4; ++i) {
+    TrialRecord r;
+    r.key = fmt::format("d|{}|m|10deg/0.5m|uniform|-|0", i);
+    r.dataset = "d";
+    r.domain = "sim";
+    r.method = "m";
+    r.range = "10deg/0.5m";
+    r.protocol = "uniform";
+    r.rot_err_deg = final_rot[i];
+    r.trans_err_cm = final_trans[i];
+    r.init_rot_err_deg = 8.0;
+    r.init_trans_err_cm = 40.0;
+    r.ok = i < 3;  // the fourth failed: it counts with its initial 8 deg / 40 cm
+    records.push_back(r);
+  }
+  const Summary s = compute_summary(records);
+  ASSERT_EQ(s.groups.size(), 1u);
+  const GroupSummary& g = s.groups[0];
+  EXPECT_EQ(g.n_failed, 1u);
+  EXPECT_NEAR(g.failure_rate(), 0.25, 1e-12);
+  EXPECT_NEAR(g.rot_deg.mean, 2.0, 1e-12);  // successes only
+  EXPECT_NEAR(g.trans_cm.mean, 20.0, 1e-12);
+  EXPECT_NEAR(g.rot_deg_conservative.mean, (1 + 2 + 3 + 8) / 4.0, 1e-12);
+  EXPECT_NEAR(g.trans_cm_conservative.mean, (10 + 20 + 30 + 40) / 4.0, 1e-12);
+  const nlohmann::json j = to_json(s);
+  EXPECT_NEAR(j["groups"][0]["failure_rate"].get<double>(), 0.25, 1e-12);
+  EXPECT_NEAR(j["groups"][0]["trans_cm_conservative"]["mean"].get<double>(), 25.0, 1e-12);
 }
 
 TEST(Metrics, SignedEulerAxisErrors) {
@@ -551,9 +672,14 @@ methods: [identity, {name: perturbed-oracle, label: exact}]
   EXPECT_GT(ks_one_sample(tnorm["magnitude"], uniform_cdf(0, T)).p_value, 0.001);
   // ... and not the per-axis law (a sanity check that the test can fail).
   EXPECT_LT(ks_one_sample(roll["magnitude"], uniform_cdf(-R, R)).p_value, 0.001);
-  // (c) fixed magnitude: exactly R and T.
+  // (c) fixed magnitude: exactly R and T, and so are the recorded errors.
   for (double v : rot["fixed"]) EXPECT_NEAR(v, R, 1e-9);
   for (double v : tnorm["fixed"]) EXPECT_NEAR(v, T, 1e-9);
+  for (const auto& r : records)
+    if (r.method == "identity" && r.protocol == "fixed") {
+      EXPECT_NEAR(r.rot_err_deg, R, 1e-9) << r.key;
+      EXPECT_NEAR(r.trans_err_cm, T, 1e-9) << r.key;
+    }
   // The summary's initial-error statistics agree with the records.
   for (const auto& g : summarize_folder(out).groups) {
     if (g.method != "identity") continue;
@@ -566,6 +692,127 @@ methods: [identity, {name: perturbed-oracle, label: exact}]
       EXPECT_GE(g.rot_deg.mean_ci.second, R / 2);
     }
   }
+}
+
+// Reports in its diagnostics the decalibration range the context gave it.
+class RangeProbe final : public methods::Method {
+ public:
+  std::string name() const override { return "range-probe"; }
+  YAML::Node settings() const override { return YAML::Node(YAML::NodeType::Map); }
+  methods::Estimate estimate(const Frame&, const SE3& T_init,
+                             const methods::Context& context) override {
+    methods::Estimate est;
+    est.T_est = T_init;
+    est.diagnostics["seen_rotation_rad"] = context.max_rotation_rad;
+    est.diagnostics["seen_translation_m"] = context.max_translation_m;
+    return est;
+  }
+};
+
+TEST(Sweep, AMethodSeesTheRangeOnlyWhereTheSpecSaysSo) {
+  methods::register_builtin_methods();
+  auto& registry = methods::MethodRegistry::instance();
+  if (!registry.has("range-probe"))
+    registry.add("range-probe", "test: reports the range it sees",
+                 [](const YAML::Node&) { return std::make_unique<RangeProbe>(); });
+  const SweepSpec spec = spec_from(R"(
+seed: 5
+trials_per_frame: 2
+ranges: [10deg/0.5m]
+datasets: [{label: d, domain: sim, path: "mem://k/2"}]
+methods:
+  - range-probe
+  - {name: range-probe, label: told, knows_range: true}
+  - {name: range-probe, label: told-other, knows_range: true, ranges: [25deg/1.5m]}
+)");
+  EXPECT_FALSE(spec.methods[0].knows_range);
+  EXPECT_TRUE(spec.methods[1].knows_range);
+  const fs::path out = temp_dir("knows_range");
+  SweepSettings settings;
+  settings.threads = 1;
+  ASSERT_TRUE(run_sweep(spec, out, settings, {}, open_memory).complete);
+  const auto records = read_records(out);
+  ASSERT_EQ(records.size(), 3u * 2u * 2u);
+  for (const auto& r : records) {
+    const double rot = r.diagnostics.at("seen_rotation_rad");
+    const double trans = r.diagnostics.at("seen_translation_m");
+    if (r.method == "range-probe") {
+      EXPECT_EQ(rot, 0.0) << r.key;
+      EXPECT_EQ(trans, 0.0) << r.key;
+    } else {
+      EXPECT_NEAR(rot, r.range_rot_deg * kDeg, 1e-12) << r.key;
+      EXPECT_NEAR(trans, r.range_trans_m, 1e-12) << r.key;
+      EXPECT_EQ(r.range, r.method == "told" ? "10deg/0.5m" : "25deg/1.5m") << r.key;
+    }
+  }
+  // The manifest says which setting ran.
+  const Manifest m = read_manifest(out);
+  EXPECT_EQ(m.spec["methods"][0]["knows_range"], false);
+  EXPECT_EQ(m.spec["methods"][1]["knows_range"], true);
+}
+
+TEST(Spec, PerMethodRangesRunEachMethodAtItsOwnRanges) {
+  const SweepSpec spec = spec_from(R"(
+trials_per_frame: 3
+protocols: [uniform]
+datasets: [{label: d, domain: sim, path: "mem://p/2"}]
+methods:
+  - {name: identity, ranges: [25deg/1.5m, 10deg/0.5m]}
+  - {name: perturbed-oracle, ranges: [10deg/0.5m]}
+)");
+  ASSERT_EQ(spec.ranges.size(), 2u);
+  EXPECT_EQ(spec.ranges[0].label(), "25deg/1.5m");
+  EXPECT_EQ(spec.ranges[1].label(), "10deg/0.5m");
+  EXPECT_TRUE(spec.methods[0].runs_at(0));
+  EXPECT_TRUE(spec.methods[0].runs_at(1));
+  EXPECT_FALSE(spec.methods[1].runs_at(0));
+  EXPECT_TRUE(spec.methods[1].runs_at(1));
+  const fs::path out = temp_dir("method_ranges");
+  SweepSettings settings;
+  settings.threads = 1;
+  ASSERT_TRUE(run_sweep(spec, out, settings, {}, open_memory).complete);
+  std::map<std::string, std::set<std::string>> ranges_of;
+  std::size_t n = 0;
+  for (const auto& r : read_records(out)) {
+    ranges_of[r.method].insert(r.range);
+    ++n;
+  }
+  EXPECT_EQ(n, 2u * 3u * 3u);
+  EXPECT_EQ(ranges_of["identity"], (std::set<std::string>{"25deg/1.5m", "10deg/0.5m"}));
+  EXPECT_EQ(ranges_of["perturbed-oracle"], (std::set<std::string>{"10deg/0.5m"}));
+  // Without top-level ranges, every method needs its own.
+  EXPECT_THROW(spec_from("datasets: [{label: d, domain: sim, path: x}]\n"
+                         "methods: [identity, {name: perturbed-oracle, ranges: [1deg/0.1m]}]\n"),
+               ConfigError);
+}
+
+TEST(Spec, TheShippedSeedTable2SpecRunsTheStudysRanges) {
+  const fs::path file = fs::path(CALIBENCH_SOURCE_DIR) / "validate/specs/seed-table2.yaml";
+  const SweepSpec spec = load_sweep_spec(file);
+  ASSERT_EQ(spec.protocols.size(), 1u);
+  EXPECT_EQ(spec.protocols[0], DecalibProtocol::kUniformPerAxis);
+  std::map<std::string, std::set<std::string>> ranges_of;
+  for (const MethodSpec& m : spec.methods) {
+    EXPECT_FALSE(m.knows_range) << m.label;
+    for (std::size_t k = 0; k < spec.ranges.size(); ++k)
+      if (m.runs_at(k)) ranges_of[m.name].insert(spec.ranges[k].label());
+  }
+  for (const char* learned : {"regnet", "calibnet", "lccnet"})
+    EXPECT_EQ(ranges_of[learned], (std::set<std::string>{"25deg/1.5m"})) << learned;
+  EXPECT_EQ(ranges_of["calib-anything"], (std::set<std::string>{"10deg/0.5m"}));
+  EXPECT_EQ(ranges_of["identity"], (std::set<std::string>{"25deg/1.5m", "10deg/0.5m"}));
+  std::set<std::string> domains;
+  std::size_t frames = 0;
+  for (const DatasetSpec& d : spec.datasets) {
+    domains.insert(d.domain);
+    if (d.domain == "sim") {
+      ASSERT_FALSE(d.generate.is_null()) << d.label;
+      frames += d.generate.value("frames", std::size_t{0});
+    }
+  }
+  EXPECT_EQ(domains, (std::set<std::string>{"sim", "real"}));
+  // Enough trials for a bootstrap CI of the mean: at least 100 sim trials per method.
+  EXPECT_GE(frames * static_cast<std::size_t>(spec.trials_per_frame), 100u);
 }
 
 const char* kSmallSpec = R"(
@@ -637,9 +884,47 @@ TEST(Sweep, ShardsMergeIntoTheUnshardedResult) {
     total += r.n_expected;
   }
   EXPECT_EQ(total, read_records(whole).size());
-  // Merging only some shards is allowed but incomplete.
+  // An incomplete set is refused, naming the missing shard (shards[2] is shard 1/3), unless
+  // asked for: then it merges what is there and says it is incomplete.
   const fs::path partial = temp_dir("partial");
-  EXPECT_FALSE(merge_sweeps({shards[0], shards[1]}, partial).complete);
+  try {
+    merge_sweeps({shards[0], shards[1]}, partial);
+    ADD_FAILURE() << "an incomplete set of shards was merged";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("shard 1/3 is missing"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(partial / "records.jsonl"));
+  MergeSettings partial_ok;
+  partial_ok.allow_incomplete = true;
+  EXPECT_FALSE(merge_sweeps({shards[0], shards[1]}, partial, partial_ok).complete);
+  // A folder the shard never wrote to is named; so is a set of another size than expected.
+  try {
+    merge_sweeps({shards[0], shards[1], temp_dir("never-started")}, partial);
+    ADD_FAILURE() << "a set with a never-started shard was merged";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("never-started holds no shard"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("shard 1/3 is missing"), std::string::npos) << e.what();
+  }
+  MergeSettings four;
+  four.expected_shards = 4;
+  EXPECT_THROW(merge_sweeps(shards, temp_dir("four"), four), ConfigError);
+  // An unfinished shard (stopped after 2 trials) is named with its count.
+  {
+    SweepSettings s = settings;
+    s.shard = Shard::parse("2/3");
+    s.abort_after_trials = 2;
+    const fs::path cut = temp_dir("shard2-cut");
+    ASSERT_FALSE(run_sweep(spec, cut, s, {}, open_memory).complete);
+    try {
+      merge_sweeps({shards[0], cut, shards[2]}, temp_dir("cut-merge"));
+      ADD_FAILURE() << "a set with an unfinished shard was merged";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("shard 2/3 (" + cut.string() + ") is unfinished: 2 of"),
+                std::string::npos)
+          << e.what();
+    }
+  }
   const fs::path merged = temp_dir("merged");
   const MergeResult m = merge_sweeps(shards, merged);
   EXPECT_TRUE(m.complete);
@@ -673,8 +958,8 @@ TEST(Summary, StagesInRunOrderAndInitialErrorsOfTheSuccessfulTrials) {
     r.rot_err_deg = 1.0 + i;
     r.trans_err_cm = 20.0 + i;
     // Stage names deliberately not in alphabetical order: the summary keeps the run order.
-    r.stages = {{"stage1-20deg/1.5m", 0.1, 3.0 + i, 50.0 + 2 * i},
-                {"stage0-late", 0.2, 1.0 + i, 20.0 + i}};
+    r.stages = {{"stage1-20deg/1.5m", 0.1, 3.0 + i, 50.0 + 2 * i, 50.0 + 2 * i, std::nullopt},
+                {"stage0-late", 0.2, 1.0 + i, 20.0 + i, 20.0 + i, std::nullopt}};
     records.push_back(r);
   }
   const Summary summary = compute_summary(records);
@@ -1070,8 +1355,14 @@ TEST(Sweep, RealKittiObjectFramesKeepTheirCalibration) {
   for (const auto& r : records) {
     const auto calib = kitti::read_object_calib(kitti / "calib" / (r.frame + ".txt"));
     EXPECT_TRUE(r.T_gt.isApprox(calib.T_cam_lidar, 1e-9)) << r.key;
-    // KITTI's Tr is orthonormal only to ~1e-7, hence the tolerance.
-    EXPECT_NEAR(r.init_rot_err_deg, 5.0, 1e-5);
+    // KITTI's Tr is orthonormal only to ~1e-7, yet the identity's errors under the fixed
+    // protocol are exactly the range (E is formed with the general inverse of T_gt).
+    EXPECT_NEAR(r.init_rot_err_deg, 5.0, 1e-9);
+    EXPECT_NEAR(r.init_trans_err_cm, 50.0, 1e-9);
+    if (r.method == "identity") {
+      EXPECT_NEAR(r.rot_err_deg, 5.0, 1e-9);
+      EXPECT_NEAR(r.trans_err_cm, 50.0, 1e-9);
+    }
     if (r.method == "perturbed-oracle") {
       EXPECT_NEAR(r.rot_err_deg, 0.0, 1e-5);
     }

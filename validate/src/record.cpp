@@ -96,10 +96,14 @@ json to_json(const TrialRecord& r) {
   j["T_gt"] = matrix_json(r.T_gt);
   j["ok"] = r.ok;
   j["failure_reason"] = r.failure_reason;
+  j["metrics_version"] = r.metrics_version;
+  if (r.recomputed) j["recomputed"] = true;
   j["rot_err_deg"] = number(r.rot_err_deg);
   j["trans_err_cm"] = number(r.trans_err_cm);
+  j["trans_diff_cm"] = number(r.trans_diff_cm);
   j["init_rot_err_deg"] = number(r.init_rot_err_deg);
   j["init_trans_err_cm"] = number(r.init_trans_err_cm);
+  j["init_trans_diff_cm"] = number(r.init_trans_diff_cm);
   j["axis_err"] = {
       {"x_cm", number(r.axis_err.x_cm)},           {"y_cm", number(r.axis_err.y_cm)},
       {"z_cm", number(r.axis_err.z_cm)},           {"roll_deg", number(r.axis_err.roll_deg)},
@@ -108,11 +112,15 @@ json to_json(const TrialRecord& r) {
   j["iterations"] = r.iterations;
   j["converged"] = r.converged;
   json stages = json::array();
-  for (const StageRecord& s : r.stages)
-    stages.push_back({{"name", s.name},
-                      {"seconds", s.seconds},
-                      {"rot_err_deg", number(s.rot_err_deg)},
-                      {"trans_err_cm", number(s.trans_err_cm)}});
+  for (const StageRecord& s : r.stages) {
+    json st = {{"name", s.name},
+               {"seconds", s.seconds},
+               {"rot_err_deg", number(s.rot_err_deg)},
+               {"trans_err_cm", number(s.trans_err_cm)},
+               {"trans_diff_cm", number(s.trans_diff_cm)}};
+    if (s.T_est) st["T_est"] = matrix_json(*s.T_est);
+    stages.push_back(std::move(st));
+  }
   j["stages"] = stages;
   json diag = json::object();
   for (const auto& [k, v] : r.diagnostics) diag[k] = number(v);
@@ -120,9 +128,71 @@ json to_json(const TrialRecord& r) {
   return j;
 }
 
-TrialRecord record_from_json(const json& j, const std::string& where) {
+bool upgrade_record_json(json& j, const std::string& where) {
   if (!j.is_object()) throw DataError(where, "expected a JSON object");
+  if (j.contains("metrics_version")) {
+    const json& v = j["metrics_version"];
+    if (!v.is_number_integer() || v.get<int>() < 1 || v.get<int>() > kMetricsVersion)
+      throw DataError(where, fmt::format("field 'metrics_version' must be an integer in [1, {}] "
+                                         "(a newer calibench wrote this record?)",
+                                         kMetricsVersion));
+    if (v.get<int>() == kMetricsVersion) return false;
+  }
+  // Version 1: trans_err_cm was |t_est - t_gt|. Recompute every error from the poses.
+  const std::string w = fmt::format("{} (key {})", where, j.value("key", std::string("?")));
+  for (const char* pose : {"T_init", "T_est", "T_gt"})
+    if (!j.contains(pose))
+      throw DataError(w, fmt::format("an older record (metrics version 1) without '{}': its "
+                                     "translation error cannot be recomputed",
+                                     pose));
+  const SE3 T_init = matrix_from_json(j["T_init"], w + " T_init");
+  const SE3 T_est = matrix_from_json(j["T_est"], w + " T_est");
+  const SE3 T_gt = matrix_from_json(j["T_gt"], w + " T_gt");
+  const auto errors = [](const SE3& T, const SE3& gt) {
+    if (T.matrix().allFinite() && gt.matrix().allFinite()) return pose_errors(T, gt);
+    PoseErrors e;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    e.rotation_deg = e.translation_cm = e.translation_diff_cm = nan;
+    e.axis = {nan, nan, nan, nan, nan, nan};
+    return e;
+  };
+  const PoseErrors e = errors(T_est, T_gt);
+  const PoseErrors e0 = errors(T_init, T_gt);
+  j["rot_err_deg"] = number(e.rotation_deg);
+  j["trans_err_cm"] = number(e.translation_cm);
+  j["trans_diff_cm"] = number(e.translation_diff_cm);
+  j["init_rot_err_deg"] = number(e0.rotation_deg);
+  j["init_trans_err_cm"] = number(e0.translation_cm);
+  j["init_trans_diff_cm"] = number(e0.translation_diff_cm);
+  j["axis_err"] = {
+      {"x_cm", number(e.axis.x_cm)},           {"y_cm", number(e.axis.y_cm)},
+      {"z_cm", number(e.axis.z_cm)},           {"roll_deg", number(e.axis.roll_deg)},
+      {"pitch_deg", number(e.axis.pitch_deg)}, {"yaw_deg", number(e.axis.yaw_deg)}};
+  if (j.contains("stages") && j["stages"].is_array())
+    for (json& st : j["stages"]) {
+      if (!st.is_object()) continue;
+      if (st.contains("T_est")) {
+        const PoseErrors se = errors(matrix_from_json(st["T_est"], w + " stages T_est"), T_gt);
+        st["rot_err_deg"] = number(se.rotation_deg);
+        st["trans_err_cm"] = number(se.translation_cm);
+        st["trans_diff_cm"] = number(se.translation_diff_cm);
+      } else {
+        // No pose: the old figure was |t_est - t_gt|; |t(E)| is unknown.
+        st["trans_diff_cm"] = st.value("trans_err_cm", json(nullptr));
+        st["trans_err_cm"] = nullptr;
+      }
+    }
+  j["metrics_version"] = kMetricsVersion;
+  j["recomputed"] = true;
+  return true;
+}
+
+TrialRecord record_from_json(const json& j_in, const std::string& where) {
+  if (!j_in.is_object()) throw DataError(where, "expected a JSON object");
+  json j = j_in;
+  const bool recomputed = upgrade_record_json(j, where);
   TrialRecord r;
+  r.recomputed = recomputed || j.value("recomputed", false);
   r.key = get_field<std::string>(j, "key", where);
   const std::string w = fmt::format("{} (key {})", where, r.key);
   r.dataset = get_field<std::string>(j, "dataset", w);
@@ -146,8 +216,10 @@ TrialRecord record_from_json(const json& j, const std::string& where) {
   r.failure_reason = j.value("failure_reason", std::string());
   r.rot_err_deg = get_number(j, "rot_err_deg", w);
   r.trans_err_cm = get_number(j, "trans_err_cm", w);
+  r.trans_diff_cm = get_number(j, "trans_diff_cm", w);
   r.init_rot_err_deg = get_number(j, "init_rot_err_deg", w);
   r.init_trans_err_cm = get_number(j, "init_trans_err_cm", w);
+  r.init_trans_diff_cm = get_number(j, "init_trans_diff_cm", w);
   if (!j.contains("axis_err") || !j["axis_err"].is_object())
     throw DataError(w, "missing object 'axis_err'");
   const json& a = j["axis_err"];
@@ -167,6 +239,10 @@ TrialRecord record_from_json(const json& j, const std::string& where) {
       st.seconds = get_number(s, "seconds", w + " stages");
       st.rot_err_deg = get_number(s, "rot_err_deg", w + " stages");
       st.trans_err_cm = get_number(s, "trans_err_cm", w + " stages");
+      st.trans_diff_cm = s.contains("trans_diff_cm")
+                             ? get_number(s, "trans_diff_cm", w + " stages")
+                             : std::numeric_limits<double>::quiet_NaN();
+      if (s.contains("T_est")) st.T_est = matrix_from_json(s["T_est"], w + " stages T_est");
       r.stages.push_back(st);
     }
   if (j.contains("diagnostics"))

@@ -162,7 +162,9 @@ MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& 
     return m;
   }
   require_map(node, w, field);
-  check_keys(node, w, field, {"name", "label", "settings", "weights", "joint_frames"});
+  check_keys(node, w, field,
+             {"name", "label", "settings", "weights", "joint_frames", "knows_range", "ranges",
+              "refine", "refine_settings"});
   if (!node["name"]) throw ConfigError(w.at(node, field) + " needs a 'name'");
   m.name = scalar<std::string>(node["name"], w, field + ".name", "a method name");
   m.label =
@@ -175,6 +177,18 @@ MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& 
     if (m.joint_frames < 1 || m.joint_frames > 64)
       throw ConfigError(w.at(node["joint_frames"], field + ".joint_frames") +
                         " must be an integer in [1, 64]");
+  }
+  if (node["knows_range"])
+    m.knows_range = scalar<bool>(node["knows_range"], w, field + ".knows_range", "true or false");
+  if (node["refine"])
+    m.refine = scalar<std::string>(node["refine"], w, field + ".refine",
+                                   "a method name such as edges or mutual_info");
+  if (const YAML::Node r = node["refine_settings"]) {
+    if (m.refine.empty())
+      throw ConfigError(w.at(r, field + ".refine_settings") + " needs a 'refine' method");
+    if (!r.IsMap() && !r.IsNull())
+      throw ConfigError(w.at(r, field + ".refine_settings") + " must be a mapping");
+    m.refine_config = YAML::Clone(r);
   }
   m.config = node["settings"] ? YAML::Clone(node["settings"]) : YAML::Node(YAML::NodeType::Map);
   if (!m.config.IsMap() && !m.config.IsNull())
@@ -317,6 +331,10 @@ bool is_load_time(RobustnessParam p) {
   return p != RobustnessParam::kTimeOffset && p != RobustnessParam::kSceneDensity;
 }
 
+bool MethodSpec::runs_at(std::size_t range_index) const {
+  return ranges.empty() || std::find(ranges.begin(), ranges.end(), range_index) != ranges.end();
+}
+
 std::vector<DecalibRange> lccnet_ladder() {
   return {DecalibRange::from_deg_m(20, 1.5), DecalibRange::from_deg_m(10, 1.0),
           DecalibRange::from_deg_m(5, 0.5), DecalibRange::from_deg_m(2, 0.2),
@@ -369,8 +387,35 @@ SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source) {
         throw ConfigError(
             fmt::format("{}: protocol '{}' is listed twice", w.at(p, "protocols"), to_string(pr)));
   }
-  if (!root["ranges"]) throw ConfigError(w.file + ": the spec needs 'ranges'");
-  spec.ranges = parse_ranges(root["ranges"], w);
+  // Ranges: the top-level list, then any range that only a method entry lists (`ranges:` on
+  // the entry), in order of first appearance.
+  std::vector<std::vector<DecalibRange>> method_ranges;
+  bool any_method_ranges = false;
+  if (root["methods"] && root["methods"].IsSequence())
+    for (const auto& mnode : root["methods"]) {
+      method_ranges.emplace_back();
+      if (mnode.IsMap() && mnode["ranges"]) {
+        method_ranges.back() = parse_ranges(mnode["ranges"], w);
+        any_method_ranges = true;
+      }
+    }
+  if (root["ranges"]) {
+    spec.ranges = parse_ranges(root["ranges"], w);
+  } else if (!any_method_ranges ||
+             std::any_of(method_ranges.begin(), method_ranges.end(),
+                         [](const auto& r) { return r.empty(); })) {
+    throw ConfigError(w.file +
+                      ": the spec needs 'ranges' (or every method entry its own 'ranges')");
+  }
+  const std::size_t n_top_ranges = spec.ranges.size();
+  const auto range_index = [&](const DecalibRange& r) {
+    for (std::size_t k = 0; k < spec.ranges.size(); ++k)
+      if (spec.ranges[k].label() == r.label()) return k;
+    spec.ranges.push_back(r);
+    return spec.ranges.size() - 1;
+  };
+  for (const auto& list : method_ranges)
+    for (const auto& r : list) range_index(r);
 
   if (!root["datasets"] || !root["datasets"].IsSequence() || root["datasets"].size() == 0)
     throw ConfigError(w.file + ": the spec needs a non-empty list 'datasets'");
@@ -387,6 +432,13 @@ SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source) {
   std::set<std::string> method_labels;
   for (std::size_t i = 0; i < root["methods"].size(); ++i) {
     MethodSpec m = parse_method(root["methods"][i], w, base, fmt::format("methods[{}]", i));
+    if (any_method_ranges) {
+      if (!method_ranges[i].empty()) {
+        for (const auto& r : method_ranges[i]) m.ranges.push_back(range_index(r));
+      } else {
+        for (std::size_t k = 0; k < n_top_ranges; ++k) m.ranges.push_back(k);
+      }
+    }
     if (!method_labels.insert(m.label).second)
       throw ConfigError(fmt::format("{}: method label '{}' is used twice; give one a 'label'",
                                     w.at(root["methods"][i], "methods"), m.label));
@@ -479,11 +531,23 @@ json spec_to_json(const SweepSpec& spec) {
                         {"generate", d.generate}});
   j["datasets"] = datasets;
   json methods = json::array();
-  for (const auto& m : spec.methods)
-    methods.push_back({{"name", m.name},
-                       {"label", m.label},
-                       {"joint_frames", m.joint_frames},
-                       {"settings", yaml_to_json(m.config)}});
+  for (const auto& m : spec.methods) {
+    json entry = {{"name", m.name},
+                  {"label", m.label},
+                  {"joint_frames", m.joint_frames},
+                  {"knows_range", m.knows_range},
+                  {"settings", yaml_to_json(m.config)}};
+    if (!m.refine.empty()) {
+      entry["refine"] = m.refine;
+      entry["refine_settings"] = yaml_to_json(m.refine_config);
+    }
+    if (!m.ranges.empty()) {
+      json labels = json::array();
+      for (std::size_t k : m.ranges) labels.push_back(spec.ranges.at(k).label());
+      entry["ranges"] = labels;
+    }
+    methods.push_back(std::move(entry));
+  }
   j["methods"] = methods;
   json thresholds = json::array();
   for (const auto& t : spec.success_thresholds) thresholds.push_back(t.label());

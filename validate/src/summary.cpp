@@ -121,7 +121,8 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
     g.varied_param = first.varied_param;
     g.varied_value = first.varied_value;
     g.n = members.size();
-    std::vector<double> rot, trans, init_rot, init_trans, secs, init_rot_ok, init_trans_ok;
+    std::vector<double> rot, trans, trans_diff, init_rot, init_trans, secs, init_rot_ok,
+        init_trans_ok, rot_cons, trans_cons;
     std::vector<double> axis[6];
     std::vector<std::size_t> successes(settings.success_thresholds.size(), 0);
     // Stage errors by stage name, in the order of first appearance.
@@ -131,13 +132,17 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
       init_rot.push_back(r->init_rot_err_deg);
       init_trans.push_back(r->init_trans_err_cm);
       secs.push_back(r->seconds);
-      // A failure has no estimate: it is counted, and left out of the error statistics.
+      // A failure has no estimate: it is counted, and left out of the error statistics; the
+      // conservative statistics count it with its initial error.
+      rot_cons.push_back(r->ok ? r->rot_err_deg : r->init_rot_err_deg);
+      trans_cons.push_back(r->ok ? r->trans_err_cm : r->init_trans_err_cm);
       if (!r->ok) {
         ++g.n_failed;
         continue;
       }
       rot.push_back(r->rot_err_deg);
       trans.push_back(r->trans_err_cm);
+      trans_diff.push_back(r->trans_diff_cm);
       init_rot_ok.push_back(r->init_rot_err_deg);
       init_trans_ok.push_back(r->init_trans_err_cm);
       const AxisErrors& a = r->axis_err;
@@ -147,7 +152,8 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
         auto [it, added] = stage_values.try_emplace(st.name);
         if (added) stage_names.push_back(st.name);
         it->second[0].push_back(st.rot_err_deg);
-        it->second[1].push_back(st.trans_err_cm);
+        // Stages of records older than metrics v2 carry no pose: no |t(E)| (NaN), skipped.
+        if (std::isfinite(st.trans_err_cm)) it->second[1].push_back(st.trans_err_cm);
         it->second[2].push_back(st.seconds);
       }
       for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
@@ -157,6 +163,9 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
     }
     g.rot_deg = compute_stats(rot, settings.stats);
     g.trans_cm = compute_stats(trans, settings.stats);
+    g.trans_diff_cm = compute_stats(trans_diff, settings.stats);
+    g.rot_deg_conservative = compute_stats(rot_cons, settings.stats);
+    g.trans_cm_conservative = compute_stats(trans_cons, settings.stats);
     g.init_rot_deg = compute_stats(init_rot, settings.stats);
     g.init_trans_cm = compute_stats(init_trans, settings.stats);
     g.init_rot_deg_ok = compute_stats(init_rot_ok, settings.stats);
@@ -229,12 +238,27 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
       summary.gaps.push_back(std::move(g));
     }
   }
+  std::size_t n_recomputed = 0;
+  for (const auto& r : records) n_recomputed += r.recomputed ? 1 : 0;
   summary.provenance = {{"calibench_version", version()},
+                        {"metrics_version", kMetricsVersion},
+                        {"metrics", metrics_definitions()},
                         {"n_records", records.size()},
+                        {"n_records_recomputed", n_recomputed},
                         {"bootstrap_resamples", settings.stats.bootstrap_resamples},
                         {"bootstrap_seed", settings.stats.seed},
                         {"confidence", settings.stats.confidence}};
   return summary;
+}
+
+json metrics_definitions() {
+  return {{"rot_deg", "geodesic angle of R_E, E = T_est * T_gt^-1 (degrees)"},
+          {"trans_cm", "|t(E)|, the translation of E = T_est * T_gt^-1 (centimetres; "
+                       "LCCNet's evaluate_calib.py)"},
+          {"trans_diff_cm", "|t_est - t_gt| (centimetres); differs from |t(E)| by the "
+                            "rotated lever arm (R_E - I) t_gt"},
+          {"conservative", "mean over every trial, a failed trial counted with its initial "
+                           "error"}};
 }
 
 json to_json(const Stats& s) {
@@ -282,8 +306,12 @@ json to_json(const Summary& summary) {
          {"varied_value", opt_num(g.varied_value)},
          {"n", g.n},
          {"n_failed", g.n_failed},
+         {"failure_rate", g.failure_rate()},
          {"rot_deg", to_json(g.rot_deg)},
          {"trans_cm", to_json(g.trans_cm)},
+         {"trans_diff_cm", to_json(g.trans_diff_cm)},
+         {"rot_deg_conservative", to_json(g.rot_deg_conservative)},
+         {"trans_cm_conservative", to_json(g.trans_cm_conservative)},
          {"init_rot_deg", to_json(g.init_rot_deg)},
          {"init_trans_cm", to_json(g.init_trans_cm)},
          {"init_rot_deg_ok", to_json(g.init_rot_deg_ok)},

@@ -10,11 +10,13 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/version.hpp"
 #include "calibench/methods/method.hpp"
+#include "calibench/methods/refined.hpp"
 #include "calibench/validate/generation.hpp"
 #include "calibench/validate/metrics.hpp"
 #include "calibench/validate/robustness.hpp"
@@ -101,6 +103,7 @@ std::vector<Trial> enumerate_trials(const SweepSpec& spec,
           for (std::size_t p = 0; p < spec.protocols.size(); ++p)
             for (int t = 0; t < spec.trials_per_frame; ++t)
               for (std::size_t m = 0; m < spec.methods.size(); ++m) {
+                if (!spec.methods[m].runs_at(r)) continue;
                 Trial tr{d, v, f, r, p, t, m, {}};
                 tr.key = trial_key(ds.label, frame_id, spec.methods[m].label,
                                    spec.ranges[r].label(), to_string(spec.protocols[p]), varied, t);
@@ -160,7 +163,7 @@ PoseErrors safe_errors(const SE3& T, const SE3& T_gt) {
   if (!T.matrix().allFinite()) {
     PoseErrors e;
     const double nan = std::numeric_limits<double>::quiet_NaN();
-    e.rotation_deg = e.translation_cm = nan;
+    e.rotation_deg = e.translation_cm = e.translation_diff_cm = nan;
     e.axis = {nan, nan, nan, nan, nan, nan};
     return e;
   }
@@ -227,10 +230,10 @@ void check_sweep_spec(SweepSpec& spec, const DatasetOpener& opener_in) {
     if (!ds) throw DataError(d.path.string(), fmt::format("dataset '{}' did not open", d.label));
     check_dataset_frames(d, ds->size());
   }
-  const auto& registry = methods::MethodRegistry::instance();
   for (const auto& m : spec.methods) {
     try {
-      registry.create(m.name, m.config);  // the factory rejects unknown keys and bad weights
+      // The factories reject unknown keys and bad weights (the refiner's as well).
+      methods::create_method(m.name, m.config, m.refine, m.refine_config);
     } catch (const ConfigError& e) {
       throw ConfigError(
           fmt::format("{}: method '{}': {}", spec.source.string(), m.label, e.what()));
@@ -467,7 +470,6 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
 
   auto worker = [&] {
     std::vector<std::unique_ptr<methods::Method>> method_instances(spec.methods.size());
-    const auto& registry = methods::MethodRegistry::instance();
     try {
       while (!stop.load()) {
         const std::size_t u = next_unit.fetch_add(1);
@@ -486,7 +488,10 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           const DecalibProtocol protocol = spec.protocols[t->protocol];
           auto& method = method_instances[t->method];
           if (!method)
-            method = registry.create(spec.methods[t->method].name, spec.methods[t->method].config);
+            method = methods::create_method(spec.methods[t->method].name,
+                                            spec.methods[t->method].config,
+                                            spec.methods[t->method].refine,
+                                            spec.methods[t->method].refine_config);
 
           const SE3& T_gt = frame->T_cam_lidar;
           const DecalibrationSampler sampler(range, protocol, spec.seed);
@@ -495,8 +500,12 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           methods::Context context;
           context.seed = trial_method_seed(spec.seed, t->key);
           context.cancel = settings.cancel;
-          context.max_rotation_rad = range.max_rotation_rad;
-          context.max_translation_m = range.max_translation_m;
+          // A method sees the range its T_init was drawn from only where the spec says so
+          // (`knows_range: true`): otherwise it would know a bound on the answer.
+          if (spec.methods[t->method].knows_range) {
+            context.max_rotation_rad = range.max_rotation_rad;
+            context.max_translation_m = range.max_translation_m;
+          }
           const auto n_extra = static_cast<std::size_t>(spec.methods[t->method].joint_frames - 1);
           for (std::size_t i = 0; i < std::min(n_extra, frames->extra.size()); ++i)
             context.extra_frames.push_back(&frames->extra[i]);
@@ -525,15 +534,18 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           const PoseErrors e0 = pose_errors(T_init, T_gt);
           rec.rot_err_deg = e.rotation_deg;
           rec.trans_err_cm = e.translation_cm;
+          rec.trans_diff_cm = e.translation_diff_cm;
           rec.axis_err = e.axis;
           rec.init_rot_err_deg = e0.rotation_deg;
           rec.init_trans_err_cm = e0.translation_cm;
+          rec.init_trans_diff_cm = e0.translation_diff_cm;
           rec.seconds = est.seconds;
           rec.iterations = est.iterations;
           rec.converged = est.converged;
           for (const auto& s : est.stages) {
             const PoseErrors se = safe_errors(s.T_est, T_gt);
-            rec.stages.push_back({s.name, s.seconds, se.rotation_deg, se.translation_cm});
+            rec.stages.push_back({s.name, s.seconds, se.rotation_deg, se.translation_cm,
+                                  se.translation_diff_cm, s.T_est});
           }
           rec.diagnostics = est.diagnostics;
           const std::string line = to_json(rec).dump();
@@ -578,10 +590,25 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
   return result;
 }
 
-MergeResult merge_sweeps(const std::vector<fs::path>& shard_dirs, const fs::path& out_dir) {
-  if (shard_dirs.empty()) throw ConfigError("merge: no shard folders given");
+MergeResult merge_sweeps(const std::vector<fs::path>& shard_dirs_in, const fs::path& out_dir,
+                        const MergeSettings& settings) {
+  if (shard_dirs_in.empty()) throw ConfigError("merge: no shard folders given");
+  // What makes the set incomplete, each naming the shard: folders never started, shard
+  // indices no folder holds, shards whose run stopped early.
+  std::vector<std::string> problems;
+  std::vector<fs::path> shard_dirs;
   std::vector<Manifest> manifests;
-  for (const auto& d : shard_dirs) manifests.push_back(read_manifest(d));
+  for (const auto& d : shard_dirs_in) {
+    if (!fs::exists(d / "manifest.json")) {
+      problems.push_back(fmt::format("{} holds no shard (no manifest.json: never started)",
+                                     d.string()));
+      continue;
+    }
+    shard_dirs.push_back(d);
+    manifests.push_back(read_manifest(d));
+  }
+  if (manifests.empty())
+    throw ConfigError(fmt::format("merge: no shard to merge: {}", fmt::join(problems, "; ")));
   const Manifest& first = manifests.front();
   std::set<std::string> shards;
   int count = 0;
@@ -598,6 +625,24 @@ MergeResult merge_sweeps(const std::vector<fs::path>& shard_dirs, const fs::path
     if (!shards.insert(s.label()).second)
       throw ConfigError(fmt::format("merge: shard {} is given twice", s.label()));
   }
+  if (settings.expected_shards > 0 && count != settings.expected_shards)
+    throw ConfigError(fmt::format("merge: {} is shard {} of {}, but {} shards were expected",
+                                  shard_dirs[0].string(), first.shard.value_or("1/1"), count,
+                                  settings.expected_shards));
+  for (int k = 1; k <= count; ++k)
+    if (!shards.count(Shard{k, count}.label()))
+      problems.push_back(fmt::format("shard {}/{} is missing", k, count));
+  for (std::size_t i = 0; i < manifests.size(); ++i)
+    if (!manifests[i].complete)
+      problems.push_back(fmt::format("shard {} ({}) is unfinished: {} of {} trials recorded",
+                                     manifests[i].shard.value_or("1/1"), shard_dirs[i].string(),
+                                     read_records(shard_dirs[i], true).size(),
+                                     manifests[i].n_trials_expected));
+  if (!problems.empty() && !settings.allow_incomplete)
+    throw ConfigError(fmt::format(
+        "merge: refusing an incomplete set of {} shards: {}. Run the missing shards again (each "
+        "resumes where it stopped), then merge",
+        count, fmt::join(problems, "; ")));
   std::map<std::string, TrialRecord> merged;
   std::map<std::string, std::string> source;
   for (std::size_t i = 0; i < shard_dirs.size(); ++i)

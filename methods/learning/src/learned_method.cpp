@@ -1,5 +1,7 @@
 #include "calibench/learning/learned_method.hpp"
 
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
@@ -68,6 +70,13 @@ methods::Estimate LearnedMethod::estimate(const Frame& frame, const SE3& T_init,
                                           const methods::Context& context) {
   methods::Estimate est;
   est.T_est = T_init;
+  // The range the first stage was trained for: a start outside it is outside what the ladder
+  // learned, and reports say so beside the figures.
+  if (estimator_->n_stages() > 0) {
+    const DecalibRange& trained = estimator_->meta(0).range;
+    est.diagnostics["trained_max_rotation_deg"] = trained.max_rotation_rad * 180.0 / M_PI;
+    est.diagnostics["trained_max_translation_m"] = trained.max_translation_m;
+  }
   SE3 T = T_init;
   for (std::size_t k = 0; k < estimator_->n_stages(); ++k) {
     if (context.cancelled()) {

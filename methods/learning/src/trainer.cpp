@@ -149,11 +149,12 @@ std::string TrainSettings::to_json() const {
 }
 
 double rotation_error_deg(const SE3& T_est, const SE3& T_gt) {
-  return rotation_distance(T_est.rotation(), T_gt.rotation()) * 180.0 / M_PI;
+  return calibration_error(T_est, T_gt).rotation_rad * 180.0 / M_PI;
 }
 
 double translation_error_cm(const SE3& T_est, const SE3& T_gt) {
-  return (T_est.translation() - T_gt.translation()).norm() * 100.0;
+  // |t(E)|, E = T_est T_gt^-1: the papers' metric, the same as the validator's.
+  return calibration_error(T_est, T_gt).translation_m * 100.0;
 }
 
 ErrorSummary summarize_errors(const std::vector<double>& rot_deg,

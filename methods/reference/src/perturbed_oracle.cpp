@@ -113,9 +113,12 @@ class PerturbedOracle final : public Method {
     const OracleDraw d = draw_oracle_error(settings_, context.seed);
     Estimate est;
     const SE3& T_gt = frame.T_cam_lidar;
-    const Mat3 R_est = so3_exp(d.angle_rad * d.axis) * T_gt.linear();
-    const Vec3 t_est = T_gt.translation() + d.norm_m * d.direction;
-    est.T_est = make_transform(R_est, t_est);
+    // T_est = T_delta * T_gt, the injected error in the camera frame as the decalibration
+    // sampler draws it, so the residual E = T_est T_gt^-1 is T_delta: the validator's rotation
+    // and translation errors are exactly the injected angle and length.
+    const SE3 T_delta = make_transform(Mat3(so3_exp(d.angle_rad * d.axis)),
+                                       Vec3(d.norm_m * d.direction));
+    est.T_est = T_delta * T_gt;
     est.diagnostics["injected_rotation_deg"] = d.angle_rad / kDeg;
     est.diagnostics["injected_translation_cm"] = d.norm_m * 100.0;
     if (d.fail) {

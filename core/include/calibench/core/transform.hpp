@@ -51,6 +51,23 @@ double rotation_distance(const Mat3& R_a, const Mat3& R_b);
 /// Angle of a single rotation (rad), numerically stable near 0 and pi.
 double rotation_angle(const Mat3& R);
 
+/// The error of an extrinsic estimate, as the literature measures it. E = T_est * T_gt^-1 is
+/// the residual decalibration in the camera frame (the frame of the sampler's T_delta, so an
+/// estimate equal to T_init = T_delta * T_gt gives E = T_delta exactly).
+///  * rotation_rad: the geodesic angle of R_E, in [0, pi];
+///  * translation_m: |t(E)|, the norm of the residual's translation. This is the headline
+///    translation error: LCCNet's evaluate_calib.py and the re-implementations the literature
+///    compares against report it;
+///  * translation_diff_m: |t_est - t_gt|. It differs from |t(E)| by the rotated lever arm
+///    (R_E - I) t_gt, since t(E) = t_est - R_E t_gt.
+struct CalibrationError {
+  SE3 E = SE3::Identity();
+  double rotation_rad = 0.0;
+  double translation_m = 0.0;
+  double translation_diff_m = 0.0;
+};
+CalibrationError calibration_error(const SE3& T_est, const SE3& T_gt);
+
 /// Re-orthonormalise a nearly orthonormal matrix (nearest rotation, via SVD).
 Mat3 nearest_rotation(const Mat3& M);
 

@@ -20,11 +20,16 @@ struct PublishedEntry {
   std::string note;
 };
 
+/// The source key of the seed study, whose Table 2 the report's first table reproduces.
+inline constexpr const char* kSeedStudySource = "seed-study";
+
 struct PublishedNumbers {
   std::map<std::string, std::string> sources;  ///< key -> full citation
   std::vector<PublishedEntry> entries;
   std::vector<const PublishedEntry*> for_method(const std::string& method,
                                                 const std::string& kind) const;
+  /// The seed study's Table 2 entry of a method ("published" or "rerun"), or nullptr.
+  const PublishedEntry* table2(const std::string& method, const std::string& kind) const;
 };
 
 /// Reads the file; throws DataError naming the file and entry on unknown keys, a missing

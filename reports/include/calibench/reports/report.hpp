@@ -38,6 +38,7 @@ struct ReportResult {
   std::vector<fs::path> overlay_images;
   bool partial = false;               ///< some input was missing or the sweep incomplete
   std::vector<std::string> warnings;  ///< why partial, and figures that could not be drawn
+  std::vector<std::string> notes;     ///< not problems: e.g. records recomputed under new metrics
   std::size_t n_records = 0;          ///< trials reported on (all folders)
   std::vector<std::string> sections;  ///< ids of the HTML sections written, in order
 };

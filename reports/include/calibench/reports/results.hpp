@@ -22,6 +22,10 @@ struct ResultsFolder {
   bool summary_recomputed = false;      ///< summary.json was missing or stale
   bool partial = false;                 ///< anything below made the results incomplete
   std::vector<std::string> problems;    ///< human-readable reasons, each naming the file
+  /// Records written by an older calibench (metrics version 1) whose errors were recomputed
+  /// from their stored poses under today's definitions.
+  std::size_t n_records_recomputed = 0;
+  std::vector<std::string> notes;  ///< things a reader should know that are not problems
 };
 
 /// Reads `dir`. Throws DataError only when `dir` is not a folder; every other problem is
@@ -31,6 +35,12 @@ ResultsFolder read_results_folder(const fs::path& dir);
 /// Summary of the records as the validate module computes it (validate::compute_summary, the
 /// success thresholds of the manifest's spec), in summary.json's layout. Throws DataError on a
 /// malformed record and Error when calibench was built without the validate module.
+/// Brings records of an older metrics version to today's definitions (validate's
+/// upgrade_record_json: errors recomputed from the stored poses). Returns how many changed.
+/// A record that cannot be upgraded is left as it is and named in `problems`.
+std::size_t upgrade_records(std::vector<nlohmann::json>& records,
+                            std::vector<std::string>& problems);
+
 nlohmann::json summarize_records(const std::vector<nlohmann::json>& records,
                                  const nlohmann::json& manifest);
 

@@ -24,7 +24,9 @@ struct StageRecord {
   std::string name;
   double seconds = 0;
   double rot_err_deg = 0;
-  double trans_err_cm = 0;
+  double trans_err_cm = 0;   ///< |t(E)| of the stage's estimate (NaN: an older record, see below)
+  double trans_diff_cm = 0;  ///< |t_est - t_gt| of the stage's estimate
+  std::optional<SE3> T_est;  ///< the stage's estimate (absent in records before metrics v2)
 };
 
 struct TrialRecord {
@@ -46,16 +48,26 @@ struct TrialRecord {
   SE3 T_gt = SE3::Identity();
   bool ok = true;
   std::string failure_reason;
+  /// Errors as defined in metrics.hpp: trans_err_cm is |t(E)| (the papers' metric),
+  /// trans_diff_cm is |t_est - t_gt|; init_* are the same for T_init.
   double rot_err_deg = 0;
   double trans_err_cm = 0;
+  double trans_diff_cm = 0;
   double init_rot_err_deg = 0;
   double init_trans_err_cm = 0;
+  double init_trans_diff_cm = 0;
   AxisErrors axis_err;
   double seconds = 0;
   int iterations = 0;
   bool converged = true;
   std::vector<StageRecord> stages;
   std::map<std::string, double> diagnostics;
+  /// The metrics definitions the errors follow (kMetricsVersion when written by this build).
+  int metrics_version = kMetricsVersion;
+  /// Read from a record of an older metrics version: its errors were recomputed from the
+  /// stored poses (T_init, T_est, T_gt). Stages of such records carry no pose, so their
+  /// translation error is NaN and their old figure is kept as trans_diff_cm.
+  bool recomputed = false;
 };
 
 /// The key of a trial. `varied` is "-" without a robustness axis, else "param=value".
@@ -67,6 +79,10 @@ std::string varied_label(const std::optional<std::string>& param,
                          const std::optional<double>& value);
 
 nlohmann::json to_json(const TrialRecord& record);
+/// Brings a record of an older metrics version (JSON without `metrics_version`) to the current
+/// definitions, recomputing its errors from its stored poses; sets `recomputed: true`. Returns
+/// whether it changed anything. Throws DataError naming `where` when a needed pose is missing.
+bool upgrade_record_json(nlohmann::json& record, const std::string& where = "record");
 /// Throws DataError naming `where` and the field on a malformed record.
 TrialRecord record_from_json(const nlohmann::json& j, const std::string& where = "record");
 

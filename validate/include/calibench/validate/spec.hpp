@@ -12,6 +12,8 @@
 //     - {name: identity}
 //     - {name: perturbed-oracle, label: oracle, settings: {rotation_deg: {...}}}
 //     - {name: lccnet, weights: ladder.json, settings: {...}}
+//     - {name: calib-anything, ranges: [10deg/0.5m], knows_range: false}
+//     - {name: perturbed-oracle, label: oracle+edges, refine: edges, refine_settings: {...}}
 //   success_thresholds: [1deg/2.5cm, 2deg/5cm]
 //   robustness: {parameter: range_noise_sigma, values: [0, 0.02], datasets: [sim],
 //                mode: load}                      # or regenerate (generator settings)
@@ -58,6 +60,19 @@ struct MethodSpec {
   /// Context::extra_frames, for methods that fit one extrinsic to several frames. All of them
   /// must share the trial frame's T_cam_lidar, and they share its T_init.
   int joint_frames = 1;
+  /// `knows_range: true`: the method is told each trial's decalibration range
+  /// (Context::max_rotation_rad / max_translation_m). Off by default: a method that sizes its
+  /// search from the range would know a bound on the answer.
+  bool knows_range = false;
+  /// `refine: edges` (or mutual_info, any registered method): a refinement stage run from the
+  /// method's estimate (methods::RefinedMethod); `refine_settings:` its settings. Empty: none.
+  std::string refine;
+  YAML::Node refine_config;
+  /// `ranges:` on the entry: the ranges this method runs at, as indices into
+  /// SweepSpec::ranges (which then also lists every method's own ranges). Empty: all of
+  /// SweepSpec::ranges.
+  std::vector<std::size_t> ranges;
+  bool runs_at(std::size_t range_index) const;
 };
 
 /// Threshold pair for success rates: a trial succeeds when both errors are at most these.

@@ -34,7 +34,7 @@ struct InitBin {
 /// that recorded that stage.
 struct StageSummary {
   std::string name;
-  Stats rot_deg, trans_cm, seconds;
+  Stats rot_deg, trans_cm, seconds;  ///< trans_cm over the stages that carry |t(E)|
 };
 
 struct GroupSummary {
@@ -43,7 +43,14 @@ struct GroupSummary {
   std::optional<double> varied_value;
   std::size_t n = 0;         ///< trials
   std::size_t n_failed = 0;  ///< trials with ok == false (left out of the error statistics)
-  Stats rot_deg, trans_cm, init_rot_deg, init_trans_cm, seconds;
+  /// Errors of the successful trials: rot_deg, trans_cm (|t(E)|) and trans_diff_cm
+  /// (|t_est - t_gt|); initial errors and times of every trial.
+  Stats rot_deg, trans_cm, trans_diff_cm, init_rot_deg, init_trans_cm, seconds;
+  /// Conservative errors over every trial: a failed trial counts with its initial error (the
+  /// method handed back nothing better than its start), so a method that fails often is not
+  /// flattered by leaving its failures out.
+  Stats rot_deg_conservative, trans_cm_conservative;
+  double failure_rate() const { return n > 0 ? static_cast<double>(n_failed) / n : 0.0; }
   /// Initial errors of the successful trials alone: the same trials as rot_deg and trans_cm,
   /// so the denominator of a final / initial ratio.
   Stats init_rot_deg_ok, init_trans_cm_ok;
@@ -79,6 +86,8 @@ struct Summary {
 Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings& settings = {});
 
 nlohmann::json to_json(const Stats& stats);
+/// The metric definitions, as written into summary.json's provenance and the report.
+nlohmann::json metrics_definitions();
 nlohmann::json to_json(const Summary& summary);
 void write_summary(const fs::path& results_dir, const Summary& summary);
 /// summary.json as JSON (for readers that only need numbers).

@@ -77,8 +77,19 @@ struct MergeResult {
   bool complete = false;
 };
 
+struct MergeSettings {
+  /// Shards the set must hold (0: the N of the shards' own K/N). Given, a set of another N
+  /// is refused.
+  int expected_shards = 0;
+  /// Merge what is there (MergeResult::complete false) instead of refusing an incomplete set.
+  bool allow_incomplete = false;
+};
+
 /// Combines shard folders (same spec) into `out_dir`: records sorted by key, one manifest
-/// (shard null), one summary. Conflicting duplicate keys are a DataError.
-MergeResult merge_sweeps(const std::vector<fs::path>& shard_dirs, const fs::path& out_dir);
+/// (shard null), one summary. Conflicting duplicate keys are a DataError. An incomplete set
+/// (a folder without manifest.json, a shard index no folder holds, a shard whose run stopped
+/// early) is a ConfigError naming every such shard, unless settings.allow_incomplete.
+MergeResult merge_sweeps(const std::vector<fs::path>& shard_dirs, const fs::path& out_dir,
+                         const MergeSettings& settings = {});
 
 }  // namespace calibench::validate

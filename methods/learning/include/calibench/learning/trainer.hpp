@@ -109,7 +109,8 @@ Evaluation evaluate_network(CalibrationNet& net, const CalibrationDataset& data,
                             const LoaderSettings& loader, std::uint64_t epoch,
                             const torch::Device& device);
 
-/// Rotation (deg) and translation (cm) errors of T_est against T_gt (validator definitions).
+/// Rotation (deg) and translation (cm, |t(E)| with E = T_est T_gt^-1) errors of T_est against
+/// T_gt: the validator's definitions (core's calibration_error).
 double rotation_error_deg(const SE3& T_est, const SE3& T_gt);
 double translation_error_cm(const SE3& T_est, const SE3& T_gt);
 ErrorSummary summarize_errors(const std::vector<double>& rot_deg,

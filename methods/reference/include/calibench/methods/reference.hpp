@@ -30,12 +30,12 @@ struct MagnitudeDistribution {
 };
 std::string to_string(MagnitudeDistribution::Kind kind);
 
-/// Settings of `perturbed-oracle`. The estimate is T_est with
-///   R_est = R_delta * R_gt,  t_est = t_gt + t_delta,
-/// where R_delta turns by an angle drawn from `rotation_deg` about a uniformly random axis and
-/// t_delta has a norm drawn from `translation_cm` in a uniformly random direction. So the
-/// validator's rotation error (angle of R_est R_gt^T) is exactly the drawn angle and its
-/// translation error (|t_est - t_gt|) exactly the drawn norm.
+/// Settings of `perturbed-oracle`. The estimate is T_est = T_delta * T_gt (the error in the
+/// camera frame, as the decalibration sampler applies it), where R_delta turns by an angle
+/// drawn from `rotation_deg` about a uniformly random axis and t_delta has a norm drawn from
+/// `translation_cm` in a uniformly random direction. So E = T_est T_gt^-1 = T_delta: the
+/// validator's rotation error (angle of R_E) is exactly the drawn angle and its translation
+/// error (|t(E)|) exactly the drawn norm.
 struct PerturbedOracleSettings {
   MagnitudeDistribution rotation_deg;    ///< degrees; default: fixed 0 (the exact ground truth)
   MagnitudeDistribution translation_cm;  ///< centimetres; default: fixed 0
