@@ -500,6 +500,8 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           methods::Context context;
           context.seed = trial_method_seed(spec.seed, t->key);
           context.cancel = settings.cancel;
+          // Each method entry's own logs (an external method's worker stderr) beside the records.
+          context.log_dir = (out_dir / "logs" / spec.methods[t->method].label).string();
           // A method sees the range its T_init was drawn from only where the spec says so
           // (`knows_range: true`): otherwise it would know a bound on the answer.
           if (spec.methods[t->method].knows_range) {
