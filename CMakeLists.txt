@@ -30,9 +30,9 @@ if(CALIBENCH_LEARNING_ONLY)
   set(CALIBENCH_METHOD_DIRS reference learning lccnet regnet calibnet all)
   set(CALIBENCH_TEST_DIRS core learning lccnet regnet calibnet)
 else()
-  set(CALIBENCH_MODULES core scenes raycast render methods validate reports cli)
+  set(CALIBENCH_MODULES core scenes raycast render methods validate reports cli python)
   set(CALIBENCH_METHOD_DIRS reference learning lccnet regnet calibnet calib_anything edges
-      mutual_info all)
+      mutual_info external all)
   set(CALIBENCH_TEST_DIRS "")  # every folder of tests/
 endif()
 foreach(module ${CALIBENCH_MODULES})

@@ -19,6 +19,9 @@
 #if CALIBENCH_HAVE_CALIB_ANYTHING
 #include "calibench/calib_anything/calib_anything.hpp"
 #endif
+#if CALIBENCH_HAVE_EXTERNAL
+#include "calibench/external/external.hpp"
+#endif
 #if CALIBENCH_HAVE_EDGES
 #include "calibench/edges/edges.hpp"
 #endif
@@ -45,6 +48,9 @@ void register_builtin_methods() {
 #endif
 #if CALIBENCH_HAVE_CALIB_ANYTHING
     calib_anything::register_calib_anything_method(MethodRegistry::instance());
+#endif
+#if CALIBENCH_HAVE_EXTERNAL
+    external::register_external_method(MethodRegistry::instance());
 #endif
 #if CALIBENCH_HAVE_EDGES
     edges::register_edges_method(MethodRegistry::instance());
