@@ -1,5 +1,6 @@
 // calibench generate --scene scenes/presets/street.yaml --frames N --out DIR [--seed S]
 //   [--lidar hdl64e] [--camera kitti-p2] [--preset fixture] [--resume|--force]
+//   [--sequences M [--shard K/N]]   (a set: sequence i in DIR/NN with seed S + i)
 // Built only when the render module is (it needs the scenes and raycast modules).
 #if __has_include("calibench/render/generate.hpp")
 #include <memory>
@@ -12,6 +13,8 @@
 #include "calibench/core/progress.hpp"
 #include "calibench/core/transform.hpp"
 #include "calibench/render/generate.hpp"
+#include "calibench/render/sequence_set.hpp"
+#include "calibench/validate/sweep.hpp"
 #include "command.hpp"
 
 namespace calibench::cli {
@@ -19,14 +22,42 @@ namespace {
 
 struct GenerateOptions {
   std::string preset = "default";
-  std::string scene, out, lidar, camera, vary_scene, vary_extrinsic, exr_compression;
-  std::size_t frames = 0;
+  std::string scene, out, lidar, camera, vary_scene, vary_extrinsic, exr_compression, shard;
+  std::size_t frames = 0, sequences = 0;
   std::uint64_t seed = 0;
   int lidar_firings = -1, supersampling = 0, threads = 0;
   bool seed_given = false, resume = false, force = false, quiet = false;
   bool no_noise = false, no_shadows = false, motion_blur = false;
   std::optional<double> time_offset_s, density, defocus_sigma_px, frame_interval_s;
 };
+
+// Generates (or resumes) one sequence and prints what it wrote.
+void generate_one(const render::GenerateSettings& s, bool quiet, const std::string& label) {
+  ProgressBar bar(label, !quiet);
+  const render::GenerateResult r = render::generate_sequence(s, bar.callback());
+  bar.finish();
+  const double written = static_cast<double>(std::max<std::size_t>(1, r.frames_written));
+  fmt::print("sequence {} ({} frames: {} written, {} kept from before)\n", r.dir.string(), r.frames,
+             r.frames_written, r.frames_resumed);
+  fmt::print("camera   {}x{} fx {:.2f} cx {:.2f} cy {:.2f}; scene {} triangles\n", r.camera.width,
+             r.camera.height, r.camera.fx, r.camera.cx, r.camera.cy, r.scene_triangles);
+  const Vec3 t = r.T_cam_lidar.translation();
+  const Vec3 e = euler_from_rotation(r.T_cam_lidar.linear()) * 180.0 / M_PI;
+  fmt::print("Tr       roll {:.3f} pitch {:.3f} yaw {:.3f} deg, t ({:.3f}, {:.3f}, {:.3f}) m\n",
+             e.x(), e.y(), e.z(), t.x(), t.y(), t.z());
+  if (r.frames_written > 0) {
+    const render::FrameTimings& ft = r.timings;
+    fmt::print("time     {:.2f} s on {} threads, {:.1f} frames/s, {:.0f} points/frame\n", r.seconds,
+               r.threads, static_cast<double>(r.frames_written) / std::max(1e-9, r.seconds),
+               static_cast<double>(r.points) / written);
+    fmt::print(
+        "per frame (thread ms): scene {:.1f}, lidar {:.1f}, trace {:.1f}, shade {:.1f}, "
+        "develop {:.1f}, encode {:.1f}, write {:.1f}\n",
+        1e3 * ft.scene_s / written, 1e3 * ft.lidar_s / written, 1e3 * ft.trace_s / written,
+        1e3 * ft.shade_s / written, 1e3 * ft.develop_s / written, 1e3 * ft.encode_s / written,
+        1e3 * ft.write_s / written);
+  }
+}
 
 int run_generate(const GenerateOptions& o) {
   // Validate everything before any work: preset first, explicit options override it.
@@ -62,32 +93,23 @@ int run_generate(const GenerateOptions& o) {
   s.force = o.force;
   s.threads = o.threads;
   s.validate();
-
-  ProgressBar bar("generate", !o.quiet);
-  const render::GenerateResult r = render::generate_sequence(s, bar.callback());
-  bar.finish();
-
-  const double written = static_cast<double>(std::max<std::size_t>(1, r.frames_written));
-  fmt::print("sequence {} ({} frames: {} written, {} kept from before)\n", r.dir.string(), r.frames,
-             r.frames_written, r.frames_resumed);
-  fmt::print("camera   {}x{} fx {:.2f} cx {:.2f} cy {:.2f}; scene {} triangles\n", r.camera.width,
-             r.camera.height, r.camera.fx, r.camera.cx, r.camera.cy, r.scene_triangles);
-  const Vec3 t = r.T_cam_lidar.translation();
-  const Vec3 e = euler_from_rotation(r.T_cam_lidar.linear()) * 180.0 / M_PI;
-  fmt::print("Tr       roll {:.3f} pitch {:.3f} yaw {:.3f} deg, t ({:.3f}, {:.3f}, {:.3f}) m\n",
-             e.x(), e.y(), e.z(), t.x(), t.y(), t.z());
-  if (r.frames_written > 0) {
-    const render::FrameTimings& ft = r.timings;
-    fmt::print("time     {:.2f} s on {} threads, {:.1f} frames/s, {:.0f} points/frame\n", r.seconds,
-               r.threads, static_cast<double>(r.frames_written) / std::max(1e-9, r.seconds),
-               static_cast<double>(r.points) / written);
-    fmt::print(
-        "per frame (thread ms): scene {:.1f}, lidar {:.1f}, trace {:.1f}, shade {:.1f}, "
-        "develop {:.1f}, encode {:.1f}, write {:.1f}\n",
-        1e3 * ft.scene_s / written, 1e3 * ft.lidar_s / written, 1e3 * ft.trace_s / written,
-        1e3 * ft.shade_s / written, 1e3 * ft.develop_s / written, 1e3 * ft.encode_s / written,
-        1e3 * ft.write_s / written);
+  if (!o.shard.empty() && o.sequences == 0)
+    throw ConfigError("--shard K/N splits a set of sequences: it needs --sequences M");
+  if (o.sequences > 0) {
+    const validate::Shard shard =
+        o.shard.empty() ? validate::Shard{} : validate::Shard::parse(o.shard);
+    const auto set = render::sequence_set(s.out_dir, o.sequences, s.seed, shard.index, shard.count);
+    fmt::print("{} of {} sequences in {}{}\n", set.size(), o.sequences, s.out_dir.string(),
+               shard.whole() ? "" : " (shard " + shard.label() + ")");
+    for (const render::SetSequence& seq : set) {
+      render::GenerateSettings si = s;
+      si.out_dir = seq.dir;
+      si.seed = seq.seed;
+      generate_one(si, o.quiet, "generate " + seq.name);
+    }
+    return 0;
   }
+  generate_one(s, o.quiet, "generate");
   return 0;
 }
 
@@ -133,6 +155,11 @@ CALIBENCH_COMMAND(
       sub.add_option("--defocus-blur", o->defocus_sigma_px,
                      "Optical blur: Gaussian PSF sigma in pixels (0 = sharp)");
       sub.add_option("--threads", o->threads, "Worker threads (0 = all cores)");
+      sub.add_option("--sequences", o->sequences,
+                     "Generate a set of M sequences: sequence i in OUT/NN with seed S + i");
+      sub.add_option("--shard", o->shard,
+                     "With --sequences: only the sequences i with i mod N = K - 1, e.g. 2/4 "
+                     "(N such runs write what one unsharded run writes)");
       auto* resume = sub.add_flag("--resume", o->resume, "Continue an interrupted run");
       auto* force = sub.add_flag("--force", o->force, "Overwrite an existing sequence");
       resume->excludes(force);
