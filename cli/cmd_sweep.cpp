@@ -16,7 +16,8 @@
 namespace calibench::cli {
 namespace {
 
-// Ctrl-C asks the sweep to stop after the trials in flight; what is recorded stays recorded.
+// Ctrl-C (or SIGTERM, as Slurm's scancel sends) asks the sweep to stop: what is recorded stays
+// recorded, and the trials it interrupted are not recorded (they run again on resume).
 std::atomic<bool> g_interrupted{false};
 extern "C" void on_interrupt(int) {
   g_interrupted = true;

@@ -512,6 +512,12 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           for (std::size_t i = 0; i < std::min(n_extra, frames->extra.size()); ++i)
             context.extra_frames.push_back(&frames->extra[i]);
           const methods::Estimate est = methods::run_method(*method, *frame, T_init, context);
+          // A cancel that came while the method ran may have cut it short (it sees
+          // context.cancel): such a trial is not recorded, and runs again on resume.
+          if (settings.cancel && settings.cancel->load()) {
+            stop = true;
+            break;
+          }
 
           TrialRecord rec;
           rec.key = t->key;

@@ -1,0 +1,8 @@
+# `calibench slurm` end to end through the built `calibench` binary: on a single-node Slurm the
+# test starts on localhost (munge + slurm-wlm, as root; skipped with the reason where the
+# daemons cannot start), and the written scripts run by hand without Slurm.
+if(TARGET calibench AND TARGET calibench_validate)
+  calibench_test(test_slurm_cluster SOURCES test_slurm_cluster.cpp
+    LIBS calibench::validate calibench::core TIMEOUT 600)
+  add_dependencies(test_slurm_cluster calibench)
+endif()
