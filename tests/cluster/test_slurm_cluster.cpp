@@ -2,17 +2,14 @@
 // slurmd of Debian's munge and slurm-wlm, 2 CPUs, a config written into a temporary folder),
 // a 4-task sweep array and its merge job, and the fault case: one array task cancelled mid-run,
 // the merge job refusing and naming the missing shard, the resubmitted task completing the
-// sweep. The cluster tests need root (slurmd and munged run as root here) and skip, saying
-// why, where the daemons cannot start; CALIBENCH_REQUIRE_SLURM=1 makes that a failure.
+// sweep. The cluster (scripts/local-slurm.sh) needs root: munged and slurmd run as root here.
+// The cluster tests skip, saying why, where the daemons cannot start;
+// CALIBENCH_REQUIRE_SLURM=1 makes that a failure.
 //
 // The scripts are also run by hand, without Slurm (SLURM_ARRAY_TASK_ID set as Slurm sets it),
 // and a generated set of sequences written in shards is compared with one unsharded run.
 #include <gtest/gtest.h>
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -107,117 +104,27 @@ fs::path unsharded_run(const fs::path& dir, const fs::path& spec) {
   return whole;
 }
 
-int free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  socklen_t len = sizeof addr;
-  int port = -1;
-  if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0)
-    port = ntohs(addr.sin_port);
-  ::close(fd);
-  return port;
-}
-
-std::string find_program(const std::string& name) {
-  for (const char* dir :
-       {"/usr/sbin", "/usr/bin", "/sbin", "/bin", "/usr/local/sbin", "/usr/local/bin"})
-    if (::access((fs::path(dir) / name).c_str(), X_OK) == 0) return (fs::path(dir) / name).string();
-  return {};
-}
-
-// A single-node Slurm on 127.0.0.1: munged, slurmctld and slurmd, every file of theirs in one
-// folder. stop() (and the destructor) ends exactly the daemons it started, by their pid files.
+// A single-node Slurm on 127.0.0.1 through scripts/local-slurm.sh (munged, slurmctld, slurmd,
+// every file of theirs in one folder). stop() and the destructor end exactly the daemons it
+// started, by their pid files.
 class LocalSlurm {
  public:
   ~LocalSlurm() { stop(); }
 
   /// Starts the daemons; an empty string when the node is up, otherwise why it is not.
   std::string start(const fs::path& dir, int cpus) {
-    if (::geteuid() != 0) return "needs root: munged and slurmd run as root in this test";
-    std::string munged, slurmctld, slurmd;
-    for (auto [name, path] : {std::pair<const char*, std::string*>{"munged", &munged},
-                              {"slurmctld", &slurmctld},
-                              {"slurmd", &slurmd}}) {
-      *path = find_program(name);
-      if (path->empty())
-        return fmt::format("{} not installed (Debian packages munge and slurm-wlm)", name);
-    }
-    for (const char* name : {"sbatch", "squeue", "scontrol", "scancel", "sinfo"})
-      if (find_program(name).empty())
-        return fmt::format("{} not installed (Debian package slurm-client)", name);
     dir_ = dir;
-    for (const char* sub : {"state", "spool", "log"}) fs::create_directories(dir / sub);
-    {
-      // The cluster's MUNGE key: 1 KiB from the kernel's random source, readable by root only.
-      std::ifstream random("/dev/urandom", std::ios::binary);
-      std::string key(1024, '\0');
-      random.read(key.data(), static_cast<std::streamsize>(key.size()));
-      std::ofstream(dir / "munge.key", std::ios::binary) << key;
-      fs::permissions(dir / "munge.key", fs::perms::owner_read, fs::perm_options::replace);
-    }
     std::string out;
-    pid_files_.push_back(dir / "munged.pid");
-    if (sh(fmt::format("{} --force --socket={} --key-file={} --pid-file={} --log-file={} "
-                       "--seed-file={}",
-                       munged, q(dir / "munge.sock"), q(dir / "munge.key"), q(dir / "munged.pid"),
-                       q(dir / "log" / "munged.log"), q(dir / "munged.seed")),
-           &out) != 0)
-      return "munged did not start: " + out;
-    const int ctld_port = free_port(), slurmd_port = free_port();
-    if (ctld_port <= 0 || slurmd_port <= 0 || ctld_port == slurmd_port)
-      return "no free ports on 127.0.0.1";
-    conf_ = dir / "slurm.conf";
-    std::ofstream(conf_) << fmt::format(
-        "ClusterName=calibenchtest\n"
-        "SlurmctldHost=localhost(127.0.0.1)\n"
-        "SlurmctldPort={0}\nSlurmdPort={1}\n"
-        "SlurmUser=root\nSlurmdUser=root\n"
-        "AuthType=auth/munge\nCredType=cred/munge\nAuthInfo=socket={2}/munge.sock\n"
-        "StateSaveLocation={2}/state\nSlurmdSpoolDir={2}/spool\n"
-        "SlurmctldPidFile={2}/slurmctld.pid\nSlurmdPidFile={2}/slurmd.pid\n"
-        "SlurmctldLogFile={2}/log/slurmctld.log\nSlurmdLogFile={2}/log/slurmd.log\n"
-        // No cgroups in a container: processes tracked through /proc, no task binding.
-        "ProctrackType=proctrack/linuxproc\nTaskPlugin=task/none\n"
-        "SelectType=select/cons_tres\nSelectTypeParameters=CR_CPU\n"
-        "SchedulerType=sched/builtin\nMpiDefault=none\nReturnToService=2\n"
-        "JobCompType=jobcomp/none\nAccountingStorageType=accounting_storage/none\n"
-        "JobAcctGatherType=jobacct_gather/none\n"
-        // Finished jobs stay visible to scontrol for the whole test.
-        "MinJobAge=3600\nKillWait=10\n"
-        "NodeName=calibench0 NodeHostname=localhost NodeAddr=127.0.0.1 CPUs={3} "
-        "RealMemory=1024 State=UNKNOWN\n"
-        "PartitionName=debug Nodes=calibench0 Default=YES MaxTime=INFINITE State=UP\n",
-        ctld_port, slurmd_port, dir.string(), cpus);
-    ::setenv("SLURM_CONF", conf_.c_str(), 1);
-    pid_files_.push_back(dir / "slurmctld.pid");
-    if (sh(slurmctld, &out) != 0) return "slurmctld did not start: " + out + logs();
-    pid_files_.push_back(dir / "slurmd.pid");
-    if (sh(slurmd + " -N calibench0", &out) != 0) return "slurmd did not start: " + out + logs();
-    const auto t0 = Clock::now();
-    while (seconds_since(t0) < 30) {
-      if (sh("sinfo -h -o %T", &out) == 0 && out.find("idle") != std::string::npos) return {};
-      std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    }
-    return "the node did not become idle within 30 s (sinfo: " + out + ")" + logs();
+    const int rc = sh(fmt::format("bash {} start {} {}", q(script()), q(dir), cpus), &out);
+    if (rc != 0) return (rc == 3 ? "" : "the daemons did not start: ") + out;
+    ::setenv("SLURM_CONF", (dir / "slurm.conf").c_str(), 1);
+    return {};
   }
 
   void stop() {
-    // slurmd first, munged last (the others authenticate through it).
-    for (auto it = pid_files_.rbegin(); it != pid_files_.rend(); ++it) {
-      std::ifstream in(*it);
-      pid_t pid = 0;
-      if (!(in >> pid) || pid <= 1) continue;
-      if (::kill(pid, SIGTERM) != 0) continue;
-      const auto t0 = Clock::now();
-      while (::kill(pid, 0) == 0 && seconds_since(t0) < 10)
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      if (::kill(pid, 0) == 0) ::kill(pid, SIGKILL);
-    }
-    pid_files_.clear();
+    if (dir_.empty()) return;
+    sh(fmt::format("bash {} stop {}", q(script()), q(dir_)));
+    dir_.clear();
   }
 
   std::string logs() const {
@@ -231,8 +138,8 @@ class LocalSlurm {
   }
 
  private:
-  fs::path dir_, conf_;
-  std::vector<fs::path> pid_files_;
+  static fs::path script() { return fs::path(CALIBENCH_SOURCE_DIR) / "scripts" / "local-slurm.sh"; }
+  fs::path dir_;
 };
 
 // Starts the cluster, or skips the test saying why (fails under CALIBENCH_REQUIRE_SLURM=1).
