@@ -3,3 +3,9 @@ calibench_test(test_validate SOURCES test_validate.cpp
 # The Slurm job writer (scripts, submit.sh against a stand-in sbatch); tests/cluster runs the
 # scripts on a real single-node Slurm.
 calibench_test(test_slurm SOURCES test_slurm.cpp LIBS calibench::validate calibench::core)
+# Domain statistics (issue #27) and `calibench compare-domains` through the built binary.
+calibench_test(test_domain_stats SOURCES test_domain_stats.cpp
+  LIBS calibench::validate calibench::core nlohmann_json::nlohmann_json)
+if(TARGET calibench)
+  add_dependencies(test_domain_stats calibench)
+endif()
