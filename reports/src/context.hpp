@@ -28,6 +28,8 @@ struct ReportContext {
 };
 
 // Section writers: each returns the HTML body of its section.
+std::string section_answer(ReportContext& ctx);
+std::string section_pictures(ReportContext& ctx);
 std::string section_paper_table(ReportContext& ctx);
 std::string section_distributions(ReportContext& ctx);
 std::string section_axes_success(ReportContext& ctx);

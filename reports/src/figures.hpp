@@ -26,6 +26,11 @@ struct FigureScript {
   bool wide = false;                  ///< shown across the page rather than two per row
   std::vector<std::string> settings;  ///< extra gnuplot `set ...` lines
   std::vector<PlotLayer> layers;
+  /// Small multiples: when not empty, the figure is a gnuplot multiplot of these panels
+  /// (each with its own title, labels, settings and layers; `layers` above is then unused),
+  /// laid out `panel_rows` x `panel_cols`, with `settings` applied before every panel.
+  std::vector<FigureScript> panels;
+  int panel_rows = 1, panel_cols = 1;
 };
 
 struct DrawnFigure {

@@ -88,9 +88,25 @@ std::string ReportModel::label(const std::string& method, const std::string& run
   return multi_run() ? method + " (" + run + ")" : method;
 }
 
+const GroupRef* ReportModel::pooled_group(const std::string& run, const std::string& method,
+                                         const std::string& range, const std::string& protocol,
+                                         const std::string& domain) const {
+  for (const GroupRef& g : pooled)
+    if (!g.varied() && g.run == run && g.method() == method && g.range() == range &&
+        g.protocol() == protocol && g.domain() == domain)
+      return &g;
+  return nullptr;
+}
+
 ReportModel build_model(const std::vector<const ResultsFolder*>& runs) {
   ReportModel m;
   m.runs = runs;
+  for (const ResultsFolder* run : runs) {
+    auto pooled = std::make_shared<const json>(summarize_by_domain(run->records, run->manifest));
+    if (pooled->contains("groups"))
+      for (const json& g : (*pooled)["groups"]) m.pooled.push_back({run->label, &g});
+    m.pooled_summaries.push_back(std::move(pooled));
+  }
   std::set<std::string> methods, ranges, domains;
   for (const ResultsFolder* run : runs) {
     for (const json& g : run->summary["groups"]) {
@@ -132,14 +148,16 @@ ReportModel build_model(const std::vector<const ResultsFolder*>& runs) {
   auto index_of = [](const std::vector<std::string>& v, const std::string& s) {
     return static_cast<std::size_t>(std::find(v.begin(), v.end(), s) - v.begin());
   };
-  std::stable_sort(m.groups.begin(), m.groups.end(), [&](const GroupRef& a, const GroupRef& b) {
+  const auto order = [&](const GroupRef& a, const GroupRef& b) {
     return std::make_tuple(run_rank(a.run), a.varied(), a.varied_param(),
                            index_of(m.methods, a.method()), index_of(m.ranges, a.range()),
                            a.protocol(), index_of(m.domains, a.domain()), a.varied_value()) <
            std::make_tuple(run_rank(b.run), b.varied(), b.varied_param(),
                            index_of(m.methods, b.method()), index_of(m.ranges, b.range()),
                            b.protocol(), index_of(m.domains, b.domain()), b.varied_value());
-  });
+  };
+  std::stable_sort(m.groups.begin(), m.groups.end(), order);
+  std::stable_sort(m.pooled.begin(), m.pooled.end(), order);
   return m;
 }
 

@@ -2,6 +2,7 @@
 // The report's view of one or more results folders: summary groups tagged with their run,
 // in a stable order (methods in a fixed preferred order, ranges by size).
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,15 @@ struct ReportModel {
   std::vector<std::string> methods;
   std::vector<std::string> ranges;
   std::vector<std::string> domains;  ///< "sim" before "real"
+  /// Groups pooled per domain (every sim dataset together, every real one together; the
+  /// group's "dataset" is its domain), sorted like `groups`: what the headline and the
+  /// comparison figures show. Owned by `pooled_summaries`.
+  std::vector<GroupRef> pooled;
+  std::vector<std::shared_ptr<const json>> pooled_summaries;
+  /// The pooled group, or nullptr. `varied_value` NaN: the group without a robustness axis.
+  const GroupRef* pooled_group(const std::string& run, const std::string& method,
+                               const std::string& range, const std::string& protocol,
+                               const std::string& domain) const;
   bool multi_run() const { return runs.size() > 1; }
   std::size_t method_index(const std::string& method) const;
   /// "lccnet" or, with several runs, "lccnet (runB)".

@@ -43,6 +43,77 @@ cv::Mat draw_projection(const Frame& frame, const SE3& T_cam_lidar, const Overla
       small, project_points(frame.cloud, camera, T_cam_lidar, settings.projection), settings);
 }
 
+cv::Rect find_edge_crop(const Frame& frame, const SE3& T_gt, cv::Size crop) {
+  if (frame.image.empty()) throw Error("frame " + frame.id + " has no image");
+  const int W = frame.image.cols, H = frame.image.rows;
+  crop.width = std::min(crop.width, W);
+  crop.height = std::min(crop.height, H);
+  CameraModel camera = frame.camera;
+  camera.width = W;
+  camera.height = H;
+  const SparseImages sparse = project_to_images(frame.cloud, camera, T_gt);
+  cv::Mat grey, gx, gy, magnitude;
+  cv::cvtColor(frame.image, grey, cv::COLOR_BGR2GRAY);
+  cv::Sobel(grey, gx, CV_32F, 1, 0, 3);
+  cv::Sobel(grey, gy, CV_32F, 0, 1, 3);
+  cv::magnitude(gx, gy, magnitude);
+  const bool semantic = !frame.semantic_mask.empty() && frame.semantic_mask.cols == W &&
+                        frame.semantic_mask.rows == H;
+  // hits(v, u): a depth edge on an image edge; a depth edge is a point with a neighbour
+  // within 3 px that lies over 1 m (and 10%) deeper or nearer.
+  cv::Mat hits(H, W, CV_32F, cv::Scalar(0));
+  constexpr int kR = 3;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const float z = sparse.depth.at<float>(v, u);
+      if (z <= 0) continue;
+      bool edge = false;
+      for (int dv = -kR; dv <= kR && !edge; ++dv)
+        for (int du = -kR; du <= kR && !edge; ++du) {
+          const int vv = v + dv, uu = u + du;
+          if (vv < 0 || uu < 0 || vv >= H || uu >= W) continue;
+          const float z2 = sparse.depth.at<float>(vv, uu);
+          edge = z2 > 0 && std::abs(z2 - z) > std::max(1.0f, 0.1f * z);
+        }
+      if (!edge || magnitude.at<float>(v, u) < 80.0f) continue;
+      float w = 1.0f;
+      if (semantic) {
+        const int c = frame.semantic_mask.at<std::uint16_t>(v, u);
+        if (c == 10 || c == 71 || c == 80 || c == 81) w = 3.0f;  // car, trunk, pole, sign
+      }
+      hits.at<float>(v, u) = w;
+    }
+  cv::Mat sum;
+  cv::integral(hits, sum, CV_64F);
+  cv::Rect best(std::max(0, (W - crop.width) / 2), std::max(0, (H - crop.height) / 2), crop.width,
+                crop.height);
+  double best_score = -1;
+  for (int y = 0; y + crop.height <= H; y += 8)
+    for (int x = 0; x + crop.width <= W; x += 8) {
+      const double score = sum.at<double>(y + crop.height, x + crop.width) -
+                           sum.at<double>(y, x + crop.width) - sum.at<double>(y + crop.height, x) +
+                           sum.at<double>(y, x);
+      if (score > best_score) {
+        best_score = score;
+        best = cv::Rect(x, y, crop.width, crop.height);
+      }
+    }
+  return best;
+}
+
+cv::Mat draw_crop(const Frame& frame, const SE3& T_cam_lidar, const cv::Rect& crop, int width_px,
+                  const OverlayStyle& style) {
+  OverlayStyle full = style;
+  full.width_px = frame.image.cols;
+  const cv::Mat image = draw_projection(frame, T_cam_lidar, full);
+  const cv::Rect r = crop & cv::Rect(0, 0, image.cols, image.rows);
+  if (r.area() == 0) throw Error("frame " + frame.id + ": the crop lies outside the image");
+  cv::Mat out;
+  const double s = static_cast<double>(width_px) / r.width;
+  cv::resize(image(r), out, cv::Size(), s, s, cv::INTER_NEAREST);
+  return out;
+}
+
 FrameLoader::FrameLoader(json manifest, fs::path results_dir)
     : manifest_(std::move(manifest)), results_dir_(std::move(results_dir)) {}
 
@@ -101,7 +172,7 @@ const Frame& FrameLoader::load(const std::string& dataset, std::size_t frame_ind
                                                      frame_index, ds->size()));
   }
   LoadOptions options;
-  options.ground_truth_extras = false;
+  options.ground_truth_extras = true;  // the semantic mask guides the zoomed crop
   return frames_.emplace(key, ds->load(frame_index, options)).first->second;
 }
 

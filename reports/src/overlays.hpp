@@ -26,6 +26,17 @@ struct OverlayStyle {
 /// Image of `frame` with its cloud projected by T_cam_lidar (scaled to style.width_px).
 cv::Mat draw_projection(const Frame& frame, const SE3& T_cam_lidar, const OverlayStyle& style);
 
+/// The window of `crop` pixels (full-resolution image coordinates) that best shows an
+/// extrinsic's alignment: the one holding the most LiDAR depth edges (at T_gt) that land on
+/// strong image gradients, such as poles and car edges; where the frame carries a semantic
+/// mask (synthetic data), edges on cars, poles, signs and trunks count three times.
+cv::Rect find_edge_crop(const Frame& frame, const SE3& T_gt, cv::Size crop);
+
+/// The projection through T_cam_lidar at full resolution, cut to `crop` and enlarged to
+/// `width_px` (nearest neighbour, so single points stay visible).
+cv::Mat draw_crop(const Frame& frame, const SE3& T_cam_lidar, const cv::Rect& crop, int width_px,
+                  const OverlayStyle& style);
+
 /// Loads trial frames by (dataset, frame_index), opening each dataset once. The dataset's
 /// folder is found in the manifest's spec (any object whose name/label/id equals the record's
 /// dataset and that has a path), else the record's dataset is taken as a path itself

@@ -1,5 +1,8 @@
 #include "calibench/reports/report.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
@@ -30,6 +33,29 @@ std::string ReportContext::figure(const FigureScript& f, const std::string& capt
 }
 
 std::string ReportContext::table(Table t, bool in_markdown) {
+  // Rows that repeat another exactly (every cell the same) are shown once.
+  std::size_t merged = 0;
+  std::vector<std::vector<Cell>> unique;
+  const auto same = [](const std::vector<Cell>& a, const std::vector<Cell>& b) {
+    if (a.size() != b.size()) return false;
+    const auto eq = [](double x, double y) { return (std::isnan(x) && std::isnan(y)) || x == y; };
+    for (std::size_t i = 0; i < a.size(); ++i)
+      if (a[i].text != b[i].text || !eq(a[i].value, b[i].value) || !eq(a[i].lo, b[i].lo) ||
+          !eq(a[i].hi, b[i].hi))
+        return false;
+    return true;
+  };
+  for (auto& row : t.rows) {
+    if (std::any_of(unique.begin(), unique.end(), [&](const auto& u) { return same(u, row); })) {
+      ++merged;
+      continue;
+    }
+    unique.push_back(std::move(row));
+  }
+  t.rows = std::move(unique);
+  if (merged > 0)
+    t.caption += fmt::format(" ({} row{} that repeated another exactly merged.)", merged,
+                             merged == 1 ? "" : "s");
   std::string html = "<h3>" + html_escape(t.title) + "</h3>\n";
   if (t.rows.empty()) {
     html += "<p class=\"note\">No rows: the results hold nothing for this table.</p>\n";
@@ -50,14 +76,21 @@ struct SectionSpec {
   const char* title;
 };
 constexpr SectionSpec kSections[] = {
-    {"paper", "1. Errors against the literature"},
-    {"distributions", "2. Distributions"},
-    {"axes", "3. Per-axis errors and success rates"},
-    {"gap", "4. Sim-vs-real gap"},
-    {"robustness", "5. Robustness sweeps"},
-    {"grid", "6. Visual grid"},
-    {"runtime", "7. Runtime"},
-    {"provenance", "8. Provenance"},
+    {"answer", "1. Which method, how good, sim against real"},
+    {"pictures", "2. Comparisons"},
+    {"grid", "3. Visual grid"},
+    {"details", "4. Details"},
+};
+
+// The folded blocks of the details section, in order.
+constexpr SectionSpec kDetails[] = {
+    {"paper", "Table 2 in full, and errors per method and range"},
+    {"distributions", "Distributions"},
+    {"axes", "Per-axis errors and success rates"},
+    {"gap", "Sim-vs-real gap: statistics"},
+    {"robustness", "Robustness: the numbers"},
+    {"runtime", "Runtime and ladder stages"},
+    {"provenance", "Provenance"},
 };
 
 // On load, the page records on <body data-check> how many images loaded and how many rows each
@@ -68,13 +101,19 @@ window.addEventListener('load', function () {
   var imgs = Array.prototype.slice.call(document.images);
   var failed = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); });
   var tables = {};
+  var head = document.getElementById('headline');
   document.querySelectorAll('table.data').forEach(function (t) {
     tables[t.id] = t.querySelectorAll('tbody tr').length;
   });
   document.body.setAttribute('data-check', JSON.stringify({
     images: imgs.length, loaded: imgs.length - failed.length, failed: failed.length,
     failed_src: failed.map(function (i) { return i.getAttribute('src'); }),
-    tables: tables, sections: document.querySelectorAll('section.report').length
+    tables: tables, sections: document.querySelectorAll('section.report').length,
+    scroll_width: document.documentElement.scrollWidth,
+    client_width: document.documentElement.clientWidth,
+    headline_bottom: head ? head.getBoundingClientRect().bottom + window.scrollY : -1,
+    headline_rows: head ? head.querySelectorAll('tbody tr').length : 0,
+    open_details: document.querySelectorAll('details[open]').length
   }));
 });
 </script>
@@ -145,28 +184,41 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
   ctx.published = read_published(settings.published_path.empty() ? default_published_path()
                                                                  : settings.published_path);
 
-  const std::size_t steps = 9;
+  const std::size_t steps = 11;
   std::size_t step = 0;
   auto tick = [&](const std::string& what) {
     if (progress) progress(step++, steps, what);
   };
   std::vector<std::string> bodies;
-  tick("tables");
-  bodies.push_back(section_paper_table(ctx));
-  tick("distribution figures");
-  bodies.push_back(section_distributions(ctx));
-  tick("per-axis errors");
-  bodies.push_back(section_axes_success(ctx));
-  tick("sim-vs-real gap");
-  bodies.push_back(section_gap(ctx));
-  tick("robustness");
-  bodies.push_back(section_robustness(ctx));
+  tick("headline");
+  bodies.push_back(section_answer(ctx) + metric_definitions_html());
+  tick("comparison figures");
+  bodies.push_back(section_pictures(ctx));
   tick("visual grid");
   bodies.push_back(section_visual_grid(ctx, {}));
+  std::vector<std::string> details;
+  tick("tables");
+  details.push_back(section_paper_table(ctx));
+  tick("distribution figures");
+  details.push_back(section_distributions(ctx));
+  tick("per-axis errors");
+  details.push_back(section_axes_success(ctx));
+  tick("sim-vs-real gap");
+  details.push_back(section_gap(ctx));
+  tick("robustness");
+  details.push_back(section_robustness(ctx));
   tick("runtime");
-  bodies.push_back(section_runtime(ctx));
+  details.push_back(section_runtime(ctx));
   tick("provenance");
-  bodies.push_back(section_provenance(ctx));
+  details.push_back(section_provenance(ctx));
+  std::string folded =
+      "<p>Everything behind the answer, folded: click a heading to open it. Every table is "
+      "also a CSV file in <code>tables/</code>.</p>\n";
+  for (std::size_t i = 0; i < details.size(); ++i)
+    folded += fmt::format(
+        "<details class=\"more\" id=\"{}\"><summary>{}</summary>\n{}</details>\n",
+        kDetails[i].id, kDetails[i].title, details[i]);
+  bodies.push_back(folded);
 
   const std::string title = settings.title + (result.partial ? " (PARTIAL)" : "");
   std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" +
@@ -187,7 +239,6 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
     for (const std::string& w : result.warnings) html += "<li>" + html_escape(w) + "</li>";
     html += "</ul></div>\n";
   }
-  html += metric_definitions_html();
   if (!result.notes.empty()) {
     html += "<div class=\"notes\" id=\"notes\"><b>Notes.</b><ul>";
     for (const std::string& n : result.notes) html += "<li>" + html_escape(n) + "</li>";

@@ -264,7 +264,8 @@ std::string section_robustness(ReportContext& ctx) {
            "Sweeps with <code>vary:</code> in their spec add error-against-parameter curves "
            "here.</p>\n";
   }
-  std::string html = "<div class=\"figrow\">";
+  // The curves are the small multiples of the pictures section; here the numbers behind them.
+  std::string html;
   Table t;
   t.id = "robustness";
   t.title = "Robustness: median error against the varied parameter";
@@ -276,38 +277,6 @@ std::string section_robustness(ReportContext& ctx) {
                {"n", "n", 6},
                {"rot median (°)", "rot_median_deg", 3, true},
                {"trans median (cm)", "trans_median_cm", 3, true}};
-  for (const std::string& p : params) {
-    for (const std::string metric : {"rot_deg", "trans_cm"}) {
-      FigureScript f;
-      f.name = "robust_" + slug(p) + "_" + metric;
-      f.title = fmt::format("{} against {}", metric_label(metric), p);
-      f.xlabel = p;
-      f.ylabel = metric_label(metric) + ", median and IQR";
-      f.logy = true;
-      f.settings = {"set key outside right top"};
-      std::map<std::tuple<std::string, std::string, std::string, std::string>,
-               std::vector<std::vector<double>>>
-          series;
-      for (const GroupRef& g : m.groups) {
-        if (g.varied_param() != p) continue;
-        auto fl = [](double v) { return std::isnan(v) ? v : std::max(v, 1e-4); };
-        series[{g.run, g.method(), g.domain(), g.range()}].push_back(
-            {g.varied_value(), fl(g.stat(metric, "median")), fl(g.stat(metric, "p25")),
-             fl(g.stat(metric, "p75"))});
-      }
-      for (auto& [key, rows] : series) {
-        std::sort(rows.begin(), rows.end());
-        const auto& [run, method, domain, range] = key;
-        f.layers.push_back(
-            {rows, "1:2:3:4",
-             fmt::format("yerrorlines lw 2 pt 7 dt {} lc rgb '{}'", domain == "real" ? 2 : 1,
-                         palette_color(m.method_index(method))),
-             m.label(method, run) + " " + domain + " " + range});
-      }
-      html += ctx.figure(
-          f, fmt::format("Median {} (IQR as bars) against {}.", metric_label(metric), p));
-    }
-  }
   for (const GroupRef& g : m.groups) {
     if (!g.varied()) continue;
     t.rows.push_back({Cell::str(g.varied_param()), Cell::num(g.varied_value()),
@@ -318,7 +287,7 @@ std::string section_robustness(ReportContext& ctx) {
                       Cell::num(g.stat("trans_cm", "median"), g.ci("trans_cm", "median_ci", 0),
                                 g.ci("trans_cm", "median_ci", 1))});
   }
-  return html + "</div>\n" + ctx.table(std::move(t));
+  return html + ctx.table(std::move(t));
 }
 
 }  // namespace calibench::reports

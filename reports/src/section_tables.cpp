@@ -135,8 +135,9 @@ std::string table2_html(ReportContext& ctx) {
     for (const char* kind : {"published", "rerun"}) {
       const PublishedEntry* e = ctx.published.table2(key.method, kind);
       row.push_back(Cell::str(e ? e->range : "–"));
-      row.push_back(e ? Cell::num(e->trans_cm) : Cell::str("–"));
-      row.push_back(e ? Cell::num(e->rot_deg) : Cell::str("–"));
+      // The literature's figures as printed there (no padding to a fixed precision).
+      row.push_back(Cell::str(e ? fmt::format("{:g}", e->trans_cm) : "–"));
+      row.push_back(Cell::str(e ? fmt::format("{:g}", e->rot_deg) : "–"));
       for (std::size_t k = row.size() - 3; k < row.size(); ++k) row[k].css = "litnum";
     }
     row.push_back(Cell::str(key.range));

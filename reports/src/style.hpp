@@ -56,6 +56,23 @@ table.grid td.missing { color: var(--muted); background: var(--soft); min-width:
 .sources ol { font-size: 12px; color: var(--muted); padding-left: 18px; list-style: none; }
 pre { background: var(--soft); padding: 10px; font-size: 12px; overflow-x: auto; max-height: 420px; }
 details { margin: 6px 0; }
+details.more { border: 1px solid var(--line); border-radius: 6px; padding: 4px 12px; margin: 8px 0; }
+details.more > summary { cursor: pointer; font-weight: 600; font-size: 15px; padding: 4px 0; color: #2b3445; }
+section#answer h2 { margin-top: 14px; }
+.headwrap { max-width: 100%; }
+table.headline { border-collapse: collapse; width: 100%; table-layout: fixed; font-size: 12.5px; margin: 2px 0 4px; }
+table.headline th, table.headline td { border: 1px solid #e3e7ee; padding: 3px 5px; vertical-align: top; }
+table.headline thead th { background: var(--soft); font-weight: 600; text-align: center; }
+table.headline thead th.rg { color: var(--accent); }
+table.headline thead th.dom { font-weight: 500; font-size: 11.5px; }
+table.headline th.method { text-align: left; white-space: nowrap; overflow: hidden; text-overflow: ellipsis; }
+table.headline td.lit { color: #6b4e16; }
+table.headline td.lit .v { white-space: normal; }
+table.headline td.cell { text-align: right; font-variant-numeric: tabular-nums; }
+table.headline .v { font-weight: 600; font-size: 13px; white-space: nowrap; }
+table.headline .s { color: #4a5366; font-size: 10px; line-height: 1.25; white-space: nowrap; overflow: hidden; text-overflow: ellipsis; }
+table.headline col.c-method { width: 10%; }
+table.headline col.c-lit { width: 9.5%; }
 ul.defs { font-size: 13px; }
 footer { color: var(--muted); font-size: 12px; padding: 14px 36px 30px; border-top: 1px solid var(--line); }
 )CSS";

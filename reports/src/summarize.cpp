@@ -65,4 +65,22 @@ nlohmann::json summarize_records(const std::vector<nlohmann::json>& records,
 #endif
 }
 
+nlohmann::json summarize_by_domain(const std::vector<nlohmann::json>& records,
+                                   const nlohmann::json& manifest) {
+  std::vector<nlohmann::json> pooled;
+  pooled.reserve(records.size());
+  for (const nlohmann::json& r : records) {
+    if (!r.is_object() || !r.contains("domain") || !r["domain"].is_string()) continue;
+    nlohmann::json copy = r;
+    copy["dataset"] = r["domain"];
+    pooled.push_back(std::move(copy));
+  }
+  if (pooled.empty()) return {{"groups", nlohmann::json::array()}};
+  try {
+    return summarize_records(pooled, manifest);
+  } catch (const Error&) {
+    return {{"groups", nlohmann::json::array()}};
+  }
+}
+
 }  // namespace calibench::reports

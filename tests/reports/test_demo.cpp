@@ -3,9 +3,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -44,11 +46,47 @@ TEST(Demo, QuickRunsEndToEndAndWritesTheReport) {
   EXPECT_NE(text.find(fs::absolute(html).lexically_normal().string()), std::string::npos)
       << "prints the path";
   const std::string page = slurp(html);
-  for (const char* s :
-       {"paper", "distributions", "axes", "gap", "robustness", "grid", "runtime", "provenance"})
+  for (const char* s : {"answer", "pictures", "grid", "details"})
     EXPECT_NE(page.find(std::string("<section class=\"report\" id=\"") + s + "\""),
               std::string::npos)
         << s;
+  for (const char* s :
+       {"paper", "distributions", "axes", "gap", "robustness", "runtime", "provenance"})
+    EXPECT_NE(page.find(std::string("<details class=\"more\" id=\"") + s + "\">"),
+              std::string::npos)
+        << s;
+  // A person's first screen (headless Chromium at 1,400 x 900): no horizontal scroll, the
+  // headline table in the first 900 px with one row per method, every figure an image that
+  // loaded.
+  if (fs::exists("/usr/bin/chromium")) {
+    const std::string dom = out.string() + ".dom.html";
+    const std::string browse =
+        "timeout 120 /usr/bin/chromium --headless --no-sandbox --disable-gpu --no-first-run "
+        "--disable-background-networking --disable-component-update --disable-sync "
+        "--window-size=1400,900 --user-data-dir=" + out.string() + ".profile" +
+        " --virtual-time-budget=10000 --dump-dom file://" + fs::absolute(html).string() + " > " +
+        dom + " 2>/dev/null";
+    ASSERT_EQ(std::system(browse.c_str()), 0);
+    std::smatch m;
+    const std::string dom_text = slurp(dom);
+    ASSERT_TRUE(std::regex_search(dom_text, m, std::regex("data-check=\"([^\"]*)\"")));
+    const nlohmann::json check = nlohmann::json::parse(
+        std::regex_replace(std::string(m[1]), std::regex("&quot;"), "\""));
+    EXPECT_LE(check["scroll_width"].get<int>(), check["client_width"].get<int>()) << check.dump();
+    EXPECT_GT(check["headline_bottom"].get<double>(), 0.0);
+    EXPECT_LE(check["headline_bottom"].get<double>(), 900.0) << check.dump();
+    std::size_t methods = 0;
+    {
+      std::ifstream in(out / "report" / "tables" / "headline.csv");
+      for (std::string line; std::getline(in, line);) ++methods;
+    }
+    ASSERT_GE(methods, 2u);
+    EXPECT_EQ(check["headline_rows"].get<std::size_t>(), methods - 1) << "one row per method";
+    EXPECT_GT(check["images"].get<int>(), 0);
+    EXPECT_EQ(check["loaded"], check["images"]) << check["failed_src"].dump();
+    fs::remove(dom);
+    fs::remove_all(out.string() + ".profile");
+  }
   EXPECT_TRUE(fs::exists(out / "report" / "figures" / "box_rot.png"));
   EXPECT_TRUE(fs::exists(out / "report" / "tables" / "paper.csv"));
   // Real frames were swept (the shared KITTI samples are found through CALIBENCH_SHARED).

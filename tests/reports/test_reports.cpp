@@ -26,6 +26,7 @@
 #include "calibench/validate/spec.hpp"
 #include "calibench/validate/summary.hpp"
 #include "calibench/validate/sweep.hpp"
+#include "../../reports/src/overlays.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -182,8 +183,34 @@ const json* find_group(const json& summary, const std::string& domain, const std
   return nullptr;
 }
 
-const char* kSections[] = {"paper",      "distributions", "axes",    "gap",
-                           "robustness", "grid",          "runtime", "provenance"};
+// The report's four sections, and the folded blocks of its details section.
+const char* kSections[] = {"answer", "pictures", "grid", "details"};
+const char* kDetails[] = {"paper", "distributions", "axes", "gap", "robustness", "runtime",
+                          "provenance"};
+
+// The load-time checks the report's own script writes on <body data-check> (see report.cpp),
+// from a headless Chromium of `width` x `height`.
+json browser_check(const fs::path& html, const fs::path& work, int width, int height) {
+  const std::string cmd =
+      "timeout 120 /usr/bin/chromium --headless --no-sandbox --disable-gpu --disable-quic "
+      "--no-first-run --disable-background-networking --disable-component-update "
+      "--disable-sync --window-size=" +
+      std::to_string(width) + "," + std::to_string(height) + " --user-data-dir=" +
+      (work / "profile-check").string() + " --virtual-time-budget=10000 --dump-dom file://" +
+      fs::absolute(html).string() + " > " + (work / "check.html").string() + " 2> " +
+      (work / "check.log").string();
+  if (std::system(cmd.c_str()) != 0) {
+    ADD_FAILURE() << slurp(work / "check.log");
+    return json::object();
+  }
+  const std::string text = slurp(work / "check.html");
+  std::smatch m;
+  if (!std::regex_search(text, m, std::regex("data-check=\"([^\"]*)\""))) {
+    ADD_FAILURE() << "no data-check in " << text.substr(0, 300);
+    return json::object();
+  }
+  return json::parse(std::regex_replace(std::string(m[1]), std::regex("&quot;"), "\""));
+}
 
 }  // namespace
 
@@ -262,7 +289,12 @@ TEST(Report, FromSweepHasEverySectionAndTheSummarysNumbers) {
               std::string::npos)
         << s;
   }
-  EXPECT_EQ(r.sections.size(), 8u);
+  // The details are folded by default.
+  for (const char* s : kDetails)
+    EXPECT_NE(html.find(std::string("<details class=\"more\" id=\"") + s + "\">"),
+              std::string::npos)
+        << s;
+  EXPECT_EQ(r.sections.size(), 4u);
   EXPECT_EQ(html.find("PARTIAL"), std::string::npos);
   EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org") == std::string::npos
                                       ? std::string::npos
@@ -347,8 +379,15 @@ TEST(Report, FromSweepHasEverySectionAndTheSummarysNumbers) {
     else
       EXPECT_TRUE(is_svg(f)) << f;
   }
-  // 2 domains x 3 picks x 2 methods x 3 rows.
-  EXPECT_EQ(r.overlay_images.size(), 36u);
+  // 2 domains x 2 methods x (T_init, T_est, T_gt), each full and zoomed; every method on the
+  // same frame of each domain.
+  EXPECT_EQ(r.overlay_images.size(), 24u);
+  const std::string page = slurp(r.html);
+  for (const char* heading : {"<h3>Synthetic data: ", "<h3>Real KITTI data: "}) {
+    const std::size_t at = page.find(heading);
+    EXPECT_NE(at, std::string::npos) << heading;
+    EXPECT_EQ(page.find(heading, at + 1), std::string::npos) << heading << " twice";
+  }
   for (const fs::path& f : r.overlay_images) EXPECT_TRUE(is_jpeg(f)) << f;
   EXPECT_NE(slurp(r.markdown).find("| Method |"), std::string::npos);
 }
@@ -468,7 +507,8 @@ TEST(Report, RendersInHeadlessChromium) {
   EXPECT_EQ(check["images"].get<std::size_t>(), n_png + r.overlay_images.size());
   EXPECT_EQ(check["failed"].get<int>(), 0) << check["failed_src"].dump();
   EXPECT_EQ(check["loaded"], check["images"]);
-  EXPECT_EQ(check["sections"].get<int>(), 8);
+  EXPECT_EQ(check["sections"].get<int>(), 4);
+  EXPECT_EQ(check["open_details"].get<int>(), 0) << "details are folded by default";
   for (const char* t : {"tbl-paper", "tbl-literature", "tbl-per_axis", "tbl-success", "tbl-gap",
                         "tbl-robustness", "tbl-runtime", "tbl-provenance"}) {
     ASSERT_TRUE(check["tables"].contains(t)) << t;
@@ -554,6 +594,8 @@ TEST(Report, EmptyFolderStillGivesAPartialReport) {
   EXPECT_NE(all.find("records.jsonl is missing"), std::string::npos) << all;
   const std::string html = slurp(r.html);
   for (const char* s : kSections)
+    EXPECT_NE(html.find(std::string("id=\"") + s + "\""), std::string::npos) << s;
+  for (const char* s : kDetails)
     EXPECT_NE(html.find(std::string("id=\"") + s + "\""), std::string::npos) << s;
 }
 
@@ -711,4 +753,91 @@ TEST(Report, RecordsOfAnOlderMetricAreRecomputedFromTheirPosesAndTheReportSaysSo
   const json* g = find_group(current, "sim", "lccnet", "25deg/1.5m");
   ASSERT_NE(g, nullptr);
   EXPECT_NEAR(cell(csv[0], *lcc, "sim_trans_mean_cm"), (*g)["trans_cm"]["mean"].get<double>(), 1e-9);
+}
+
+TEST(Report, TheAnswerFitsOneScreenAndTheComparisonsArePictures) {
+  if (!fs::exists("/usr/bin/chromium")) GTEST_SKIP() << "Debian's chromium is not installed";
+  const fs::path root = fresh_dir("one_screen");
+  const fs::path sweep = make_sweep(root);
+  reports::ReportSettings settings;
+  settings.results_dir = sweep;
+  settings.out_dir = root / "report";
+  const reports::ReportResult r = reports::write_report(settings);
+  // The headline: one row per method, medians pooled per domain, ratios against identity.
+  const auto csv = read_csv(settings.out_dir / "tables" / "headline.csv");
+  ASSERT_EQ(csv.size(), 3u);  // header, identity, perturbed-oracle
+  const auto& header = csv[0];
+  const json pooled = reports::summarize_by_domain(
+      reports::read_results_folder(sweep).records, json::parse(slurp(sweep / "manifest.json")));
+  for (std::size_t i = 1; i < csv.size(); ++i) {
+    const std::string method = column(header, csv[i], "method");
+    for (const std::string domain : {"sim", "real"})
+      for (const std::string range : {"5deg/0.2m", "10deg/0.5m"}) {
+        const json* g = find_group(pooled, domain, method, range);
+        const json* id = find_group(pooled, domain, "identity", range);
+        ASSERT_NE(g, nullptr);
+        ASSERT_NE(id, nullptr);
+        const std::string p = domain + "_" + range;
+        EXPECT_NEAR(cell(header, csv[i], p + "_rot_median_deg"),
+                    (*g)["rot_deg"]["median"].get<double>(), 1e-9);
+        EXPECT_NEAR(cell(header, csv[i], p + "_trans_median_cm_ci_hi"),
+                    (*g)["trans_cm"]["median_ci"][1].get<double>(), 1e-9);
+        EXPECT_NEAR(cell(header, csv[i], p + "_trans_ratio"),
+                    (*g)["trans_cm"]["median"].get<double>() /
+                        (*id)["trans_cm"]["median"].get<double>(),
+                    1e-9);
+        EXPECT_NEAR(cell(header, csv[i], p + "_failed_pct"),
+                    100.0 * (*g)["n_failed"].get<double>() / (*g)["n"].get<double>(), 1e-9);
+        if (method == "identity") {
+          EXPECT_NEAR(cell(header, csv[i], p + "_rot_ratio"), 1.0, 1e-12);
+        }
+      }
+  }
+  // Pooling: the real domain holds both KITTI datasets' non-varied trials.
+  const json* real_id = find_group(pooled, "real", "identity", "5deg/0.2m");
+  ASSERT_NE(real_id, nullptr);
+  EXPECT_EQ((*real_id)["n"].get<int>(), 3 * 3);  // kitti's 3 frames x 3 trials
+  // The comparison figures exist and are pictures.
+  for (const char* f : {"success_heatmap", "gap_dots", "robust_range_noise_sigma_rot_deg"})
+    EXPECT_TRUE(is_png(settings.out_dir / "figures" / (std::string(f) + ".png"))) << f;
+  // In a 1,400 x 900 browser: no horizontal scroll, the headline table within the first 900 px
+  // with one row per method, and every image loaded.
+  const json check = browser_check(r.html, root, 1400, 900);
+  ASSERT_TRUE(check.contains("scroll_width")) << check.dump();
+  EXPECT_LE(check["scroll_width"].get<int>(), check["client_width"].get<int>());
+  EXPECT_GT(check["headline_bottom"].get<double>(), 0.0);
+  EXPECT_LE(check["headline_bottom"].get<double>(), 900.0);
+  EXPECT_EQ(check["headline_rows"].get<int>(), 2);
+  EXPECT_EQ(check["failed"].get<int>(), 0) << check["failed_src"].dump();
+  EXPECT_EQ(check["loaded"], check["images"]);
+}
+
+TEST(Report, TheZoomedCropFindsThePoleInFrontOfTheWall) {
+  // A wall 20 m ahead and one pole 8 m ahead, both in the image as bright bars on grey: the crop
+  // must hold the pole's left or right edge (depth edges on image edges), not a flat region.
+  Frame frame;
+  frame.camera = camera_preset("fixture");
+  const int W = frame.camera.width, H = frame.camera.height;
+  frame.image = cv::Mat(H, W, CV_8UC3, cv::Scalar(90, 90, 90));
+  Mat3 R;
+  R << 0, -1, 0, 0, 0, -1, 1, 0, 0;  // LiDAR (x fwd, y left, z up) -> camera
+  frame.T_cam_lidar = make_transform(R, Vec3(0, 0, 0));
+  const double pole_y = -1.5;  // 1.5 m to the right
+  for (double y = -10; y < 10; y += 0.05)
+    for (double z = -1.5; z < 3; z += 0.05)
+      frame.cloud.points.push_back({20.0f, float(y), float(z), 0.5f});
+  for (double y = pole_y - 0.15; y <= pole_y + 0.15; y += 0.02)
+    for (double z = -1.5; z < 3; z += 0.02) frame.cloud.points.push_back({8.0f, float(y), float(z), 0.9f});
+  // The pole's columns in the image, painted bright.
+  const double u0 = frame.camera.cx + frame.camera.fx * (-(pole_y + 0.15)) / 8.0;
+  const double u1 = frame.camera.cx + frame.camera.fx * (-(pole_y - 0.15)) / 8.0;
+  cv::rectangle(frame.image, cv::Point(int(u0), 0), cv::Point(int(u1), H - 1),
+                cv::Scalar(240, 240, 240), cv::FILLED);
+  const cv::Rect crop =
+      reports::find_edge_crop(frame, frame.T_cam_lidar, cv::Size(W / 5, H / 3));
+  EXPECT_TRUE((crop.x <= u0 && u0 < crop.x + crop.width) || (crop.x <= u1 && u1 < crop.x + crop.width))
+      << "crop x " << crop.x << "..." << crop.x + crop.width << ", pole " << u0 << "..." << u1;
+  // The enlarged crop has the requested width.
+  reports::OverlayStyle style;
+  EXPECT_EQ(reports::draw_crop(frame, frame.T_cam_lidar, crop, 400, style).cols, 400);
 }

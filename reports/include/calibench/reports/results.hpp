@@ -44,4 +44,10 @@ std::size_t upgrade_records(std::vector<nlohmann::json>& records,
 nlohmann::json summarize_records(const std::vector<nlohmann::json>& records,
                                  const nlohmann::json& manifest);
 
+/// The same, with the records pooled per domain: each group holds every dataset of one domain,
+/// and its "dataset" is the domain ("sim", "real"). What the headline and the comparison
+/// figures show. Records that do not parse are left out.
+nlohmann::json summarize_by_domain(const std::vector<nlohmann::json>& records,
+                                   const nlohmann::json& manifest);
+
 }  // namespace calibench::reports

@@ -1,0 +1,231 @@
+// Section 1, the answer: which method, how good, sim against real. One row per method, the
+// literature's figures beside calibench's medians at each range on synthetic and real data,
+// each cell coloured by how much better (green) or worse (red) than the identity it is. It
+// must fit one 1,400 x 900 screen, so ranges go in column groups and, past six columns,
+// into further tables of the same layout.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <fmt/format.h>
+
+#include "context.hpp"
+
+namespace calibench::reports {
+
+namespace {
+
+constexpr std::size_t kMaxColumns = 6;  ///< (range, domain) cells per table row
+
+std::string domain_name(const std::string& d) {
+  return d == "sim" ? "synthetic" : d == "real" ? "real KITTI" : d;
+}
+
+// The protocol the headline shows: uniform per axis (the literature's) when the sweep has it.
+std::string headline_protocol(const ReportModel& m) {
+  std::vector<std::string> protocols;
+  for (const GroupRef& g : m.pooled)
+    if (!g.varied() && std::find(protocols.begin(), protocols.end(), g.protocol()) == protocols.end())
+      protocols.push_back(g.protocol());
+  if (std::find(protocols.begin(), protocols.end(), "uniform") != protocols.end()) return "uniform";
+  return protocols.empty() ? std::string() : protocols.front();
+}
+
+// Green for better than the identity, red for worse, white at the same: by the geometric mean
+// of the rotation and translation median ratios, on a log scale (0.1x is full green).
+std::string ratio_colour(double ratio) {
+  if (!std::isfinite(ratio) || ratio <= 0) return "#ffffff";
+  const double x = std::clamp(std::log10(ratio), -1.0, 0.5);
+  const auto mix = [](int a, int b, double t) { return static_cast<int>(std::lround(a + (b - a) * t)); };
+  if (x < 0) {
+    const double t = -x;  // 0..1
+    return fmt::format("#{:02x}{:02x}{:02x}", mix(255, 116, t), mix(255, 198, t), mix(255, 157, t));
+  }
+  const double t = x / 0.5;
+  return fmt::format("#{:02x}{:02x}{:02x}", mix(255, 240, t), mix(255, 128, t), mix(255, 128, t));
+}
+
+std::string num(double v) {
+  return std::isfinite(v) ? format_number(v) : "–";
+}
+std::string num2(double v) {
+  return std::isfinite(v) ? format_number(v, 2) : "–";
+}
+
+std::pair<double, double> parse_range(const std::string& label) {
+  double deg = kNaN, m = kNaN;
+  if (std::sscanf(label.c_str(), "%lfdeg/%lfm", &deg, &m) != 2) return {kNaN, kNaN};
+  return {deg, m};
+}
+
+// The range the method's first stage was trained for (learned methods write it into their
+// diagnostics), or NaN.
+std::pair<double, double> trained(const ReportModel& m, const std::string& run,
+                                  const std::string& method) {
+  for (const RecordRef& r : m.records) {
+    if (r.run != run || json_string(*r.r, "method") != method) continue;
+    const json& d = r.r->value("diagnostics", json::object());
+    const double rot = json_number(d, "trained_max_rotation_deg");
+    const double trans = json_number(d, "trained_max_translation_m");
+    if (std::isfinite(rot) && std::isfinite(trans)) return {rot, trans};
+  }
+  return {kNaN, kNaN};
+}
+
+std::string literature_cell(const PublishedEntry* e) {
+  if (!e) return "<td class=\"lit\">–</td>";
+  return fmt::format(
+      "<td class=\"lit\"><div class=\"v\">{:g}° · {:g} cm</div><div class=\"s\">@ {}</div></td>",
+      e->rot_deg, e->trans_cm, html_escape(e->range));
+}
+
+}  // namespace
+
+std::string section_answer(ReportContext& ctx) {
+  const ReportModel& m = ctx.model;
+  const std::string protocol = headline_protocol(m);
+  struct Column {
+    std::string range, domain;
+  };
+  std::vector<Column> columns;
+  for (const std::string& r : m.ranges)
+    for (const std::string& d : m.domains) {
+      bool any = false;
+      for (const std::string& method : m.methods)
+        for (const ResultsFolder* run : m.runs)
+          any |= m.pooled_group(run->label, method, r, protocol, d) != nullptr;
+      if (any) columns.push_back({r, d});
+    }
+  struct Row {
+    std::string run, method;
+  };
+  std::vector<Row> rows;
+  for (const ResultsFolder* run : m.runs)
+    for (const std::string& method : m.methods) {
+      bool any = false;
+      for (const Column& c : columns)
+        any |= m.pooled_group(run->label, method, c.range, protocol, c.domain) != nullptr;
+      if (any) rows.push_back({run->label, method});
+    }
+  if (rows.empty() || columns.empty())
+    return "<p class=\"note\">No results to show yet: the sweep has recorded no trial without a "
+           "robustness axis.</p>\n";
+
+  // The data behind the page, for CSV and Markdown: one row per method.
+  Table t;
+  t.id = "headline";
+  t.title = "The answer: median errors per method, synthetic and real";
+  t.columns = {{"Method", "method"}};
+  if (m.multi_run()) t.columns.push_back({"Run", "run"});
+  t.columns.push_back({"Published", "published"});
+  t.columns.push_back({"Re-run (seed study)", "rerun"});
+  for (const Column& c : columns) {
+    const std::string p = c.domain + "_" + c.range;
+    const std::string grp = c.range + ", " + domain_name(c.domain);
+    t.columns.push_back({"rot median (°)", p + "_rot_median_deg", 3, true, grp});
+    t.columns.push_back({"trans median (cm)", p + "_trans_median_cm", 3, true, grp});
+    t.columns.push_back({"rot / identity", p + "_rot_ratio", 3, false, grp});
+    t.columns.push_back({"trans / identity", p + "_trans_ratio", 3, false, grp});
+    t.columns.push_back({"failed (%)", p + "_failed_pct", 3, false, grp});
+  }
+
+  std::string html;
+  bool any_outside = false;
+  for (std::size_t start = 0; start < columns.size(); start += kMaxColumns) {
+    const std::size_t end = std::min(columns.size(), start + kMaxColumns);
+    html += "<div class=\"headwrap\"><table class=\"headline\" id=\"" +
+            std::string(start == 0 ? "headline" : fmt::format("headline-{}", start / kMaxColumns)) +
+            "\"><colgroup><col class=\"c-method\"><col class=\"c-lit\"><col class=\"c-lit\">"
+            "</colgroup><thead><tr><th rowspan=\"2\">Method</th><th rowspan=\"2\">Published</th>"
+            "<th rowspan=\"2\">Re-run<br><span class=\"s\">seed study</span></th>";
+    for (std::size_t k = start; k < end;) {
+      std::size_t span = 0;
+      while (k + span < end && columns[k + span].range == columns[k].range) ++span;
+      html += fmt::format("<th colspan=\"{}\" class=\"rg\">{}</th>", span,
+                          html_escape(columns[k].range));
+      k += span;
+    }
+    html += "</tr><tr>";
+    for (std::size_t k = start; k < end; ++k)
+      html += "<th class=\"dom\">" + html_escape(domain_name(columns[k].domain)) + "</th>";
+    html += "</tr></thead><tbody>\n";
+    for (const Row& row : rows) {
+      const auto [trained_rot, trained_trans] = trained(m, row.run, row.method);
+      const PublishedEntry* pub = ctx.published.table2(row.method, "published");
+      const PublishedEntry* rerun = ctx.published.table2(row.method, "rerun");
+      html += "<tr><th class=\"method\">" + html_escape(m.label(row.method, row.run)) + "</th>" +
+              literature_cell(pub) + literature_cell(rerun);
+      std::vector<Cell> csv_row{Cell::str(row.method)};
+      if (m.multi_run()) csv_row.push_back(Cell::str(row.run));
+      csv_row.push_back(Cell::str(pub ? fmt::format("{:g} deg / {:g} cm @ {}", pub->rot_deg,
+                                                    pub->trans_cm, pub->range)
+                                      : "–"));
+      csv_row.push_back(Cell::str(rerun ? fmt::format("{:g} deg / {:g} cm @ {}", rerun->rot_deg,
+                                                      rerun->trans_cm, rerun->range)
+                                        : "–"));
+      for (std::size_t k = 0; k < columns.size(); ++k) {
+        const Column& c = columns[k];
+        const GroupRef* g = m.pooled_group(row.run, row.method, c.range, protocol, c.domain);
+        const GroupRef* id = m.pooled_group(row.run, "identity", c.range, protocol, c.domain);
+        if (!g) {
+          if (k >= start && k < end) html += "<td class=\"cell empty\">–</td>";
+          for (int i = 0; i < 5; ++i) csv_row.push_back(Cell::str("–"));
+          continue;
+        }
+        const double rot = g->stat("rot_deg", "median"), trans = g->stat("trans_cm", "median");
+        const double rot_ratio = id ? rot / id->stat("rot_deg", "median") : kNaN;
+        const double trans_ratio = id ? trans / id->stat("trans_cm", "median") : kNaN;
+        const double n = json_number(*g->g, "n");
+        const double failed = n > 0 ? 100.0 * json_number(*g->g, "n_failed") / n : kNaN;
+        csv_row.push_back(Cell::num(rot, g->ci("rot_deg", "median_ci", 0),
+                                    g->ci("rot_deg", "median_ci", 1)));
+        csv_row.push_back(Cell::num(trans, g->ci("trans_cm", "median_ci", 0),
+                                    g->ci("trans_cm", "median_ci", 1)));
+        csv_row.push_back(Cell::num(rot_ratio));
+        csv_row.push_back(Cell::num(trans_ratio));
+        csv_row.push_back(Cell::num(failed));
+        if (k < start || k >= end) continue;
+        const auto [range_rot, range_trans] = parse_range(c.range);
+        const bool outside = std::isfinite(trained_rot) && (range_rot > trained_rot + 1e-9 ||
+                                                            range_trans > trained_trans + 1e-9);
+        any_outside |= outside;
+        const bool baseline = row.method == "identity";
+        const std::string ratio_text =
+            baseline ? std::string("baseline")
+                     : fmt::format("×{} · ×{}", num2(rot_ratio), num2(trans_ratio));
+        html += fmt::format(
+            "<td class=\"cell\" style=\"background:{}\"><div class=\"v\">{}° · {} cm{}</div>"
+            "<div class=\"s\">[{}, {}] · [{}, {}]</div><div class=\"s\">{}{}</div>"
+            "<div class=\"s\">mean {}° · {} cm</div></td>",
+            baseline ? std::string("#f4f4f4")
+                     : ratio_colour(std::sqrt(rot_ratio * trans_ratio)),
+            num(rot), num(trans), outside ? " †" : "", num2(g->ci("rot_deg", "median_ci", 0)),
+            num2(g->ci("rot_deg", "median_ci", 1)), num2(g->ci("trans_cm", "median_ci", 0)),
+            num2(g->ci("trans_cm", "median_ci", 1)), ratio_text,
+            failed > 0 ? fmt::format(" · <b>{}% failed</b>", num(failed)) : std::string(),
+            num(g->stat("rot_deg", "mean")), num(g->stat("trans_cm", "mean")));
+      }
+      html += "</tr>\n";
+      if (start == 0) t.rows.push_back(std::move(csv_row));
+    }
+    html += "</tbody></table></div>\n";
+  }
+  std::string caption = fmt::format(
+      "Rotation · translation, medians over trials (protocol {}), [95% bootstrap CIs]; × is the "
+      "median over the identity's median on the same range and data (the identity returns its "
+      "start); green: better than the identity, red: worse. Means beside the literature's, "
+      "which are means: published as the seed study quotes them, and the study's own re-run.",
+      protocol);
+  if (any_outside)
+    caption += " †: the start lies outside the range the method's first network was trained for.";
+  t.caption = caption;
+  html += "<p class=\"caption\">" + html_escape(caption) +
+          fmt::format(" <span class=\"files\">CSV: <a href=\"tables/{0}.csv\">tables/{0}.csv</a>"
+                      "</span></p>\n",
+                      t.id);
+  ctx.tables.push_back(std::move(t));
+  ctx.markdown_tables.push_back("headline");
+  return html;
+}
+
+}  // namespace calibench::reports
