@@ -334,8 +334,12 @@ PYBIND11_MODULE(_calibench, m) {
       "Reproducible decalibrations: T_init = T_delta(index) * T_gt (core/decalibration.hpp)")
       .def(py::init([](const std::string& range, const std::string& protocol,
                        std::uint64_t seed) {
-             return DecalibrationSampler(DecalibRange::parse(range), parse_protocol(protocol),
-                                         seed);
+             try {
+               return DecalibrationSampler(DecalibRange::parse(range), parse_protocol(protocol),
+                                           seed);
+             } catch (const std::exception& e) {
+               throw py::value_error(e.what());  // a bad range or protocol name
+             }
            }),
            py::arg("range"), py::arg("protocol") = "uniform", py::arg("seed") = 0,
            "range: '20deg/1.5m' or '20,1.5'; protocol: uniform, magnitude or fixed")

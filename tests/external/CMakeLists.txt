@@ -1,0 +1,13 @@
+# The external method against hostile workers (C++), and the Python package with pytest.
+calibench_test(test_external SOURCES test_external.cpp
+  LIBS calibench::external calibench::validate calibench::methods_all calibench::core)
+target_compile_definitions(test_external PRIVATE CALIBENCH_PYTHON="${CALIBENCH_PYTHON_EXECUTABLE}")
+
+if(TARGET calibench_python)
+  # pytest from ctest: the package from this build tree, the calibench command beside it.
+  add_test(NAME python.calibench
+    COMMAND ${CALIBENCH_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+            ${CMAKE_CURRENT_SOURCE_DIR}/test_python.py)
+  set_tests_properties(python.calibench PROPERTIES TIMEOUT 300
+    ENVIRONMENT "PYTHONPATH=${CALIBENCH_PYTHON_DIR};CALIBENCH_BIN=${CMAKE_BINARY_DIR}/bin/calibench;CALIBENCH_SOURCE_DIR=${CMAKE_SOURCE_DIR};CALIBENCH_SHARED_DATA=${CALIBENCH_SHARED_DATA};CALIBENCH_PYTHON=${CALIBENCH_PYTHON_EXECUTABLE}")
+endif()
