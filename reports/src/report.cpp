@@ -276,13 +276,26 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
     for (const std::string& w : result.warnings) md += ">\n> - " + w + "\n";
     md += "\n";
   }
-  for (const std::string& id : ctx.markdown_tables) {
+  // The same order as the page: the answer, the comparison pictures, the grid, the details.
+  const auto md_table = [&](const std::string& id, const char* level) {
     for (const Table& t : ctx.tables) {
       if (t.id != id) continue;
-      md += "## " + t.title + "\n\n" + t.markdown() + "\n";
+      md += std::string(level) + " " + t.title + "\n\n" + t.markdown() + "\n";
       if (!t.caption.empty()) md += t.caption + "\n\n";
     }
+  };
+  md_table("headline", "##");
+  md += "## Comparisons\n\n";
+  for (const fs::path& f : result.figures) {
+    const std::string stem = f.stem().string();
+    if (f.extension() == ".png" &&
+        (stem == "success_heatmap" || stem == "gap_dots" || stem.rfind("robust_", 0) == 0))
+      md += "![" + stem + "](figures/" + f.filename().string() + ")\n\n";
   }
+  md += "## Visual grid\n\nT_init, T_est and T_gt per method on the same frames, with zoomed "
+        "crops: `index.html`, section 3 (images in `overlays/`).\n\n## Details\n\n";
+  for (const std::string& id : ctx.markdown_tables)
+    if (id != "headline") md_table(id, "###");
   md += "## Sources\n\n";
   for (const auto& [key, citation] : ctx.published.sources)
     md += "- `[" + key + "]` " + citation + "\n";

@@ -797,6 +797,19 @@ TEST(Report, TheAnswerFitsOneScreenAndTheComparisonsArePictures) {
   const json* real_id = find_group(pooled, "real", "identity", "5deg/0.2m");
   ASSERT_NE(real_id, nullptr);
   EXPECT_EQ((*real_id)["n"].get<int>(), 3 * 3);  // kitti's 3 frames x 3 trials
+  // summary.md in the page's order: the answer, the comparisons, the grid, the details.
+  const std::string md = slurp(r.markdown);
+  const std::size_t at_answer = md.find("## The answer");
+  const std::size_t at_pictures = md.find("## Comparisons");
+  const std::size_t at_grid = md.find("## Visual grid");
+  const std::size_t at_details = md.find("## Details");
+  const std::size_t at_table2 = md.find("### Table 2");
+  ASSERT_NE(at_answer, std::string::npos);
+  EXPECT_LT(at_answer, at_pictures);
+  EXPECT_LT(at_pictures, at_grid);
+  EXPECT_LT(at_grid, at_details);
+  EXPECT_LT(at_details, at_table2);
+  EXPECT_NE(md.find("](figures/success_heatmap.png)"), std::string::npos);
   // The comparison figures exist and are pictures.
   for (const char* f : {"success_heatmap", "gap_dots", "robust_range_noise_sigma_rot_deg"})
     EXPECT_TRUE(is_png(settings.out_dir / "figures" / (std::string(f) + ".png"))) << f;
