@@ -20,11 +20,11 @@ void ProgressBar::update(std::size_t done, std::size_t total, const std::string&
     // Redraw at most five times a second.
     if (!last && now - last_draw_ < std::chrono::milliseconds(200)) return;
   } else {
-    // Not a terminal (CI logs, pipes): a line when `done` crosses a 5% step, and a heartbeat
-    // line at least every 10 s, so a log stays short but never looks stuck.
-    const auto step = [total](std::size_t d) { return total == 0 ? 0 : d * 20 / total; };
+    // Not a terminal (CI logs, pipes): a line when `done` crosses a 10% step, and a heartbeat
+    // line at least every 30 s, so a log stays short but never looks stuck.
+    const auto step = [total](std::size_t d) { return total == 0 ? 0 : d * 10 / total; };
     const bool crossed = done == 0 || step(done) != step(done - 1);
-    if (!last && !crossed && now - last_draw_ < std::chrono::seconds(10)) return;
+    if (!last && !crossed && now - last_draw_ < std::chrono::seconds(30)) return;
   }
   last_draw_ = now;
   const double elapsed = std::chrono::duration<double>(now - start_).count();
