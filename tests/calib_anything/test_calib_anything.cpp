@@ -363,7 +363,8 @@ TEST(CalibAnythingSettings, UnknownKeysAreRejectedAndSettingsRoundTrip) {
 // property: see the README's diagnosis.)
 TEST(CalibAnythingRealKitti, JointScoreIsMaximalAtTheCalibration) {
   const fs::path root = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
-  if (!fs::exists(root)) GTEST_SKIP() << "no " << root;
+  ASSERT_TRUE(fs::exists(root)) << "missing the shared KITTI samples " << root
+                                << " (README: ../shared/data, or CALIBENCH_SHARED)";
   const auto dataset = calibench::open_dataset(root);
   std::vector<Frame> frames;
   for (std::size_t k = 0; k < dataset->size(); ++k) frames.push_back(dataset->load(k));

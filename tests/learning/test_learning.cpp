@@ -295,9 +295,18 @@ TEST(TrainingData, SamplesArePureFunctionsOfSeedEpochIndexAndLabelsAreConsistent
   const auto moved = transform_points(x.translation, x.rotation, x.points);
   EXPECT_GT(moved.select(1, 2).min().item<float>(), 0.5f);
   EXPECT_GT(x.n_lidar_pixels, 50u);
-  // Sample 3 comes from the second dataset (frame 0 of seed 2).
+  // Sample 3 comes from the second dataset (frame 0 of seed 2): its image is that frame's, not
+  // the first dataset's frame 0 or the second's frame 1.
+  // (Colour jitter off, so the image tensor is the frame's own.)
+  TrainingDataSettings plain_settings = s;
+  plain_settings.augment = false;
+  const CalibrationDataset plain({memory_dataset(1, 3, "a"), memory_dataset(2, 2, "b")},
+                                 plain_settings);
+  const torch::Tensor rgb3 = plain.get(3, 7).rgb;
   const Frame f = synthetic::make_frame(2, 0, 4);
-  EXPECT_EQ(static_cast<std::size_t>(f.cloud.size()) > 0, true);
+  EXPECT_TRUE(torch::equal(rgb3, prepare_rgb(f.image, s.preprocess)));
+  EXPECT_FALSE(torch::equal(rgb3, prepare_rgb(synthetic::make_frame(1, 0, 4).image, s.preprocess)));
+  EXPECT_FALSE(torch::equal(rgb3, prepare_rgb(synthetic::make_frame(2, 1, 4).image, s.preprocess)));
   EXPECT_EQ(data.describe().size(), 2u);
 }
 

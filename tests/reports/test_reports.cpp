@@ -296,9 +296,12 @@ TEST(Report, FromSweepHasEverySectionAndTheSummarysNumbers) {
         << s;
   EXPECT_EQ(r.sections.size(), 4u);
   EXPECT_EQ(html.find("PARTIAL"), std::string::npos);
-  EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org") == std::string::npos
-                                      ? std::string::npos
-                                      : html.find("http://"));
+  // No URL that a browser would fetch: the only http:// allowed is the SVG namespace name.
+  std::string without_namespaces = html;
+  for (std::size_t at; (at = without_namespaces.find("http://www.w3.org/")) != std::string::npos;)
+    without_namespaces.erase(at, 18);
+  EXPECT_EQ(without_namespaces.find("http://"), std::string::npos)
+      << "the report must not reference the network";
   EXPECT_EQ(html.find("https://"), std::string::npos)
       << "the report must not reference the network";
 

@@ -1337,7 +1337,8 @@ methods: [{name: frames-seen, joint_frames: 0}]
 
 TEST(Sweep, RealKittiObjectFramesKeepTheirCalibration) {
   const fs::path kitti = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
-  if (!fs::exists(kitti)) GTEST_SKIP() << "no KITTI samples at " << kitti;
+  ASSERT_TRUE(fs::exists(kitti)) << "missing the shared KITTI samples " << kitti
+                                 << " (README: ../shared/data, or CALIBENCH_SHARED)";
   methods::register_builtin_methods();
   const fs::path dir = temp_dir("kitti");
   write_file_atomic(dir / "spec.yaml",
@@ -1373,7 +1374,8 @@ TEST(Sweep, RealKittiObjectFramesCanBeFittedJointly) {
   // The object frames' calib files print one calibration with different digits (~3e-8 apart):
   // the same extrinsic, so a joint method may fit them together.
   const fs::path kitti = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
-  if (!fs::exists(kitti)) GTEST_SKIP() << "no KITTI samples at " << kitti;
+  ASSERT_TRUE(fs::exists(kitti)) << "missing the shared KITTI samples " << kitti
+                                 << " (README: ../shared/data, or CALIBENCH_SHARED)";
   methods::register_builtin_methods();
   const fs::path dir = temp_dir("kitti_joint");
   write_file_atomic(dir / "spec.yaml",
