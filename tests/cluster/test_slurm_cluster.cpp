@@ -20,6 +20,7 @@
 #include <fstream>
 #include <map>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -182,6 +183,20 @@ std::string job_state(const std::string& id) {
   return std::regex_search(out, m, std::regex("JobState=([A-Z_]+)")) ? std::string(m[1]) : out;
 }
 
+// JobState of array task K. A task cancelled while pending never becomes a job of its own:
+// scontrol shows it only in the array's record (ArrayTaskId=K).
+std::string task_state(const std::string& array, int k) {
+  std::string out;
+  sh("scontrol -o show job " + array, &out);
+  std::istringstream lines(out);
+  std::smatch m;
+  for (std::string line; std::getline(lines, line);)
+    if (line.find(fmt::format(" ArrayTaskId={} ", k)) != std::string::npos &&
+        std::regex_search(line, m, std::regex("JobState=([A-Z_]+)")))
+      return m[1];
+  return "no task " + std::to_string(k) + " in: " + out;
+}
+
 std::string submit(const fs::path& cluster_dir, const std::string& args, std::string& printed) {
   EXPECT_EQ(sh(q(cluster_dir / "slurm" / "submit.sh") + " " + args, &printed), 0) << printed;
   return job_id(printed, "array");
@@ -210,7 +225,7 @@ TEST(SlurmCluster, SweepArrayAndMergeEqualTheUnshardedRun) {
   ASSERT_TRUE(wait_for_jobs({array, merge}, 240))
       << "jobs still queued after 240 s" << slurm.logs();
   const double cluster_s = seconds_since(t0);
-  for (int k = 1; k <= 4; ++k) EXPECT_EQ(job_state(fmt::format("{}_{}", array, k)), "COMPLETED");
+  for (int k = 1; k <= 4; ++k) EXPECT_EQ(task_state(array, k), "COMPLETED");
   EXPECT_EQ(job_state(merge), "COMPLETED")
       << read_file(out / "slurm" / "logs" / fmt::format("merge_{}.out", merge));
   EXPECT_TRUE(read_manifest(out / "merged").complete);
@@ -275,7 +290,7 @@ TEST(SlurmCluster, CancelledTaskIsNamedAndResubmittingItCompletesTheSweep) {
   }
   ASSERT_TRUE(cancelled) << "task " << victim_task << " recorded nothing in 180 s" << slurm.logs();
   ASSERT_TRUE(wait_for_jobs({array, merge}, 240)) << slurm.logs();
-  EXPECT_EQ(job_state(victim_task), "CANCELLED");
+  EXPECT_EQ(task_state(array, victim), "CANCELLED");
   const Manifest cut = read_manifest(out / "shards" / std::to_string(victim));
   EXPECT_FALSE(cut.complete);
   const std::size_t kept = read_records(out / "shards" / std::to_string(victim)).size();
@@ -310,6 +325,61 @@ TEST(SlurmCluster, CancelledTaskIsNamedAndResubmittingItCompletesTheSweep) {
       << read_file(out / "slurm" / "logs" / fmt::format("merge_{}.out", merge2));
   EXPECT_TRUE(read_manifest(out / "merged").complete);
   EXPECT_EQ(untimed(read_records(out / "merged")), untimed(expected));
+}
+
+// The default dependency (afterok): a task cancelled before it started makes Slurm cancel the
+// merge job; `submit.sh --merge` then names the shard that never started, and resubmitting
+// the task completes the sweep.
+TEST(SlurmCluster, AfterOkMergeIsCancelledWithATaskAndSubmitMergeNamesIt) {
+  const fs::path dir = temp_dir("afterok");
+  LocalSlurm slurm;
+  START_SLURM_OR_SKIP(slurm, dir);
+  const fs::path spec = write_spec(dir, "identity, perturbed-oracle");
+  const fs::path whole = unsharded_run(dir, spec);
+  const fs::path out = dir / "cluster";
+  std::string printed;
+  ASSERT_EQ(sh(fmt::format("{} slurm sweep {} --out {} --tasks 4 --time 10", q(kCalibench), q(spec),
+                           q(out)),
+               &printed),
+            0)
+      << printed;
+  // A job holding both CPUs keeps the array pending, so task 4 is cancelled before it starts.
+  ASSERT_EQ(
+      sh("sbatch --parsable --cpus-per-task=2 --output=/dev/null --wrap='sleep 60'", &printed), 0)
+      << printed;
+  const std::string blocker = printed.substr(0, printed.find_first_of(";\n"));
+  const std::string array = submit(out, "", printed), merge = job_id(printed, "merge");
+  ASSERT_FALSE(array.empty() || merge.empty()) << printed;
+  EXPECT_NE(printed.find(fmt::format("merge job {} (afterok:{})", merge, array)), std::string::npos)
+      << printed;
+  ASSERT_EQ(sh(fmt::format("scancel {}_4", array)), 0);
+  ASSERT_EQ(sh("scancel " + blocker), 0);
+  ASSERT_TRUE(wait_for_jobs({array, merge, blocker}, 180)) << slurm.logs();
+  // (A task cancelled while pending leaves no record scontrol shows; without accounting its
+  // state is not kept. It never ran: shards/4 does not exist.)
+  for (int k = 1; k <= 3; ++k) EXPECT_EQ(task_state(array, k), "COMPLETED");
+  EXPECT_EQ(job_state(merge), "CANCELLED");  // DependencyNeverSatisfied, killed
+  EXPECT_FALSE(fs::exists(out / "shards" / "4"));
+
+  // submit.sh --merge: the merge job alone, now; it refuses, naming the shard.
+  const std::string check = [&] {
+    EXPECT_EQ(sh(q(out / "slurm" / "submit.sh") + " --merge", &printed), 0) << printed;
+    return job_id(printed, "merge");
+  }();
+  ASSERT_FALSE(check.empty()) << printed;
+  ASSERT_TRUE(wait_for_jobs({check}, 120)) << slurm.logs();
+  EXPECT_EQ(job_state(check), "FAILED");
+  const std::string log = read_file(out / "slurm" / "logs" / fmt::format("merge_{}.out", check));
+  EXPECT_NE(log.find("shards/4 holds no shard (no manifest.json: never started)"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("shard 4/4 is missing"), std::string::npos) << log;
+
+  const std::string again = submit(out, "--tasks 4", printed), merge2 = job_id(printed, "merge");
+  ASSERT_FALSE(again.empty() || merge2.empty()) << printed;
+  ASSERT_TRUE(wait_for_jobs({again, merge2}, 180)) << slurm.logs();
+  EXPECT_EQ(job_state(merge2), "COMPLETED");
+  EXPECT_EQ(untimed(read_records(out / "merged")), untimed(read_records(whole)));
 }
 
 // Without Slurm: the array script run by hand as each task, then the merge script, give the
