@@ -19,12 +19,15 @@ methods::SettingsReader reader(EdgeSettings& s) {
       .field("max_range_m", s.max_range_m, positive())
       .field("min_edge_points", s.min_edge_points, at_least(1))
       .field("image_blur_px", s.image_blur_px, non_negative())
+      .field("edge_saturation", s.edge_saturation, positive())
       .field<double>("idt_alpha", s.idt_alpha,
                      [](double v) { return v >= 0 && v <= 1 ? "" : "a number in [0, 1]"; })
       .field<double>("idt_gamma", s.idt_gamma,
                      [](double v) { return v > 0 && v < 1 ? "" : "a number in (0, 1)"; })
       .field("levels", s.levels, at_least(1))
       .field("coarse_blur_px", s.coarse_blur_px, non_negative())
+      .field("fine_blur_px", s.fine_blur_px, non_negative())
+      .field("rotation_only_levels", s.rotation_only_levels, at_least(0))
       .field("loss_scale", s.loss_scale, positive())
       .field("max_iterations", s.max_iterations, at_least(1))
       .field("flat_tolerance", s.flat_tolerance, non_negative())
@@ -53,10 +56,13 @@ YAML::Node to_yaml(const EdgeSettings& s) {
   n["max_range_m"] = s.max_range_m;
   n["min_edge_points"] = s.min_edge_points;
   n["image_blur_px"] = s.image_blur_px;
+  n["edge_saturation"] = s.edge_saturation;
   n["idt_alpha"] = s.idt_alpha;
   n["idt_gamma"] = s.idt_gamma;
   n["levels"] = s.levels;
   n["coarse_blur_px"] = s.coarse_blur_px;
+  n["fine_blur_px"] = s.fine_blur_px;
+  n["rotation_only_levels"] = s.rotation_only_levels;
   n["loss_scale"] = s.loss_scale;
   n["max_iterations"] = s.max_iterations;
   n["flat_tolerance"] = s.flat_tolerance;

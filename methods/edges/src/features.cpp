@@ -70,9 +70,30 @@ cv::Mat image_edges(const cv::Mat& image, const EdgeSettings& s) {
   const auto k = static_cast<std::size_t>(0.995 * static_cast<double>(values.size() - 1));
   std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
   const double scale = values[k];
-  if (!(scale > 1e-9)) return cv::Mat::zeros(mag.size(), CV_64F);
-  mag = cv::min(mag / scale, 1.0);
-  return mag;
+  cv::Mat out = cv::Mat::zeros(mag.size(), CV_64F);
+  if (!(scale > 1e-9)) return out;
+  // Non-maximum suppression across the edge (as Canny's), then saturation at edge_saturation:
+  // a thin line of (nearly) equal height on every clear edge. With L&T's raw magnitudes the
+  // spread of a strong edge outweighs a weaker edge under it (the max in eq. 3), and points
+  // sitting on a low-contrast outline are pulled to the nearest high-contrast one.
+  for (int r = 1; r + 1 < mag.rows; ++r)
+    for (int c = 1; c + 1 < mag.cols; ++c) {
+      const double m = mag.at<double>(r, c);
+      if (m <= 0) continue;
+      const double ax = std::abs(gx.at<double>(r, c)), ay = std::abs(gy.at<double>(r, c));
+      int dr = 0, dc = 0;
+      if (ay <= 0.4142 * ax) {
+        dc = 1;
+      } else if (ax <= 0.4142 * ay) {
+        dr = 1;
+      } else {
+        dr = 1;
+        dc = (gx.at<double>(r, c) > 0) == (gy.at<double>(r, c) > 0) ? 1 : -1;
+      }
+      if (m < mag.at<double>(r + dr, c + dc) || m < mag.at<double>(r - dr, c - dc)) continue;
+      out.at<double>(r, c) = std::min(m / (scale * s.edge_saturation), 1.0);
+    }
+  return out;
 }
 
 cv::Mat inverse_distance_transform(const cv::Mat& edges, double alpha, double gamma) {

@@ -50,8 +50,8 @@ struct EdgeResidual {
 };
 
 double level_blur(const EdgeSettings& s, int level) {
-  if (level >= s.levels - 1) return 0.0;
-  return s.coarse_blur_px / std::pow(2.0, level);
+  if (level >= s.levels - 1) return s.fine_blur_px;
+  return std::max(s.coarse_blur_px / std::pow(2.0, level), s.fine_blur_px);
 }
 
 methods::Estimate failed(const SE3& T_init, const std::string& reason) {
@@ -117,9 +117,14 @@ EdgeObjective::EdgeObjective(const std::vector<const Frame*>& frames, const SE3&
     const cv::Mat idt =
         inverse_distance_transform(edges, settings_.idt_alpha, settings_.idt_gamma);
     for (int l = 0; l < settings_.levels; ++l) {
-      cv::Mat blurred = idt;
+      // A fresh output: GaussianBlur into a header sharing idt's pixels would blur idt
+      // itself, level after level.
+      cv::Mat blurred;
       const double sigma = level_blur(settings_, l);
-      if (sigma > 0) cv::GaussianBlur(idt, blurred, cv::Size(0, 0), sigma);
+      if (sigma > 0)
+        cv::GaussianBlur(idt, blurred, cv::Size(0, 0), sigma);
+      else
+        blurred = idt;
       double peak = 0.0;
       cv::minMaxLoc(blurred, nullptr, &peak);
       cv::Mat padded = cv::Mat::zeros(blurred.rows + 2 * kPad, blurred.cols + 2 * kPad, CV_64F);
@@ -214,6 +219,10 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
     ceres::Problem problem(po);
     ceres::CauchyLoss loss(settings_.loss_scale);
     add_residuals(problem, x, l, &loss);
+    // Rotation first: on the blurred levels the translation (which moves distant points by
+    // little) is held, and freed for the last rotation_only_levels.
+    if (l < settings_.rotation_only_levels)
+      problem.SetManifold(x, new ceres::SubsetManifold(6, {0, 1, 2}));
     ceres::Solver::Options options;
     options.linear_solver_type = ceres::DENSE_QR;
     options.max_num_iterations = settings_.max_iterations;
@@ -225,7 +234,7 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
     iterations += static_cast<int>(summary.iterations.size());
     final_cost = summary.final_cost;
     const double sigma = level_blur(settings_, l);
-    est.stages.push_back({sigma > 0 ? fmt::format("edges-blur{:g}px", sigma) : "edges",
+    est.stages.push_back({l + 1 < settings_.levels ? fmt::format("edges-blur{:g}px", sigma) : "edges",
                           methods::pose_from_twist(x, T_init_), seconds_since(start)});
     if (summary.termination_type == ceres::FAILURE || !summary.IsSolutionUsable())
       return failed(T_init_, fmt::format("Ceres failed at level {}: {}", l, summary.message));

@@ -96,9 +96,14 @@ MutualInfoObjective::MutualInfoObjective(const std::vector<const Frame*>& frames
       grey = frame->image;
     grey.convertTo(grey, CV_64F, 1.0 / 255.0);
     for (int l = 0; l < settings_.levels; ++l) {
-      cv::Mat blurred = grey;
+      // A fresh output: GaussianBlur into a header sharing grey's pixels would blur grey
+      // itself, level after level.
+      cv::Mat blurred;
       const double sigma = level_blur(settings_, l);
-      if (sigma > 0) cv::GaussianBlur(grey, blurred, cv::Size(0, 0), sigma);
+      if (sigma > 0)
+        cv::GaussianBlur(grey, blurred, cv::Size(0, 0), sigma);
+      else
+        blurred = grey;
       cv::Mat padded;
       cv::copyMakeBorder(blurred, padded, kPad, kPad, kPad, kPad, cv::BORDER_REPLICATE);
       auto level = std::make_unique<FrameData::Level>();
@@ -230,7 +235,8 @@ methods::Estimate MutualInfoObjective::solve(const methods::Context& context) co
       probe[k] = sign * (k < 3 ? 0.05 : 1.0 * kDeg);
       change = std::max(change, std::abs(cost(probe, 0) - c0));
     }
-  if (!(change > settings_.flat_tolerance * std::max(std::abs(c0), 1e-12)))
+  // MI is in nats (order 0.1 to 1): the tolerance is absolute below 1.
+  if (!(change > settings_.flat_tolerance * std::max(std::abs(c0), 1.0)))
     return failed(T_init_, fmt::format("flat cost: it changes by {:.3g} (of {:.3g}) when the "
                                        "pose moves by 5 cm or 1 deg (constant reflectivity or "
                                        "image?)",

@@ -40,11 +40,17 @@ struct EdgeSettings {
   int min_edge_points = 60;           ///< fewer edge points in view at T_init: failure
   // Image edges and the IDT (L&T eq. 3: D = alpha E + (1 - alpha) max E gamma^dist).
   double image_blur_px = 1.0;  ///< Gaussian pre-smoothing of the grey image (sigma, px)
+  /// Edge height 1 from this fraction of the 99.5th-percentile gradient up (see image_edges).
+  double edge_saturation = 0.3;
   double idt_alpha = 1.0 / 3;  ///< weight of the edge itself against its spread
   double idt_gamma = 0.98;     ///< decay of the spread per pixel (L1 distance)
-  // Coarse to fine: the IDT blurred by coarse_blur_px, then halved per level (the last is 0).
+  // Coarse to fine: the IDT blurred by coarse_blur_px, then halved per level; the last level
+  // keeps fine_blur_px (LiDAR edge points sit up to one azimuth step inside an outline, so a
+  // pixel-sharp transform would weigh sub-pixel offsets).
   int levels = 4;
   double coarse_blur_px = 12.0;
+  double fine_blur_px = 1.0;
+  int rotation_only_levels = 0;  ///< the first levels solve for the rotation alone
   double loss_scale = 0.5;    ///< Cauchy loss scale on the residual sqrt(w) (1 - D)
   int max_iterations = 50;    ///< Levenberg-Marquardt iterations per level
   double flat_tolerance = 1e-9;  ///< relative cost change under a probe that counts as flat
@@ -69,8 +75,9 @@ struct EdgePoint {
 /// neighbours are ring neighbours when they are close in azimuth and elevation.
 std::vector<EdgePoint> lidar_edge_points(const PointCloud& cloud, const EdgeSettings& s);
 
-/// Edge magnitude of a BGR or grey image in [0, 1] (Sobel of the blurred grey image, scaled
-/// by its 99.5th percentile and clipped), CV_64F.
+/// Edge map of a BGR or grey image in [0, 1], CV_64F: Sobel magnitude of the blurred grey
+/// image, thinned by non-maximum suppression, relative to edge_saturation times its 99.5th
+/// percentile and clipped at 1.
 cv::Mat image_edges(const cv::Mat& image, const EdgeSettings& s);
 
 /// L&T's inverse distance transform of an edge image (CV_64F in [0, 1]): alpha E + (1 - alpha)
