@@ -13,7 +13,8 @@ find_package(pybind11 2.6 CONFIG REQUIRED)
 set(CALIBENCH_PYTHON_DIR ${CMAKE_BINARY_DIR}/python CACHE INTERNAL "")
 set(CALIBENCH_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} CACHE INTERNAL "")
 
-pybind11_add_module(calibench_python MODULE src/module.cpp)
+# NO_EXTRAS: no LTO (a serial LTO link of validate and core costs minutes on 2 cores).
+pybind11_add_module(calibench_python MODULE NO_EXTRAS src/module.cpp)
 set_target_properties(calibench_python PROPERTIES
   OUTPUT_NAME _calibench
   LIBRARY_OUTPUT_DIRECTORY ${CALIBENCH_PYTHON_DIR}/calibench)

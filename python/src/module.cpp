@@ -173,7 +173,7 @@ PYBIND11_MODULE(_calibench, m) {
             auto O = ok.mutable_unchecked<1>();
             const auto P = pts.unchecked<2>();
             for (py::ssize_t i = 0; i < n; ++i) {
-              Eigen::Vector2d q;
+              Eigen::Vector2d q(0.0, 0.0);
               O(i) = c.project(Eigen::Vector3d(P(i, 0), P(i, 1), P(i, 2)), q) &&
                      c.in_image(q.x(), q.y());
               U(i, 0) = q.x();
