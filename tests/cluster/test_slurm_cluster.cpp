@@ -10,6 +10,7 @@
 // and a generated set of sequences written in shards is compared with one unsharded run.
 #include <gtest/gtest.h>
 
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -83,13 +84,13 @@ std::vector<nlohmann::json> untimed(const std::vector<TrialRecord>& records) {
 
 // A tiny sweep on the three real KITTI frames: identity (instant) and mutual_info (about a
 // second per trial), so that a shard runs long enough to be cancelled mid-run.
-fs::path write_spec(const fs::path& dir, const std::string& methods) {
+fs::path write_spec(const fs::path& dir, const std::string& methods, int trials_per_frame = 4) {
   const fs::path spec = dir / "spec.yaml";
   std::ofstream(spec) << fmt::format(
-      "seed: 7\ntrials_per_frame: 4\nprotocols: [uniform]\nranges: [\"2deg/0.2m\"]\n"
+      "seed: 7\ntrials_per_frame: {}\nprotocols: [uniform]\nranges: [\"2deg/0.2m\"]\n"
       "datasets:\n  - {{label: kitti, domain: real, path: {}/kitti-object}}\n"
       "methods: [{}]\n",
-      CALIBENCH_SHARED_DATA, methods);
+      trials_per_frame, CALIBENCH_SHARED_DATA, methods);
   return spec;
 }
 
@@ -409,6 +410,49 @@ TEST(SlurmScripts, TasksRunByHandThenMergeEqualTheUnshardedRun) {
   // Outside Slurm the array script says how it is meant to run.
   EXPECT_NE(sh("bash " + q(array), &printed), 0);
   EXPECT_NE(printed.find("submit it with submit.sh"), std::string::npos) << printed;
+}
+
+// SIGTERM (what scancel sends) in the middle of a mutual_info trial: the sweep stops, keeps
+// what it recorded, does not record the interrupted trial, and a rerun completes it with the
+// unsharded run's records. Needs no Slurm.
+TEST(SweepSignal, SigtermKeepsRecordedTrialsAndDropsTheInterruptedOne) {
+  const fs::path dir = temp_dir("sigterm");
+  const fs::path spec = write_spec(dir, "mutual_info", 2);
+  const fs::path whole = unsharded_run(dir, spec);
+  const fs::path out = dir / "cut";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::execl(kCalibench.c_str(), "calibench", "sweep", spec.c_str(), "--out", out.c_str(),
+            "--threads", "1", "--quiet", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const fs::path records = out / "records.jsonl";
+  const auto t0 = Clock::now();
+  std::size_t lines = 0;
+  while (lines < 1 && seconds_since(t0) < 120) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (fs::exists(records)) {
+      const std::string text = read_file(records);
+      lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
+    }
+  }
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_GE(lines, 1u) << "the sweep recorded nothing in 120 s";
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << "status " << status;
+  const std::vector<TrialRecord> kept = read_records(out);
+  EXPECT_LT(kept.size(), read_records(whole).size());
+  for (const auto& r : kept) EXPECT_EQ(r.failure_reason.find("cancel"), std::string::npos) << r.key;
+  EXPECT_FALSE(read_manifest(out).complete);
+  std::string printed;
+  ASSERT_EQ(
+      sh(fmt::format("{} sweep {} --out {} --threads 2 --quiet", q(kCalibench), q(spec), q(out)),
+         &printed),
+      0)
+      << printed;
+  EXPECT_EQ(untimed(read_records(out)), untimed(read_records(whole)));
 }
 
 // Every file of a directory tree, relative path -> bytes; manifest.json without the fields that
