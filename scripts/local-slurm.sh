@@ -23,8 +23,18 @@ cpus="${3:-2}"
 PATH="$PATH:/usr/sbin:/sbin"
 
 stop() {
-  # slurmd first, munged last (the others authenticate through it); only our own pids.
   local name pid i
+  # Jobs still queued or running on this cluster first (its own SLURM_CONF: no other cluster
+  # is reached), so that no job step outlives the daemons.
+  if [ -f "$dir/slurmctld.pid" ] && kill -0 "$(cat "$dir/slurmctld.pid")" 2>/dev/null; then
+    export SLURM_CONF="$dir/slurm.conf"
+    scancel --full -u "$(id -un)" 2>/dev/null || true
+    for i in $(seq 1 150); do
+      [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break
+      sleep 0.1
+    done
+  fi
+  # slurmd first, munged last (the others authenticate through it); only our own pids.
   for name in slurmd slurmctld munged; do
     [ -f "$dir/$name.pid" ] || continue
     pid="$(cat "$dir/$name.pid")"
