@@ -232,3 +232,78 @@ def test_torch_skeleton_says_it_cannot_run_here():
     else:
         assert p.returncode == 2
         assert "PyTorch is not installed" in p.stderr
+
+
+def sweep_records(folder):
+    return {r["key"]: r for r in map(json.loads, (folder / "records.jsonl").read_text().splitlines())}
+
+
+def test_sweep_beside_identity_and_calib_anything_resumes_shards_merges_reports(tmp_path):
+    """The issue's end-to-end case: an external Python method, identity and calib-anything on
+    sim and real frames; killed and resumed; sharded and merged to the same records; one
+    report with the three side by side."""
+    import signal
+    import time
+    kitti = os.path.join(SHARED, "kitti-object")
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"""
+seed: 4
+trials_per_frame: 2
+ranges: [2deg/0.1m]
+datasets:
+  - {{label: sim, domain: sim, path: seq, generate: {{preset: fixture, frames: 2}}}}
+  - {{label: kitti, domain: real, path: {kitti}, frames: [0]}}
+methods:
+  - {{name: identity}}
+  - {{name: external, label: edge-align,
+      settings: {{command: [{PYTHON}, {os.path.join(EXAMPLES, "edge_align.py")}], workers: 2}}}}
+  - {{name: calib-anything, knows_range: true,
+      settings: {{search: {{coarse_half_steps: 2, random_samples: 50, final_rotation_grid: false}}}}}}
+""")
+    def sweep(out, *extra, check=True):
+        return subprocess.run([CLI, "sweep", str(spec), "--out", str(out), "--threads", "2",
+                               "--quiet", *extra], check=check, capture_output=True, text=True)
+
+    whole = tmp_path / "whole"
+    # Kill the first run (SIGKILL, no clean-up) once some trials are recorded.
+    p = subprocess.Popen([CLI, "sweep", str(spec), "--out", str(whole), "--threads", "2",
+                          "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    records = whole / "records.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and p.poll() is None:
+        if records.exists() and len(records.read_text().splitlines()) >= 3:
+            break
+        time.sleep(0.05)
+    killed = p.poll() is None
+    if killed:
+        p.send_signal(signal.SIGKILL)
+    p.wait()
+    before = len(records.read_text().splitlines()) if records.exists() else 0
+    sweep(whole)
+    done = sweep_records(whole)
+    n_expected = (2 + 1) * 2 * 3
+    assert len(done) == n_expected and len(records.read_text().splitlines()) == n_expected
+    assert before < n_expected or not killed
+    assert all(r["ok"] for r in done.values() if r["method"] != "calib-anything"), \
+        [r["failure_reason"] for r in done.values() if not r["ok"]]
+    assert {(r["method"], r["domain"]) for r in done.values()} == {
+        (m, d) for m in ("identity", "edge-align", "calib-anything") for d in ("sim", "real")}
+
+    shards = [tmp_path / "s1", tmp_path / "s2"]
+    sweep(shards[0], "--shard", "1/2")
+    sweep(shards[1], "--shard", "2/2")
+    merged = tmp_path / "merged"
+    subprocess.run([CLI, "merge", *map(str, shards), "--out", str(merged)], check=True,
+                   capture_output=True)
+    again = sweep_records(merged)
+    assert again.keys() == done.keys()
+    for key, r in done.items():
+        assert again[key]["ok"] == r["ok"], key
+        np.testing.assert_allclose(again[key]["T_est"], r["T_est"], atol=1e-9, err_msg=key)
+
+    report = tmp_path / "report"
+    subprocess.run([CLI, "report", str(merged), "--out", str(report)], check=True,
+                   capture_output=True)
+    md = (report / "summary.md").read_text()
+    for label in ("identity", "edge-align", "calib-anything"):
+        assert label in md
