@@ -32,3 +32,7 @@ if(TARGET calibench_external)
   calibench_bench(bench_external SOURCES bench_external.cpp LIBS calibench::external calibench::methods_all)
   target_compile_definitions(bench_external PRIVATE CALIBENCH_PYTHON="${CALIBENCH_PYTHON_EXECUTABLE}")
 endif()
+if(TARGET calibench_edges AND TARGET calibench_mutual_info)
+  calibench_bench(bench_classical SOURCES bench_classical.cpp
+    LIBS calibench::edges calibench::mutual_info calibench::render calibench::core)
+endif()

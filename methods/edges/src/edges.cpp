@@ -32,6 +32,8 @@ methods::SettingsReader reader(EdgeSettings& s) {
       .field("max_iterations", s.max_iterations, at_least(1))
       .field("flat_tolerance", s.flat_tolerance, non_negative())
       .field("max_correction_factor", s.max_correction_factor, positive())
+      .field("max_correction_deg", s.max_correction_deg, positive())
+      .field("max_correction_m", s.max_correction_m, positive())
       .field("threads", s.threads, at_least(1));
   return r;
 }
@@ -67,6 +69,8 @@ YAML::Node to_yaml(const EdgeSettings& s) {
   n["max_iterations"] = s.max_iterations;
   n["flat_tolerance"] = s.flat_tolerance;
   n["max_correction_factor"] = s.max_correction_factor;
+  n["max_correction_deg"] = s.max_correction_deg;
+  n["max_correction_m"] = s.max_correction_m;
   n["threads"] = s.threads;
   return n;
 }

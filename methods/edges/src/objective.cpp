@@ -243,13 +243,16 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
                                          settings_.max_iterations, summary.message));
   }
   const double rot = Vec3(x[3], x[4], x[5]).norm(), trans = Vec3(x[0], x[1], x[2]).norm();
-  const double f = settings_.max_correction_factor;
-  if ((context.max_rotation_rad > 0 && rot > f * std::sqrt(3.0) * context.max_rotation_rad) ||
-      (context.max_translation_m > 0 &&
-       trans > f * std::sqrt(3.0) * context.max_translation_m))
+  const double f = settings_.max_correction_factor * std::sqrt(3.0);
+  const double max_rot = context.max_rotation_rad > 0 ? f * context.max_rotation_rad
+                                                      : settings_.max_correction_deg * kDeg;
+  const double max_trans = context.max_translation_m > 0 ? f * context.max_translation_m
+                                                         : settings_.max_correction_m;
+  if (rot > max_rot || trans > max_trans)
     return failed(T_init_,
-                  fmt::format("diverged: the correction ({:.2f} deg, {:.1f} cm) lies far outside "
-                              "the decalibration range",
+                  fmt::format("diverged: the correction ({:.2f} deg, {:.1f} cm) exceeds what "
+                              "the method accepts (max_correction_factor times the range, or "
+                              "max_correction_deg / max_correction_m)",
                               rot / kDeg, trans * 100));
   est.T_est = methods::pose_from_twist(x, T_init_);
   est.iterations = iterations;

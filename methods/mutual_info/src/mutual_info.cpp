@@ -22,7 +22,9 @@ MutualInfoSettings mutual_info_settings_from_yaml(const YAML::Node& config) {
       .field("coarse_blur_px", s.coarse_blur_px, non_negative())
       .field("max_iterations", s.max_iterations, at_least(1))
       .field("flat_tolerance", s.flat_tolerance, non_negative())
-      .field("max_correction_factor", s.max_correction_factor, positive());
+      .field("max_correction_factor", s.max_correction_factor, positive())
+      .field("max_correction_deg", s.max_correction_deg, positive())
+      .field("max_correction_m", s.max_correction_m, positive());
   r.read(config);
   s.objective = objective == "nid" ? Objective::kNormalisedDistance : Objective::kMutualInformation;
   if (s.max_range_m <= s.min_range_m)
@@ -43,6 +45,8 @@ YAML::Node to_yaml(const MutualInfoSettings& s) {
   n["max_iterations"] = s.max_iterations;
   n["flat_tolerance"] = s.flat_tolerance;
   n["max_correction_factor"] = s.max_correction_factor;
+  n["max_correction_deg"] = s.max_correction_deg;
+  n["max_correction_m"] = s.max_correction_m;
   return n;
 }
 

@@ -272,11 +272,15 @@ methods::Estimate MutualInfoObjective::solve(const methods::Context& context) co
   const double rot = Vec3(theta[3], theta[4], theta[5]).norm();
   const double trans = Vec3(theta[0], theta[1], theta[2]).norm();
   const double f = settings_.max_correction_factor * std::sqrt(3.0);
-  if ((context.max_rotation_rad > 0 && rot > f * context.max_rotation_rad) ||
-      (context.max_translation_m > 0 && trans > f * context.max_translation_m))
+  const double max_rot = context.max_rotation_rad > 0 ? f * context.max_rotation_rad
+                                                      : settings_.max_correction_deg * kDeg;
+  const double max_trans = context.max_translation_m > 0 ? f * context.max_translation_m
+                                                         : settings_.max_correction_m;
+  if (rot > max_rot || trans > max_trans)
     return failed(T_init_,
-                  fmt::format("diverged: the correction ({:.2f} deg, {:.1f} cm) lies far outside "
-                              "the decalibration range",
+                  fmt::format("diverged: the correction ({:.2f} deg, {:.1f} cm) exceeds what "
+                              "the method accepts (max_correction_factor times the range, or "
+                              "max_correction_deg / max_correction_m)",
                               rot / kDeg, trans * 100));
   est.T_est = methods::pose_from_twist(theta, T_init_);
   est.iterations = iterations;

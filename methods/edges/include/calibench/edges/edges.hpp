@@ -34,7 +34,9 @@ struct EdgeSettings {
   double min_discontinuity_m = 0.5;   ///< range step (m) that makes a point a depth edge
   double discontinuity_gamma = 0.5;   ///< L&T's exponent on the range step (weight)
   double max_azimuth_gap_deg = 0.8;   ///< consecutive points further apart are not neighbours
-  double max_elevation_gap_deg = 1.0; ///< same, in elevation (a new ring starts)
+  /// Same, in elevation: where one ring ends and the next starts (HDL-64E rings are 0.33 to
+  /// 0.5 deg apart; KITTI's start in front of the car, so a wider gap joins two rings there).
+  double max_elevation_gap_deg = 0.2;
   double min_range_m = 2.0;           ///< closer points are ignored (the ego vehicle)
   double max_range_m = 60.0;          ///< further points are ignored
   int min_edge_points = 60;           ///< fewer edge points in view at T_init: failure
@@ -55,8 +57,11 @@ struct EdgeSettings {
   int max_iterations = 50;    ///< Levenberg-Marquardt iterations per level
   double flat_tolerance = 1e-9;  ///< relative cost change under a probe that counts as flat
   /// A correction beyond this multiple of the decalibration range (when the context gives it)
-  /// is refused as a divergence.
+  /// is refused as a divergence; without a range, one beyond max_correction_deg or
+  /// max_correction_m is.
   double max_correction_factor = 3.0;
+  double max_correction_deg = 6.0;
+  double max_correction_m = 0.6;
   int threads = 1;
 };
 

@@ -39,6 +39,8 @@ struct MutualInfoSettings {
   int max_iterations = 100;  ///< L-BFGS iterations per level
   double flat_tolerance = 1e-9;  ///< relative cost change under a probe that counts as flat
   double max_correction_factor = 3.0;  ///< see EdgeSettings::max_correction_factor
+  double max_correction_deg = 6.0;     ///< see EdgeSettings::max_correction_deg
+  double max_correction_m = 0.6;
 };
 
 MutualInfoSettings mutual_info_settings_from_yaml(const YAML::Node& config);
