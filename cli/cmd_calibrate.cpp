@@ -1,5 +1,6 @@
 // calibench calibrate --method NAME [--config method.yaml | --weights PATH] --data DATASET
 //   --frame N [--decalib DEG,M --seed S --protocol P --trial K] [--frames-joint K]
+//   [--refine edges|mutual_info [--refine-config refine.yaml]]
 //   [--out result.json] [--overlay out.png]
 // Runs one registered method on one frame (optionally jointly with the next K-1 frames of the
 // sequence) from a decalibrated start and prints T_est and its errors against ground truth.
@@ -20,6 +21,7 @@
 #include "calibench/core/version.hpp"
 #include "calibench/methods/builtin.hpp"
 #include "calibench/methods/method.hpp"
+#include "calibench/methods/refined.hpp"
 #include "calibench/validate/metrics.hpp"
 #include "command.hpp"
 
@@ -39,6 +41,8 @@ struct CalibrateOptions {
   std::uint64_t trial = 0;
   std::size_t frames_joint = 1;
   bool knows_range = false;
+  std::string refine;         ///< refinement stage after the method (methods::RefinedMethod)
+  std::string refine_config;  ///< YAML file of the refiner's settings
   std::string out;
   std::string overlay;
 };
@@ -90,7 +94,17 @@ int run_calibrate(const CalibrateOptions& o) {
   if (!o.out.empty() && fs::path(o.out).extension() != ".json")
     throw ConfigError(fmt::format("--out {}: expected a .json file", o.out));
 
-  auto method = methods::MethodRegistry::instance().create(o.method, config);  // reads config
+  YAML::Node refine_config;
+  if (!o.refine_config.empty()) {
+    if (o.refine.empty()) throw ConfigError("--refine-config needs --refine");
+    try {
+      refine_config = YAML::LoadFile(o.refine_config);
+    } catch (const YAML::Exception& e) {
+      throw ConfigError(fmt::format("--refine-config {}: {}", o.refine_config, e.what()));
+    }
+  }
+  // Reads the settings; with --refine, the method followed by the refinement stage.
+  auto method = methods::create_method(o.method, config, o.refine, refine_config);
   const auto dataset = open_dataset(o.data);
   if (o.frame >= dataset->size())
     throw ConfigError(fmt::format("--frame {}: {} has frames 0..{}", o.frame,
@@ -117,7 +131,7 @@ int run_calibrate(const CalibrateOptions& o) {
 
   const Errors init = errors(T_init, T_gt);
   const Errors fin = errors(est.T_est, T_gt);
-  fmt::print("method   {}\n", o.method);
+  fmt::print("method   {}\n", method->name());
   fmt::print(
       "frame    {} ({} of {}){}\n", frame.id, o.frame, dataset->size(),
       o.frames_joint > 1 ? fmt::format(", jointly with the next {}", o.frames_joint - 1) : "");
@@ -211,6 +225,10 @@ CALIBENCH_COMMAND(
           sub.add_option("--config", o->config, "Method settings (YAML)")->check(CLI::ExistingFile);
       sub.add_option("--weights", o->weights, "Checkpoint or ladder manifest (learned methods)")
           ->excludes(config);
+      sub.add_option("--refine", o->refine,
+                     "Follow the method by a refinement stage (edges or mutual_info)");
+      sub.add_option("--refine-config", o->refine_config, "Refiner settings (YAML)")
+          ->check(CLI::ExistingFile);
       sub.add_option("--data", o->data, "Dataset folder (any KITTI layout)")
           ->required()
           ->check(CLI::ExistingDirectory);
