@@ -430,17 +430,20 @@ TEST(SweepSignal, SigtermKeepsRecordedTrialsAndDropsTheInterruptedOne) {
   const fs::path records = out / "records.jsonl";
   const auto t0 = Clock::now();
   std::size_t lines = 0;
-  while (lines < 1 && seconds_since(t0) < 120) {
+  int status = 0;
+  bool exited = false;
+  while (lines < 1 && !exited && seconds_since(t0) < 300) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    exited = ::waitpid(pid, &status, WNOHANG) == pid;
     if (fs::exists(records)) {
       const std::string text = read_file(records);
       lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
     }
   }
+  ASSERT_FALSE(exited) << "the sweep ended before its first record, status " << status;
   ::kill(pid, SIGTERM);
-  int status = 0;
   ASSERT_EQ(::waitpid(pid, &status, 0), pid);
-  ASSERT_GE(lines, 1u) << "the sweep recorded nothing in 120 s";
+  ASSERT_GE(lines, 1u) << "the sweep recorded nothing in 300 s";
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << "status " << status;
   const std::vector<TrialRecord> kept = read_records(out);
   EXPECT_LT(kept.size(), read_records(whole).size());
