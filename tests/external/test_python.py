@@ -307,3 +307,21 @@ methods:
     md = (report / "summary.md").read_text()
     for label in ("identity", "edge-align", "calib-anything"):
         assert label in md
+
+
+def test_calibrate_runs_an_external_method_on_one_frame(sim_sequence, tmp_path):
+    config = tmp_path / "edge-align.yaml"
+    config.write_text(f"command: [{PYTHON}, {os.path.join(EXAMPLES, 'edge_align.py')}]\n")
+    out = tmp_path / "result.json"
+    p = subprocess.run([CLI, "calibrate", "--method", "external", "--config", str(config),
+                        "--data", sim_sequence, "--frame", "0", "--decalib", "2,0.1",
+                        "--seed", "3", "--out", str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "result" in p.stdout and "stage  fine" in p.stdout
+    result = json.loads(out.read_text())
+    assert result["method"] == "external"
+    # A worker that cannot start is a clear error before any data is read.
+    config.write_text("command: [no-such-worker-program]\n")
+    p = subprocess.run([CLI, "calibrate", "--method", "external", "--config", str(config),
+                        "--data", sim_sequence, "--frame", "0"], capture_output=True, text=True)
+    assert p.returncode != 0 and "no-such-worker-program" in p.stderr
