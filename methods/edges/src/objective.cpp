@@ -18,7 +18,7 @@ namespace calibench::edges {
 namespace {
 
 constexpr double kDeg = M_PI / 180.0;
-constexpr int kPad = 3;  // zero border around each IDT: points outside the image see D = 0
+constexpr int kPad = 3;  // replicated border: a point leaving the image keeps the border's D
 
 using Grid = ceres::Grid2D<double, 1>;
 using Interpolator = ceres::BiCubicInterpolator<Grid>;
@@ -85,19 +85,17 @@ EdgeObjective::EdgeObjective(const std::vector<const Frame*>& frames, const SE3&
     auto data = std::make_unique<FrameData>();
     data->camera = frame->camera;
     const std::vector<EdgePoint> points = lidar_edge_points(frame->cloud, settings_);
-    // Keep the points in front of the camera and near the image (a margin of a fifth of its
-    // size on each side), the ones a correction can bring into view.
-    const double mu = 0.2 * frame->camera.width, mv = 0.2 * frame->camera.height;
+    // Keep the points in front of the camera and in the image at T_init. (Points outside it
+    // would all be pulled into view, the cost being lower on any edge than off the image: a
+    // 360-degree scan then rotates the camera towards its densest edges.)
     double weight_sum = 0.0;
     std::vector<double> weights;
     for (const EdgePoint& e : points) {
       const Vec3 p0 = T_init * e.p_lidar;
       Eigen::Vector2d uv;
       if (!frame->camera.project(p0, uv, 0.5)) continue;
-      if (uv.x() < -mu || uv.y() < -mv || uv.x() > frame->camera.width + mu ||
-          uv.y() > frame->camera.height + mv)
-        continue;
-      if (frame->camera.in_image(uv.x(), uv.y())) ++n_in_view_;
+      if (!frame->camera.in_image(uv.x(), uv.y())) continue;
+      ++n_in_view_;
       data->p0.push_back(p0);
       weights.push_back(e.weight);
       weight_sum += e.weight;
@@ -127,8 +125,8 @@ EdgeObjective::EdgeObjective(const std::vector<const Frame*>& frames, const SE3&
         blurred = idt;
       double peak = 0.0;
       cv::minMaxLoc(blurred, nullptr, &peak);
-      cv::Mat padded = cv::Mat::zeros(blurred.rows + 2 * kPad, blurred.cols + 2 * kPad, CV_64F);
-      blurred.copyTo(padded(cv::Rect(kPad, kPad, blurred.cols, blurred.rows)));
+      cv::Mat padded;
+      cv::copyMakeBorder(blurred, padded, kPad, kPad, kPad, kPad, cv::BORDER_REPLICATE);
       if (peak > 0) padded /= peak;
       auto level = std::make_unique<FrameData::Level>();
       level->values.assign(padded.begin<double>(), padded.end<double>());
