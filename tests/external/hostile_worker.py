@@ -6,6 +6,7 @@ creates MARKER, and a worker that finds MARKER behaves.
 
     hostile_worker.py MODE TRIGGER MARKER
 """
+import hashlib
 import json
 import os
 import signal
@@ -48,7 +49,11 @@ for line in sys.stdin:
              "diagnostics": {"pid": os.getpid(), "has_range": int("range" in msg),
                              "n_extra": len(msg.get("extra_frames", [])),
                              "n_points": msg["frame"]["n_points"],
-                             "scan_bytes": os.path.getsize(msg["frame"]["scan"])}}
+                             "scan_bytes": os.path.getsize(msg["frame"]["scan"]),
+                             # which files: a number naming the frame's folder
+                             "files_id": int(hashlib.sha1(os.path.dirname(
+                                 msg["frame"]["scan"]).encode()).hexdigest()[:12], 16),
+                             "camera_keys": len(json.load(open(msg["frame"]["camera_file"])))}}
     if n == trigger and claim(marker):
         if mode == "hang":
             time.sleep(3600)
