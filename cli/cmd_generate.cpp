@@ -10,6 +10,7 @@
 
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"
+#include "calibench/core/io_util.hpp"
 #include "calibench/core/progress.hpp"
 #include "calibench/core/transform.hpp"
 #include "calibench/render/generate.hpp"
@@ -23,11 +24,13 @@ namespace {
 struct GenerateOptions {
   std::string preset = "default";
   std::string scene, out, lidar, camera, vary_scene, vary_extrinsic, exr_compression, shard;
+  std::string settings_file;
   std::size_t frames = 0, sequences = 0;
   std::uint64_t seed = 0;
   int lidar_firings = -1, supersampling = 0, threads = 0;
   bool seed_given = false, resume = false, force = false, quiet = false;
   bool no_noise = false, no_shadows = false, motion_blur = false;
+  bool randomize = false, randomize_per_frame = false;
   std::optional<double> time_offset_s, density, defocus_sigma_px, frame_interval_s;
 };
 
@@ -62,6 +65,15 @@ void generate_one(const render::GenerateSettings& s, bool quiet, const std::stri
 int run_generate(const GenerateOptions& o) {
   // Validate everything before any work: preset first, explicit options override it.
   render::GenerateSettings s = render::generate_preset(o.preset);
+  if (!o.settings_file.empty()) {
+    nlohmann::json patch;
+    try {
+      patch = nlohmann::json::parse(read_file(o.settings_file));
+    } catch (const nlohmann::json::exception& e) {
+      throw ConfigError(fmt::format("{}: not valid JSON: {}", o.settings_file, e.what()));
+    }
+    s = render::apply_settings_patch(s, patch, o.settings_file);
+  }
   if (o.out.empty()) throw ConfigError("--out DIR is required");
   s.out_dir = o.out;
   if (!o.scene.empty()) s.scene = o.scene;
@@ -79,6 +91,8 @@ int run_generate(const GenerateOptions& o) {
   }
   if (!o.exr_compression.empty()) s.exr_compression = o.exr_compression;
   if (o.supersampling > 0) s.render.supersampling = o.supersampling;
+  if (o.randomize || o.randomize_per_frame) s.randomization.enabled = true;
+  if (o.randomize_per_frame) s.randomization.per_frame = true;
   if (o.no_noise) s.render.sensor_noise = false;
   if (o.no_shadows) s.render.shadows = false;
   if (o.motion_blur) s.render.motion_blur = true;
@@ -120,8 +134,13 @@ CALIBENCH_COMMAND(
     [](CLI::App& sub) -> std::function<int()> {
       auto o = std::make_shared<GenerateOptions>();
       sub.add_option("--preset", o->preset,
-                     "Starting settings: default (kitti-p2, hdl64e, 10 frames) or fixture (tiny "
+                     "Starting settings: default (kitti-p2, hdl64e, 10 frames), kitti (the default "
+                     "calibrated to KITTI's statistics, render/README.md) or fixture (tiny "
                      "test fixture: small image, 16-beam LiDAR, 3 frames)");
+      sub.add_option("--settings", o->settings_file,
+                     "JSON merge patch on the preset's settings, keyed as the manifest's "
+                     "'settings' (e.g. {\"render\": {\"exposure_ev\": -1}}); options override it")
+          ->check(CLI::ExistingFile);
       sub.add_option("--scene", o->scene, "Scene file or shipped preset name (default: street)");
       sub.add_option("--frames", o->frames, "Number of frames");
       sub.add_option("--out", o->out, "Output sequence folder")->required();
@@ -141,6 +160,14 @@ CALIBENCH_COMMAND(
                      "angle within +-DEG, each axis within +-M)");
       sub.add_option("--supersampling", o->supersampling, "Samples per pixel per axis");
       sub.add_option("--exr-compression", o->exr_compression, "none, zip, piz or rle");
+      sub.add_flag("--randomize", o->randomize,
+                   "Domain randomisation per sequence: sun and sky, exposure, noise, blur, "
+                   "material colours and reflectivities, texture scale, street density and the "
+                   "rig's mounting, drawn from the seed (ranges: --settings "
+                   "{\"randomization\": {...}}, render/README.md)");
+      sub.add_flag("--randomize-per-frame", o->randomize_per_frame,
+                   "Domain randomisation drawn anew every frame (the mounting stays per "
+                   "sequence)");
       sub.add_flag("--no-noise", o->no_noise, "No sensor noise in the images");
       sub.add_flag("--no-shadows", o->no_shadows, "No shadow rays");
       sub.add_flag("--motion-blur", o->motion_blur, "Motion blur over the shutter time");

@@ -106,6 +106,8 @@ struct PacketContext {
   const std::uint64_t* laser_key = nullptr;
   float inv_resolution = 0.0f, alpha = 0.0f, k_exp = 1.0f;
   float retro_gain = 0.0f, tfar = 0.0f;
+  bool response = false;  // intensity_gain / intensity_offset other than 1 / 0
+  float gain = 1.0f, offset = 0.0f;
   float R_ref_T[9] = {}, t_ref[3] = {};  // deskew: world -> sensor frame at the reference time
 };
 
@@ -704,6 +706,16 @@ void finish_lanes(const PacketContext& c, const PacketLanes& L, PacketHits& H, S
       draw_lanes(c.draws, key, n, hit, cos_t, inten, status, noise, n_status);
     for (int i = 1; i < 5; ++i) counts.status[i] += n_status[i];
   }
+  // The receiver's response, after detection (LidarSimSettings::intensity_gain).
+  if (c.response) {
+    const float gain = c.gain, offset = c.offset;
+    for (std::size_t k = 0; k < kPacket; ++k) {
+      const float v = std::clamp(gain * inten[k] - offset, 0.0f, 1.0f);
+      inten[k] = s.intensity_quantisation
+                     ? static_cast<float>(static_cast<int>(v * 255.0f + 0.5f)) * (1.0f / 255.0f)
+                     : v;
+    }
+  }
 
   // Measured range and the point in the sensor frame, for all lanes (branch-free).
   alignas(64) float range[kPacket], px[kPacket], py[kPacket], pz[kPacket];
@@ -823,6 +835,9 @@ struct LidarSimulator::Tables : SweepTables {};
 namespace {
 void validate(const LidarSimSettings& s) {
   if (s.range_noise_sigma_m < 0.0) throw ConfigError("lidar: range_noise_sigma_m must be >= 0");
+  if (!(s.intensity_gain > 0.0 && s.intensity_gain <= 100.0) ||
+      !(s.intensity_offset >= 0.0 && s.intensity_offset < 1.0))
+    throw ConfigError("lidar: need intensity_gain in (0, 100] and intensity_offset in [0, 1)");
   if (s.drop_random_probability < 0.0 || s.drop_random_probability > 1.0)
     throw ConfigError("lidar: drop_random_probability must lie in [0, 1]");
   if (s.drop_low_intensity_zero < 0.0 || s.drop_low_intensity_zero > 1.0 ||
@@ -961,6 +976,9 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   ctx.alpha = static_cast<float>(s.intensity_attenuation_per_m);
   ctx.k_exp = static_cast<float>(s.intensity_cos_exponent);
   ctx.retro_gain = static_cast<float>(s.retro_gain);
+  ctx.response = s.intensity_gain != 1.0 || s.intensity_offset != 0.0;
+  ctx.gain = static_cast<float>(s.intensity_gain);
+  ctx.offset = static_cast<float>(s.intensity_offset);
   ctx.tfar = s.drop_beyond_max_range ? tb.max_range : std::numeric_limits<float>::infinity();
   const Eigen::Matrix3f R_ref_T = result.T_world_lidar_reference.linear().transpose().cast<float>();
   const Eigen::Vector3f t_ref = result.T_world_lidar_reference.translation().cast<float>();

@@ -34,6 +34,8 @@ constexpr std::uint64_t kStreamSun = 0x5E11;
 constexpr std::uint64_t kStreamExtrinsic = 0xE871;
 constexpr std::uint64_t kStreamLidar = 0x11DA;
 constexpr std::uint64_t kStreamNoise = 0x9015;
+constexpr std::uint64_t kStreamDomain = 0xD0DA;
+constexpr std::uint64_t kStreamMount = 0x3A07;
 
 constexpr const char* kManifest = "manifest.json";
 constexpr const char* kGenerator = "calibench generate";
@@ -92,6 +94,8 @@ void visit_lidar_fields(S& s, F&& f) {
   f("intensity_attenuation_per_m", s.intensity_attenuation_per_m);
   f("retro_gain", s.retro_gain);
   f("intensity_quantisation", s.intensity_quantisation);
+  f("intensity_gain", s.intensity_gain);
+  f("intensity_offset", s.intensity_offset);
   f("drop_random_probability", s.drop_random_probability);
   f("drop_low_intensity", s.drop_low_intensity);
   f("drop_low_intensity_limit", s.drop_low_intensity_limit);
@@ -125,6 +129,32 @@ void visit_generate_fields(S& s, F&& f) {
   f("scene_density", s.scene_density);
   f("exr_compression", s.exr_compression);
   f("preset", s.preset);
+}
+
+template <typename S, typename F>
+void visit_randomization_fields(S& s, F&& f) {
+  f("enabled", s.enabled);
+  f("per_frame", s.per_frame);
+  f("sun_intensity_scale_min", s.sun_intensity_scale_min);
+  f("sun_intensity_scale_max", s.sun_intensity_scale_max);
+  f("sky_intensity_scale_min", s.sky_intensity_scale_min);
+  f("sky_intensity_scale_max", s.sky_intensity_scale_max);
+  f("exposure_ev_delta_min", s.exposure_ev_delta_min);
+  f("exposure_ev_delta_max", s.exposure_ev_delta_max);
+  f("noise_scale_min", s.noise_scale_min);
+  f("noise_scale_max", s.noise_scale_max);
+  f("defocus_sigma_px_min", s.defocus_sigma_px_min);
+  f("defocus_sigma_px_max", s.defocus_sigma_px_max);
+  f("albedo_scale_min", s.albedo_scale_min);
+  f("albedo_scale_max", s.albedo_scale_max);
+  f("reflectivity_scale_min", s.reflectivity_scale_min);
+  f("reflectivity_scale_max", s.reflectivity_scale_max);
+  f("texture_scale_min", s.texture_scale_min);
+  f("texture_scale_max", s.texture_scale_max);
+  f("density_min", s.density_min);
+  f("density_max", s.density_max);
+  f("mount_height_delta_m", s.mount_height_delta_m);
+  f("mount_tilt_deg", s.mount_tilt_deg);
 }
 
 kitti::Calibration make_calibration(const CameraModel& cam, const SE3& T_cam_lidar) {
@@ -219,6 +249,40 @@ void GenerateSettings::validate() const {
         "needs them)");
   parse_exr_compression(exr_compression);
   render.validate();
+  if (randomization.enabled) randomization.validate();
+}
+
+void DomainRandomization::validate() const {
+  auto range = [](const char* name, double lo, double hi, double min, double max) {
+    if (!(std::isfinite(lo) && std::isfinite(hi) && min <= lo && lo <= hi && hi <= max))
+      throw ConfigError(fmt::format(
+          "generate settings: randomization '{}_min/max' must satisfy {} <= min <= max <= {}", name,
+          min, max));
+  };
+  range("sun_intensity_scale", sun_intensity_scale_min, sun_intensity_scale_max, 0.0, 10.0);
+  range("sky_intensity_scale", sky_intensity_scale_min, sky_intensity_scale_max, 0.0, 10.0);
+  range("exposure_ev_delta", exposure_ev_delta_min, exposure_ev_delta_max, -5.0, 5.0);
+  range("noise_scale", noise_scale_min, noise_scale_max, 0.0, 10.0);
+  range("defocus_sigma_px", defocus_sigma_px_min, defocus_sigma_px_max, 0.0, 5.0);
+  range("albedo_scale", albedo_scale_min, albedo_scale_max, 0.0, 4.0);
+  range("reflectivity_scale", reflectivity_scale_min, reflectivity_scale_max, 0.0, 4.0);
+  range("texture_scale", texture_scale_min, texture_scale_max, 0.1, 10.0);
+  range("density", density_min, density_max, 0.0, 3.0);
+  if (!(mount_height_delta_m >= 0 && mount_height_delta_m <= 1))
+    throw ConfigError("generate settings: randomization 'mount_height_delta_m' must be in [0, 1]");
+  if (!(mount_tilt_deg >= 0 && mount_tilt_deg <= 10))
+    throw ConfigError("generate settings: randomization 'mount_tilt_deg' must be in [0, 10]");
+}
+
+nlohmann::json to_json(const DomainDraw& d) {
+  return {{"sun_intensity_scale", d.sun_intensity_scale},
+          {"sky_intensity_scale", d.sky_intensity_scale},
+          {"exposure_ev_delta", d.exposure_ev_delta},
+          {"noise_scale", d.noise_scale},
+          {"defocus_sigma_px", d.defocus_sigma_px},
+          {"texture_scale", d.texture_scale},
+          {"density", d.density},
+          {"material_seed", d.material_seed}};
 }
 
 GenerateSettings generate_preset(const std::string& name) {
@@ -232,7 +296,29 @@ GenerateSettings generate_preset(const std::string& name) {
     s.frames = 3;
     return s;
   }
-  throw ConfigError(fmt::format("unknown generate preset '{}': expected default or fixture", name));
+  if (name == "kitti") {
+    // The default street and sensors calibrated to KITTI with `calibench compare-domains`
+    // against the shared KITTI object frames (issue #27; render/README.md has the measured
+    // table): the street-kitti scene (longer street with open ends, set-back buildings, a
+    // hazy bright horizon, sun-to-sky ratio of a clear day), a camera with a near-linear
+    // response (gamma 1.4, hard clip) exposed for the road, less sensor noise, a slight optical
+    // blur and mild vignetting; a LiDAR receiver response with gain and dark offset, so that
+    // weak detected returns read 0 as in KITTI.
+    s.scene = "street-kitti";
+    s.render.exposure_ev = -1.75;
+    s.render.gamma = 1.4;
+    s.render.filmic = false;
+    s.render.shot_noise = 0.008;
+    s.render.read_noise = 0.003;
+    s.render.defocus_blur = true;
+    s.render.defocus_sigma_px = 0.5;
+    s.render.vignetting_strength = 0.15;
+    s.lidar_sim.intensity_gain = 2.6;
+    s.lidar_sim.intensity_offset = 0.07;
+    return s;
+  }
+  throw ConfigError(
+      fmt::format("unknown generate preset '{}': expected default, kitti or fixture", name));
 }
 
 nlohmann::json settings_to_json(const GenerateSettings& s) {
@@ -244,6 +330,13 @@ nlohmann::json settings_to_json(const GenerateSettings& s) {
   visit_lidar_fields(s.lidar_sim, [&](const char* key, const auto& v) { l[key] = v; });
   l["intensity_model"] = to_string(s.lidar_sim.intensity_model);
   j["lidar_sim"] = l;
+  // Only when on, so that the manifests of sequences without it stay as they were.
+  if (s.randomization.enabled) {
+    nlohmann::json r = nlohmann::json::object();
+    visit_randomization_fields(s.randomization,
+                               [&](const char* key, const auto& v) { r[key] = v; });
+    j["randomization"] = r;
+  }
   return j;
 }
 
@@ -251,11 +344,15 @@ GenerateSettings settings_from_json(const nlohmann::json& j, const std::string& 
   GenerateSettings s;
   if (!j.is_object()) throw ConfigError(fmt::format("{}: settings must be an object", where));
   nlohmann::json scalars = j;
-  for (const char* k : {"scene_variation", "render", "lidar_sim"}) scalars.erase(k);
+  for (const char* k : {"scene_variation", "render", "lidar_sim", "randomization"})
+    scalars.erase(k);
   detail::read_fields(scalars, where, [&](auto&& f) { visit_generate_fields(s, f); });
   if (j.contains("scene_variation"))
     s.scene_variation = parse_scene_variation(j.at("scene_variation").get<std::string>());
   if (j.contains("render")) s.render = render_settings_from_json(j.at("render"), where + ".render");
+  if (j.contains("randomization"))
+    detail::read_fields(j.at("randomization"), where + ".randomization",
+                        [&](auto&& f) { visit_randomization_fields(s.randomization, f); });
   if (j.contains("lidar_sim")) {
     nlohmann::json l = j.at("lidar_sim");
     if (l.contains("intensity_model")) {
@@ -275,6 +372,19 @@ GenerateSettings settings_from_json(const nlohmann::json& j, const std::string& 
                         [&](auto&& f) { visit_lidar_fields(s.lidar_sim, f); });
   }
   return s;
+}
+
+GenerateSettings apply_settings_patch(const GenerateSettings& s, const nlohmann::json& patch,
+                                      const std::string& where) {
+  if (!patch.is_object()) throw ConfigError(fmt::format("{}: expected a JSON object", where));
+  nlohmann::json j = settings_to_json(s);
+  j.merge_patch(patch);
+  GenerateSettings out = settings_from_json(j, where);
+  out.out_dir = s.out_dir;
+  out.resume = s.resume;
+  out.force = s.force;
+  out.threads = s.threads;
+  return out;
 }
 
 CameraModel parse_camera_spec(const std::string& spec) {
@@ -356,13 +466,79 @@ std::uint64_t scene_seed(const GenerateSettings& s, std::size_t k) {
   return 0;
 }
 
+/// A new world every frame: the scene or the randomisation varies per frame.
+bool world_per_frame(const GenerateSettings& s) {
+  return s.scene_variation == SceneVariation::kPerFrame ||
+         (s.randomization.enabled && s.randomization.per_frame);
+}
+
+/// The randomisation's index for frame k: 0 for the whole sequence, k + 1 per frame.
+std::size_t domain_index(const GenerateSettings& s, std::size_t k) {
+  return world_per_frame(s) ? k + 1 : 0;
+}
+
+DomainDraw draw_domain(const GenerateSettings& s, std::size_t k) {
+  DomainDraw d;
+  const DomainRandomization& r = s.randomization;
+  if (!r.enabled) return d;
+  // A fixed order of draws from one stream per index; a range with min == max draws too, so
+  // that fixing one range leaves the others' values as they were.
+  Rng rng(mix_seed(s.seed, kStreamDomain, domain_index(s, k)));
+  d.sun_intensity_scale = rng.uniform(r.sun_intensity_scale_min, r.sun_intensity_scale_max);
+  d.sky_intensity_scale = rng.uniform(r.sky_intensity_scale_min, r.sky_intensity_scale_max);
+  d.exposure_ev_delta = rng.uniform(r.exposure_ev_delta_min, r.exposure_ev_delta_max);
+  d.noise_scale = rng.uniform(r.noise_scale_min, r.noise_scale_max);
+  d.defocus_sigma_px = rng.uniform(r.defocus_sigma_px_min, r.defocus_sigma_px_max);
+  d.texture_scale = rng.uniform(r.texture_scale_min, r.texture_scale_max);
+  d.density = rng.uniform(r.density_min, r.density_max);
+  d.material_seed = rng.next() | 1u;
+  return d;
+}
+
+RenderSettings render_for(const GenerateSettings& s, std::size_t k) {
+  RenderSettings r = s.render;
+  if (!s.randomization.enabled) return r;
+  const DomainDraw d = draw_domain(s, k);
+  r.exposure_ev += d.exposure_ev_delta;
+  r.shot_noise *= d.noise_scale;
+  r.read_noise *= d.noise_scale;
+  r.texture_scale *= d.texture_scale;
+  if (s.randomization.defocus_sigma_px_max > 0) {
+    // Below a tenth of a pixel the PSF changes nothing that 8 bits can show: blur off.
+    r.defocus_blur = d.defocus_sigma_px >= 0.1;
+    if (r.defocus_blur) r.defocus_sigma_px = d.defocus_sigma_px;
+  }
+  return r;
+}
+
 scenes::Scene load_varied_scene(const GenerateSettings& s, const fs::path& path, std::size_t k) {
   scenes::SceneOverrides overrides;
   overrides.seed = scene_seed(s, k);
   if (s.scene_density >= 0) overrides.street_density = s.scene_density;
+  const DomainDraw draw = draw_domain(s, k);
+  if (s.randomization.enabled) overrides.street_density = draw.density;
   scenes::Scene scene = scenes::load_scene(path, overrides);
-  if (s.scene_variation != SceneVariation::kNone) {
-    const std::size_t idx = s.scene_variation == SceneVariation::kPerFrame ? k + 1 : 0;
+  if (s.randomization.enabled) {
+    scene.sun.intensity *= static_cast<float>(draw.sun_intensity_scale);
+    scene.sky.intensity *= static_cast<float>(draw.sky_intensity_scale);
+    // Each material (the street's own included) its own albedo and reflectivity factors.
+    Rng rng(draw.material_seed);
+    const DomainRandomization& r = s.randomization;
+    for (scenes::Material& m : scene.materials) {
+      for (int c = 0; c < 3; ++c)
+        m.albedo[c] = std::clamp(
+            m.albedo[c] * static_cast<float>(rng.uniform(r.albedo_scale_min, r.albedo_scale_max)),
+            0.0f, 1.0f);
+      m.reflectivity = std::clamp(
+          m.reflectivity *
+              static_cast<float>(rng.uniform(r.reflectivity_scale_min, r.reflectivity_scale_max)),
+          0.0f, 1.0f);
+    }
+  }
+  if (s.scene_variation != SceneVariation::kNone || s.randomization.enabled) {
+    const std::size_t idx = s.scene_variation == SceneVariation::kNone
+                                ? domain_index(s, k)
+                                : (s.scene_variation == SceneVariation::kPerFrame ? k + 1 : 0);
     Rng rng(mix_seed(s.seed, kStreamSun, idx));
     const double az = rng.uniform(0.0, 2.0 * M_PI);
     const double el = rng.uniform(s.sun_elevation_min_deg, s.sun_elevation_max_deg) * M_PI / 180.0;
@@ -398,6 +574,19 @@ SequenceGenerator::SequenceGenerator(GenerateSettings settings) : settings_(std:
   }
 
   T_vehicle_lidar_ = first.rig.T_vehicle_lidar;
+  if (settings_.randomization.enabled) {
+    // The rig's mounting on the vehicle, per sequence: height, roll and pitch about the LiDAR.
+    const DomainRandomization& r = settings_.randomization;
+    Rng rng(mix_seed(settings_.seed, kStreamMount));
+    const double dz = rng.uniform(-r.mount_height_delta_m, r.mount_height_delta_m);
+    const double roll = rng.uniform(-r.mount_tilt_deg, r.mount_tilt_deg) * M_PI / 180.0;
+    const double pitch = rng.uniform(-r.mount_tilt_deg, r.mount_tilt_deg) * M_PI / 180.0;
+    const Eigen::Matrix3d R = (Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+                                  .toRotationMatrix();
+    T_vehicle_lidar_.linear() = T_vehicle_lidar_.linear() * R;
+    T_vehicle_lidar_.translation().z() += dz;
+  }
   T_cam_lidar_ = first.rig.T_cam_lidar;
   if (settings_.extrinsic_rotation_deg > 0 || settings_.extrinsic_translation_m > 0) {
     const DecalibRange range = DecalibRange::from_deg_m(settings_.extrinsic_rotation_deg,
@@ -406,9 +595,9 @@ SequenceGenerator::SequenceGenerator(GenerateSettings settings) : settings_(std:
                                        mix_seed(settings_.seed, kStreamExtrinsic));
     T_cam_lidar_ = sampler.perturb(T_cam_lidar_, 0);
   }
-  if (settings_.scene_variation != SceneVariation::kPerFrame)
-    shared_world_ = std::make_shared<const World>(std::move(first), settings_.render, *lidar_,
-                                                  T_vehicle_lidar_, settings_.lidar_sim);
+  if (!world_per_frame(settings_))
+    shared_world_ = std::make_shared<const World>(std::move(first), render_for(settings_, 0),
+                                                  *lidar_, T_vehicle_lidar_, settings_.lidar_sim);
 }
 
 SequenceGenerator::~SequenceGenerator() = default;
@@ -416,8 +605,12 @@ SequenceGenerator::~SequenceGenerator() = default;
 std::shared_ptr<const SequenceGenerator::World> SequenceGenerator::world_for(std::size_t k) const {
   if (shared_world_) return shared_world_;
   return std::make_shared<const World>(load_varied_scene(settings_, scene_path_, k),
-                                       settings_.render, *lidar_, T_vehicle_lidar_,
+                                       render_for(settings_, k), *lidar_, T_vehicle_lidar_,
                                        settings_.lidar_sim);
+}
+
+DomainDraw SequenceGenerator::domain_draw(std::size_t k) const {
+  return draw_domain(settings_, k);
 }
 
 std::size_t SequenceGenerator::scene_triangles() const {
@@ -554,6 +747,14 @@ nlohmann::json make_manifest(const SequenceGenerator& gen, const std::string& st
   m["T_cam_lidar"] = matrix_json(gen.T_cam_lidar());
   m["T_vehicle_lidar"] = matrix_json(gen.T_vehicle_lidar());
   m["frames"] = s.frames;
+  if (s.randomization.enabled) {
+    // What was drawn (a pure function of the seed, recorded for the reader).
+    nlohmann::json draws = nlohmann::json::array();
+    const std::size_t n = s.randomization.per_frame ? s.frames : 1;
+    for (std::size_t k = 0; k < n; ++k) draws.push_back(to_json(gen.domain_draw(k)));
+    m["randomization"] = {
+        {"seed", s.seed}, {"per_frame", s.randomization.per_frame}, {"draws", draws}};
+  }
   m["started_utc"] = started;
   m["finished_utc"] = complete ? nlohmann::json(utc_now()) : nlohmann::json(nullptr);
   m["complete"] = complete;
@@ -619,7 +820,9 @@ GenerateResult generate_sequence(const GenerateSettings& settings,
   if (settings.resume && has_manifest) {
     const nlohmann::json old = read_manifest(dir);
     // The frame count may grow: frames do not depend on how many follow them.
-    nlohmann::json before = old.at("settings"), now = settings_to_json(settings);
+    // The old settings read back and written again: keys added since take their defaults.
+    nlohmann::json before = settings_to_json(settings_from_json(old.at("settings"), kManifest)),
+                   now = settings_to_json(settings);
     before.erase("frames");
     now.erase("frames");
     const std::string diff = first_difference(before, now);

@@ -378,6 +378,8 @@ Renderer::Renderer(const raycast::World& world, RenderSettings settings)
     const scenes::Material& mat = scene.materials[static_cast<std::size_t>(obj.material)];
     ObjectLook look;
     look.texture = resolve_texture(scene, i);
+    if (look.texture.pattern != Pattern::kImage)
+      look.texture.scale_m *= static_cast<float>(settings_.texture_scale);
     prepare(look.texture);
     look.fbm = fbm_rule(look.texture);
     if (look.texture.pattern == Pattern::kImage) {

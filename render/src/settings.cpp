@@ -17,6 +17,7 @@ template <typename S, typename F>
 void visit_fields(S& s, F&& f) {
   f("supersampling", s.supersampling);
   f("textures", s.textures);
+  f("texture_scale", s.texture_scale);
   f("shading", s.shading);
   f("shadows", s.shadows);
   f("sky", s.sky);
@@ -50,6 +51,7 @@ void require(bool ok, const char* field, const std::string& expected) {
 
 void RenderSettings::validate() const {
   require(supersampling >= 1 && supersampling <= 16, "supersampling", "in [1, 16]");
+  require(texture_scale > 0 && texture_scale <= 100, "texture_scale", "in (0, 100]");
   require(sun_irradiance >= 0, "sun_irradiance", ">= 0");
   require(sky_irradiance >= 0, "sky_irradiance", ">= 0");
   require(ground_bounce >= 0 && ground_bounce <= 1, "ground_bounce", "in [0, 1]");

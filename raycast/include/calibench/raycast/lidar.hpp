@@ -124,6 +124,11 @@ struct LidarSimSettings {
   double intensity_attenuation_per_m = 0.004;  ///< alpha (1/m), CARLA's value
   double retro_gain = 0.6;                     ///< floor of a retro-reflector's return, in [0, 1]
   bool intensity_quantisation = true;          ///< 8 bits, as KITTI's reflectance (k / 255)
+  /// The receiver's response: the reported value is clamp(gain * I - offset, 0, 1), applied
+  /// after detection (the ray drops below see the physical I), so that a weak return that was
+  /// detected can read 0, as KITTI's 8-20% zero-reflectance returns do. 1 and 0: I itself.
+  double intensity_gain = 1.0;
+  double intensity_offset = 0.0;
 
   // Ray drop. Each kind is switched on by its own setting.
   double drop_random_probability = 0.0;    ///< dropped uniformly at random (CARLA: 0.45)

@@ -50,6 +50,44 @@ std::string to_string(SceneVariation v);
 /// "none", "sequence", "frame". Throws ConfigError otherwise.
 SceneVariation parse_scene_variation(const std::string& name);
 
+/// Domain randomisation for training data (issue #27): what is drawn, from which ranges, per
+/// sequence or per frame. Every draw comes from the generator's seed (stream kStreamDomain, the
+/// sequence or frame index), so a sequence is a pure function of its manifest. A range [lo, hi]
+/// with lo == hi is fixed at that value; the scale factors multiply the preset's own value.
+struct DomainRandomization {
+  bool enabled = false;
+  /// Per frame needs a new world every frame (as scene_variation "frame"); per sequence draws
+  /// once and shares the world.
+  bool per_frame = false;
+  // Lighting (the sun's direction is drawn by scene_variation's sun elevation range).
+  double sun_intensity_scale_min = 0.6, sun_intensity_scale_max = 1.4;
+  double sky_intensity_scale_min = 0.7, sky_intensity_scale_max = 1.4;
+  // Camera.
+  double exposure_ev_delta_min = -0.7, exposure_ev_delta_max = 0.5;  ///< stops added
+  double noise_scale_min = 0.5, noise_scale_max = 2.0;  ///< shot and read noise sigma factor
+  double defocus_sigma_px_min = 0.0, defocus_sigma_px_max = 1.0;  ///< PSF sigma (0 = sharp)
+  // Materials: each material's albedo channels and LiDAR reflectivity get their own factor.
+  double albedo_scale_min = 0.75, albedo_scale_max = 1.25;
+  double reflectivity_scale_min = 0.7, reflectivity_scale_max = 1.4;
+  double texture_scale_min = 0.8, texture_scale_max = 1.25;  ///< RenderSettings::texture_scale
+  // Scene.
+  double density_min = 0.5, density_max = 2.5;  ///< street density (0..3)
+  // Sensor mounting, per sequence: the rig (LiDAR and camera together) on the vehicle.
+  double mount_height_delta_m = 0.15;  ///< uniform in +- (m), on T_vehicle_lidar's z
+  double mount_tilt_deg = 1.5;         ///< roll and pitch, each uniform in +- (degrees)
+
+  /// Throws ConfigError naming the field (a range with min > max, or out of bounds).
+  void validate() const;
+};
+
+/// One draw of the randomisation (what a sequence or frame got), for the manifest.
+struct DomainDraw {
+  double sun_intensity_scale = 1, sky_intensity_scale = 1, exposure_ev_delta = 0;
+  double noise_scale = 1, defocus_sigma_px = 0, texture_scale = 1, density = -1;
+  std::uint64_t material_seed = 0;  ///< seeds the per-material albedo and reflectivity factors
+};
+nlohmann::json to_json(const DomainDraw& d);
+
 struct GenerateSettings {
   std::string scene = "street";  ///< scene file path or shipped preset name
   std::size_t frames = 10;
@@ -82,6 +120,7 @@ struct GenerateSettings {
   std::string preset = "default";       ///< the preset these settings started from (provenance)
   RenderSettings render;
   raycast::LidarSimSettings lidar_sim;
+  DomainRandomization randomization;
 
   /// Throws ConfigError naming the field (resume/force are checked by generate_sequence).
   void validate() const;
@@ -89,7 +128,9 @@ struct GenerateSettings {
 
 /// Settings of a named preset: "default" (KITTI-like: kitti-p2 camera, HDL-64E, 10 frames) or
 /// "fixture" (tiny deterministic sequences for committed test fixtures: the "fixture" camera,
-/// a 16-beam LiDAR at 900 firings, 3 frames, well under 5 MB with full ground truth).
+/// a 16-beam LiDAR at 900 firings, 3 frames, well under 5 MB with full ground truth) or
+/// "kitti" (the default calibrated to KITTI's sensor and scene statistics, issue #27: the
+/// street-kitti scene, camera response, noise, blur and the LiDAR intensity response).
 /// Throws ConfigError listing the presets.
 GenerateSettings generate_preset(const std::string& name);
 
@@ -98,6 +139,12 @@ GenerateSettings generate_preset(const std::string& name);
 nlohmann::json settings_to_json(const GenerateSettings& s);
 /// Inverse of settings_to_json; unknown keys are errors. `where` names the source in errors.
 GenerateSettings settings_from_json(const nlohmann::json& j, const std::string& where);
+
+/// `s` with a JSON merge patch (RFC 7386) applied to its settings_to_json() form, e.g.
+/// {"render": {"exposure_ev": -1.2}, "lidar_sim": {"intensity_gain": 1.8}}; out_dir, resume,
+/// force and threads are kept. Unknown keys are errors naming `where`.
+GenerateSettings apply_settings_patch(const GenerateSettings& s, const nlohmann::json& patch,
+                                      const std::string& where);
 
 /// Where the time of a frame (or of a whole run, summed) went, seconds.
 struct FrameTimings {
@@ -156,6 +203,9 @@ class SequenceGenerator {
   SE3 T_world_cam(std::size_t k) const;
   const fs::path& scene_path() const { return scene_path_; }
   const std::string& scene_digest() const { return scene_digest_; }
+  /// The randomisation drawn for frame k (the sequence's draw unless per_frame); default
+  /// values when randomisation is off.
+  DomainDraw domain_draw(std::size_t k) const;
 
  private:
   struct World;

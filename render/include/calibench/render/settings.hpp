@@ -15,6 +15,9 @@ struct RenderSettings {
 
   // Switches.
   bool textures = true;  ///< procedural and image textures (off: flat material albedo)
+  /// Multiplies the period of the procedural patterns that have one (facade floors and bays,
+  /// concrete slabs, checker squares); the fbm grain of asphalt, foliage and bark is fixed.
+  double texture_scale = 1.0;
   bool shading = true;   ///< Lambertian sun + sky shading (off: albedo only, unlit)
   bool shadows = true;   ///< hard shadow rays toward the sun
   bool sky = true;       ///< sky gradient and sun disc for rays that miss (off: black)
