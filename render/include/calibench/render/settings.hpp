@@ -18,10 +18,10 @@ struct RenderSettings {
   /// Multiplies the period of the procedural patterns that have one (facade floors and bays,
   /// concrete slabs, checker squares); the fbm grain of asphalt, foliage and bark is fixed.
   double texture_scale = 1.0;
-  bool shading = true;   ///< Lambertian sun + sky shading (off: albedo only, unlit)
-  bool shadows = true;   ///< hard shadow rays toward the sun
-  bool sky = true;       ///< sky gradient and sun disc for rays that miss (off: black)
-  bool haze = true;      ///< aerial perspective: distant surfaces fade toward the horizon colour
+  bool shading = true;  ///< Lambertian sun + sky shading (off: albedo only, unlit)
+  bool shadows = true;  ///< hard shadow rays toward the sun
+  bool sky = true;      ///< sky gradient and sun disc for rays that miss (off: black)
+  bool haze = true;     ///< aerial perspective: distant surfaces fade toward the horizon colour
 
   // Light (linear radiometric units; sky values come from the scene when it has them).
   double sun_irradiance = 2.6;     ///< sun, relative to a white surface lit head-on
