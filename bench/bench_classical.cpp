@@ -3,13 +3,13 @@
 // generator's default street fitted jointly. The budget is 2 s per frame per method
 // on 2 cores; the methods run on one thread.
 //
-// Counters: s_per_frame (wall seconds of one calibration / frames), budget_ratio (s_per_frame
-// / 2 s), and evals_ratio: the calibration's time over the time of one full cost evaluation
-// at T_init of the same frames (BM_*_CostEvaluation, measured in the same run): how many
-// evaluations' worth one calibration costs.
+// Times are the calling thread's CPU seconds. Counters: s_per_frame (seconds of one
+// calibration / frames), budget_ratio (s_per_frame / 2 s), and evals_ratio: the calibration's
+// time over the time of one full cost evaluation with gradient at T_init of the same frames
+// (BM_*_CostEvaluation, measured in the same run): how many evaluations one calibration costs.
 #include <benchmark/benchmark.h>
 
-#include <chrono>
+#include <ctime>
 #include <map>
 #include <memory>
 #include <string>
@@ -70,8 +70,12 @@ SE3 start_pose(const Frame& f) {
   return sampler.perturb(f.T_cam_lidar, 0);
 }
 
-double seconds_since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+// CPU time of this thread: the methods run on the calling thread (Ceres with one thread), so
+// this is their cost whatever else loads the machine (a shared 2-core VM).
+double thread_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 std::map<std::string, double>& eval_seconds() {
@@ -88,9 +92,9 @@ void cost_evaluation(benchmark::State& state, const Frames& data, const std::str
   double g[6];
   double total = 0;
   for (auto _ : state) {
-    const auto t = std::chrono::steady_clock::now();
+    const double t = thread_seconds();
     benchmark::DoNotOptimize(objective.cost(x, objective.levels() - 1, g));
-    const double s = seconds_since(t);
+    const double s = thread_seconds() - t;
     total += s;
     state.SetIterationTime(s);
   }
@@ -107,9 +111,9 @@ void calibration(benchmark::State& state, const Frames& data, const std::string&
   double total = 0;
   bool ok = true;
   for (auto _ : state) {
-    const auto t = std::chrono::steady_clock::now();
+    const double t = thread_seconds();
     const methods::Estimate est = method.estimate(data.frames[0], T_init, context);
-    const double s = seconds_since(t);
+    const double s = thread_seconds() - t;
     ok = ok && est.ok;
     total += s;
     state.SetIterationTime(s);
