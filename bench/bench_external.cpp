@@ -3,10 +3,10 @@
 // image, 120k points), against the in-process `identity` method measured in the same run on
 // the same frame and threads (the baseline).
 //
-// Each iteration (the Time column: one batch) runs 200 trials on 2 threads (as `calibench sweep --threads 2` does), each
-// thread with its own method instance, sharing one pool of `workers` worker processes. The
-// pool is started and the frame's files written before timing (once per sweep, not per
-// trial). Counters:
+// Each iteration (the Time column: one batch) runs 200 trials on 2 threads (as `calibench sweep
+// --threads 2` does), each thread with its own method instance, sharing one pool of `workers`
+// worker processes. The pool is started and the frame's files written before timing (once per
+// sweep, not per trial). Counters:
 //   per_trial_ms         wall time of one trial as a thread sees it (send, worker, reply, checks)
 //   identity_per_trial_ms the same for the in-process identity method
 //   overhead_ms          per_trial_ms - identity_per_trial_ms (issue #21's target: <= 5 ms at
@@ -36,7 +36,8 @@ double now_s() {
 }
 
 const Frame& kitti_frame() {
-  static const Frame frame = open_dataset(std::string(CALIBENCH_SHARED_DATA) + "/kitti-object")->load(0);
+  static const Frame frame =
+      open_dataset(std::string(CALIBENCH_SHARED_DATA) + "/kitti-object")->load(0);
   return frame;
 }
 
@@ -54,7 +55,8 @@ double per_trial_s(std::vector<std::unique_ptr<methods::Method>>& instances) {
         methods::Context ctx;
         ctx.seed = static_cast<std::uint64_t>(k);
         const SE3 T_init = sampler.perturb(frame.T_cam_lidar, static_cast<std::uint64_t>(k));
-        const auto est = methods::run_method(*instances[static_cast<std::size_t>(t)], frame, T_init, ctx);
+        const auto est =
+            methods::run_method(*instances[static_cast<std::size_t>(t)], frame, T_init, ctx);
         if (!est.ok || !est.T_est.isApprox(T_init, 1e-12)) ++failures;
       }
     });
@@ -68,7 +70,8 @@ void BM_ExternalProtocolOverhead(benchmark::State& state) {
   const int workers = static_cast<int>(state.range(0));
   YAML::Node config;
   config["command"].push_back(CALIBENCH_PYTHON);
-  config["command"].push_back(std::string(CALIBENCH_SOURCE_DIR) + "/bench/external_identity_worker.py");
+  config["command"].push_back(std::string(CALIBENCH_SOURCE_DIR) +
+                              "/bench/external_identity_worker.py");
   config["workers"] = workers;
   std::vector<std::unique_ptr<methods::Method>> external, identity;
   for (int t = 0; t < kThreads; ++t) {

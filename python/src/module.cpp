@@ -59,10 +59,14 @@ py::object mat_view(py::handle owner, const cv::Mat& m) {
     strides.push_back(es);
   }
   switch (m.depth()) {
-    case CV_8U: return view(owner, m.ptr<std::uint8_t>(), shape, strides);
-    case CV_16U: return view(owner, m.ptr<std::uint16_t>(), shape, strides);
-    case CV_32F: return view(owner, m.ptr<float>(), shape, strides);
-    default: throw py::type_error("unsupported image depth");
+    case CV_8U:
+      return view(owner, m.ptr<std::uint8_t>(), shape, strides);
+    case CV_16U:
+      return view(owner, m.ptr<std::uint16_t>(), shape, strides);
+    case CV_32F:
+      return view(owner, m.ptr<float>(), shape, strides);
+    default:
+      throw py::type_error("unsupported image depth");
   }
 }
 
@@ -89,7 +93,8 @@ CameraModel camera_from_dict(const py::dict& d) {
 }
 
 // Points given as N x 3 or N x 4 (x, y, z[, reflectance]) float arrays.
-PointCloud cloud_from_array(const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
+PointCloud cloud_from_array(
+    const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
   if (a.ndim() != 2 || (a.shape(1) != 3 && a.shape(1) != 4))
     throw py::value_error("points must be an N x 3 or N x 4 array");
   PointCloud cloud;
@@ -162,8 +167,8 @@ PYBIND11_MODULE(_calibench, m) {
       .def_property_readonly("P", &CameraModel::P)
       .def(
           "project",
-          [](const CameraModel& c, const py::array_t<double, py::array::c_style |
-                                                                 py::array::forcecast>& pts) {
+          [](const CameraModel& c,
+             const py::array_t<double, py::array::c_style | py::array::forcecast>& pts) {
             if (pts.ndim() != 2 || pts.shape(1) < 3)
               throw py::value_error("points must be an N x 3 array in the camera frame");
             const auto n = pts.shape(0);
@@ -241,9 +246,7 @@ PYBIND11_MODULE(_calibench, m) {
           "Simulator ground truth: H x W float32 metres along the optical axis (0 = none)")
       .def_property_readonly(
           "normals",
-          [](py::object self) {
-            return mat_view(self, self.cast<const PyFrame&>().frame.normals);
-          },
+          [](py::object self) { return mat_view(self, self.cast<const PyFrame&>().frame.normals); },
           "Simulator ground truth: H x W x 3 float32 camera-frame normals")
       .def_property_readonly("instance_mask",
                              [](py::object self) {
@@ -263,8 +266,8 @@ PYBIND11_MODULE(_calibench, m) {
           "Per-point semantic class (uint16), None when absent")
       .def_property_readonly("instance",
                              [](py::object self) {
-                               return channel_view(self,
-                                                   self.cast<const PyFrame&>().frame.cloud.instance);
+                               return channel_view(
+                                   self, self.cast<const PyFrame&>().frame.cloud.instance);
                              })
       .def_property_readonly("range_true",
                              [](py::object self) {
@@ -332,8 +335,7 @@ PYBIND11_MODULE(_calibench, m) {
   py::class_<DecalibrationSampler>(
       m, "DecalibrationSampler",
       "Reproducible decalibrations: T_init = T_delta(index) * T_gt (core/decalibration.hpp)")
-      .def(py::init([](const std::string& range, const std::string& protocol,
-                       std::uint64_t seed) {
+      .def(py::init([](const std::string& range, const std::string& protocol, std::uint64_t seed) {
              try {
                return DecalibrationSampler(DecalibRange::parse(range), parse_protocol(protocol),
                                            seed);
@@ -355,8 +357,9 @@ PYBIND11_MODULE(_calibench, m) {
             return Matrix4(s.perturb(to_se3(T_gt, "T_gt"), index).matrix());
           },
           py::arg("T_gt"), py::arg("index"), "T_init = T_delta(index) * T_gt (4 x 4)")
-      .def_property_readonly("max_rotation_rad",
-                             [](const DecalibrationSampler& s) { return s.range().max_rotation_rad; })
+      .def_property_readonly(
+          "max_rotation_rad",
+          [](const DecalibrationSampler& s) { return s.range().max_rotation_rad; })
       .def_property_readonly(
           "max_translation_m",
           [](const DecalibrationSampler& s) { return s.range().max_translation_m; })
