@@ -44,6 +44,7 @@ YAML::Node CalibNetMethod::settings() const {
 methods::Estimate CalibNetMethod::estimate(const Frame& frame, const SE3& T_init,
                                            const methods::Context& context) {
   methods::Estimate estimate;
+  learning::record_trained_range(*estimator_, estimate);
   SE3 T_current = T_init;
   for (int pass = 0; pass < iterations_; ++pass) {
     if (context.cancelled()) {

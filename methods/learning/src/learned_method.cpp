@@ -70,13 +70,7 @@ methods::Estimate LearnedMethod::estimate(const Frame& frame, const SE3& T_init,
                                           const methods::Context& context) {
   methods::Estimate est;
   est.T_est = T_init;
-  // The range the first stage was trained for: a start outside it is outside what the ladder
-  // learned, and reports say so beside the figures.
-  if (estimator_->n_stages() > 0) {
-    const DecalibRange& trained = estimator_->meta(0).range;
-    est.diagnostics["trained_max_rotation_deg"] = trained.max_rotation_rad * 180.0 / M_PI;
-    est.diagnostics["trained_max_translation_m"] = trained.max_translation_m;
-  }
+  record_trained_range(*estimator_, est);
   SE3 T = T_init;
   for (std::size_t k = 0; k < estimator_->n_stages(); ++k) {
     if (context.cancelled()) {
@@ -104,6 +98,15 @@ methods::Estimate LearnedMethod::estimate(const Frame& frame, const SE3& T_init,
   est.T_est = T;
   est.iterations = static_cast<int>(estimator_->n_stages());
   return est;
+}
+
+void record_trained_range(const Estimator& estimator, methods::Estimate& estimate) {
+  // The range the first stage was trained for: a start outside it is outside what the ladder
+  // learned, and reports say so beside the figures.
+  if (estimator.n_stages() == 0) return;
+  const DecalibRange& trained = estimator.meta(0).range;
+  estimate.diagnostics["trained_max_rotation_deg"] = trained.max_rotation_rad * 180.0 / M_PI;
+  estimate.diagnostics["trained_max_translation_m"] = trained.max_translation_m;
 }
 
 void register_learned_method(methods::MethodRegistry& registry, const std::string& architecture,

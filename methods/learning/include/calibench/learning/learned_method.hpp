@@ -45,6 +45,11 @@ class LearnedMethod : public methods::Method {
 
 /// Register method `architecture` (which must be in the ArchitectureRegistry when the method
 /// is created) with the method registry.
+/// Writes the range the estimator's first stage was trained for into the estimate's
+/// diagnostics (`trained_max_rotation_deg`, `trained_max_translation_m`), so a report can say
+/// when a start lies outside what the networks learned.
+void record_trained_range(const Estimator& estimator, methods::Estimate& estimate);
+
 void register_learned_method(methods::MethodRegistry& registry, const std::string& architecture,
                              const std::string& description);
 
