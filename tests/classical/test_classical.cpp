@@ -128,11 +128,11 @@ TEST(EdgesMethod, RecoversTheAnalyticOptimumJointly) {
   const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2);
   const methods::Estimate est = methods::run_method(method, s.frames[0], T_init, s.joint());
   ASSERT_TRUE(est.ok) << est.failure_reason;
-  // From 2 deg / 20 cm: what the method reaches on this scene (the sim target is
-  // 0.3 deg / 3 cm; see methods/edges/README.md for the measured figures).
+  // From 2 deg / 20 cm (reached: 0.25 deg / 5.0 cm). The scene's camera is small (f = 240 px):
+  // a pixel is 0.24 deg, and 4 to 8 cm at the boards' 10 to 20 m.
   const Errors e = errors(est.T_est, s.T_gt);
-  EXPECT_LT(e.rot_deg, 0.5);
-  EXPECT_LT(e.trans_cm, 8.0);
+  EXPECT_LT(e.rot_deg, 0.35);
+  EXPECT_LT(e.trans_cm, 7.0);
   ASSERT_EQ(est.stages.size(), 4u);  // one per level
   EXPECT_EQ(est.stages.back().name, "edges");
   EXPECT_EQ(est.diagnostics.at("frames"), 3.0);
@@ -276,8 +276,8 @@ TEST(MutualInfoMethod, RecoversTheAnalyticOptimumJointly) {
   const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2);
   const auto est = methods::run_method(method, s.frames[0], T_init, s.joint());
   ASSERT_TRUE(est.ok) << est.failure_reason;
-  const Errors e = errors(est.T_est, s.T_gt);
-  EXPECT_LT(e.rot_deg, 0.5);
+  const Errors e = errors(est.T_est, s.T_gt);  // reached: 0.16 deg / 3.8 cm (a pixel: 0.24 deg)
+  EXPECT_LT(e.rot_deg, 0.3);
   EXPECT_LT(e.trans_cm, 5.0);
 }
 
