@@ -1,7 +1,11 @@
 #include "calibench/core/io_util.hpp"
 
+#include <fcntl.h>
+
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -60,14 +64,25 @@ std::string read_file(const fs::path& path) {
 
 void append_line(const fs::path& path, const std::string& line) {
   if (!path.parent_path().empty()) fs::create_directories(path.parent_path());
-  std::FILE* f = std::fopen(path.c_str(), "ab");
-  if (f == nullptr) throw Error(fmt::format("{}: cannot open for appending", path.string()));
+  // One write(2) of the whole line on an O_APPEND descriptor (not stdio, whose buffer would
+  // split a long record into several writes): a process killed at any point leaves the line
+  // either complete or absent, never torn.
+  const int fd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) throw Error(fmt::format("{}: cannot open for appending: {}", path.string(),
+                                      std::strerror(errno)));
   const std::string text = line + "\n";
-  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  std::fflush(f);
-  ::fsync(::fileno(f));
-  std::fclose(f);
-  if (!ok) throw Error(fmt::format("{}: append failed", path.string()));
+  std::size_t written = 0;
+  while (written < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    written += static_cast<std::size_t>(n);
+  }
+  const int saved = errno;
+  ::fsync(fd);
+  ::close(fd);
+  if (written != text.size())
+    throw Error(fmt::format("{}: append failed: {}", path.string(), std::strerror(saved)));
 }
 
 }  // namespace calibench

@@ -1,0 +1,7 @@
+# Kill anywhere: `calibench sweep` and `calibench generate` killed with SIGKILL at random points
+# and resumed give what an uninterrupted run gives, and never show a torn file.
+if(TARGET calibench)
+  calibench_test(test_kill_anywhere SOURCES test_kill_anywhere.cpp
+    LIBS nlohmann_json::nlohmann_json TIMEOUT 900)
+  add_dependencies(test_kill_anywhere calibench)
+endif()
