@@ -1,4 +1,4 @@
-// Kill anywhere (issue #23): the built `calibench` is killed with SIGKILL at random moments
+// Kill anywhere (issue #23): the built `calibench` (sweep, generate, train) is killed with SIGKILL at random moments
 // (fixed seed), 20 times per command, each time resumed. After every kill no file under its
 // final name is torn or differs from an uninterrupted run's; after the last resume the outputs
 // equal an uninterrupted run's (records apart from timing, generated files byte for byte).
@@ -21,6 +21,12 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+
+#if CALIBENCH_HAVE_LEARNING
+#include "calibench/lccnet/lccnet.hpp"
+#include "calibench/learning/learning.hpp"
+#include "calibench/methods/method.hpp"
+#endif
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -237,3 +243,63 @@ TEST(KillAnywhere, GenerateResumesToTheSameBytes) {
   }
   fs::remove_all(dir);
 }
+
+#if CALIBENCH_HAVE_LEARNING
+TEST(KillAnywhere, TrainResumesToTheSameWeights) {
+  ASSERT_TRUE(fs::exists(kExe)) << kExe;
+  calibench::lccnet::register_lccnet_method(calibench::methods::MethodRegistry::instance());
+  const fs::path dir = fresh_dir("train");
+  ASSERT_EQ(run_calibench({"generate", "--preset", "fixture", "--seed", "3", "--quiet", "--out",
+                           (dir / "data").string()}),
+            0);
+  const auto args_for = [&](const fs::path& out) {
+    return std::vector<std::string>{
+        "train",   "--method", "lccnet",  "--preset",    "tiny",   "--data",
+        (dir / "data").string(), "--val", (dir / "data").string(), "--range", "10,0.5",
+        "--epochs", "12",       "--batch", "2",          "--threads", "1", "--workers", "1",
+        "--seed",  "4",         "--quiet", "--resume",   "--out",  out.string()};
+  };
+  const double t_ref = timed_run(args_for(dir / "ref.pt"));
+  const auto weights = [](const fs::path& file) {
+    const auto net = calibench::learning::load_network(file, torch::Device(torch::kCPU), "lccnet");
+    std::vector<std::pair<std::string, torch::Tensor>> out;
+    for (const auto& p : net.net->named_parameters()) out.emplace_back(p.key(), p.value().clone());
+    for (const auto& b : net.net->named_buffers()) out.emplace_back(b.key(), b.value().clone());
+    return std::make_pair(net.meta.epochs_done, out);
+  };
+  const auto reference = weights(dir / "ref.pt");
+  ASSERT_EQ(reference.first, 12);
+
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> when(0.0, 1.1 * t_ref);
+  int killed = 0;
+  for (int k = 0; k < kKills; ++k) {
+    const int rc = run_calibench(args_for(dir / "run.pt"), when(rng));
+    killed += rc == -9 ? 1 : 0;
+    // A checkpoint under its final name always loads (it was written whole).
+    if (fs::exists(dir / "run.pt")) {
+      EXPECT_NO_THROW(weights(dir / "run.pt")) << "after kill " << k;
+    }
+    if (rc == 0) {
+      EXPECT_EQ(weights(dir / "run.pt").first, 12) << "after run " << k;
+      for (const char* ext : {".pt", ".pt.json", ".pt.optim", ".pt.csv"})
+        fs::remove(dir / (std::string("run") + ext));
+    }
+  }
+  EXPECT_GE(killed, kKills / 2) << "most runs must really be killed mid-way";
+  ASSERT_EQ(run_calibench(args_for(dir / "run.pt")), 0);
+  const auto resumed = weights(dir / "run.pt");
+  EXPECT_EQ(resumed.first, reference.first);
+  ASSERT_EQ(resumed.second.size(), reference.second.size());
+  for (std::size_t i = 0; i < reference.second.size(); ++i) {
+    EXPECT_EQ(resumed.second[i].first, reference.second[i].first);
+    const double diff = (resumed.second[i].second.to(torch::kDouble) -
+                         reference.second[i].second.to(torch::kDouble))
+                            .abs()
+                            .max()
+                            .item<double>();
+    EXPECT_LE(diff, 1e-7) << reference.second[i].first;
+  }
+  fs::remove_all(dir);
+}
+#endif
