@@ -192,6 +192,23 @@ TEST(EdgesMethod, UnconvergedSolveIsARecordedFailure) {
       << est.failure_reason;
 }
 
+TEST(EdgesMethod, ACorrectionBeyondTheAcceptedRangeIsARecordedDivergence) {
+  const Scene& s = shared_scene();
+  edges::EdgeSettings settings;
+  settings.max_correction_deg = 0.5;  // the start is 2 deg away: the fit must move further
+  edges::EdgeMethod method{settings};
+  const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2);
+  const auto est = methods::run_method(method, s.frames[0], T_init, s.joint());
+  EXPECT_FALSE(est.ok);
+  EXPECT_NE(est.failure_reason.find("diverged"), std::string::npos) << est.failure_reason;
+  // Told the range (knows_range), the bound is a multiple of it instead.
+  methods::Context told = s.joint();
+  told.max_rotation_rad = 2.0 * kDeg;
+  told.max_translation_m = 0.2;
+  const auto ok = methods::run_method(method, s.frames[0], T_init, told);
+  EXPECT_TRUE(ok.ok) << ok.failure_reason;
+}
+
 TEST(EdgesSettings, UnknownKeysAndBadValuesAreRejected) {
   methods::register_builtin_methods();
   auto& reg = methods::MethodRegistry::instance();
