@@ -118,6 +118,11 @@ int main(int argc, char** argv) {
   } catch (const calibench::Error& e) {
     std::fprintf(stderr, "calibench: error: %s\n", e.what());
     return 1;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // A folder that cannot be created or written (read-only, full, removed): name the path.
+    std::fprintf(stderr, "calibench: error: %s: %s\n",
+                 e.path1().empty() ? "file system" : e.path1().c_str(), e.code().message().c_str());
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "calibench: unexpected error: %s\n", e.what());
     return 2;

@@ -71,6 +71,7 @@ void append_line(const fs::path& path, const std::string& line) {
   if (fd < 0) throw Error(fmt::format("{}: cannot open for appending: {}", path.string(),
                                       std::strerror(errno)));
   const std::string text = line + "\n";
+  const off_t before = ::lseek(fd, 0, SEEK_END);
   std::size_t written = 0;
   while (written < text.size()) {
     const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
@@ -79,6 +80,8 @@ void append_line(const fs::path& path, const std::string& line) {
     written += static_cast<std::size_t>(n);
   }
   const int saved = errno;
+  // A short write (a full disk) would leave a torn line: cut the file back to what it was.
+  if (written != text.size() && before >= 0) static_cast<void>(::ftruncate(fd, before));
   ::fsync(fd);
   ::close(fd);
   if (written != text.size())

@@ -10,3 +10,10 @@ if(TARGET calibench)
     target_compile_definitions(test_kill_anywhere PRIVATE CALIBENCH_HAVE_LEARNING=1)
   endif()
 endif()
+
+# Hostile environments: a full disk, a read-only folder, a file deleted mid-run, a folder of
+# another run's data.
+if(TARGET calibench)
+  calibench_test(test_hostile_env SOURCES test_hostile_env.cpp LIBS nlohmann_json::nlohmann_json)
+  add_dependencies(test_hostile_env calibench)
+endif()
