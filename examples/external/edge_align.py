@@ -22,10 +22,6 @@ import numpy as np
 
 from calibench.worker import Result, Stage, serve
 
-# A translation move must raise the score by this fraction: translation moves the image far
-# less than rotation does, and without the margin the search drifts on noise.
-TRANSLATION_MARGIN = 0.002
-
 
 def grey(image):
     return image.astype(np.float32).mean(axis=2)
@@ -134,10 +130,17 @@ class Scorer:
         uvw = p @ self.P[:, :3].T + self.P[:, 3]
         z = uvw[:, 2]
         front = z > 0.5
-        u = np.rint(uvw[front, 0] / z[front]).astype(np.int64)
-        v = np.rint(uvw[front, 1] / z[front]).astype(np.int64)
-        inside = (u >= 0) & (u < self.w) & (v >= 0) & (v < self.h)
-        return float(np.sum(self.weight[front][inside] * self.field[v[inside], u[inside]]))
+        u = uvw[front, 0] / z[front]
+        v = uvw[front, 1] / z[front]
+        inside = (u >= 0) & (u < self.w - 1) & (v >= 0) & (v < self.h - 1)
+        u, v = u[inside], v[inside]
+        # Bilinear: a translation of a fraction of a pixel still changes the score.
+        u0, v0 = u.astype(np.int64), v.astype(np.int64)
+        fu, fv = u - u0, v - v0
+        F = self.field
+        value = (F[v0, u0] * (1 - fu) * (1 - fv) + F[v0, u0 + 1] * fu * (1 - fv) +
+                 F[v0 + 1, u0] * (1 - fu) * fv + F[v0 + 1, u0 + 1] * fu * fv)
+        return float(np.sum(self.weight[front][inside] * value))
 
 
 def greedy_search(score, T_init, steps, min_steps, bounds):
@@ -158,7 +161,7 @@ def greedy_search(score, T_init, steps, min_steps, bounds):
                     continue
                 s = score(perturbation(y) @ T_init)
                 evaluations += 1
-                if s > best * (1.0 + (TRANSLATION_MARGIN if i >= 3 else 0.0)):
+                if s > best:
                     best, x, improved = s, y, True
         if not improved:
             steps = steps / 2.0

@@ -212,8 +212,8 @@ methods:
     rot0, trans0 = median_errors(records, "identity")
     rot1, trans1 = median_errors(records, "edge-align")
     print(f"identity {rot0:.2f} deg {trans0:.1f} cm; edge-align {rot1:.2f} deg {trans1:.1f} cm")
-    # Rotation about halves (seeds 21, 22, 23: 0.45, 0.42, 0.52 of identity's); translation
-    # stays near identity's (0.93, 0.89, 1.10 of it): 10 cm is a pixel or two on this image.
+    # Rotation falls to about a third (seeds 21, 22, 23: 0.32, 0.34, 0.31 of identity's);
+    # translation stays near identity's (1.03, 0.77, 1.04 of it): 10 cm is a pixel or two here.
     assert rot1 < 0.7 * rot0
     assert trans1 < 1.15 * trans0
     assert (out / "logs" / "edge-align" / "worker-1.stderr.log").exists()
