@@ -18,6 +18,20 @@ option(CALIBENCH_BUILD_BENCH "Build the Google Benchmark programs" ON)
 # where a GPU and an official LibTorch are (README "Learned methods on a GPU").
 option(CALIBENCH_LEARNING_ONLY "Build only the learning stack (no Embree, PCL, Ceres, MPI)" OFF)
 
+# Sanitizer builds (README "Fuzzing and sanitizers"): -DCALIBENCH_SANITIZE=address,undefined or
+# thread instruments everything built; -DCALIBENCH_FUZZ=ON (with clang++-14) builds the
+# libFuzzer harnesses of tests/fuzz, everything instrumented for coverage and ASan/UBSan.
+set(CALIBENCH_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined or thread")
+option(CALIBENCH_FUZZ "Build the libFuzzer harnesses (clang only)" OFF)
+if(CALIBENCH_SANITIZE)
+  add_compile_options(-fsanitize=${CALIBENCH_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${CALIBENCH_SANITIZE})
+endif()
+if(CALIBENCH_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 include(CalibenchWarnings)
 include(CalibenchDependencies)
 

@@ -345,7 +345,30 @@ std::vector<DecalibRange> paper_ranges() {
   return {DecalibRange::from_deg_m(25, 1.5), DecalibRange::from_deg_m(10, 0.5)};
 }
 
+namespace {
+SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& source);
+}  // namespace
+
 SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source) {
+  // Found by fuzzing (tests/fuzz/corpus/sweep_spec/invalid_utf8): text that is not UTF-8 made
+  // the JSON side (manifest, generator settings) throw its own type_error. Every such error is
+  // a ConfigError naming the file.
+  try {
+    return parse_sweep_spec_checked(root, source);
+  } catch (const nlohmann::json::exception& e) {
+    throw ConfigError(fmt::format("{}: {}", source.empty() ? "sweep spec" : source.string(),
+                                  std::string(e.what()).find("UTF-8") != std::string::npos
+                                      ? "the spec holds text that is not valid UTF-8"
+                                      : e.what()));
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(fmt::format("{}: line {}: {}",
+                                  source.empty() ? "sweep spec" : source.string(),
+                                  e.mark.line + 1, e.msg));
+  }
+}
+
+namespace {
+SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& source) {
   const Where w{source.empty() ? std::string("sweep spec") : source.string()};
   if (!root.IsMap()) throw ConfigError(w.file + ": the spec must be a YAML mapping");
   check_keys(root, w, "spec",
@@ -466,6 +489,8 @@ SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source) {
   }
   return spec;
 }
+
+}  // namespace
 
 SweepSpec load_sweep_spec(const fs::path& path) {
   if (!fs::exists(path)) throw ConfigError(fmt::format("{}: sweep spec not found", path.string()));

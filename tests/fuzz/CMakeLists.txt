@@ -1,0 +1,28 @@
+# Fuzz harnesses of calibench's readers (tests/fuzz/README.md). Each is built twice over:
+#  * always, as a replay program over its corpus folder (seeds and every past finding), run by
+#    ctest with the label `fuzz` (fast; part of the default suite);
+#  * with -DCALIBENCH_FUZZ=ON and clang++-14, as a libFuzzer binary fuzz_NAME.
+set(fuzz_harnesses kitti_calib scan_bin sweep_spec records scene_yaml)
+set(fuzz_libs_kitti_calib calibench::core)
+set(fuzz_libs_scan_bin calibench::core)
+set(fuzz_libs_sweep_spec calibench::validate yaml-cpp)
+set(fuzz_libs_records calibench::validate)
+set(fuzz_libs_scene_yaml calibench::scenes)
+foreach(h ${fuzz_harnesses})
+  set(libs ${fuzz_libs_${h}})
+  list(GET libs 0 first_lib)
+  if(NOT TARGET ${first_lib})
+    continue()
+  endif()
+  add_executable(replay_${h} fuzz_${h}.cpp replay_main.cpp)
+  target_link_libraries(replay_${h} PRIVATE calibench_warnings ${libs})
+  set_target_properties(replay_${h} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  add_test(NAME fuzz.${h} COMMAND replay_${h} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${h})
+  set_tests_properties(fuzz.${h} PROPERTIES LABELS fuzz TIMEOUT 120)
+  if(CALIBENCH_FUZZ)
+    add_executable(fuzz_${h} fuzz_${h}.cpp)
+    target_link_libraries(fuzz_${h} PRIVATE ${libs})
+    target_link_options(fuzz_${h} PRIVATE -fsanitize=fuzzer)
+    set_target_properties(fuzz_${h} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
+  endif()
+endforeach()
