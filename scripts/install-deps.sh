@@ -14,6 +14,7 @@ PACKAGES=(
   pybind11-dev python3-dev python3-numpy python3-pytest
   gnuplot-nox chromium
   slurm-wlm munge
+  clang-14 libfuzzer-14-dev
 )
 
 missing=()
