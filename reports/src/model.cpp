@@ -1,6 +1,7 @@
 #include "model.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <set>
 
 #include "calibench/core/decalibration.hpp"
@@ -96,6 +97,30 @@ const GroupRef* ReportModel::pooled_group(const std::string& run, const std::str
         g.protocol() == protocol && g.domain() == domain)
       return &g;
   return nullptr;
+}
+
+std::pair<double, double> ReportModel::trained_range(const std::string& run,
+                                                    const std::string& method) const {
+  for (const RecordRef& r : records) {
+    if (r.run != run || json_string(*r.r, "method") != method) continue;
+    const json& d = r.r->value("diagnostics", json::object());
+    const double rot = json_number(d, "trained_max_rotation_deg");
+    const double trans = json_number(d, "trained_max_translation_m");
+    if (std::isfinite(rot) && std::isfinite(trans)) return {rot, trans};
+  }
+  return {kNaN, kNaN};
+}
+
+bool ReportModel::starts_outside_trained_range(const std::string& run, const std::string& method,
+                                               const std::string& range) const {
+  const auto [rot, trans] = trained_range(run, method);
+  if (!std::isfinite(rot)) return false;
+  try {
+    const DecalibRange r = DecalibRange::parse(range);
+    return r.max_rotation_rad * 180.0 / M_PI > rot + 1e-9 || r.max_translation_m > trans + 1e-9;
+  } catch (const std::exception&) {
+    return false;
+  }
 }
 
 ReportModel build_model(const std::vector<const ResultsFolder*>& runs) {

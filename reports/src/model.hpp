@@ -58,6 +58,12 @@ struct ReportModel {
                                const std::string& range, const std::string& protocol,
                                const std::string& domain) const;
   bool multi_run() const { return runs.size() > 1; }
+  /// The range a learned method's first stage was trained for, as its records' diagnostics
+  /// give it (rotation degrees, translation metres); NaN where no record says.
+  std::pair<double, double> trained_range(const std::string& run, const std::string& method) const;
+  /// Whether `range` (a label such as "25deg/1.5m") lies outside that trained range.
+  bool starts_outside_trained_range(const std::string& run, const std::string& method,
+                                    const std::string& range) const;
   std::size_t method_index(const std::string& method) const;
   /// "lccnet" or, with several runs, "lccnet (runB)".
   std::string label(const std::string& method, const std::string& run) const;

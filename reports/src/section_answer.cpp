@@ -5,7 +5,6 @@
 // into further tables of the same layout.
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 
 #include <fmt/format.h>
 
@@ -50,26 +49,6 @@ std::string num(double v) {
 }
 std::string num2(double v) {
   return std::isfinite(v) ? format_number(v, 2) : "–";
-}
-
-std::pair<double, double> parse_range(const std::string& label) {
-  double deg = kNaN, m = kNaN;
-  if (std::sscanf(label.c_str(), "%lfdeg/%lfm", &deg, &m) != 2) return {kNaN, kNaN};
-  return {deg, m};
-}
-
-// The range the method's first stage was trained for (learned methods write it into their
-// diagnostics), or NaN.
-std::pair<double, double> trained(const ReportModel& m, const std::string& run,
-                                  const std::string& method) {
-  for (const RecordRef& r : m.records) {
-    if (r.run != run || json_string(*r.r, "method") != method) continue;
-    const json& d = r.r->value("diagnostics", json::object());
-    const double rot = json_number(d, "trained_max_rotation_deg");
-    const double trans = json_number(d, "trained_max_translation_m");
-    if (std::isfinite(rot) && std::isfinite(trans)) return {rot, trans};
-  }
-  return {kNaN, kNaN};
 }
 
 std::string literature_cell(const PublishedEntry* e) {
@@ -150,7 +129,6 @@ std::string section_answer(ReportContext& ctx) {
       html += "<th class=\"dom\">" + html_escape(domain_name(columns[k].domain)) + "</th>";
     html += "</tr></thead><tbody>\n";
     for (const Row& row : rows) {
-      const auto [trained_rot, trained_trans] = trained(m, row.run, row.method);
       const PublishedEntry* pub = ctx.published.table2(row.method, "published");
       const PublishedEntry* rerun = ctx.published.table2(row.method, "rerun");
       html += "<tr><th class=\"method\">" + html_escape(m.label(row.method, row.run)) + "</th>" +
@@ -185,9 +163,7 @@ std::string section_answer(ReportContext& ctx) {
         csv_row.push_back(Cell::num(trans_ratio));
         csv_row.push_back(Cell::num(failed));
         if (k < start || k >= end) continue;
-        const auto [range_rot, range_trans] = parse_range(c.range);
-        const bool outside = std::isfinite(trained_rot) && (range_rot > trained_rot + 1e-9 ||
-                                                            range_trans > trained_trans + 1e-9);
+        const bool outside = m.starts_outside_trained_range(row.run, row.method, c.range);
         any_outside |= outside;
         const bool baseline = row.method == "identity";
         const std::string ratio_text =

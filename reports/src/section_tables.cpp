@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdio>
 #include <map>
 #include <set>
 #include <tuple>
@@ -74,28 +73,6 @@ bool knows_range(const ReportModel& m, const std::string& run, const std::string
   return false;
 }
 
-// The range the method's first stage was trained for, from its records' diagnostics
-// (learned methods write it); {NaN, NaN} when no record says.
-std::pair<double, double> trained_range(const ReportModel& m, const std::string& run,
-                                        const std::string& method) {
-  for (const RecordRef& r : m.records) {
-    if (r.run != run || json_string(*r.r, "method") != method) continue;
-    if (!r.r->contains("diagnostics") || !(*r.r)["diagnostics"].is_object()) continue;
-    const json& d = (*r.r)["diagnostics"];
-    const double rot = json_number(d, "trained_max_rotation_deg");
-    const double trans = json_number(d, "trained_max_translation_m");
-    if (std::isfinite(rot) && std::isfinite(trans)) return {rot, trans};
-  }
-  return {kNaN, kNaN};
-}
-
-// Parses "20deg/1.5m" into degrees and metres; NaN when it is not such a label.
-std::pair<double, double> parse_range_label(const std::string& label) {
-  double deg = kNaN, m = kNaN;
-  if (std::sscanf(label.c_str(), "%lfdeg/%lfm", &deg, &m) != 2) return {kNaN, kNaN};
-  return {deg, m};
-}
-
 std::string table2_html(ReportContext& ctx) {
   const ReportModel& m = ctx.model;
   Table t;
@@ -161,10 +138,8 @@ std::string table2_html(ReportContext& ctx) {
       row.push_back(Cell::num(g.stat("rot_deg_conservative", "mean")));
     }
     std::vector<std::string> notes;
-    const auto [trained_rot, trained_trans] = trained_range(m, key.run, key.method);
-    const auto [range_rot, range_trans] = parse_range_label(key.range);
-    if (std::isfinite(trained_rot) &&
-        (range_rot > trained_rot + 1e-9 || range_trans > trained_trans + 1e-9))
+    const auto [trained_rot, trained_trans] = m.trained_range(key.run, key.method);
+    if (m.starts_outside_trained_range(key.run, key.method, key.range))
       notes.push_back(fmt::format(
           "starts outside the trained range: the first stage was trained for {}deg/{}m",
           format_number(trained_rot), format_number(trained_trans)));
