@@ -857,3 +857,46 @@ TEST(Report, TheZoomedCropFindsThePoleInFrontOfTheWall) {
   reports::OverlayStyle style;
   EXPECT_EQ(reports::draw_crop(frame, frame.T_cam_lidar, crop, 400, style).cols, 400);
 }
+
+TEST(Report, AStartOutsideTheTrainedRangeIsSaidOnTheRow) {
+  // The learned methods write the range their first stage was trained for; the stand-in
+  // "lccnet" at 25 deg / 1.5 m is given a ladder trained from 20 deg / 1.5 m.
+  const fs::path root = fresh_dir("trained_range");
+  const fs::path sweep = make_table2_sweep(root);
+  std::vector<json> records;
+  {
+    std::ifstream in(sweep / "records.jsonl");
+    for (std::string line; std::getline(in, line);)
+      if (!line.empty()) records.push_back(json::parse(line));
+  }
+  {
+    std::ofstream out(sweep / "records.jsonl", std::ios::trunc);
+    for (json& r : records) {
+      if (r["method"] == "lccnet") {
+        r["diagnostics"]["trained_max_rotation_deg"] = 20.0;
+        r["diagnostics"]["trained_max_translation_m"] = 1.5;
+      }
+      if (r["method"] == "calib-anything") {  // trained for more than it met: no note
+        r["diagnostics"]["trained_max_rotation_deg"] = 20.0;
+        r["diagnostics"]["trained_max_translation_m"] = 1.5;
+      }
+      out << r.dump() << "\n";
+    }
+  }
+  reports::ReportSettings settings;
+  settings.results_dir = sweep;
+  settings.out_dir = root / "report";
+  const reports::ReportResult r = reports::write_report(settings);
+  const auto csv = read_csv(settings.out_dir / "tables" / "table2.csv");
+  const auto* lcc = find_row(csv, "lccnet", "25deg/1.5m");
+  const auto* ca = find_row(csv, "calib-anything", "10deg/0.5m");
+  ASSERT_NE(lcc, nullptr);
+  ASSERT_NE(ca, nullptr);
+  EXPECT_NE(column(csv[0], *lcc, "note").find("outside the trained range"), std::string::npos)
+      << column(csv[0], *lcc, "note");
+  EXPECT_EQ(column(csv[0], *ca, "note").find("outside the trained range"), std::string::npos);
+  // The headline marks the cell and explains the mark.
+  const std::string html = slurp(r.html);
+  EXPECT_NE(html.find("cm †</div>"), std::string::npos);
+  EXPECT_NE(html.find("†: the start lies outside the range"), std::string::npos);
+}

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <set>
 
@@ -190,6 +191,17 @@ TEST(Metrics, LeverArmSeparatesTheTwoTranslationDefinitions) {
     const Vec3 t_E = est.translation() - gt.translation() - lever;
     EXPECT_NEAR(p.translation_cm, 100.0 * t_E.norm(), 1e-9);
     EXPECT_NEAR(p.translation_diff_cm, 100.0 * (t_E + lever).norm(), 1e-9);
+  }
+}
+
+TEST(Metrics, NonFiniteTransformsGiveNaNErrors) {
+  SE3 bad = SE3::Identity();
+  bad.matrix()(0, 3) = std::numeric_limits<double>::quiet_NaN();
+  for (const PoseErrors& e : {pose_errors(bad, SE3::Identity()), pose_errors(SE3::Identity(), bad)}) {
+    EXPECT_TRUE(std::isnan(e.rotation_deg));
+    EXPECT_TRUE(std::isnan(e.translation_cm));
+    EXPECT_TRUE(std::isnan(e.translation_diff_cm));
+    EXPECT_TRUE(std::isnan(e.axis.yaw_deg));
   }
 }
 

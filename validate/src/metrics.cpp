@@ -1,6 +1,7 @@
 #include "calibench/validate/metrics.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace calibench::validate {
 
@@ -9,6 +10,13 @@ constexpr double kRadToDeg = 180.0 / M_PI;
 }
 
 PoseErrors pose_errors(const SE3& T_est, const SE3& T_gt) {
+  if (!T_est.matrix().allFinite() || !T_gt.matrix().allFinite()) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    PoseErrors e;
+    e.rotation_deg = e.translation_cm = e.translation_diff_cm = nan;
+    e.axis = {nan, nan, nan, nan, nan, nan};
+    return e;
+  }
   // E = T_est * T_gt^-1: the residual decalibration in the camera frame, the same frame as
   // the sampler's T_delta (T_init = T_delta * T_gt), so identity gives back T_delta exactly.
   const CalibrationError c = calibration_error(T_est, T_gt);

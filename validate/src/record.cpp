@@ -24,6 +24,12 @@ json number(double v) {
   return std::isfinite(v) ? json(v) : json(nullptr);
 }
 
+json axis_json(const AxisErrors& a) {
+  return {{"x_cm", number(a.x_cm)},           {"y_cm", number(a.y_cm)},
+          {"z_cm", number(a.z_cm)},           {"roll_deg", number(a.roll_deg)},
+          {"pitch_deg", number(a.pitch_deg)}, {"yaw_deg", number(a.yaw_deg)}};
+}
+
 double get_number(const json& j, const char* field, const std::string& where) {
   if (!j.contains(field)) throw DataError(where, fmt::format("missing field '{}'", field));
   const json& v = j.at(field);
@@ -104,10 +110,7 @@ json to_json(const TrialRecord& r) {
   j["init_rot_err_deg"] = number(r.init_rot_err_deg);
   j["init_trans_err_cm"] = number(r.init_trans_err_cm);
   j["init_trans_diff_cm"] = number(r.init_trans_diff_cm);
-  j["axis_err"] = {
-      {"x_cm", number(r.axis_err.x_cm)},           {"y_cm", number(r.axis_err.y_cm)},
-      {"z_cm", number(r.axis_err.z_cm)},           {"roll_deg", number(r.axis_err.roll_deg)},
-      {"pitch_deg", number(r.axis_err.pitch_deg)}, {"yaw_deg", number(r.axis_err.yaw_deg)}};
+  j["axis_err"] = axis_json(r.axis_err);
   j["seconds"] = r.seconds;
   j["iterations"] = r.iterations;
   j["converged"] = r.converged;
@@ -148,31 +151,20 @@ bool upgrade_record_json(json& j, const std::string& where) {
   const SE3 T_init = matrix_from_json(j["T_init"], w + " T_init");
   const SE3 T_est = matrix_from_json(j["T_est"], w + " T_est");
   const SE3 T_gt = matrix_from_json(j["T_gt"], w + " T_gt");
-  const auto errors = [](const SE3& T, const SE3& gt) {
-    if (T.matrix().allFinite() && gt.matrix().allFinite()) return pose_errors(T, gt);
-    PoseErrors e;
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    e.rotation_deg = e.translation_cm = e.translation_diff_cm = nan;
-    e.axis = {nan, nan, nan, nan, nan, nan};
-    return e;
-  };
-  const PoseErrors e = errors(T_est, T_gt);
-  const PoseErrors e0 = errors(T_init, T_gt);
+  const PoseErrors e = pose_errors(T_est, T_gt);
+  const PoseErrors e0 = pose_errors(T_init, T_gt);
   j["rot_err_deg"] = number(e.rotation_deg);
   j["trans_err_cm"] = number(e.translation_cm);
   j["trans_diff_cm"] = number(e.translation_diff_cm);
   j["init_rot_err_deg"] = number(e0.rotation_deg);
   j["init_trans_err_cm"] = number(e0.translation_cm);
   j["init_trans_diff_cm"] = number(e0.translation_diff_cm);
-  j["axis_err"] = {
-      {"x_cm", number(e.axis.x_cm)},           {"y_cm", number(e.axis.y_cm)},
-      {"z_cm", number(e.axis.z_cm)},           {"roll_deg", number(e.axis.roll_deg)},
-      {"pitch_deg", number(e.axis.pitch_deg)}, {"yaw_deg", number(e.axis.yaw_deg)}};
+  j["axis_err"] = axis_json(e.axis);
   if (j.contains("stages") && j["stages"].is_array())
     for (json& st : j["stages"]) {
       if (!st.is_object()) continue;
       if (st.contains("T_est")) {
-        const PoseErrors se = errors(matrix_from_json(st["T_est"], w + " stages T_est"), T_gt);
+        const PoseErrors se = pose_errors(matrix_from_json(st["T_est"], w + " stages T_est"), T_gt);
         st["rot_err_deg"] = number(se.rotation_deg);
         st["trans_err_cm"] = number(se.translation_cm);
         st["trans_diff_cm"] = number(se.translation_diff_cm);

@@ -158,18 +158,6 @@ void check_dataset_frames(DatasetSpec& d, std::size_t n) {
     throw DataError(d.path.string(), fmt::format("dataset '{}': no frames selected", d.label));
 }
 
-// Records the error of an estimate; non-finite transforms give NaN errors.
-PoseErrors safe_errors(const SE3& T, const SE3& T_gt) {
-  if (!T.matrix().allFinite()) {
-    PoseErrors e;
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    e.rotation_deg = e.translation_cm = e.translation_diff_cm = nan;
-    e.axis = {nan, nan, nan, nan, nan, nan};
-    return e;
-  }
-  return pose_errors(T, T_gt);
-}
-
 // Rewrites records.jsonl without a partial last line (left by a killed run), so appends
 // start on a fresh line.
 void repair_records(const fs::path& file) {
@@ -538,7 +526,7 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           rec.T_gt = T_gt;
           rec.ok = est.ok;
           rec.failure_reason = est.failure_reason;
-          const PoseErrors e = safe_errors(est.T_est, T_gt);
+          const PoseErrors e = pose_errors(est.T_est, T_gt);
           const PoseErrors e0 = pose_errors(T_init, T_gt);
           rec.rot_err_deg = e.rotation_deg;
           rec.trans_err_cm = e.translation_cm;
@@ -551,7 +539,7 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
           rec.iterations = est.iterations;
           rec.converged = est.converged;
           for (const auto& s : est.stages) {
-            const PoseErrors se = safe_errors(s.T_est, T_gt);
+            const PoseErrors se = pose_errors(s.T_est, T_gt);
             rec.stages.push_back({s.name, s.seconds, se.rotation_deg, se.translation_cm,
                                   se.translation_diff_cm, s.T_est});
           }

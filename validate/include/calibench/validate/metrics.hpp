@@ -32,7 +32,8 @@ struct PoseErrors {
   AxisErrors axis;
 };
 
-/// Errors of T_est against T_gt (both T_cam_lidar). Robust near 180 degrees.
+/// Errors of T_est against T_gt (both T_cam_lidar). Robust near 180 degrees; every error is
+/// NaN when either transform is not finite (a method that returned garbage).
 PoseErrors pose_errors(const SE3& T_est, const SE3& T_gt);
 
 }  // namespace calibench::validate
