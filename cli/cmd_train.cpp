@@ -120,7 +120,7 @@ void add_common(CLI::App& sub, const std::shared_ptr<TrainOptions>& o) {
   sub.add_option("--data", o->data, "Training dataset folder (repeatable): synthetic or KITTI")
       ->required();
   sub.add_option("--val", o->val, "Validation dataset folder (repeatable)");
-  sub.add_option("--preset", o->preset, "Size preset: paper, small, tiny (default small)");
+  sub.add_option("--preset", o->preset, "Size preset: paper, small, lean (CPU-sized, as the reference weights), tiny (default small)");
   sub.add_option("--protocol", o->protocol, "Decalibration protocol: uniform, magnitude, fixed");
   sub.add_option("--epochs", o->epochs, "Epochs per network");
   sub.add_option("--batch", o->batch, "Batch size");

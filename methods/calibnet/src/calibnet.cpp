@@ -42,6 +42,13 @@ CalibNetConfig CalibNetConfig::preset_config(const std::string& preset) {
     c.input_height = 188;
     return c;
   }
+  if (preset == "lean") {  // small's input at 3/8 of the channels: CPU-sized, small enough to ship
+    c.input_width = 621;
+    c.input_height = 188;
+    c.channel_scale = 0.375;
+    c.fc_width = 256;
+    return c;
+  }
   if (preset == "tiny") {
     c.input_width = 160;
     c.input_height = 48;
@@ -49,7 +56,7 @@ CalibNetConfig CalibNetConfig::preset_config(const std::string& preset) {
     c.fc_width = 64;
     return c;
   }
-  throw ConfigError("calibnet: unknown preset '" + preset + "' (known: paper, small, tiny)");
+  throw ConfigError("calibnet: unknown preset '" + preset + "' (known: paper, small, lean, tiny)");
 }
 
 learning::PreprocessSettings CalibNetConfig::preprocess() const {

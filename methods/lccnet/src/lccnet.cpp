@@ -24,6 +24,21 @@ LCCNetConfig LCCNetConfig::preset_config(const std::string& preset) {
     c.head_width = 128;
     return c;
   }
+  if (preset == "lean") {
+    // For CPU training and inference, and small enough to ship (methods/lccnet/README.md,
+    // "Reference weights"): small's input, a quarter of its ResNet width, and the cost volume
+    // average-pooled from 4 x 8 to 2 x 4 before fc1, which at `small` holds 30% of the
+    // parameters.
+    c.input_width = 256;
+    c.input_height = 128;
+    c.resnet_width = 16;
+    c.aggregation = {64, 64, 48, 32, 16};
+    c.fc_width = 256;
+    c.head_width = 128;
+    c.fc_pool_height = 2;
+    c.fc_pool_width = 4;
+    return c;
+  }
   if (preset == "tiny") {
     c.input_width = 128;
     c.input_height = 64;
@@ -33,7 +48,7 @@ LCCNetConfig LCCNetConfig::preset_config(const std::string& preset) {
     c.head_width = 16;
     return c;
   }
-  throw ConfigError("lccnet: unknown preset '" + preset + "': presets are paper, small, tiny");
+  throw ConfigError("lccnet: unknown preset '" + preset + "': presets are paper, small, lean, tiny");
 }
 
 torch::Tensor correlation(const torch::Tensor& f1, const torch::Tensor& f2, int md) {
@@ -91,8 +106,10 @@ LCCNetImpl::LCCNetImpl(LCCNetConfig config, LCCNetLossSettings loss)
         nn::Conv2d(nn::Conv2dOptions(channels, out, 3).stride(1).padding(1).bias(true))));
     channels += out;
   }
+  const bool pooled = config_.fc_pool_height > 0 && config_.fc_pool_width > 0;
   const std::int64_t fc_in =
-      channels * feature_size(config_.input_height) * feature_size(config_.input_width);
+      pooled ? std::int64_t{channels} * config_.fc_pool_height * config_.fc_pool_width
+             : channels * feature_size(config_.input_height) * feature_size(config_.input_width);
   fc1 = register_module("fc1", nn::Linear(fc_in, config_.fc_width));
   fc_translation1 =
       register_module("fc_translation1", nn::Linear(config_.fc_width, config_.head_width));
@@ -123,7 +140,7 @@ std::vector<std::pair<std::string, torch::Tensor>> LCCNetImpl::trace(
     x = torch::cat({torch::leaky_relu(aggregation[k]->forward(x), 0.1), x}, 1);
     out.emplace_back(fmt::format("aggregation{}", k), x);
   }
-  x = dropout(x.flatten(1));
+  x = dropout(pool_for_fc(x).flatten(1));
   out.emplace_back("flatten", x);
   x = torch::leaky_relu(fc1(x), 0.1);
   out.emplace_back("fc1", x);
@@ -131,6 +148,11 @@ std::vector<std::pair<std::string, torch::Tensor>> LCCNetImpl::trace(
   out.emplace_back("translation", p.translation);
   out.emplace_back("rotation", p.rotation);
   return out;
+}
+
+torch::Tensor LCCNetImpl::pool_for_fc(const torch::Tensor& x) const {
+  if (config_.fc_pool_height <= 0 || config_.fc_pool_width <= 0) return x;
+  return torch::adaptive_avg_pool2d(x, {config_.fc_pool_height, config_.fc_pool_width});
 }
 
 Prediction LCCNetImpl::heads(const torch::Tensor& x) {
@@ -153,7 +175,7 @@ Prediction LCCNetImpl::forward(const torch::Tensor& rgb_in, const torch::Tensor&
   const auto f_lidar = lidar->forward(lidar_in);
   auto x = torch::leaky_relu(correlation(f_rgb, f_lidar, config_.max_displacement), 0.1);
   for (auto& conv : aggregation) x = torch::cat({torch::leaky_relu(conv->forward(x), 0.1), x}, 1);
-  x = dropout(x.flatten(1));
+  x = dropout(pool_for_fc(x).flatten(1));
   return heads(torch::leaky_relu(fc1(x), 0.1));
 }
 

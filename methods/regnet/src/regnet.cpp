@@ -39,13 +39,19 @@ RegNetConfig RegNetConfig::preset_config(const std::string& preset) {
     c.input_height = 176;
     return c;
   }
+  if (preset == "lean") {  // small's input at 3/8 of the channels: CPU-sized, small enough to ship
+    c.input_width = 608;
+    c.input_height = 176;
+    c.channel_scale = 0.375;
+    return c;
+  }
   if (preset == "tiny") {
     c.input_width = 160;
     c.input_height = 48;
     c.channel_scale = 0.125;
     return c;
   }
-  throw ConfigError("regnet: unknown preset '" + preset + "' (known: paper, small, tiny)");
+  throw ConfigError("regnet: unknown preset '" + preset + "' (known: paper, small, lean, tiny)");
 }
 
 learning::PreprocessSettings RegNetConfig::preprocess() const {

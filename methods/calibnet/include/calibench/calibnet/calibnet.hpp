@@ -45,7 +45,7 @@ struct CalibNetConfig {
   int fc_width = 512;          ///< the fully connected layer before the two heads
   /// Depth input: z / depth_scale_m (the transformer decodes it back to metres).
   double depth_scale_m = 80.0;
-  /// Throws ConfigError for a name other than paper, small, tiny.
+  /// Throws ConfigError for a name other than paper, small, lean, tiny.
   static CalibNetConfig preset_config(const std::string& preset);
   /// The input pipeline of this preset (no padding: the image is resized as a whole).
   learning::PreprocessSettings preprocess() const;

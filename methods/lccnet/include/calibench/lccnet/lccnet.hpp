@@ -30,12 +30,15 @@ struct LCCNetConfig {
   std::vector<int> aggregation = {128, 128, 96, 64, 32};  ///< dense conv widths
   int fc_width = 512;
   int head_width = 256;
+  /// Average-pool the aggregated cost volume to this grid before fc1 (0 = no pooling).
+  int fc_pool_height = 0, fc_pool_width = 0;
   double dropout = 0.0;
   /// The public code's input pipeline and output convention, for its published weights
   /// (calibench import-weights): the inputs of PreprocessSettings::official_lccnet_pipeline,
   /// and heads that give M = [R(q) | t] with T_corr = M^-1.
   bool official_io = false;
-  /// "paper", "small" (128 x 256 input, half widths) or "tiny" (64 x 128, 1/8 widths).
+  /// "paper", "small" (128 x 256 input, half widths), "lean" (small's input, quarter widths,
+  /// pooled before fc1) or "tiny" (64 x 128, 1/8 widths).
   /// Throws ConfigError for another name.
   static LCCNetConfig preset_config(const std::string& preset);
 };
@@ -72,6 +75,8 @@ class LCCNetImpl : public learning::CalibrationNet {
   learning::Prediction forward(const torch::Tensor& rgb, const torch::Tensor& lidar) override;
   /// fc1's output -> the two heads (with official_io, converted to T_corr).
   learning::Prediction heads(const torch::Tensor& fc1_out);
+  /// The aggregated features as fc1 sees them (pooled at `lean`).
+  torch::Tensor pool_for_fc(const torch::Tensor& x) const;
   learning::LossTerms loss(const learning::Prediction& prediction,
                            const learning::LossTarget& target) override;
   std::string architecture() const override { return "lccnet"; }

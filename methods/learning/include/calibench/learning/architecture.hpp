@@ -24,7 +24,7 @@ struct PretrainedReport;  // pretrained.hpp
 struct Architecture {
   std::string name;         ///< "lccnet"
   std::string description;  ///< one line, for `calibench methods`
-  std::vector<std::string> presets = {"paper", "small", "tiny"};
+  std::vector<std::string> presets = {"paper", "small", "lean", "tiny"};
   /// Build an untrained network for a preset with default settings. Throws ConfigError for an
   /// unknown preset.
   std::function<std::shared_ptr<CalibrationNet>(const std::string& preset)> create;

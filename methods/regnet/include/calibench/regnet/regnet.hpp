@@ -43,7 +43,7 @@ struct RegNetConfig {
   std::string preset = "paper";
   int input_width = 1216, input_height = 352;
   double channel_scale = 1.0;  ///< every filter count and FC width is multiplied by this
-  /// Throws ConfigError for a name other than paper, small, tiny.
+  /// Throws ConfigError for a name other than paper, small, lean, tiny.
   static RegNetConfig preset_config(const std::string& preset);
   /// The input pipeline: centre crop to 1216 x 352, resize, inverse depth (1/m).
   learning::PreprocessSettings preprocess() const;
