@@ -13,8 +13,8 @@ option(CALIBENCH_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CALIBENCH_BUILD_BENCH "Build the Google Benchmark programs" ON)
 # The learning stack alone: core, the method interface, methods/learning, LCCNet, RegNet,
 # CalibNet, the reference methods, lccnet_experiment (the trainer's command line, with CLI11)
-# and their tests. It needs LibTorch (CPU or CUDA), Eigen, OpenCV, OpenEXR, fmt, yaml-cpp and
-# nlohmann-json, and not Embree, PCL, VTK, MPI, Ceres, Assimp or libdeflate, so it builds
+# and their tests. It needs LibTorch (CPU or CUDA), Eigen, OpenCV, OpenEXR, fmt, yaml-cpp,
+# nlohmann-json and OpenMP (the compiler's; core's parallel_for), and not Embree, PCL, VTK, MPI, Ceres, Assimp or libdeflate, so it builds
 # where a GPU and an official LibTorch are (README "Learned methods on a GPU").
 option(CALIBENCH_LEARNING_ONLY "Build only the learning stack (no Embree, PCL, Ceres, MPI)" OFF)
 
@@ -60,4 +60,9 @@ if(CALIBENCH_BUILD_BENCH AND NOT CALIBENCH_LEARNING_ONLY AND EXISTS ${CMAKE_CURR
 endif()
 if(CALIBENCH_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+# Experiment drivers (tools/): research programs, outside the library and the default build.
+option(CALIBENCH_EXPERIMENTS "Build the experiment drivers of tools/" OFF)
+if(CALIBENCH_EXPERIMENTS)
+  add_subdirectory(tools)
 endif()

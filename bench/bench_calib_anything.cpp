@@ -21,7 +21,7 @@
 #include <sys/resource.h>
 
 #include "calibench/calib_anything/calib_anything.hpp"
-#include "calibench/calib_anything/test_scene.hpp"
+#include "calib_anything/test_scene.hpp"  // tests/: the analytic scene fixture
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
 

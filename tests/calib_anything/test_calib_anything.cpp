@@ -10,7 +10,7 @@
 
 #include "calibench/calib_anything/calib_anything.hpp"
 #include "calibench/calib_anything/preprocess.hpp"
-#include "calibench/calib_anything/test_scene.hpp"
+#include "test_scene.hpp"
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"

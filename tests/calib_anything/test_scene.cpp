@@ -1,4 +1,4 @@
-#include "calibench/calib_anything/test_scene.hpp"
+#include "test_scene.hpp"
 
 #include <cmath>
 #include <limits>
