@@ -1,7 +1,7 @@
 # The `calibench` executable: main.cpp plus one cmd_*.cpp per subcommand.
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(calibench ${CLI_SOURCES})
-target_link_libraries(calibench PRIVATE calibench_warnings CLI11::CLI11 spdlog::spdlog calibench::core)
+target_link_libraries(calibench PRIVATE calibench_warnings CLI11::CLI11 calibench::core)
 # Modules link in as they appear.
 foreach(module scenes raycast render methods methods_all validate reports)
   if(TARGET calibench_${module})

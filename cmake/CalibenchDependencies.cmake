@@ -11,6 +11,8 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(OpenEXR REQUIRED)
+# OpenMP: calibench::parallel_for (core/parallel.hpp), raycast's LiDAR sweep.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 # LibTorch: Debian's libtorch-dev (CPU) or an official CUDA LibTorch via -DCMAKE_PREFIX_PATH.
 find_package(Torch REQUIRED)
 # Its includes as SYSTEM so -Werror stays on our code.
@@ -27,7 +29,6 @@ if(CALIBENCH_LEARNING_ONLY)
   return()
 endif()
 
-find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(embree 3 REQUIRED)
 # libdeflate: the deflate coder of the ground-truth EXR writer (render/src/exr.cpp).
@@ -38,7 +39,6 @@ find_package(assimp REQUIRED)
 # Debian's PCL pulls VTK, whose CMake config wants MPI::MPI_C: find MPI (C) first.
 find_package(MPI REQUIRED COMPONENTS C)
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search features filters segmentation sample_consensus)
-find_package(OpenMP REQUIRED COMPONENTS CXX)
 if(CALIBENCH_BUILD_BENCH)
   find_package(benchmark REQUIRED)
 endif()

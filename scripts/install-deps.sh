@@ -8,8 +8,8 @@ PACKAGES=(
   libeigen3-dev libopencv-dev libopencv-contrib-dev
   libembree-dev libassimp-dev libopenexr-dev libdeflate-dev zlib1g-dev
   libpcl-dev libmpich-dev libceres-dev
-  libtorch-dev
-  libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev libspdlog-dev
+  libtorch-dev libssl-dev
+  libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
   gnuplot-nox chromium

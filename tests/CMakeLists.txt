@@ -52,7 +52,7 @@ endforeach()
 # with these packages made unfindable, any find_package(... REQUIRED) of them would fail.
 if(NOT CALIBENCH_LEARNING_ONLY)
   set(no_geometry_stack "")
-  foreach(pkg embree PCL VTK MPI Ceres assimp PkgConfig OpenMP spdlog benchmark)
+  foreach(pkg embree PCL VTK MPI Ceres assimp PkgConfig benchmark)
     list(APPEND no_geometry_stack -DCMAKE_DISABLE_FIND_PACKAGE_${pkg}=ON)
   endforeach()
   add_test(NAME Build.LearningOnlyNeedsNoGeometryStack

@@ -1,7 +1,6 @@
 #include "calibench/render/generate.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -9,7 +8,6 @@
 #include <exception>
 #include <mutex>
 #include <sstream>
-#include <thread>
 
 #include <fmt/format.h>
 
@@ -18,6 +16,7 @@
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/kitti.hpp"
+#include "calibench/core/parallel.hpp"
 #include "calibench/core/random.hpp"
 #include "calibench/core/version.hpp"
 #include "calibench/render/png.hpp"
@@ -49,10 +48,6 @@ const char* const kFrameExt[] = {".png", ".bin", ".exr", ".exr", ".png", ".png",
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-int hardware_threads() {
-  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 std::string utc_now() {
@@ -655,7 +650,7 @@ void SequenceGenerator::frame(std::size_t k, int threads, GeneratedFrame& f) con
   auto t0 = Clock::now();
   const auto w = world_for(k);
   if (!shared_world_) f.timings.scene_s = seconds_since(t0);
-  const int n = threads > 0 ? threads : hardware_threads();
+  const int n = resolve_threads(threads);
 
   t0 = Clock::now();
   raycast::LidarSimSettings lidar_settings = settings_.lidar_sim;
@@ -862,44 +857,29 @@ GenerateResult generate_sequence(const GenerateSettings& settings,
     else
       todo.push_back(k);
   }
-  const int threads = settings.threads > 0 ? settings.threads : hardware_threads();
-  const int workers = std::max(1, std::min<int>(threads, static_cast<int>(todo.size())));
+  // Frames side by side, one per worker, and the threads left over inside each frame.
+  const int threads = resolve_threads(settings.threads);
+  const int workers = parallel_workers(todo.size(), threads);
   const int inner = std::max(1, threads / workers);
   result.threads = threads;
 
   std::vector<double> times(settings.frames);
   std::vector<SE3> poses(settings.frames);
   std::mutex mutex;
-  std::atomic<std::size_t> next{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
   std::size_t done = result.frames_resumed;
   if (progress) progress(done, settings.frames, "starting");
-
-  auto work = [&] {
-    try {
-      GeneratedFrame f;  // its buffers serve every frame of this worker
-      for (std::size_t i = next++; i < todo.size() && !failed; i = next++) {
-        gen.frame(todo[i], inner, f);
-        gen.write_frame(f, dir);
-        std::lock_guard<std::mutex> lock(mutex);
-        result.timings += f.timings;
-        result.points += f.cloud.size();
-        ++result.frames_written;
-        ++done;
-        if (progress) progress(done, settings.frames, fmt::format("frame {}", f.index));
-      }
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(mutex);
-      if (!error) error = std::current_exception();
-      failed = true;
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int w = 1; w < workers; ++w) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  std::vector<GeneratedFrame> buffers(static_cast<std::size_t>(workers));  // one per worker
+  parallel_for(todo.size(), workers, [&](std::size_t i, int worker) {
+    GeneratedFrame& f = buffers[static_cast<std::size_t>(worker)];
+    gen.frame(todo[i], inner, f);
+    gen.write_frame(f, dir);
+    const std::lock_guard<std::mutex> lock(mutex);
+    result.timings += f.timings;
+    result.points += f.cloud.size();
+    ++result.frames_written;
+    ++done;
+    if (progress) progress(done, settings.frames, fmt::format("frame {}", f.index));
+  });
 
   // Metadata last: image times and camera-0 poses relative to frame 0 (KITTI's poses.txt).
   const SE3 T0_inv = gen.T_world_cam(0).inverse();

@@ -2,12 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <thread>
 #include <vector>
 
 #include <opencv2/imgproc.hpp>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/parallel.hpp"
 #include "calibench/core/random.hpp"
 #include "calibench/core/simd.hpp"
 
@@ -333,12 +333,13 @@ void develop(const cv::Mat& radiance_in, const CameraModel& camera, const Render
                         vig,       inv_r2,         shot,       read,         camera.cx,
                         camera.cy, s.sensor_noise, noise_seed, use_avx2(),   use_avx512_vbmi(),
                         dx2.data()};
-  auto rows = [&](int y_begin, int y_end) { develop_rows(p, y_begin, y_end); };
-  const int n = std::max(1, std::min(threads, H));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < n; ++t) pool.emplace_back(rows, H * t / n, H * (t + 1) / n);
-  rows(0, H / n);
-  for (auto& th : pool) th.join();
+  // One contiguous block of rows per worker (noise is a function of seed and pixel, so the
+  // split does not change the image).
+  const int n = parallel_workers(static_cast<std::size_t>(H), std::max(1, threads));
+  parallel_for(static_cast<std::size_t>(n), n, [&](std::size_t t, int) {
+    const int i = static_cast<int>(t);
+    develop_rows(p, H * i / n, H * (i + 1) / n);
+  });
 }
 
 }  // namespace calibench::render

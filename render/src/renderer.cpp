@@ -1,18 +1,17 @@
 #include "calibench/render/renderer.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <map>
 #include <mutex>
-#include <thread>
 
 #include <opencv2/imgproc.hpp>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/parallel.hpp"
 #include "calibench/core/simd.hpp"
 
 namespace calibench::render {
@@ -31,11 +30,6 @@ constexpr const char* kStreetPrefix = "street/";
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-int resolve_threads(int threads) {
-  if (threads > 0) return threads;
-  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 std::string lower(std::string s) {
@@ -407,7 +401,6 @@ struct Renderer::FrameJob {
   float footprint_per_m;
   const DirectionCache::Table* centres;
   std::vector<std::unique_ptr<Scratch>>* scratch;
-  std::atomic<int>* next_band;
 };
 
 // The per-pixel work of a frame: primary rays, ground truth, textures, shadow rays, lighting.
@@ -415,7 +408,7 @@ struct Renderer::FrameJob {
 // (CALIBENCH_CLONES): about 1.3x faster frames here. FMA contraction is off for these sources
 // (render/CMakeLists.txt), so both versions compute the same bits.
 CALIBENCH_CLONES
-void Renderer::trace_bands(const FrameJob& job, int tid) const {
+void Renderer::trace_band(const FrameJob& job, int band, int tid) const {
   const RenderSettings& s = settings_;
   const CameraModel& camera = *job.camera;
   const int W = camera.width, H = camera.height;
@@ -424,7 +417,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   const float sample_weight = job.sample_weight;
   RenderOutput& out = *job.out;
   cv::Mat& radiance = out.radiance;
-  const int tiles_x = (W + kTile - 1) / kTile, bands = (H + kTile - 1) / kTile;
+  const int tiles_x = (W + kTile - 1) / kTile;
   const int band_rays = tiles_x * kTile * kTile;
   const float footprint_per_m = job.footprint_per_m;
   const Vec3 centre = camera.center();
@@ -441,7 +434,6 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   const int width = world_.packet_width();
   const scenes::Scene& scene = world_.scene();
   const DirectionCache::Table* centres = job.centres;
-  std::atomic<int>& next_band = *job.next_band;
   raycast::TracingThreadScope ftz;
   RTCIntersectContext context = coherent_context();
   Scratch& sc = *(*job.scratch)[static_cast<std::size_t>(tid)];
@@ -459,7 +451,7 @@ void Renderer::trace_bands(const FrameJob& job, int tid) const {
   // never indeterminate values.
   std::memset(packets, 0, sizeof packets);
   const bool streams = raycast::use_streams();
-  for (int band = next_band++; band < bands; band = next_band++) {
+  {
     const int y0 = band * kTile;
     for (const Pass& pass : passes) {
       // Primary rays: one coherent 16-ray packet per 4x4 tile; four tiles side by side (16x4
@@ -835,7 +827,7 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   cv::Mat& radiance = out.radiance;
 
   const int bands = (H + kTile - 1) / kTile;
-  const int nthreads = std::min(resolve_threads(threads), bands);
+  const int nthreads = parallel_workers(static_cast<std::size_t>(bands), threads);
   // Width of a sample's footprint per metre of distance, head-on: 1 / (fx * n).
   const float footprint_per_m = 1.0f / (static_cast<float>(camera.fx) * static_cast<float>(n));
   const std::shared_ptr<const DirectionCache::Table> centres = directions_->get(camera);
@@ -846,20 +838,13 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
     sc->trace_s = sc->shade_s = 0;
     sc->rays_traced = sc->shadow_traced = 0;
   }
-  std::atomic<int> next_band{0};
   const auto t0 = Clock::now();
 
-  const FrameJob job{&camera,         &passes,       single,   sample_weight, &out,
-                     footprint_per_m, centres.get(), &scratch, &next_band};
-  auto worker = [&](int tid) { trace_bands(job, tid); };
-  if (nthreads == 1) {
-    worker(0);
-  } else {
-    std::vector<std::thread> pool;
-    for (int t = 1; t < nthreads; ++t) pool.emplace_back(worker, t);
-    worker(0);
-    for (auto& th : pool) th.join();
-  }
+  const FrameJob job{&camera, &passes, single, sample_weight, &out, footprint_per_m, centres.get(),
+                     &scratch};
+  parallel_for(static_cast<std::size_t>(bands), nthreads, [&](std::size_t band, int worker) {
+    trace_band(job, static_cast<int>(band), worker);
+  });
   const double wall = seconds_since(t0);
   double trace = 0, shade = 0;
   for (const auto& sc : scratch) {
@@ -887,43 +872,46 @@ std::size_t Renderer::trace_depth_only(const CameraModel& camera, const SE3& T_w
   const int tiles_x = (W + kTile - 1) / kTile;
   const int bands = (H + kTile - 1) / kTile;
   const int band_rays = tiles_x * kTile * kTile;
-  const int nthreads = std::min(resolve_threads(threads), bands);
+  const int nthreads = parallel_workers(static_cast<std::size_t>(bands), threads);
   const Eigen::Matrix3d R = T_world_cam.linear();
   const Vector3f origin = to_f(T_world_cam * camera.center());
-  std::atomic<int> next_band{0};
-  std::atomic<std::size_t> hits_total{0};
-  auto worker = [&]() {
-    raycast::TracingThreadScope ftz;
-    std::vector<Ray> rays(static_cast<std::size_t>(band_rays));
-    std::vector<Hit> hits(static_cast<std::size_t>(band_rays));
-    std::vector<float> dz(static_cast<std::size_t>(band_rays));
+  // Ray and hit buffers per worker; hits counted per worker and summed.
+  struct Buffers {
+    std::vector<Ray> rays;
+    std::vector<Hit> hits;
+    std::vector<float> dz;
     std::size_t n_hits = 0;
-    for (int band = next_band++; band < bands; band = next_band++) {
-      const int y0 = band * kTile;
-      for (int i = 0; i < band_rays; ++i) {
-        int x, y;
-        tile_pixel(i, y0, x, y);
-        const Eigen::Vector3d d = camera.ray_direction(std::min(x, W - 1), std::min(y, H - 1));
-        dz[static_cast<std::size_t>(i)] = static_cast<float>(d.z());
-        rays[static_cast<std::size_t>(i)] =
-            Ray{origin, (R * d).cast<float>(), 0.0f, std::numeric_limits<float>::infinity()};
-      }
-      world_.intersect(rays.data(), hits.data(), rays.size(), raycast::Coherence::kCoherent);
-      for (int i = 0; i < band_rays; ++i) {
-        int x, y;
-        tile_pixel(i, y0, x, y);
-        const Hit& h = hits[static_cast<std::size_t>(i)];
-        if (x >= W || y >= H || !h.valid()) continue;
-        depth.at<float>(y, x) = h.t * dz[static_cast<std::size_t>(i)];
-        ++n_hits;
-      }
-    }
-    hits_total += n_hits;
   };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < nthreads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
+  std::vector<Buffers> buffers(static_cast<std::size_t>(nthreads));
+  for (Buffers& b : buffers) {
+    b.rays.resize(static_cast<std::size_t>(band_rays));
+    b.hits.resize(static_cast<std::size_t>(band_rays));
+    b.dz.resize(static_cast<std::size_t>(band_rays));
+  }
+  parallel_for(static_cast<std::size_t>(bands), nthreads, [&](std::size_t band, int worker) {
+    const raycast::TracingThreadScope ftz;
+    Buffers& b = buffers[static_cast<std::size_t>(worker)];
+    const int y0 = static_cast<int>(band) * kTile;
+    for (int i = 0; i < band_rays; ++i) {
+      int x, y;
+      tile_pixel(i, y0, x, y);
+      const Eigen::Vector3d d = camera.ray_direction(std::min(x, W - 1), std::min(y, H - 1));
+      b.dz[static_cast<std::size_t>(i)] = static_cast<float>(d.z());
+      b.rays[static_cast<std::size_t>(i)] =
+          Ray{origin, (R * d).cast<float>(), 0.0f, std::numeric_limits<float>::infinity()};
+    }
+    world_.intersect(b.rays.data(), b.hits.data(), b.rays.size(), raycast::Coherence::kCoherent);
+    for (int i = 0; i < band_rays; ++i) {
+      int x, y;
+      tile_pixel(i, y0, x, y);
+      const Hit& h = b.hits[static_cast<std::size_t>(i)];
+      if (x >= W || y >= H || !h.valid()) continue;
+      depth.at<float>(y, x) = h.t * b.dz[static_cast<std::size_t>(i)];
+      ++b.n_hits;
+    }
+  });
+  std::size_t hits_total = 0;
+  for (const Buffers& b : buffers) hits_total += b.n_hits;
   return hits_total;
 }
 

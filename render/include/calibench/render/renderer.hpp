@@ -112,9 +112,10 @@ class Renderer {
   /// ray records of finished renders.
   struct BufferPool;
   std::shared_ptr<BufferPool> buffers_;
-  /// One frame's shared state, and the per-thread loop over its bands of rows.
+  /// One frame's shared state, and the work of one band of rows on worker `tid` (its
+  /// scratch buffers); render() runs the bands through calibench::parallel_for.
   struct FrameJob;
-  void trace_bands(const FrameJob& job, int tid) const;
+  void trace_band(const FrameJob& job, int band, int tid) const;
 };
 
 }  // namespace calibench::render
