@@ -206,7 +206,8 @@ fs::path kitti_object() {
 }
 
 TEST(DomainStats, DepthEdgesMeetImageEdgesBestAtTheTrueKittiCalibration) {
-  if (!fs::exists(kitti_object())) GTEST_SKIP() << "no shared KITTI frames";
+  ASSERT_TRUE(fs::exists(kitti_object()))
+      << kitti_object() << " is missing: the shared KITTI frames (tests/CMakeLists.txt)";
   const auto ds = open_dataset(kitti_object());
   ASSERT_EQ(ds->size(), 3u);
   double at_truth = 0, off_truth = 0;
@@ -235,7 +236,8 @@ std::string slurp(const fs::path& p) {
 }
 
 TEST(DomainStats, CompareDomainsCommandOnTheSharedFramesAndAGeneratedSequence) {
-  if (!fs::exists(kitti_object())) GTEST_SKIP() << "no shared KITTI frames";
+  ASSERT_TRUE(fs::exists(kitti_object()))
+      << kitti_object() << " is missing: the shared KITTI frames (tests/CMakeLists.txt)";
   const fs::path exe = fs::path(CALIBENCH_BINARY_DIR) / "bin" / "calibench";
   ASSERT_TRUE(fs::exists(exe)) << exe;
   const fs::path root =
