@@ -41,9 +41,13 @@ inline std::filesystem::path write_scratch(const std::string& name, const std::u
 // Runs `body`; calibench's errors are the expected outcome of bad input, anything else aborts.
 template <typename Body>
 void expect_result_or_calibench_error(Body&& body) {
+  // CALIBENCH_FUZZ_VERBOSE=1 prints each input's outcome (to see which seeds get through).
+  static const bool verbose = std::getenv("CALIBENCH_FUZZ_VERBOSE") != nullptr;
   try {
     body();
-  } catch (const calibench::Error&) {
+    if (verbose) std::fprintf(stderr, "fuzz: result\n");
+  } catch (const calibench::Error& e) {
+    if (verbose) std::fprintf(stderr, "fuzz: calibench error: %s\n", e.what());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fuzz: an exception that is not calibench's own: %s\n", e.what());
     std::abort();
