@@ -61,3 +61,11 @@ if(NOT CALIBENCH_LEARNING_ONLY)
       ${no_geometry_stack})
   set_tests_properties(Build.LearningOnlyNeedsNoGeometryStack PROPERTIES TIMEOUT 300)
 endif()
+
+# Module dependencies run one way, in includes and CMake links (DEVELOPERS.md); the self-test
+# shows the checker finds each kind of violation.
+find_program(CALIBENCH_DEPS_PYTHON NAMES python3 REQUIRED)
+add_test(NAME Build.ModuleDependenciesRunOneWay
+  COMMAND ${CALIBENCH_DEPS_PYTHON} ${CMAKE_SOURCE_DIR}/scripts/check-module-deps.py ${CMAKE_SOURCE_DIR})
+add_test(NAME Build.ModuleDependencyCheckFindsViolations
+  COMMAND ${CALIBENCH_DEPS_PYTHON} ${CMAKE_SOURCE_DIR}/scripts/check-module-deps.py --self-test)
