@@ -6,6 +6,9 @@
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
+#if CALIBENCH_HAVE_VALIDATE
+#include "calibench/validate/records_file.hpp"
+#endif
 
 namespace calibench::reports {
 
@@ -26,36 +29,28 @@ json read_json_file(const fs::path& path, std::vector<std::string>& problems) {
   }
 }
 
-// records.jsonl is append-only: a running or killed sweep may leave a last line without its
-// newline. Such a line, and any line that does not parse, is skipped and reported.
+// records.jsonl through the validator's one reader (validate::read_record_lines): a final line
+// cut off by a running or killed sweep is skipped and named; a complete line that is not a
+// record makes the file unusable here as in the validator, and is named.
 std::vector<json> read_records(const fs::path& path, std::vector<std::string>& problems) {
-  std::vector<json> records;
   if (!fs::exists(path)) {
     problems.push_back(fmt::format("{} is missing: no trial has been recorded", path.string()));
-    return records;
+    return {};
   }
-  const std::string text = read_file(path);
-  std::size_t start = 0;
-  int line_no = 0;
-  while (start < text.size()) {
-    ++line_no;
-    const std::size_t end = text.find('\n', start);
-    const bool terminated = end != std::string::npos;
-    const std::string line = text.substr(start, terminated ? end - start : std::string::npos);
-    start = terminated ? end + 1 : text.size();
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    try {
-      json record = json::parse(line);
-      if (!record.is_object() || !record.contains("method")) {
-        throw std::runtime_error("not a trial record (no 'method')");
-      }
-      records.push_back(std::move(record));
-    } catch (const std::exception& e) {
-      problems.push_back(fmt::format("{} line {}: skipped an incomplete record ({})", path.string(),
-                                     line_no, terminated ? e.what() : "line cut off"));
-    }
+#if CALIBENCH_HAVE_VALIDATE
+  try {
+    validate::RecordLines lines = validate::read_record_lines(path);
+    if (lines.cut_off_line > 0)
+      problems.push_back(fmt::format("{} line {}: skipped an incomplete record (line cut off)",
+                                     path.string(), lines.cut_off_line));
+    return std::move(lines.records);
+  } catch (const DataError& e) {
+    problems.push_back(fmt::format("{} (none of its records is used)", e.what()));
+    return {};
   }
-  return records;
+#else
+  throw Error("reading records.jsonl needs calibench built with the validate module");
+#endif
 }
 
 // The summary is stale when its groups account for a different number of trials.

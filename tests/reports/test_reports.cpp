@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -533,6 +534,64 @@ TEST(Report, MissingFolderIsAClearError) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("no-such-sweep"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("does not exist"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Report, ReportAndValidatorReadRecordsFilesAlike) {
+  // One reader of records.jsonl (validate::read_record_lines): the report and the validator
+  // take the same records from a file whose last line was cut off, and refuse the same bad
+  // line, naming it, when a complete line is not a record.
+  const fs::path root = fresh_dir("record_lines");
+  const fs::path sweep = make_sweep(root);
+  const std::string records = slurp(sweep / "records.jsonl");
+  std::vector<std::string> lines;
+  std::stringstream ss(records);
+  for (std::string l; std::getline(ss, l);) lines.push_back(l);
+  ASSERT_GE(lines.size(), 4u);
+  auto write_lines = [&](std::size_t bad, const std::string& text, bool cut_last) {
+    std::string out;
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+      const std::string& l = i == bad ? text : lines[i];
+      const bool last = i + 1 == lines.size();
+      out += last && cut_last ? l.substr(0, l.size() / 2) : l + "\n";
+    }
+    write_file_atomic(sweep / "records.jsonl", out);
+  };
+  auto joined = [](const std::vector<std::string>& v) {
+    std::string all;
+    for (const auto& w : v) all += w + "\n";
+    return all;
+  };
+  // The last line cut off: both skip it, the report names its line.
+  write_lines(lines.size(), "", true);
+  const auto from_validate = validate::read_records(sweep);
+  const reports::ResultsFolder folder = reports::read_results_folder(sweep);
+  EXPECT_EQ(from_validate.size(), lines.size() - 1);
+  ASSERT_EQ(folder.records.size(), lines.size() - 1);
+  std::set<std::string> keys_validate, keys_report;
+  for (const auto& r : from_validate) keys_validate.insert(r.key);
+  for (const auto& r : folder.records) keys_report.insert(r.at("key").get<std::string>());
+  EXPECT_EQ(keys_validate, keys_report);
+  const std::string cut_note = fmt::format("line {}: skipped an incomplete record", lines.size());
+  EXPECT_NE(joined(folder.problems).find(cut_note), std::string::npos) << joined(folder.problems);
+  // A complete line that does not parse, or parses to something other than a record object:
+  // the validator throws DataError naming the file and line 2, and the report uses none of the
+  // file's records and shows the same message.
+  for (const std::string& bad : {std::string("{\"method\": \"identity\""), std::string("[1, 2]")}) {
+    write_lines(1, bad, false);
+    std::string message;
+    try {
+      validate::read_records(sweep);
+      ADD_FAILURE() << "a bad line was read: " << bad;
+    } catch (const DataError& e) {
+      message = e.what();
+    }
+    EXPECT_NE(message.find("records.jsonl:2:"), std::string::npos) << message;
+    const reports::ResultsFolder bad_folder = reports::read_results_folder(sweep);
+    EXPECT_TRUE(bad_folder.records.empty()) << bad;
+    EXPECT_TRUE(bad_folder.partial) << bad;
+    EXPECT_NE(joined(bad_folder.problems).find(message), std::string::npos)
+        << joined(bad_folder.problems);
   }
 }
 

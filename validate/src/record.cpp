@@ -12,6 +12,7 @@
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
+#include "calibench/validate/records_file.hpp"
 
 namespace calibench::validate {
 
@@ -246,27 +247,12 @@ TrialRecord record_from_json(const json& j_in, const std::string& where) {
 std::vector<TrialRecord> read_records(const fs::path& path, bool allow_duplicates) {
   const fs::path file = fs::is_directory(path) ? path / "records.jsonl" : path;
   std::vector<TrialRecord> out;
-  if (!fs::exists(file)) return out;
-  const std::string text = read_file(file);
+  const RecordLines lines = read_record_lines(file);
   std::set<std::string> seen;
-  std::size_t start = 0;
-  int line_no = 0;
-  while (start < text.size()) {
-    const std::size_t end = text.find('\n', start);
-    if (end == std::string::npos) break;  // a partial last line: a run killed mid-write
-    ++line_no;
-    const std::string line = text.substr(start, end - start);
-    start = end + 1;
-    if (line.empty()) continue;
-    const std::string where = fmt::format("{}:{}", file.string(), line_no);
-    json j;
-    try {
-      j = json::parse(line);
-    } catch (const json::exception& e) {
-      throw DataError(file.string(), line_no, "record",
-                      fmt::format("not valid JSON: {}", e.what()));
-    }
-    TrialRecord r = record_from_json(j, where);
+  for (std::size_t i = 0; i < lines.records.size(); ++i) {
+    const int line_no = lines.line_numbers[i];
+    TrialRecord r =
+        record_from_json(lines.records[i], fmt::format("{}:{}", file.string(), line_no));
     if (!seen.insert(r.key).second) {
       if (allow_duplicates) continue;
       throw DataError(file.string(), line_no, "key", fmt::format("duplicate key '{}'", r.key));
