@@ -30,8 +30,8 @@ int resolve_threads(int requested) {
 }
 
 int parallel_workers(std::size_t count, int threads) {
-  const std::size_t n = std::min<std::size_t>(static_cast<std::size_t>(resolve_threads(threads)),
-                                              count);
+  const std::size_t n =
+      std::min<std::size_t>(static_cast<std::size_t>(resolve_threads(threads)), count);
   return std::max(1, static_cast<int>(n));
 }
 

@@ -1,9 +1,9 @@
 #pragma once
 /// calibench's one parallel-for. Every loop whose iterations run on several threads goes
-/// through parallel_for (render's bands, rows and frames, Calib-Anything's candidate poses),
-/// or, where a team shares more than one loop, through an OpenMP region of its own (raycast's
-/// LiDAR sweep: three work-sharing loops and reductions in one team). Both are OpenMP, so the
-/// thread counts, OMP_NUM_THREADS and nesting mean the same everywhere.
+/// through parallel_for (render's bands, rows and frames), or, where a team shares more than
+/// one loop, through an OpenMP region of its own (raycast's LiDAR sweep: three work-sharing
+/// loops and reductions in one team). Both are OpenMP, so the thread counts, OMP_NUM_THREADS
+/// and nesting mean the same everywhere.
 #include <cstddef>
 #include <functional>
 
