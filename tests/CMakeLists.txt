@@ -59,7 +59,13 @@ if(NOT CALIBENCH_LEARNING_ONLY)
     COMMAND ${CMAKE_COMMAND} -S ${CMAKE_SOURCE_DIR} -B ${CMAKE_BINARY_DIR}/learning-only-check
       -G ${CMAKE_GENERATOR} -DCALIBENCH_LEARNING_ONLY=ON -DCALIBENCH_WERROR=${CALIBENCH_WERROR}
       ${no_geometry_stack})
-  set_tests_properties(Build.LearningOnlyNeedsNoGeometryStack PROPERTIES TIMEOUT 300)
+  set_tests_properties(Build.LearningOnlyNeedsNoGeometryStack PROPERTIES TIMEOUT 300
+    FIXTURES_REQUIRED learning_only_fresh)
+  # A fresh folder each time: a cache left by an earlier run would keep its old -D settings.
+  add_test(NAME Build.LearningOnlyCheckFolderCleared
+    COMMAND ${CMAKE_COMMAND} -E rm -rf ${CMAKE_BINARY_DIR}/learning-only-check)
+  set_tests_properties(Build.LearningOnlyCheckFolderCleared PROPERTIES
+    FIXTURES_SETUP learning_only_fresh)
 endif()
 
 # Module dependencies run one way, in includes and CMake links (DEVELOPERS.md); the self-test
