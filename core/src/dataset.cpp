@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <fstream>
 #include <mutex>
 #include <sstream>
 
@@ -194,22 +196,26 @@ class KittiDataset : public Dataset {
   }
 
   static void check_same_size(const fs::path& path, const cv::Mat& m, const cv::Size& size) {
-    if (m.size() != size)
-      throw DataError(path.string(), fmt::format("is {}x{} but the image is {}x{}", m.cols, m.rows,
-                                                 size.width, size.height));
+    check_same_size(path, m.size(), size);
+  }
+  static void check_same_size(const fs::path& path, const cv::Size& file_size,
+                              const cv::Size& size) {
+    if (file_size != size)
+      throw DataError(path.string(), fmt::format("is {}x{} but the image is {}x{}", file_size.width,
+                                                 file_size.height, size.width, size.height));
   }
 
   void load_side_files(const FrameFiles& f, const cv::Size& size, Frame& frame) const {
     const fs::path depth = f.side_root / "depth_2" / (f.stem + ".exr");
     if (is_file(depth)) {
-      frame.depth = kitti::read_exr(depth);
+      frame.depth = kitti::read_exr(depth, size);
       if (frame.depth.type() != CV_32F)
         throw DataError(depth.string(), "expected a single-channel float depth image");
       check_same_size(depth, frame.depth, size);
     }
     const fs::path normals = f.side_root / "normals_2" / (f.stem + ".exr");
     if (is_file(normals)) {
-      frame.normals = kitti::read_exr(normals);
+      frame.normals = kitti::read_exr(normals, size);
       if (frame.normals.type() != CV_32FC3)
         throw DataError(normals.string(), "expected a three-channel float normal image");
       check_same_size(normals, frame.normals, size);
@@ -217,6 +223,23 @@ class KittiDataset : public Dataset {
     auto read_mask = [&](const char* folder, cv::Mat& out) {
       const fs::path path = f.side_root / folder / (f.stem + ".png");
       if (!is_file(path)) return;
+      // The PNG header first: a mask of another kind or size is refused before decoding, so
+      // a corrupt header cannot make the decoder allocate what it claims.
+      {
+        std::ifstream in(path, std::ios::binary);
+        unsigned char head[26] = {};
+        in.read(reinterpret_cast<char*>(head), sizeof(head));
+        static const unsigned char png[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+        if (in.gcount() != sizeof(head) || std::memcmp(head, png, 8) != 0 ||
+            std::memcmp(head + 12, "IHDR", 4) != 0)
+          throw DataError(path.string(), "is not a PNG file (expected a 16-bit single-channel PNG)");
+        if (head[24] != 16 || head[25] != 0)
+          throw DataError(path.string(),
+                          fmt::format("is a PNG of bit depth {} and colour type {}; expected a "
+                                      "16-bit single-channel PNG (bit depth 16, colour type 0)",
+                                      head[24], head[25]));
+        check_same_size(path, kitti::image_size(path), size);
+      }
       out = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
       if (out.empty()) throw DataError(path.string(), "cannot decode image");
       if (out.type() != CV_16UC1)

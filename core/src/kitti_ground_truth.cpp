@@ -3,6 +3,7 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <utility>
 
 #include <Imath/ImathBox.h>
 #include <OpenEXR/ImfChannelList.h>
@@ -65,6 +66,115 @@ std::uint32_t read_be32(const unsigned char* p) {
          std::uint32_t{p[3]};
 }
 
+std::uint32_t read_le32(const unsigned char* p) {
+  return std::uint32_t{p[0]} | (std::uint32_t{p[1]} << 8) | (std::uint32_t{p[2]} << 16) |
+         (std::uint32_t{p[3]} << 24);
+}
+
+/// Most pixels read_exr decodes (8192 x 8192; a KITTI frame has 0.47 M): a data window beyond
+/// it is a corrupt header, not a side file, and is refused before anything is allocated.
+constexpr std::int64_t kMaxExrPixels = std::int64_t{1} << 26;
+
+/// Checks the header of an OpenEXR file's bytes before OpenEXR reads it. OpenEXR 3.1 allocates
+/// what an attribute's size field and the data window say before it finds that the file is
+/// shorter (a 400-byte file can make it allocate and clear hundreds of megabytes), so every
+/// attribute must fit in the file, the data window must be sane, and a scan-line file must hold
+/// its chunk offset table. Throws DataError naming the file and what is wrong.
+cv::Size check_exr_header(const fs::path& path, const std::string& bytes) {
+  auto fail = [&](const std::string& what) {
+    throw DataError(path.string(), "cannot read OpenEXR image: " + what);
+  };
+  const auto* b = reinterpret_cast<const unsigned char*>(bytes.data());
+  const std::size_t size = bytes.size();
+  if (size < 8 || read_le32(b) != 20000630u) fail("no OpenEXR magic number");
+  const std::uint32_t version = read_le32(b + 4);
+  if ((version & 0xffu) != 2u) fail(fmt::format("file format version {}, expected 2", version & 0xffu));
+  if (version & 0x800u) fail("deep data, expected a flat image");
+  if (version & 0x1000u) fail("a multi-part file, expected a single image");
+  const bool tiled = (version & 0x200u) != 0;
+  const std::size_t max_name = (version & 0x400u) ? 255 : 31;
+  std::size_t pos = 8;
+  auto read_name = [&](const char* what) {
+    const std::size_t start = pos;
+    while (pos < size && b[pos] != 0) ++pos;
+    if (pos >= size) fail(fmt::format("the header ends inside an attribute {}", what));
+    if (pos - start > max_name) fail(fmt::format("an attribute {} longer than {} characters", what, max_name));
+    return std::string(bytes.data() + start, bytes.data() + pos++);
+  };
+  bool have_window = false;
+  std::int64_t width = 0, height = 0;
+  int lines_per_chunk = 1;
+  while (true) {
+    if (pos >= size) fail("the header has no end");
+    if (b[pos] == 0) {
+      ++pos;
+      break;
+    }
+    const std::string name = read_name("name");
+    const std::string type = read_name("type");
+    if (size - pos < 4) fail(fmt::format("attribute '{}' has no size", name));
+    const std::uint32_t n = read_le32(b + pos);
+    pos += 4;
+    if (n > size - pos)
+      fail(fmt::format("attribute '{}' claims {} bytes, the file has {} left", name, n, size - pos));
+    // OpenEXR reads a value of a fixed-size type whatever the size field says, and a channel
+    // list or preview by its own content: a size that disagrees puts the rest of its reading
+    // out of step with the file, so each must agree.
+    static const std::pair<const char*, std::uint32_t> fixed[] = {
+        {"box2i", 16},   {"box2f", 16},   {"v2i", 8},      {"v2f", 8},       {"v2d", 16},
+        {"v3i", 12},     {"v3f", 12},     {"v3d", 24},     {"int", 4},       {"float", 4},
+        {"double", 8},   {"compression", 1}, {"lineOrder", 1}, {"envmap", 1},
+        {"deepImageState", 1}, {"m33f", 36}, {"m33d", 72},  {"m44f", 64},     {"m44d", 128},
+        {"chromaticities", 32}, {"keycode", 28}, {"timecode", 8}, {"rational", 8},
+        {"tiledesc", 9}};
+    for (const auto& [fixed_type, fixed_size] : fixed)
+      if (type == fixed_type && n != fixed_size)
+        fail(fmt::format("attribute '{}' of type {} has {} bytes, expected {}", name, type, n,
+                         fixed_size));
+    if (type == "chlist") {
+      // Channels: a name, 16 bytes (pixel type, pLinear and 3 reserved, x and y sampling), and
+      // an empty name at the end of the attribute.
+      std::size_t c = pos;
+      const std::size_t end = pos + n;
+      while (c < end && b[c] != 0) {
+        while (c < end && b[c] != 0) ++c;
+        c += 1 + 16;
+      }
+      if (c + 1 != end) fail(fmt::format("the channel list '{}' does not fill its {} bytes", name, n));
+    } else if (type == "preview") {
+      if (n < 8 || (n - 8) % 4 != 0 ||
+          std::uint64_t{read_le32(b + pos)} * read_le32(b + pos + 4) != (n - 8) / 4)
+        fail(fmt::format("the preview image '{}' does not fill its {} bytes", name, n));
+    }
+    if (name == "dataWindow") {
+      if (type != "box2i" || n != 16) fail("the dataWindow attribute is not a box2i");
+      const auto at = [&](int i) {
+        return static_cast<std::int64_t>(static_cast<std::int32_t>(read_le32(b + pos + 4 * i)));
+      };
+      width = at(2) - at(0) + 1;
+      height = at(3) - at(1) + 1;
+      have_window = true;
+    } else if (name == "compression" && type == "compression" && n == 1) {
+      // Scan lines per chunk (OpenEXR's file layout): ZIP and PXR24 16, PIZ, B44(A), DWAA 32,
+      // DWAB 256; none, RLE and ZIPS 1.
+      static const int lines[10] = {1, 1, 1, 16, 32, 16, 32, 32, 32, 256};
+      lines_per_chunk = b[pos] < 10 ? lines[b[pos]] : 1;
+    }
+    pos += n;
+  }
+  if (!have_window) fail("the header has no dataWindow");
+  if (width < 1 || height < 1 || width > kMaxExrPixels || height > kMaxExrPixels ||
+      width * height > kMaxExrPixels)
+    fail(fmt::format("a data window of {} x {} pixels (expected at least 1 x 1 and at most {} "
+                     "pixels)",
+                     width, height, kMaxExrPixels));
+  const std::int64_t chunks = (height + lines_per_chunk - 1) / lines_per_chunk;
+  if (!tiled && chunks * 8 > static_cast<std::int64_t>(size - pos))
+    fail(fmt::format("{} scan-line chunks need a {}-byte offset table, the file has {} bytes left",
+                     chunks, chunks * 8, size - pos));
+  return {static_cast<int>(width), static_cast<int>(height)};
+}
+
 }  // namespace
 
 void read_velodyne_labels(const fs::path& path, PointCloud& cloud) {
@@ -108,8 +218,14 @@ void write_velodyne_labels(const fs::path& path, const PointCloud& cloud) {
   write_file_atomic(path, records.data(), records.size() * sizeof(LabelRecord));
 }
 
-cv::Mat read_exr(const fs::path& path) {
+cv::Mat read_exr(const fs::path& path) { return read_exr(path, cv::Size()); }
+
+cv::Mat read_exr(const fs::path& path, const cv::Size& expected) {
   if (!fs::is_regular_file(path)) throw DataError(path.string(), "file not found");
+  const cv::Size size = check_exr_header(path, read_file(path));
+  if (!expected.empty() && size != expected)
+    throw DataError(path.string(), fmt::format("is {}x{} but the image is {}x{}", size.width,
+                                               size.height, expected.width, expected.height));
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();

@@ -342,8 +342,13 @@ GenerateSettings settings_from_json(const nlohmann::json& j, const std::string& 
   for (const char* k : {"scene_variation", "render", "lidar_sim", "randomization"})
     scalars.erase(k);
   detail::read_fields(scalars, where, [&](auto&& f) { visit_generate_fields(s, f); });
-  if (j.contains("scene_variation"))
+  if (j.contains("scene_variation")) {
+    if (!j.at("scene_variation").is_string())
+      throw ConfigError(fmt::format("{}: key 'scene_variation' must be a string (none, sequence "
+                                    "or frame), not {}",
+                                    where, j.at("scene_variation").dump()));
     s.scene_variation = parse_scene_variation(j.at("scene_variation").get<std::string>());
+  }
   if (j.contains("render")) s.render = render_settings_from_json(j.at("render"), where + ".render");
   if (j.contains("randomization"))
     detail::read_fields(j.at("randomization"), where + ".randomization",
@@ -351,6 +356,10 @@ GenerateSettings settings_from_json(const nlohmann::json& j, const std::string& 
   if (j.contains("lidar_sim")) {
     nlohmann::json l = j.at("lidar_sim");
     if (l.contains("intensity_model")) {
+      if (!l.at("intensity_model").is_string())
+        throw ConfigError(fmt::format("{}.lidar_sim: intensity_model must be a string (physical "
+                                      "or range-only), not {}",
+                                      where, l.at("intensity_model").dump()));
       const std::string m = l.at("intensity_model").get<std::string>();
       if (m == "physical")
         s.lidar_sim.intensity_model = raycast::IntensityModel::kPhysical;

@@ -15,6 +15,13 @@ set(fuzz_libs_method_config calibench::calib_anything calibench::edges calibench
 set(fuzz_libs_torch_file calibench::learning)
 set(fuzz_libs_side_files calibench::core)
 set(fuzz_libs_external_reply calibench::external)
+set(learning_src ${CMAKE_SOURCE_DIR}/methods/learning/src)
+set(learning_inc ${CMAKE_SOURCE_DIR}/methods/learning/include)
+set(fuzz_sources_torch_file ${learning_src}/torch_file.cpp)
+set(fuzz_fuzzlibs_torch_file calibench::core calibench_torch)
+set(fuzz_sources_method_config ${learning_src}/options.cpp)
+set(fuzz_fuzzlibs_method_config calibench::calib_anything calibench::edges calibench::mutual_info
+    calibench::external nlohmann_json::nlohmann_json yaml-cpp)
 # Replayed beside the corpus: the full-size torch.save fixtures of tests/learning.
 set(fuzz_extra_torch_file ${CMAKE_SOURCE_DIR}/tests/data/torch/lccnet_official_tiny_legacy.tar
     ${CMAKE_SOURCE_DIR}/tests/data/torch/lccnet_official_tiny_zip.pth)
@@ -35,7 +42,17 @@ foreach(h ${fuzz_harnesses})
   add_test(NAME fuzz.${h} COMMAND replay_${h} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${h} ${fuzz_extra_${h}})
   set_tests_properties(fuzz.${h} PROPERTIES LABELS fuzz TIMEOUT 120)
   if(CALIBENCH_FUZZ)
-    add_executable(fuzz_${h} fuzz_${h}.cpp)
+    # The fuzz build compiles only the reader of methods/learning it needs (torch_file.cpp,
+    # options.cpp), not the whole learning library with its LibTorch-heavy sources, so the
+    # instrumented build stays a few minutes; the replay programs link the libraries.
+    if(DEFINED fuzz_fuzzlibs_${h})
+      set(libs ${fuzz_fuzzlibs_${h}})
+    endif()
+    add_executable(fuzz_${h} fuzz_${h}.cpp ${fuzz_sources_${h}})
+    target_compile_definitions(fuzz_${h} PRIVATE CALIBENCH_FUZZ_BUILD=1)
+    if(DEFINED fuzz_sources_${h})
+      target_include_directories(fuzz_${h} PRIVATE ${learning_inc})
+    endif()
     target_link_libraries(fuzz_${h} PRIVATE ${libs})
     target_link_options(fuzz_${h} PRIVATE -fsanitize=fuzzer)
     set_target_properties(fuzz_${h} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)

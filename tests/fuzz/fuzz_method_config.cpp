@@ -3,13 +3,16 @@
 // external method's settings, a learned method's config (weights, preset, device, ...) and a
 // learned architecture's settings file (calibench train --settings / --set, read through
 // merge_options and OptionReader as the architectures read theirs). The first byte picks the
-// reader; the rest is the YAML text.
+// reader; the rest is the YAML text. (The learned method's config is replayed, not fuzzed: see
+// tests/fuzz/CMakeLists.txt.)
 #include <yaml-cpp/yaml.h>
 
 #include "calibench/calib_anything/settings.hpp"
 #include "calibench/edges/edges.hpp"
 #include "calibench/external/external.hpp"
+#ifndef CALIBENCH_FUZZ_BUILD
 #include "calibench/learning/learned_method.hpp"
+#endif
 #include "calibench/learning/options.hpp"
 #include "calibench/mutual_info/mutual_info.hpp"
 #include "fuzz_common.hpp"
@@ -58,7 +61,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         external::to_yaml(external::parse_external_settings(node));
         break;
       default:
+#ifndef CALIBENCH_FUZZ_BUILD
+        // Replayed only: the fuzz build leaves out the LibTorch-heavy learning library (this
+        // reader is one loop under a YAML::Exception -> ConfigError catch).
         learning::LearnedMethodSettings::from_yaml(node, "lccnet").to_yaml();
+#endif
         break;
     }
   });

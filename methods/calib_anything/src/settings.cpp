@@ -57,6 +57,11 @@ void apply(const YAML::Node& node, const std::string& prefix,
                                   prefix.empty() ? "" : " '" + prefix + "'"));
   }
   for (const auto& entry : node) {
+    if (!entry.first.IsScalar())
+      throw ConfigError(fmt::format("calib-anything settings{}: a setting's name (line {}) must "
+                                    "be a plain string, not a list or map",
+                                    prefix.empty() ? "" : " '" + prefix + "'",
+                                    entry.first.Mark().line + 1));
     const std::string key = entry.first.as<std::string>();
     const std::string full = prefix.empty() ? key : prefix + "." + key;
     if (const auto s = setters.find(key); s != setters.end()) {

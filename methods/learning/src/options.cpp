@@ -21,6 +21,10 @@ std::optional<YAML::Node> OptionReader::find(const std::string& key) {
   known_.push_back(key);
   if (!options_ || options_.IsNull()) return std::nullopt;
   for (auto it = options_.begin(); it != options_.end(); ++it) {
+    if (!it->first.IsScalar())
+      throw ConfigError(fmt::format("{} settings: a setting's name (line {}) must be a plain "
+                                    "string, not a list or map",
+                                    architecture_, it->first.Mark().line + 1));
     if (it->first.as<std::string>() == key) return it->second;
   }
   return std::nullopt;
@@ -98,6 +102,10 @@ YAML::Node merge_options(const std::string& file, const std::vector<std::string>
     if (loaded && !loaded.IsNull()) {
       if (!loaded.IsMap()) throw ConfigError(file + ": expected a map of key: value settings");
       for (auto it = loaded.begin(); it != loaded.end(); ++it) {
+        if (!it->first.IsScalar())
+          throw ConfigError(fmt::format("{}:{}: a setting's name must be a plain string, not a "
+                                        "list or map",
+                                        file, it->first.Mark().line + 1));
         out[it->first.as<std::string>()] = it->second;
       }
     }

@@ -579,7 +579,54 @@ std::size_t element_size(c10::ScalarType dtype) {
   return c10::elementSize(dtype);
 }
 
+std::uint64_t le(const std::string& b, std::size_t pos, int n) {
+  std::uint64_t v = 0;
+  for (int i = n - 1; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(b[pos + i]);
+  return v;
+}
+
+/// LibTorch's zip reader allocates (and clears) a record's uncompressed size as the central
+/// directory states it before it inflates anything, so a damaged size in a small file costs
+/// gigabytes. Deflate expands at most 1032:1 (and torch.save stores records uncompressed), so
+/// a record that claims more than 1032 times the archive is refused first. Entries this walk
+/// cannot read are left to LibTorch's own checks.
+void check_zip_record_sizes(const std::string& bytes, const std::string& name) {
+  const std::size_t n = bytes.size();
+  if (n < 22) return;
+  std::size_t eocd = std::string::npos;
+  for (std::size_t i = n - 22 + 1; i-- > 0 && n - i <= 22 + 65535;)
+    if (le(bytes, i, 4) == 0x06054b50u) {
+      eocd = i;
+      break;
+    }
+  if (eocd == std::string::npos) return;
+  const std::uint64_t entries = le(bytes, eocd + 10, 2);
+  std::uint64_t pos = le(bytes, eocd + 16, 4);
+  const std::uint64_t limit = 1032 * static_cast<std::uint64_t>(n) + 1024;
+  for (std::uint64_t e = 0; e < entries; ++e) {
+    if (pos + 46 > n || le(bytes, pos, 4) != 0x02014b50u) return;
+    std::uint64_t size = le(bytes, pos + 24, 4);
+    const std::uint64_t name_len = le(bytes, pos + 28, 2), extra_len = le(bytes, pos + 30, 2),
+                        comment_len = le(bytes, pos + 32, 2);
+    if (pos + 46 + name_len + extra_len > n) return;
+    const std::string record = bytes.substr(pos + 46, name_len);
+    if (size == 0xffffffffu) {  // the size is in the ZIP64 extra field
+      for (std::uint64_t x = pos + 46 + name_len; x + 4 <= pos + 46 + name_len + extra_len;) {
+        const std::uint64_t id = le(bytes, x, 2), len = le(bytes, x + 2, 2);
+        if (id == 1 && len >= 8 && x + 12 <= n) size = le(bytes, x + 4, 8);
+        x += 4 + len;
+      }
+    }
+    if (size > limit)
+      throw DataError(name, fmt::format("zip archive, record {}: claims {} bytes, more than an "
+                                        "archive of {} bytes can hold",
+                                        record, size, n));
+    pos += 46 + name_len + extra_len + comment_len;
+  }
+}
+
 TorchFile read_zip(const std::string& bytes, const std::string& name) {
+  check_zip_record_sizes(bytes, name);
   std::unique_ptr<caffe2::serialize::PyTorchStreamReader> reader;
   auto stream = std::make_shared<std::istringstream>(bytes);
   try {
@@ -588,16 +635,31 @@ TorchFile read_zip(const std::string& bytes, const std::string& name) {
     throw DataError(
         name, std::string("not a readable PyTorch zip archive: ") + e.what_without_backtrace());
   }
-  if (!reader->hasRecord("data.pkl")) throw DataError(name, "zip archive has no data.pkl");
+  // LibTorch's zip reader throws c10::Error on a damaged record: turn it into a DataError.
+  const auto has_record = [&](const std::string& record) {
+    try {
+      return reader->hasRecord(record);
+    } catch (const c10::Error& e) {
+      throw DataError(name, "zip archive, record " + record + ": " + e.what_without_backtrace());
+    }
+  };
+  if (!has_record("data.pkl")) throw DataError(name, "zip archive has no data.pkl");
   const auto read_record = [&](const std::string& record) {
-    auto [ptr, size] = reader->getRecord(record);
-    return std::string(static_cast<const char*>(ptr.get()), size);
+    try {
+      auto [ptr, size] = reader->getRecord(record);
+      return std::string(static_cast<const char*>(ptr.get()), size);
+    } catch (const c10::Error& e) {
+      throw DataError(name, "zip archive, record " + record + ": " + e.what_without_backtrace());
+    }
   };
   const std::string pickle = read_record("data.pkl");
   StorageSource source = [&](const std::string& key, c10::ScalarType dtype, std::int64_t numel) {
     const std::string record = "data/" + key;
-    if (!reader->hasRecord(record)) throw DataError(name, "zip archive lacks storage " + record);
+    if (!has_record(record)) throw DataError(name, "zip archive lacks storage " + record);
     const std::string raw = read_record(record);
+    if (numel < 0 || static_cast<std::uint64_t>(numel) > raw.size())
+      throw DataError(name, fmt::format("storage {} holds {} bytes, not {} elements", record,
+                                        raw.size(), numel));
     const std::size_t need = static_cast<std::size_t>(numel) * element_size(dtype);
     if (raw.size() < need) {
       throw DataError(
@@ -617,6 +679,12 @@ TorchFile read_legacy(const std::string& bytes, const std::string& name) {
   // Storages are created empty while unpickling and filled from the stream afterwards.
   std::map<std::string, torch::Tensor> storages;
   StorageSource source = [&](const std::string& key, c10::ScalarType dtype, std::int64_t numel) {
+    // The storage's bytes follow in the file: a count it cannot hold is refused before the
+    // tensor is allocated.
+    if (numel < 0 || static_cast<std::uint64_t>(numel) > bytes.size() / element_size(dtype))
+      throw DataError(name, fmt::format("legacy PyTorch file: storage {} of {} elements is larger "
+                                        "than the file ({} bytes)",
+                                        key, numel, bytes.size()));
     auto t = torch::empty({numel}, torch::TensorOptions().dtype(dtype));
     storages.emplace(key, t);
     return t;

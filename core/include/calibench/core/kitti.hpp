@@ -87,6 +87,9 @@ void write_velodyne_labels(const fs::path& path, const PointCloud& cloud);
 /// OpenCV's (Mat channel 0, 1, 2 = EXR "B", "G", "R"; or "X", "Y", "Z"), so files written
 /// by cv::imwrite and by write_exr read back the same. Throws DataError naming the file.
 cv::Mat read_exr(const fs::path& path);
+/// The same, for a file that must be `expected` in size (a side file of a frame): another
+/// size is refused from the header, before any pixel memory is allocated.
+cv::Mat read_exr(const fs::path& path, const cv::Size& expected);
 /// Writes a CV_32F or CV_32FC3 image as a float OpenEXR (ZIP compression), atomically.
 void write_exr(const fs::path& path, const cv::Mat& image);
 

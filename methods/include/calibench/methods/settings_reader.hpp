@@ -54,6 +54,10 @@ class SettingsReader {
     if (!config.IsMap())
       throw ConfigError(fmt::format("method '{}': settings must be a mapping", method_));
     for (const auto& kv : config) {
+      if (!kv.first.IsScalar())
+        throw ConfigError(fmt::format("method '{}': a setting's name (line {}) must be a plain "
+                                      "string, not a list or map",
+                                      method_, kv.first.Mark().line + 1));
       const std::string key = kv.first.as<std::string>();
       const auto it = fields_.find(key);
       if (it == fields_.end()) {
