@@ -401,6 +401,412 @@ struct Renderer::FrameJob {
   float footprint_per_m;
   const DirectionCache::Table* centres;
   std::vector<std::unique_ptr<Scratch>>* scratch;
+  struct Band;
+};
+
+/// One band of rows on one worker: what its stages share, named as the stages use it, and the
+/// stages in the order trace_band runs them for each pass: primary rays, hit completion (with
+/// the ground truth), textures and shadow-ray origins, shadow rays, lighting. Every stage is
+/// inlined into trace_band, so its AVX2 clone holds them all, as when they were one function.
+struct Renderer::FrameJob::Band {
+  const RenderSettings& s;
+  const CameraModel& camera;
+  const int W, H;
+  const bool single;
+  const float sample_weight;
+  RenderOutput& out;
+  cv::Mat& radiance;
+  const int band, y0, tiles_x, band_rays;
+  const float footprint_per_m;
+  const Vec3 centre;
+  const Sky& sky_;
+  const float sky_intensity_;
+  const std::vector<ObjectLook>& objects_;
+  const Vector3f sun, sun_e, sky_e, haze_colour;
+  const float haze_k, tfar, bias, ground_bounce;
+  const bool cast_shadows;
+  const RTCScene rtc;
+  const int width;
+  const scenes::Scene& scene;
+  const DirectionCache::Table* centres;
+  Scratch& sc;
+  const bool streams;
+  RTCIntersectContext context;
+  alignas(64) RTCRayHit16 packets[raycast::kStreamPackets];
+  alignas(64) int valids[raycast::kStreamPackets * 16];
+  // Of the current pass (begin_pass).
+  Eigen::Matrix3f Rf, Rt;
+  Vector3f origin;
+  bool at_centres = false, textured = false;
+  float* gt_depth[kTile];
+  float* gt_normals[kTile];
+  std::uint16_t* gt_instance[kTile];
+  std::uint16_t* gt_semantic[kTile];
+
+  Band(const Renderer& r, const FrameJob& job, int band_index, int tid)
+      : s(r.settings_),
+        camera(*job.camera),
+        W(camera.width),
+        H(camera.height),
+        single(job.single),
+        sample_weight(job.sample_weight),
+        out(*job.out),
+        radiance(out.radiance),
+        band(band_index),
+        y0(band_index * kTile),
+        tiles_x((W + kTile - 1) / kTile),
+        band_rays(tiles_x * kTile * kTile),
+        footprint_per_m(job.footprint_per_m),
+        centre(camera.center()),
+        sky_(r.sky_),
+        sky_intensity_(r.sky_intensity_),
+        objects_(r.objects_),
+        sun(r.sky_.sun_direction),
+        sun_e(r.sky_.sun_colour * r.sun_intensity_),
+        sky_e(r.sky_.ambient() * r.sky_intensity_),
+        haze_colour(r.sky_.horizon * r.sky_intensity_),
+        haze_k(static_cast<float>(1.0 / s.haze_distance_m)),
+        tfar(static_cast<float>(s.max_distance_m)),
+        bias(static_cast<float>(s.shadow_bias_m)),
+        ground_bounce(static_cast<float>(s.ground_bounce)),
+        cast_shadows(s.shading && s.shadows),
+        rtc(r.world_.rtc_scene()),
+        width(r.world_.packet_width()),
+        scene(r.world_.scene()),
+        centres(job.centres),
+        sc(*(*job.scratch)[static_cast<std::size_t>(tid)]),
+        streams(raycast::use_streams()),
+        context(coherent_context()) {
+    sc.rays.resize(static_cast<std::size_t>(band_rays));
+    sc.dir_z.resize(static_cast<std::size_t>(band_rays));
+    sc.queries.resize(static_cast<std::size_t>(band_rays));
+    sc.noise.resize(static_cast<std::size_t>(band_rays));
+    sc.haze.resize(static_cast<std::size_t>(band_rays));
+    sc.points.resize(static_cast<std::size_t>(band_rays));
+    sc.shadow_origin.resize(static_cast<std::size_t>(band_rays));
+    sc.shadow_owner.resize(static_cast<std::size_t>(band_rays));
+    // Hit completion reads every lane's normal, also where Embree wrote none (a miss): zeros,
+    // never indeterminate values.
+    std::memset(packets, 0, sizeof packets);
+  }
+
+  /// The pass's rotation and camera centre, and the band's rows of the ground-truth images.
+  __attribute__((always_inline)) void begin_pass(const Pass& pass) {
+    const Eigen::Matrix3d R = pass.T_world_cam.linear();
+    Rf = R.cast<float>();
+    Rt = Rf.transpose();
+    origin = to_f(pass.T_world_cam * centre);
+    at_centres = pass.ox == 0.0 && pass.oy == 0.0;
+    textured = pass.shade && s.textures;
+    // The band's rows of the ground-truth images, looked up once (rows past the image are
+    // never written: their lanes are masked off).
+    for (int row = 0; row < kTile; ++row) {
+      const int y = std::min(y0 + row, H - 1);
+      gt_depth[row] = out.depth.ptr<float>(y);
+      gt_normals[row] = out.normals.ptr<float>(y);
+      gt_instance[row] = out.instance.ptr<std::uint16_t>(y);
+      gt_semantic[row] = out.semantic.ptr<std::uint16_t>(y);
+    }
+  }
+
+  /// Prefetches for the stream after the one starting at tile0.
+  __attribute__((always_inline)) void prefetch_next_stream(const Pass& pass, int tile0) {
+    // The next stream's direction-table entries and ground-truth pixels, asked for while
+    // Embree traces this one: between two streams its traversal has swept them out of the
+    // caches, and the hardware prefetchers lose the 19 sequential streams (perf: a load
+    // of the table was the band loop's most expensive line).
+    if (const int next = tile0 + raycast::kStreamPackets; next < tiles_x) {
+      const int n_tiles = std::min(raycast::kStreamPackets, tiles_x - next);
+      if (at_centres) {
+        const std::size_t base = static_cast<std::size_t>(band * tiles_x + next) * kTile * kTile;
+        const std::size_t bytes = sizeof(float) * n_tiles * kTile * kTile;
+        prefetch_bytes<false>(centres->tile_x.data() + base, bytes);
+        prefetch_bytes<false>(centres->tile_y.data() + base, bytes);
+        prefetch_bytes<false>(centres->tile_z.data() + base, bytes);
+      }
+      if (pass.ground_truth) {
+        const int x0 = next * kTile, nx = std::min(W, x0 + n_tiles * kTile) - x0;
+        for (int row = 0; row < kTile && y0 + row < H; ++row) {
+          prefetch_bytes<true>(gt_depth[row] + x0, sizeof(float) * nx);
+          prefetch_bytes<true>(gt_normals[row] + 3 * x0, 3 * sizeof(float) * nx);
+          prefetch_bytes<true>(gt_instance[row] + x0, sizeof(std::uint16_t) * nx);
+          prefetch_bytes<true>(gt_semantic[row] + x0, sizeof(std::uint16_t) * nx);
+        }
+      }
+    }
+  }
+
+  /// Primary rays: one coherent 16-ray packet per 4x4 tile of the stream tile0 .. tile0 + group;
+  /// lanes past the image edge are masked off.
+  __attribute__((always_inline)) void primary_rays(const Pass& pass, int tile0, int group) {
+    for (int g = 0; g < group; ++g) {
+      const int tile = tile0 + g;
+      RTCRayHit16& packet = packets[g];
+      int* const valid = valids + 16 * g;
+      const bool interior = tile * kTile + kTile <= W && y0 + kTile <= H;
+      if (interior && at_centres) {
+        // The tile's directions from the tile-order table, rotated into the world as
+        // Eigen's Rf * d does it (r0 d0 + (r1 d1 + r2 d2): the same bits), field by field
+        // in loops the compiler vectorises (set_rayhit_lane per lane keeps them scalar:
+        // callgrind, 3% more instructions per frame).
+        const std::size_t base = static_cast<std::size_t>(band * tiles_x + tile) * kTile * kTile;
+        const float* __restrict cx = centres->tile_x.data() + base;
+        const float* __restrict cy = centres->tile_y.data() + base;
+        const float* __restrict cz = centres->tile_z.data() + base;
+        float* __restrict dz_cam = sc.dir_z.data() + tile * kTile * kTile;
+        for (int k = 0; k < kTile * kTile; ++k) {
+          const float dx = cx[k], dy = cy[k], dz = cz[k];
+          packet.ray.org_x[k] = origin.x();
+          packet.ray.org_y[k] = origin.y();
+          packet.ray.org_z[k] = origin.z();
+          packet.ray.dir_x[k] = Rf(0, 0) * dx + (Rf(0, 1) * dy + Rf(0, 2) * dz);
+          packet.ray.dir_y[k] = Rf(1, 0) * dx + (Rf(1, 1) * dy + Rf(1, 2) * dz);
+          packet.ray.dir_z[k] = Rf(2, 0) * dx + (Rf(2, 1) * dy + Rf(2, 2) * dz);
+          valid[k] = -1;
+          dz_cam[k] = dz;
+        }
+        raycast::set_ray_lanes_common(packet.ray, 0, kTile * kTile, 0.0f, tfar, 0u);
+        raycast::reset_hit_lanes(packet, 0, kTile * kTile);
+        for (int k = 0; k < kTile * kTile; ++k)
+          sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)].direction =
+              Vector3f(packet.ray.dir_x[k], packet.ray.dir_y[k], packet.ray.dir_z[k]);
+        continue;
+      }
+      for (int k = 0; k < kTile * kTile; ++k) {
+        const int kx = tile * kTile + (k & (kTile - 1)), ky = y0 + k / kTile;
+        const int x = interior ? kx : std::min(kx, W - 1);
+        const int y = interior ? ky : std::min(ky, H - 1);
+        valid[k] = interior || (kx < W && ky < H) ? -1 : 0;
+        const Vector3f d =
+            at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
+                       : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
+        const Vector3f dw = Rf * d;
+        RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
+        r.direction = dw;
+        sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
+        raycast::set_rayhit_lane(packet, k, origin.x(), origin.y(), origin.z(), dw.x(), dw.y(),
+                                 dw.z(), 0.0f, tfar, static_cast<unsigned>(k));
+      }
+    }
+  }
+
+  /// The stream through Embree at its native width (CALIBENCH_PACKETS=1: tile by tile).
+  __attribute__((always_inline)) void intersect(int group) {
+    if (streams)
+      raycast::intersect16_stream(valids, rtc, &context, packets, group, width);
+    else
+      for (int g = 0; g < group; ++g)
+        raycast::intersect16(valids + 16 * g, rtc, &context, packets[g], width);
+  }
+
+  /// Hit completion of the stream: ray records, ground truth, texture queries.
+  __attribute__((always_inline)) void complete_hits(const Pass& pass, int tile0, int group) {
+    for (int g = 0; g < group; ++g) {
+      const int tile = tile0 + g;
+      const RTCRayHit16& packet = packets[g];
+      const int* const valid = valids + 16 * g;
+      // Hit completion, only what shading and the ground truth need. First, for all 16
+      // lanes in loops the compiler vectorises: the geometric normals, unit and facing the
+      // ray; the ground truth (depth, camera-frame normal); the surface point and pixel
+      // footprint of the textures, and the surface coordinates of their noise. The
+      // arithmetic follows Eigen's operation order (dot products, norms and 3x3 products:
+      // x0 y0 + (x1 y1 + x2 y2)), so the bits are those of the per-hit expressions.
+      // Missed lanes compute values nothing reads.
+      alignas(64) float gx[kTile * kTile], gy[kTile * kTile], gz[kTile * kTile];
+      for (int k = 0; k < kTile * kTile; ++k) {
+        float nx = packet.hit.Ng_x[k], ny = packet.hit.Ng_y[k], nz = packet.hit.Ng_z[k];
+        const float len = std::sqrt(nx * nx + (ny * ny + nz * nz));
+        const bool ok = len > 0.f;
+        nx = ok ? nx / len : 0.f;
+        ny = ok ? ny / len : 0.f;
+        nz = ok ? nz / len : 1.f;
+        const float facing =
+            nx * packet.ray.dir_x[k] + (ny * packet.ray.dir_y[k] + nz * packet.ray.dir_z[k]);
+        gx[k] = facing > 0.f ? -nx : nx;
+        gy[k] = facing > 0.f ? -ny : ny;
+        gz[k] = facing > 0.f ? -nz : nz;
+      }
+      alignas(64) float depth[kTile * kTile], cam_x[kTile * kTile], cam_y[kTile * kTile],
+          cam_z[kTile * kTile];
+      alignas(64) float px[kTile * kTile], py[kTile * kTile], pz[kTile * kTile],
+          foot[kTile * kTile], su[kTile * kTile], sv[kTile * kTile];
+      const float* const dz_cam = sc.dir_z.data() + tile * kTile * kTile;
+      for (int k = 0; k < kTile * kTile; ++k) {
+        const float t = packet.ray.tfar[k];
+        const float dx = packet.ray.dir_x[k], dy = packet.ray.dir_y[k], dz = packet.ray.dir_z[k];
+        const float nx = gx[k], ny = gy[k], nz = gz[k];
+        depth[k] = t * dz_cam[k];
+        cam_x[k] = Rt(0, 0) * nx + (Rt(0, 1) * ny + Rt(0, 2) * nz);
+        cam_y[k] = Rt(1, 0) * nx + (Rt(1, 1) * ny + Rt(1, 2) * nz);
+        cam_z[k] = Rt(2, 0) * nx + (Rt(2, 1) * ny + Rt(2, 2) * nz);
+        px[k] = origin.x() + t * dx;
+        py[k] = origin.y() + t * dy;
+        pz[k] = origin.z() + t * dz;
+        const float cosv = std::max(0.1f, std::abs(nx * dx + (ny * dy + nz * dz)));
+        foot[k] = t * footprint_per_m / cosv;
+        const bool floor = is_floor(nz);
+        const float along = along_wall(px[k], py[k], nx, ny);
+        su[k] = floor ? px[k] : along;
+        sv[k] = floor ? py[k] : pz[k];
+      }
+      for (int k = 0; k < kTile * kTile; ++k) {
+        const int i = tile * kTile * kTile + k;
+        RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+        const std::uint32_t object = packet.hit.geomID[k];
+        const int x = tile * kTile + (k & (kTile - 1)), row = k / kTile;
+        if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
+          r.object = Hit::kNone;
+          r.t = std::numeric_limits<float>::infinity();
+          sc.queries[static_cast<std::size_t>(i)].octaves = 0;
+          if (valid[k] && pass.ground_truth) {
+            gt_depth[row][x] = 0.f;
+            float* np = gt_normals[row] + 3 * x;
+            np[0] = np[1] = np[2] = 0.f;
+            gt_instance[row][x] = 0;
+            gt_semantic[row][x] = 0;
+          }
+          continue;
+        }
+        r.object = object;
+        r.t = packet.ray.tfar[k];
+        const Vector3f ng(gx[k], gy[k], gz[k]);
+        r.ng = ng;
+        r.ns = ng;
+        const ObjectLook& look = objects_[object];
+        if (look.smooth_normals || look.uv) {
+          const scenes::Mesh& mesh = scene.objects[object].mesh;
+          const auto& tri = mesh.triangles[packet.hit.primID[k]];
+          const float u = packet.hit.u[k], v = packet.hit.v[k], w0 = 1.f - u - v;
+          if (look.smooth_normals) {
+            const Vector3f sn =
+                w0 * mesh.normals[tri[0]] + u * mesh.normals[tri[1]] + v * mesh.normals[tri[2]];
+            const float sl = sn.norm();
+            if (sl > 0.f) r.ns = sn.dot(ng) < 0.f ? Vector3f(-sn / sl) : Vector3f(sn / sl);
+          }
+          if (look.uv)  // texture coordinates only for image textures
+            r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
+        }
+        if (pass.ground_truth) {
+          gt_depth[row][x] = depth[k];
+          float* np = gt_normals[row] + 3 * x;  // a rotation of a unit vector
+          np[0] = cam_x[k];
+          np[1] = cam_y[k];
+          np[2] = cam_z[k];
+          gt_instance[row][x] = look.instance;
+          gt_semantic[row][x] = look.semantic;
+        }
+        FbmQuery& query = sc.queries[static_cast<std::size_t>(i)];
+        if (textured) {
+          SurfacePoint& sp = sc.points[static_cast<std::size_t>(i)];
+          sp.position = Vector3f(px[k], py[k], pz[k]);
+          sp.normal = ng;
+          sp.has_uv = look.uv;
+          if (look.uv) sp.uv = r.uv;
+          sp.footprint_m = foot[k];
+          const FbmRule::Side& side = is_floor(gz[k]) ? look.fbm.floor : look.fbm.wall;
+          query.x = su[k] * side.scale;
+          query.y = sv[k] * side.scale;
+          query.footprint = foot[k];
+          query.octaves = side.octaves;
+          query.seed = side.seed;
+        } else {
+          query.octaves = 0;
+        }
+      }
+    }
+  }
+
+  /// Textures and the shadow rays that lit surfaces need. The textures' fbm noise, asked for in
+  /// hit completion, is evaluated for the whole band at once (fbm_batch: eight pixels at a time
+  /// in AVX2), then each pattern with its value. Returns the number of shadow rays.
+  __attribute__((always_inline)) std::size_t shade(const Pass& pass) {
+    if (textured)
+      fbm_batch(sc.queries.data(), static_cast<std::size_t>(band_rays), sc.noise.data());
+    std::size_t n_shadow = 0;
+    for (int i = 0; pass.shade && i < band_rays; ++i) {
+      RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+      if (r.object == Hit::kNone) continue;
+      const ObjectLook& look = objects_[r.object];
+      r.albedo = textured ? evaluate(look.texture, sc.points[static_cast<std::size_t>(i)],
+                                     sc.noise[static_cast<std::size_t>(i)])
+                          : look.albedo;
+      const float nds = s.shading ? r.ns.dot(sun) : 0.f;
+      r.sun_cos = std::max(0.f, nds);
+      // A surface facing away from the sun (by its geometric normal) is in its own shadow.
+      if (cast_shadows && r.ng.dot(sun) <= 0.f) r.sun_cos = 0.f;
+      if (cast_shadows && r.sun_cos > 0.f) {
+        const Vector3f p = origin + r.t * r.direction;
+        sc.shadow_origin[n_shadow] = p + r.ng * (bias + 1e-4f * r.t);
+        sc.shadow_owner[n_shadow++] = i;
+      }
+    }
+    return n_shadow;
+  }
+
+  /// Shadow rays toward the sun, compacted and in tile order: coherent streams of 64.
+  __attribute__((always_inline)) void trace_shadows(std::size_t n_shadow) {
+    sc.shadow_blocked.resize(n_shadow);
+    raycast::occluded_toward(rtc, &context, sc.shadow_origin.data(), n_shadow, sun, 0.0f,
+                             std::numeric_limits<float>::infinity(), sc.shadow_blocked.data(),
+                             width);
+    for (std::size_t k = 0; k < n_shadow; ++k)
+      if (sc.shadow_blocked[k]) sc.rays[static_cast<std::size_t>(sc.shadow_owner[k])].sun_cos = 0.f;
+    sc.shadow_traced += n_shadow;
+  }
+
+  /// Lighting: sun + sky (+ Fresnel sky reflection on glossy materials), haze.
+  __attribute__((always_inline)) void light() {
+    float* rad_row[kTile];
+    for (int row = 0; row < kTile; ++row)
+      rad_row[row] = radiance.ptr<float>(std::min(y0 + row, H - 1));
+    // The haze's e^(-t / haze distance) in a loop of its own: a libm call in the lighting
+    // loop spilled all of its vector registers at every hit.
+    if (s.haze)
+      for (int i = 0; i < band_rays; ++i) {
+        const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+        if (r.object != Hit::kNone) sc.haze[static_cast<std::size_t>(i)] = std::exp(-r.t * haze_k);
+      }
+    for (int i = 0; i < band_rays; ++i) {
+      const int x = (i / (kTile * kTile)) * kTile + (i & (kTile - 1));
+      const int row = (i / kTile) & (kTile - 1);
+      if (x >= W || y0 + row >= H) continue;
+      const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
+      Vector3f L;
+      if (r.object == Hit::kNone) {
+        L = s.sky ? Vector3f(sky_.radiance(r.direction) * sky_intensity_) : Vector3f::Zero();
+      } else if (!s.shading) {
+        L = r.albedo;
+      } else {
+        const Vector3f& nn = r.ns;
+        const float up = nn.z();
+        const float sky_w = 0.5f + 0.5f * up + ground_bounce * (0.5f - 0.5f * up);
+        L = r.albedo.cwiseProduct(sun_e * r.sun_cos + sky_e * sky_w);
+        // Glossy materials (roughness below 0.55) reflect the sky: Schlick's Fresnel.
+        const float gloss = objects_[r.object].gloss;
+        if (gloss > 0.45f && s.sky) {  // car paint, glass, signs; not matte surfaces
+          const float c = std::max(0.f, -nn.dot(r.direction));
+          const float m = 1.f - c, m2 = m * m;
+          const float f = 0.04f + 0.96f * m2 * m2 * m;
+          const Vector3f refl = r.direction + 2.f * c * nn;
+          L += gloss * gloss * f * sky_.radiance(refl.normalized()).cwiseMin(4.f) * sky_intensity_;
+        }
+      }
+      if (r.object != Hit::kNone && s.haze) {
+        const float f = 1.f - sc.haze[static_cast<std::size_t>(i)];
+        L = L * (1.f - f) + haze_colour * f;
+      }
+      float* acc = rad_row[row] + 3 * x;
+      if (single) {
+        acc[0] = L.x();
+        acc[1] = L.y();
+        acc[2] = L.z();
+      } else {
+        acc[0] += sample_weight * L.x();
+        acc[1] += sample_weight * L.y();
+        acc[2] += sample_weight * L.z();
+      }
+    }
+  }
 };
 
 // The per-pixel work of a frame: primary rays, ground truth, textures, shadow rays, lighting.
@@ -409,368 +815,35 @@ struct Renderer::FrameJob {
 // (render/CMakeLists.txt), so both versions compute the same bits.
 CALIBENCH_CLONES
 void Renderer::trace_band(const FrameJob& job, int band, int tid) const {
-  const RenderSettings& s = settings_;
-  const CameraModel& camera = *job.camera;
-  const int W = camera.width, H = camera.height;
-  const std::vector<Pass>& passes = *job.passes;
-  const bool single = job.single;
-  const float sample_weight = job.sample_weight;
-  RenderOutput& out = *job.out;
-  cv::Mat& radiance = out.radiance;
-  const int tiles_x = (W + kTile - 1) / kTile;
-  const int band_rays = tiles_x * kTile * kTile;
-  const float footprint_per_m = job.footprint_per_m;
-  const Vec3 centre = camera.center();
-  const Vector3f sun = sky_.sun_direction;
-  const Vector3f sun_e = sky_.sun_colour * sun_intensity_;
-  const Vector3f sky_e = sky_.ambient() * sky_intensity_;
-  const Vector3f haze_colour = sky_.horizon * sky_intensity_;
-  const float haze_k = static_cast<float>(1.0 / s.haze_distance_m);
-  const float tfar = static_cast<float>(s.max_distance_m);
-  const float bias = static_cast<float>(s.shadow_bias_m);
-  const float ground_bounce = static_cast<float>(s.ground_bounce);
-  const bool cast_shadows = s.shading && s.shadows;
-  const RTCScene rtc = world_.rtc_scene();
-  const int width = world_.packet_width();
-  const scenes::Scene& scene = world_.scene();
-  const DirectionCache::Table* centres = job.centres;
   raycast::TracingThreadScope ftz;
-  RTCIntersectContext context = coherent_context();
-  Scratch& sc = *(*job.scratch)[static_cast<std::size_t>(tid)];
-  sc.rays.resize(static_cast<std::size_t>(band_rays));
-  sc.dir_z.resize(static_cast<std::size_t>(band_rays));
-  sc.queries.resize(static_cast<std::size_t>(band_rays));
-  sc.noise.resize(static_cast<std::size_t>(band_rays));
-  sc.haze.resize(static_cast<std::size_t>(band_rays));
-  sc.points.resize(static_cast<std::size_t>(band_rays));
-  sc.shadow_origin.resize(static_cast<std::size_t>(band_rays));
-  sc.shadow_owner.resize(static_cast<std::size_t>(band_rays));
-  alignas(64) RTCRayHit16 packets[raycast::kStreamPackets];
-  alignas(64) int valids[raycast::kStreamPackets * 16];
-  // Hit completion reads every lane's normal, also where Embree wrote none (a miss): zeros,
-  // never indeterminate values.
-  std::memset(packets, 0, sizeof packets);
-  const bool streams = raycast::use_streams();
-  {
-    const int y0 = band * kTile;
-    for (const Pass& pass : passes) {
-      // Primary rays: one coherent 16-ray packet per 4x4 tile; four tiles side by side (16x4
-      // pixels) are traced as one stream at Embree's native width (raycast::intersect16_stream;
-      // CALIBENCH_PACKETS=1: tile by tile, raycast::intersect16). Lanes past the image edge
-      // are masked off.
-      auto ts = Clock::now();
-      const Eigen::Matrix3d R = pass.T_world_cam.linear();
-      const Eigen::Matrix3f Rf = R.cast<float>(), Rt = Rf.transpose();
-      const Vector3f origin = to_f(pass.T_world_cam * centre);
-      const bool at_centres = pass.ox == 0.0 && pass.oy == 0.0;
-      const bool textured = pass.shade && s.textures;
-      // The band's rows of the ground-truth images, looked up once (rows past the image are
-      // never written: their lanes are masked off).
-      float* gt_depth[kTile];
-      float* gt_normals[kTile];
-      std::uint16_t* gt_instance[kTile];
-      std::uint16_t* gt_semantic[kTile];
-      for (int row = 0; row < kTile; ++row) {
-        const int y = std::min(y0 + row, H - 1);
-        gt_depth[row] = out.depth.ptr<float>(y);
-        gt_normals[row] = out.normals.ptr<float>(y);
-        gt_instance[row] = out.instance.ptr<std::uint16_t>(y);
-        gt_semantic[row] = out.semantic.ptr<std::uint16_t>(y);
-      }
-      for (int tile0 = 0; tile0 < tiles_x; tile0 += raycast::kStreamPackets) {
-        const int group = std::min(raycast::kStreamPackets, tiles_x - tile0);
-        // The next stream's direction-table entries and ground-truth pixels, asked for while
-        // Embree traces this one: between two streams its traversal has swept them out of the
-        // caches, and the hardware prefetchers lose the 19 sequential streams (perf: a load
-        // of the table was the band loop's most expensive line).
-        if (const int next = tile0 + raycast::kStreamPackets; next < tiles_x) {
-          const int n_tiles = std::min(raycast::kStreamPackets, tiles_x - next);
-          if (at_centres) {
-            const std::size_t base =
-                static_cast<std::size_t>(band * tiles_x + next) * kTile * kTile;
-            const std::size_t bytes = sizeof(float) * n_tiles * kTile * kTile;
-            prefetch_bytes<false>(centres->tile_x.data() + base, bytes);
-            prefetch_bytes<false>(centres->tile_y.data() + base, bytes);
-            prefetch_bytes<false>(centres->tile_z.data() + base, bytes);
-          }
-          if (pass.ground_truth) {
-            const int x0 = next * kTile, nx = std::min(W, x0 + n_tiles * kTile) - x0;
-            for (int row = 0; row < kTile && y0 + row < H; ++row) {
-              prefetch_bytes<true>(gt_depth[row] + x0, sizeof(float) * nx);
-              prefetch_bytes<true>(gt_normals[row] + 3 * x0, 3 * sizeof(float) * nx);
-              prefetch_bytes<true>(gt_instance[row] + x0, sizeof(std::uint16_t) * nx);
-              prefetch_bytes<true>(gt_semantic[row] + x0, sizeof(std::uint16_t) * nx);
-            }
-          }
-        }
-        for (int g = 0; g < group; ++g) {
-          const int tile = tile0 + g;
-          RTCRayHit16& packet = packets[g];
-          int* const valid = valids + 16 * g;
-          const bool interior = tile * kTile + kTile <= W && y0 + kTile <= H;
-          if (interior && at_centres) {
-            // The tile's directions from the tile-order table, rotated into the world as
-            // Eigen's Rf * d does it (r0 d0 + (r1 d1 + r2 d2): the same bits), field by field
-            // in loops the compiler vectorises (set_rayhit_lane per lane keeps them scalar:
-            // callgrind, 3% more instructions per frame).
-            const std::size_t base =
-                static_cast<std::size_t>(band * tiles_x + tile) * kTile * kTile;
-            const float* __restrict cx = centres->tile_x.data() + base;
-            const float* __restrict cy = centres->tile_y.data() + base;
-            const float* __restrict cz = centres->tile_z.data() + base;
-            float* __restrict dz_cam = sc.dir_z.data() + tile * kTile * kTile;
-            for (int k = 0; k < kTile * kTile; ++k) {
-              const float dx = cx[k], dy = cy[k], dz = cz[k];
-              packet.ray.org_x[k] = origin.x();
-              packet.ray.org_y[k] = origin.y();
-              packet.ray.org_z[k] = origin.z();
-              packet.ray.dir_x[k] = Rf(0, 0) * dx + (Rf(0, 1) * dy + Rf(0, 2) * dz);
-              packet.ray.dir_y[k] = Rf(1, 0) * dx + (Rf(1, 1) * dy + Rf(1, 2) * dz);
-              packet.ray.dir_z[k] = Rf(2, 0) * dx + (Rf(2, 1) * dy + Rf(2, 2) * dz);
-              valid[k] = -1;
-              dz_cam[k] = dz;
-            }
-            raycast::set_ray_lanes_common(packet.ray, 0, kTile * kTile, 0.0f, tfar, 0u);
-            raycast::reset_hit_lanes(packet, 0, kTile * kTile);
-            for (int k = 0; k < kTile * kTile; ++k)
-              sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)].direction =
-                  Vector3f(packet.ray.dir_x[k], packet.ray.dir_y[k], packet.ray.dir_z[k]);
-            continue;
-          }
-          for (int k = 0; k < kTile * kTile; ++k) {
-            const int kx = tile * kTile + (k & (kTile - 1)), ky = y0 + k / kTile;
-            const int x = interior ? kx : std::min(kx, W - 1);
-            const int y = interior ? ky : std::min(ky, H - 1);
-            valid[k] = interior || (kx < W && ky < H) ? -1 : 0;
-            const Vector3f d =
-                at_centres ? centres->directions[static_cast<std::size_t>(y) * W + x]
-                           : Vector3f(camera.ray_direction(x + pass.ox, y + pass.oy).cast<float>());
-            const Vector3f dw = Rf * d;
-            RayRecord& r = sc.rays[static_cast<std::size_t>(tile * kTile * kTile + k)];
-            r.direction = dw;
-            sc.dir_z[static_cast<std::size_t>(tile * kTile * kTile + k)] = d.z();
-            raycast::set_rayhit_lane(packet, k, origin.x(), origin.y(), origin.z(), dw.x(), dw.y(),
-                                     dw.z(), 0.0f, tfar, static_cast<unsigned>(k));
-          }
-        }
-        if (streams)
-          raycast::intersect16_stream(valids, rtc, &context, packets, group, width);
-        else
-          for (int g = 0; g < group; ++g)
-            raycast::intersect16(valids + 16 * g, rtc, &context, packets[g], width);
-        for (int g = 0; g < group; ++g) {
-          const int tile = tile0 + g;
-          const RTCRayHit16& packet = packets[g];
-          const int* const valid = valids + 16 * g;
-          // Hit completion, only what shading and the ground truth need. First, for all 16
-          // lanes in loops the compiler vectorises: the geometric normals, unit and facing the
-          // ray; the ground truth (depth, camera-frame normal); the surface point and pixel
-          // footprint of the textures, and the surface coordinates of their noise. The
-          // arithmetic follows Eigen's operation order (dot products, norms and 3x3 products:
-          // x0 y0 + (x1 y1 + x2 y2)), so the bits are those of the per-hit expressions.
-          // Missed lanes compute values nothing reads.
-          alignas(64) float gx[kTile * kTile], gy[kTile * kTile], gz[kTile * kTile];
-          for (int k = 0; k < kTile * kTile; ++k) {
-            float nx = packet.hit.Ng_x[k], ny = packet.hit.Ng_y[k], nz = packet.hit.Ng_z[k];
-            const float len = std::sqrt(nx * nx + (ny * ny + nz * nz));
-            const bool ok = len > 0.f;
-            nx = ok ? nx / len : 0.f;
-            ny = ok ? ny / len : 0.f;
-            nz = ok ? nz / len : 1.f;
-            const float facing =
-                nx * packet.ray.dir_x[k] + (ny * packet.ray.dir_y[k] + nz * packet.ray.dir_z[k]);
-            gx[k] = facing > 0.f ? -nx : nx;
-            gy[k] = facing > 0.f ? -ny : ny;
-            gz[k] = facing > 0.f ? -nz : nz;
-          }
-          alignas(64) float depth[kTile * kTile], cam_x[kTile * kTile], cam_y[kTile * kTile],
-              cam_z[kTile * kTile];
-          alignas(64) float px[kTile * kTile], py[kTile * kTile], pz[kTile * kTile],
-              foot[kTile * kTile], su[kTile * kTile], sv[kTile * kTile];
-          const float* const dz_cam = sc.dir_z.data() + tile * kTile * kTile;
-          for (int k = 0; k < kTile * kTile; ++k) {
-            const float t = packet.ray.tfar[k];
-            const float dx = packet.ray.dir_x[k], dy = packet.ray.dir_y[k],
-                        dz = packet.ray.dir_z[k];
-            const float nx = gx[k], ny = gy[k], nz = gz[k];
-            depth[k] = t * dz_cam[k];
-            cam_x[k] = Rt(0, 0) * nx + (Rt(0, 1) * ny + Rt(0, 2) * nz);
-            cam_y[k] = Rt(1, 0) * nx + (Rt(1, 1) * ny + Rt(1, 2) * nz);
-            cam_z[k] = Rt(2, 0) * nx + (Rt(2, 1) * ny + Rt(2, 2) * nz);
-            px[k] = origin.x() + t * dx;
-            py[k] = origin.y() + t * dy;
-            pz[k] = origin.z() + t * dz;
-            const float cosv = std::max(0.1f, std::abs(nx * dx + (ny * dy + nz * dz)));
-            foot[k] = t * footprint_per_m / cosv;
-            const bool floor = is_floor(nz);
-            const float along = along_wall(px[k], py[k], nx, ny);
-            su[k] = floor ? px[k] : along;
-            sv[k] = floor ? py[k] : pz[k];
-          }
-          for (int k = 0; k < kTile * kTile; ++k) {
-            const int i = tile * kTile * kTile + k;
-            RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-            const std::uint32_t object = packet.hit.geomID[k];
-            const int x = tile * kTile + (k & (kTile - 1)), row = k / kTile;
-            if (!valid[k] || object == RTC_INVALID_GEOMETRY_ID) {
-              r.object = Hit::kNone;
-              r.t = std::numeric_limits<float>::infinity();
-              sc.queries[static_cast<std::size_t>(i)].octaves = 0;
-              if (valid[k] && pass.ground_truth) {
-                gt_depth[row][x] = 0.f;
-                float* np = gt_normals[row] + 3 * x;
-                np[0] = np[1] = np[2] = 0.f;
-                gt_instance[row][x] = 0;
-                gt_semantic[row][x] = 0;
-              }
-              continue;
-            }
-            r.object = object;
-            r.t = packet.ray.tfar[k];
-            const Vector3f ng(gx[k], gy[k], gz[k]);
-            r.ng = ng;
-            r.ns = ng;
-            const ObjectLook& look = objects_[object];
-            if (look.smooth_normals || look.uv) {
-              const scenes::Mesh& mesh = scene.objects[object].mesh;
-              const auto& tri = mesh.triangles[packet.hit.primID[k]];
-              const float u = packet.hit.u[k], v = packet.hit.v[k], w0 = 1.f - u - v;
-              if (look.smooth_normals) {
-                const Vector3f sn =
-                    w0 * mesh.normals[tri[0]] + u * mesh.normals[tri[1]] + v * mesh.normals[tri[2]];
-                const float sl = sn.norm();
-                if (sl > 0.f) r.ns = sn.dot(ng) < 0.f ? Vector3f(-sn / sl) : Vector3f(sn / sl);
-              }
-              if (look.uv)  // texture coordinates only for image textures
-                r.uv = w0 * mesh.uvs[tri[0]] + u * mesh.uvs[tri[1]] + v * mesh.uvs[tri[2]];
-            }
-            if (pass.ground_truth) {
-              gt_depth[row][x] = depth[k];
-              float* np = gt_normals[row] + 3 * x;  // a rotation of a unit vector
-              np[0] = cam_x[k];
-              np[1] = cam_y[k];
-              np[2] = cam_z[k];
-              gt_instance[row][x] = look.instance;
-              gt_semantic[row][x] = look.semantic;
-            }
-            FbmQuery& query = sc.queries[static_cast<std::size_t>(i)];
-            if (textured) {
-              SurfacePoint& sp = sc.points[static_cast<std::size_t>(i)];
-              sp.position = Vector3f(px[k], py[k], pz[k]);
-              sp.normal = ng;
-              sp.has_uv = look.uv;
-              if (look.uv) sp.uv = r.uv;
-              sp.footprint_m = foot[k];
-              const FbmRule::Side& side = is_floor(gz[k]) ? look.fbm.floor : look.fbm.wall;
-              query.x = su[k] * side.scale;
-              query.y = sv[k] * side.scale;
-              query.footprint = foot[k];
-              query.octaves = side.octaves;
-              query.seed = side.seed;
-            } else {
-              query.octaves = 0;
-            }
-          }
-        }
-      }
-      sc.rays_traced += static_cast<std::size_t>(W * std::min(kTile, H - y0));
-      sc.trace_s += seconds_since(ts);
-
-      // Textures and the shadow rays that lit surfaces need. The textures' fbm noise, asked
-      // for in hit completion, is evaluated for the whole band at once (fbm_batch: eight
-      // pixels at a time in AVX2), then each pattern with its value.
-      ts = Clock::now();
-      if (textured)
-        fbm_batch(sc.queries.data(), static_cast<std::size_t>(band_rays), sc.noise.data());
-      std::size_t n_shadow = 0;
-      for (int i = 0; pass.shade && i < band_rays; ++i) {
-        RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-        if (r.object == Hit::kNone) continue;
-        const ObjectLook& look = objects_[r.object];
-        r.albedo = textured ? evaluate(look.texture, sc.points[static_cast<std::size_t>(i)],
-                                       sc.noise[static_cast<std::size_t>(i)])
-                            : look.albedo;
-        const float nds = s.shading ? r.ns.dot(sun) : 0.f;
-        r.sun_cos = std::max(0.f, nds);
-        // A surface facing away from the sun (by its geometric normal) is in its own shadow.
-        if (cast_shadows && r.ng.dot(sun) <= 0.f) r.sun_cos = 0.f;
-        if (cast_shadows && r.sun_cos > 0.f) {
-          const Vector3f p = origin + r.t * r.direction;
-          sc.shadow_origin[n_shadow] = p + r.ng * (bias + 1e-4f * r.t);
-          sc.shadow_owner[n_shadow++] = i;
-        }
-      }
-      sc.shade_s += seconds_since(ts);
-      if (!pass.shade) continue;
-
-      // Shadow rays toward the sun, compacted and in tile order: coherent streams of 64.
-      ts = Clock::now();
-      sc.shadow_blocked.resize(n_shadow);
-      raycast::occluded_toward(rtc, &context, sc.shadow_origin.data(), n_shadow, sun, 0.0f,
-                               std::numeric_limits<float>::infinity(), sc.shadow_blocked.data(),
-                               width);
-      for (std::size_t k = 0; k < n_shadow; ++k)
-        if (sc.shadow_blocked[k])
-          sc.rays[static_cast<std::size_t>(sc.shadow_owner[k])].sun_cos = 0.f;
-      sc.shadow_traced += n_shadow;
-      sc.trace_s += seconds_since(ts);
-
-      // Lighting: sun + sky (+ Fresnel sky reflection on glossy materials), haze.
-      ts = Clock::now();
-      float* rad_row[kTile];
-      for (int row = 0; row < kTile; ++row)
-        rad_row[row] = radiance.ptr<float>(std::min(y0 + row, H - 1));
-      // The haze's e^(-t / haze distance) in a loop of its own: a libm call in the lighting
-      // loop spilled all of its vector registers at every hit.
-      if (s.haze)
-        for (int i = 0; i < band_rays; ++i) {
-          const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-          if (r.object != Hit::kNone)
-            sc.haze[static_cast<std::size_t>(i)] = std::exp(-r.t * haze_k);
-        }
-      for (int i = 0; i < band_rays; ++i) {
-        const int x = (i / (kTile * kTile)) * kTile + (i & (kTile - 1));
-        const int row = (i / kTile) & (kTile - 1);
-        if (x >= W || y0 + row >= H) continue;
-        const RayRecord& r = sc.rays[static_cast<std::size_t>(i)];
-        Vector3f L;
-        if (r.object == Hit::kNone) {
-          L = s.sky ? Vector3f(sky_.radiance(r.direction) * sky_intensity_) : Vector3f::Zero();
-        } else if (!s.shading) {
-          L = r.albedo;
-        } else {
-          const Vector3f& nn = r.ns;
-          const float up = nn.z();
-          const float sky_w = 0.5f + 0.5f * up + ground_bounce * (0.5f - 0.5f * up);
-          L = r.albedo.cwiseProduct(sun_e * r.sun_cos + sky_e * sky_w);
-          // Glossy materials (roughness below 0.55) reflect the sky: Schlick's Fresnel.
-          const float gloss = objects_[r.object].gloss;
-          if (gloss > 0.45f && s.sky) {  // car paint, glass, signs; not matte surfaces
-            const float c = std::max(0.f, -nn.dot(r.direction));
-            const float m = 1.f - c, m2 = m * m;
-            const float f = 0.04f + 0.96f * m2 * m2 * m;
-            const Vector3f refl = r.direction + 2.f * c * nn;
-            L +=
-                gloss * gloss * f * sky_.radiance(refl.normalized()).cwiseMin(4.f) * sky_intensity_;
-          }
-        }
-        if (r.object != Hit::kNone && s.haze) {
-          const float f = 1.f - sc.haze[static_cast<std::size_t>(i)];
-          L = L * (1.f - f) + haze_colour * f;
-        }
-        float* acc = rad_row[row] + 3 * x;
-        if (single) {
-          acc[0] = L.x();
-          acc[1] = L.y();
-          acc[2] = L.z();
-        } else {
-          acc[0] += sample_weight * L.x();
-          acc[1] += sample_weight * L.y();
-          acc[2] += sample_weight * L.z();
-        }
-      }
-      sc.shade_s += seconds_since(ts);
+  FrameJob::Band b(*this, job, band, tid);
+  for (const Pass& pass : *job.passes) {
+    // Primary rays: four tiles side by side (16x4 pixels) are traced as one stream
+    // (raycast::intersect16_stream), then their hits completed.
+    auto ts = Clock::now();
+    b.begin_pass(pass);
+    for (int tile0 = 0; tile0 < b.tiles_x; tile0 += raycast::kStreamPackets) {
+      const int group = std::min(raycast::kStreamPackets, b.tiles_x - tile0);
+      b.prefetch_next_stream(pass, tile0);
+      b.primary_rays(pass, tile0, group);
+      b.intersect(group);
+      b.complete_hits(pass, tile0, group);
     }
+    b.sc.rays_traced += static_cast<std::size_t>(b.W * std::min(kTile, b.H - b.y0));
+    b.sc.trace_s += seconds_since(ts);
+
+    ts = Clock::now();
+    const std::size_t n_shadow = b.shade(pass);
+    b.sc.shade_s += seconds_since(ts);
+    if (!pass.shade) continue;
+
+    ts = Clock::now();
+    b.trace_shadows(n_shadow);
+    b.sc.trace_s += seconds_since(ts);
+
+    ts = Clock::now();
+    b.light();
+    b.sc.shade_s += seconds_since(ts);
   }
 }
 
@@ -840,8 +913,8 @@ void Renderer::render(const CameraModel& camera, const PoseAt& pose_at, double t
   }
   const auto t0 = Clock::now();
 
-  const FrameJob job{&camera, &passes, single, sample_weight, &out, footprint_per_m, centres.get(),
-                     &scratch};
+  const FrameJob job{&camera, &passes,         single,        sample_weight,
+                     &out,    footprint_per_m, centres.get(), &scratch};
   parallel_for(static_cast<std::size_t>(bands), nthreads, [&](std::size_t band, int worker) {
     trace_band(job, static_cast<int>(band), worker);
   });
