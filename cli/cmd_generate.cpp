@@ -133,20 +133,26 @@ CALIBENCH_COMMAND(
     "with exact extrinsics and full ground truth",
     [](CLI::App& sub) -> std::function<int()> {
       auto o = std::make_shared<GenerateOptions>();
+      // Help texts print the defaults of render::GenerateSettings and of the presets, the only
+      // place they are written.
+      const render::GenerateSettings defaults;
       sub.add_option("--preset", o->preset,
-                     "Starting settings: default (kitti-p2, hdl64e, 10 frames), kitti (the default "
-                     "calibrated to KITTI's statistics, render/README.md) or fixture (tiny "
-                     "test fixture: small image, 16-beam LiDAR, 3 frames)");
+                     fmt::format("Starting settings: default (kitti-p2, hdl64e, {} frames), kitti "
+                                 "(the default calibrated to KITTI's statistics, "
+                                 "render/README.md) or fixture (tiny test fixture: small image, "
+                                 "16-beam LiDAR, {} frames)",
+                                 defaults.frames, render::generate_preset("fixture").frames));
       sub.add_option("--settings", o->settings_file,
                      "JSON merge patch on the preset's settings, keyed as the manifest's "
                      "'settings' (e.g. {\"render\": {\"exposure_ev\": -1}}); options override it")
           ->check(CLI::ExistingFile);
-      sub.add_option("--scene", o->scene, "Scene file or shipped preset name (default: street)");
-      sub.add_option("--frames", o->frames, "Number of frames");
+      sub.add_option(
+          "--scene", o->scene,
+          fmt::format("Scene file or shipped preset name (default: {})", defaults.scene));
+      sub.add_option("--frames", o->frames, "Number of frames (default: the preset's)");
       sub.add_option("--out", o->out, "Output sequence folder")->required();
-      sub.add_option("--seed", o->seed, "Random seed (default 1)")->each([o](const std::string&) {
-        o->seed_given = true;
-      });
+      sub.add_option("--seed", o->seed, fmt::format("Random seed (default {})", defaults.seed))
+          ->each([o](const std::string&) { o->seed_given = true; });
       sub.add_option("--lidar", o->lidar,
                      "LiDAR preset (hdl64e, vlp16, hdl32e, os128) or beam-table file");
       sub.add_option("--lidar-firings", o->lidar_firings,
@@ -172,8 +178,9 @@ CALIBENCH_COMMAND(
       sub.add_flag("--no-shadows", o->no_shadows, "No shadow rays");
       sub.add_flag("--motion-blur", o->motion_blur, "Motion blur over the shutter time");
       sub.add_option("--frame-interval", o->frame_interval_s,
-                     "Seconds between frames (default 0.1: every sweep at 10 Hz; larger values "
-                     "spread a sequence over more of the street)");
+                     fmt::format("Seconds between frames (default {}: every sweep at 10 Hz; larger "
+                                 "values spread a sequence over more of the street)",
+                                 defaults.frame_interval_s));
       sub.add_option("--camera-time-offset", o->time_offset_s,
                      "Camera-LiDAR sync error (s): the image is taken this long after the "
                      "head faces forward; calib, times and poses stay nominal");
