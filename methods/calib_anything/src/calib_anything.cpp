@@ -1,5 +1,6 @@
 #include "calibench/calib_anything/calib_anything.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -33,6 +34,10 @@ void search_ranges(const SearchSettings& s, const methods::Context& context, dou
   rotation_rad =
       context.max_rotation_rad > 0 ? context.max_rotation_rad : s.rotation_range_deg * kDeg;
   translation_m = context.max_translation_m > 0 ? context.max_translation_m : s.translation_range_m;
+  // The coarse-to-fine schedule's first grid spans at least c2f_rotation_range_deg: the crop
+  // must cover it.
+  if (s.schedule == Schedule::kCoarseToFine)
+    rotation_rad = std::max(rotation_rad, s.c2f_rotation_range_deg * kDeg);
 }
 
 Problem prepare_problem(const std::vector<const Frame*>& frames, const SE3& T_init,
@@ -131,6 +136,11 @@ methods::Estimate CalibAnythingMethod::estimate(const Frame& frame, const SE3& T
   d["normal"] = result.best.normal;
   d["intensity"] = result.best.intensity;
   d["segment"] = result.best.segment;
+  d["cluster"] = result.best.cluster;
+  // Which objective and schedule ran (enum values, see settings.hpp: form 0 paper, 1 code,
+  // 2 balanced; schedule 0 paper, 1 random-rounds, 2 coarse-to-fine).
+  d["score_form"] = static_cast<double>(settings_.score.form);
+  d["schedule"] = static_cast<double>(settings_.search.schedule);
   d["masks_scored"] = result.best.masks_scored;
   d["frames"] = static_cast<double>(frames.size());
   d["points"] = static_cast<double>(problem.points);

@@ -7,7 +7,10 @@
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc/lsc.hpp>
+#include <opencv2/ximgproc/seeds.hpp>
 #include <opencv2/ximgproc/segmentation.hpp>
+#include <opencv2/ximgproc/slic.hpp>
 
 #include "calibench/core/error.hpp"
 
@@ -161,10 +164,39 @@ cv::Mat segment_image(const cv::Mat& image_bgr, const SegmenterSettings& s) {
   if (image_bgr.empty() || image_bgr.type() != CV_8UC3) {
     throw Error("calib-anything: the built-in segmenter needs an 8-bit BGR image");
   }
-  auto graph = cv::ximgproc::segmentation::createGraphSegmentation(s.sigma, static_cast<float>(s.k),
-                                                                   s.min_size);
-  cv::Mat regions;
-  graph->processImage(image_bgr, regions);  // CV_32S, ids from 0
+  cv::Mat regions;  // CV_32S, ids from 0
+  switch (s.algorithm) {
+    case SegmenterAlgorithm::kGraph: {
+      auto graph = cv::ximgproc::segmentation::createGraphSegmentation(
+          s.sigma, static_cast<float>(s.k), s.min_size);
+      graph->processImage(image_bgr, regions);
+      break;
+    }
+    case SegmenterAlgorithm::kSlic: {
+      cv::Mat lab_in;
+      cv::cvtColor(image_bgr, lab_in, cv::COLOR_BGR2Lab);
+      auto slic = cv::ximgproc::createSuperpixelSLIC(lab_in, cv::ximgproc::SLICO, s.region_size);
+      slic->iterate(10);
+      slic->enforceLabelConnectivity(25);
+      slic->getLabels(regions);
+      break;
+    }
+    case SegmenterAlgorithm::kSeeds: {
+      const int count = std::max(
+          16, static_cast<int>(image_bgr.total() / (static_cast<double>(s.region_size) * s.region_size)));
+      auto seeds = cv::ximgproc::createSuperpixelSEEDS(image_bgr.cols, image_bgr.rows, 3, count, 4);
+      seeds->iterate(image_bgr, 4);
+      seeds->getLabels(regions);
+      break;
+    }
+    case SegmenterAlgorithm::kLsc: {
+      auto lsc = cv::ximgproc::createSuperpixelLSC(image_bgr, s.region_size);
+      lsc->iterate(10);
+      lsc->enforceLabelConnectivity(25);
+      lsc->getLabels(regions);
+      break;
+    }
+  }
   double max_id = 0.0;
   cv::minMaxLoc(regions, nullptr, &max_id);
   const int n = static_cast<int>(max_id) + 1;
@@ -331,9 +363,33 @@ MaskSet SamMasks::masks(const Frame& frame) const {
   return set;
 }
 
+void add_masks(MaskSet& dst, const MaskSet& src) {
+  if (dst.labels.empty()) {
+    dst = src;
+    return;
+  }
+  const int offset = static_cast<int>(dst.size());
+  const int n = std::min<int>(static_cast<int>(src.size()), kMaxMasks - offset);
+  if (n <= 0) return;
+  for (int v = 0; v < dst.labels.rows; ++v) {
+    cv::Vec4b* d = dst.labels.ptr<cv::Vec4b>(v);
+    const cv::Vec4b* s = src.labels.ptr<cv::Vec4b>(v);
+    for (int u = 0; u < dst.labels.cols; ++u)
+      for (int c = 0; c < kMaxMasksPerPixel && s[u][c] != 0; ++c)
+        if (s[u][c] <= n) add_id(d[u], s[u][c] + offset);
+  }
+  for (int k = 0; k < n; ++k) dst.pixel_count.push_back(src.pixel_count[k]);
+}
+
 MaskSet BuiltinSegmenterMasks::masks(const Frame& frame) const {
   if (frame.image.empty()) throw Error("frame has no image to segment");
   MaskSet set = masks_from_regions(segment_image(frame.image, settings_), settings_.max_masks);
+  for (double k : settings_.hierarchy_k) {
+    SegmenterSettings level = settings_;
+    level.algorithm = SegmenterAlgorithm::kGraph;
+    level.k = k;
+    add_masks(set, masks_from_regions(segment_image(frame.image, level), settings_.max_masks));
+  }
   if (settings_.edge_band) cut_large_masks_to_edge_band(set);
   return set;
 }

@@ -46,7 +46,7 @@ class PixelProjector {
 // What one frame contributes: either rejected, or the weighted means over its masks.
 struct FrameScore {
   bool valid = false;
-  double normal = 0, intensity = 0, segment = 0;
+  double normal = 0, intensity = 0, segment = 0, cluster = 0;
   int masks_scored = 0;
   std::size_t points_in_image = 0;
   std::size_t points_scored = 0;
@@ -71,20 +71,57 @@ double segment_consistency(std::vector<int>& counts, double& total) {
   return total > 0 ? sum / total : 0.0;
 }
 
+// The weight of a mask (or cluster) of n points in a mean: its point count for the paper's and
+// the code's forms; for the balanced form as `mask_weight` says.
+double mask_weight(double n, const ScoreSettings& s) {
+  if (s.form != ScoreForm::kBalanced || s.mask_weight == MaskWeight::kPoints) return n;
+  if (s.mask_weight == MaskWeight::kSqrt) return std::sqrt(n);
+  return n > 0 ? 1.0 : 0.0;
+}
+
+// Cluster-to-mask consistency of one frame (form: balanced): for each cluster (segment id >=
+// n_planes), the segment-consistency formula over its point counts per scored mask, averaged
+// over clusters with at least min_points_per_mask points, weighted by mask_weight. `pairs` is
+// (segment, count) per scored mask and segment; it is sorted here. Returns -1 when no cluster
+// qualifies.
+double cluster_consistency(std::vector<std::pair<int, int>>& pairs, std::vector<int>& counts,
+                           const ScoreSettings& s, int stride) {
+  std::sort(pairs.begin(), pairs.end());
+  double sum = 0, wsum = 0;
+  const double min_points = static_cast<double>(s.min_points_per_mask) / stride;
+  for (std::size_t a = 0; a < pairs.size();) {
+    std::size_t b = a;
+    counts.clear();
+    while (b < pairs.size() && pairs[b].first == pairs[a].first) counts.push_back(pairs[b++].second);
+    double total = 0;
+    const double c = segment_consistency(counts, total);
+    if (total >= min_points) {
+      const double w = mask_weight(total, s);
+      sum += w * c;
+      wsum += w;
+    }
+    a = b;
+  }
+  return wsum > 0 ? sum / wsum : -1.0;
+}
+
 // Weighted means of the masks that passed the filters (public code: Util::WeightMean).
 FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_image,
-                  const ScoreFrame& frame, const ScoreSettings& s, int stride) {
+                  const ScoreFrame& frame, const ScoreSettings& s, int stride, double cluster) {
   FrameScore f;
   f.points_in_image = points_in_image;
+  f.cluster = cluster < 0 ? 0.0 : cluster;
   double w = 0, ws = 0;
   for (const MaskScore& m : masks) {
     f.points_scored += static_cast<std::size_t>(m.weight);
-    f.normal += m.weight * m.normal;
-    f.intensity += m.weight * m.intensity;
-    w += m.weight;
+    const double mw = mask_weight(m.weight, s);
+    f.normal += mw * m.normal;
+    f.intensity += mw * m.intensity;
+    w += mw;
     if (m.has_segment) {
-      f.segment += m.segment_weight * m.segment;
-      ws += m.segment_weight;
+      const double sw = mask_weight(m.segment_weight, s);
+      f.segment += sw * m.segment;
+      ws += sw;
     }
   }
   f.masks_scored = static_cast<int>(masks.size());
@@ -99,8 +136,11 @@ FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_ima
 }
 
 Score combine(const std::vector<FrameScore>& frames, const ScoreSettings& s) {
-  const bool paper = s.form == ScoreForm::kPaper;
-  const ScoreWeights& w = paper ? s.paper_weights : s.code_weights;
+  const bool balanced = s.form == ScoreForm::kBalanced;
+  const bool paper = s.form == ScoreForm::kPaper || balanced;  // maximised
+  const ScoreWeights& w = balanced                    ? s.balanced_weights
+                          : s.form == ScoreForm::kPaper ? s.paper_weights
+                                                        : s.code_weights;
   Score out;
   double value = 0;
   for (const FrameScore& f : frames) {
@@ -108,12 +148,14 @@ Score combine(const std::vector<FrameScore>& frames, const ScoreSettings& s) {
       value += paper ? 0.0 : 2.0;  // a rejected frame scores worst
       continue;
     }
-    const double weighted = w.normal * f.normal + w.intensity * f.intensity + w.segment * f.segment;
+    const double weighted = w.normal * f.normal + w.intensity * f.intensity +
+                            w.segment * f.segment + (balanced ? w.cluster * f.cluster : 0.0);
     value += paper ? weighted + w.mask_count * f.masks_scored
                    : 2.0 - weighted - w.mask_count * f.masks_scored;
     out.normal += f.normal;
     out.intensity += f.intensity;
     out.segment += f.segment;
+    out.cluster += f.cluster;
     out.masks_scored += f.masks_scored;
     ++out.frames_valid;
   }
@@ -125,6 +167,7 @@ Score combine(const std::vector<FrameScore>& frames, const ScoreSettings& s) {
   out.normal /= out.frames_valid;
   out.intensity /= out.frames_valid;
   out.segment /= out.frames_valid;
+  out.cluster /= out.frames_valid;
   out.value = value / static_cast<double>(frames.size());
   out.objective = paper ? out.value : -out.value;
   out.valid = true;
@@ -165,6 +208,7 @@ struct Workspace {
   std::vector<std::vector<int>> touched;  // per mask: segments with a non-zero count
   std::vector<int> counts;
   std::vector<MaskScore> scored;
+  std::vector<std::pair<int, int>> cluster_pairs;  // (cluster segment, count) per scored mask
 };
 
 constexpr int kSums = 9;
@@ -214,6 +258,8 @@ FrameScore evaluate_frame_fast(const ScoreFrame& f, const ScoreSettings& s, cons
     }
   }
   ws.scored.clear();
+  ws.cluster_pairs.clear();
+  const bool clusters = s.form == ScoreForm::kBalanced && s.balanced_weights.cluster != 0.0;
   for (int m = 0; m < n_masks; ++m) {
     const double* a = &ws.sums[static_cast<std::size_t>(m) * kSums];
     const std::size_t n = static_cast<std::size_t>(a[0]);
@@ -235,13 +281,20 @@ FrameScore evaluate_frame_fast(const ScoreFrame& f, const ScoreSettings& s, cons
           ws.counts.push_back(ws.hist[static_cast<std::size_t>(m) * n_seg + sg]);
         ms.segment = segment_consistency(ws.counts, ms.segment_weight);
         ms.has_segment = true;
+        if (clusters) {
+          for (int sg : touched)
+            if (sg >= f.n_planes)
+              ws.cluster_pairs.push_back({sg, ws.hist[static_cast<std::size_t>(m) * n_seg + sg]});
+        }
       }
       ws.scored.push_back(ms);
     }
     for (int sg : touched) ws.hist[static_cast<std::size_t>(m) * n_seg + sg] = 0;
     touched.clear();
   }
-  return reduce(ws.scored, in_image, f, s, stride);
+  const double cluster =
+      clusters ? cluster_consistency(ws.cluster_pairs, ws.counts, s, stride) : -1.0;
+  return reduce(ws.scored, in_image, f, s, stride, cluster);
 }
 
 FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, const Mat3& R,
@@ -268,6 +321,8 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
   out.points_in_image = in_image;
   if (rejected(f, s, in_image, in_band, 1)) return out;
   std::vector<MaskScore> scored;
+  std::vector<std::pair<int, int>> cluster_pairs;
+  const bool clusters = s.form == ScoreForm::kBalanced && s.balanced_weights.cluster != 0.0;
   for (int m = 0; m < n_masks; ++m) {
     const std::size_t n = intensity[m].size();
     if (n == 0 || !mask_scorable(f, s, m, n, 1)) continue;
@@ -298,10 +353,16 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
       for (const auto& [sg, c] : segments[m]) counts.push_back(c);
       ms.segment = segment_consistency(counts, ms.segment_weight);
       ms.has_segment = true;
+      if (clusters) {
+        for (const auto& [sg, c] : segments[m])
+          if (sg >= f.n_planes) cluster_pairs.push_back({sg, c});
+      }
     }
     scored.push_back(ms);
   }
-  return reduce(scored, in_image, f, s, 1);
+  std::vector<int> counts;
+  const double cluster = clusters ? cluster_consistency(cluster_pairs, counts, s, 1) : -1.0;
+  return reduce(scored, in_image, f, s, 1, cluster);
 }
 
 }  // namespace
@@ -318,6 +379,7 @@ ScoreFrame make_score_frame(const CameraModel& camera, MaskSet masks, const Prep
   f.masks = std::move(masks);
   f.points = cloud.points;
   f.n_segments = cloud.n_segments();
+  f.n_planes = cloud.n_planes;
   const double area = static_cast<double>(camera.width) * camera.height;
   f.min_mask_pixels =
       static_cast<int>(std::min<double>(area / s.min_mask_pixels_divisor, s.min_mask_pixels_cap));

@@ -93,6 +93,86 @@ std::vector<Vec6> random_vars(int n, double rot, double trans, Rng& rng) {
   return vars;
 }
 
+std::vector<Vec6> translation_grid(int half_steps, double step_m) {
+  std::vector<Vec6> vars;
+  for (int i = -half_steps; i <= half_steps; ++i)
+    for (int j = -half_steps; j <= half_steps; ++j)
+      for (int k = -half_steps; k <= half_steps; ++k) {
+        Vec6 v = Vec6::Zero();
+        v << 0, 0, 0, i * step_m, j * step_m, k * step_m;
+        vars.push_back(v);
+      }
+  return vars;
+}
+
+// schedule: coarse-to-fine (see SearchSettings and README, "Search").
+void coarse_to_fine(Searcher& search, double rotation_range_rad, double translation_range_m,
+                    const SearchSettings& s, std::uint64_t seed) {
+  const auto start = std::chrono::steady_clock::now();
+  const double step = s.c2f_rotation_step_deg * kDeg;
+  const double range = std::max(rotation_range_rad, s.c2f_rotation_range_deg * kDeg);
+  const int half = std::max(1, static_cast<int>(std::ceil(range / step - 1e-9)));
+  const std::vector<Vec6> grid = rotation_grid(half, step);
+  std::vector<SE3> poses(grid.size());
+  for (std::size_t k = 0; k < grid.size(); ++k) poses[k] = delta_transform(grid[k]) * search.current;
+  const std::vector<Score> coarse = search.evaluate(poses, s.c2f_stride);
+  std::vector<std::size_t> order(poses.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return better(coarse[a], coarse[b]); });
+  // The best c2f_keep coarse poses that are pairwise at least c2f_min_separation_deg apart.
+  std::vector<SE3> hypotheses;
+  for (std::size_t k : order) {
+    if (static_cast<int>(hypotheses.size()) >= s.c2f_keep || !coarse[k].valid) break;
+    bool distinct = true;
+    for (const SE3& h : hypotheses)
+      if (rotation_distance(h.linear(), poses[k].linear()) < s.c2f_min_separation_deg * kDeg)
+        distinct = false;
+    if (distinct) hypotheses.push_back(poses[k]);
+  }
+  SearchStage st;
+  st.name = fmt::format("c2f-coarse-{}", hypotheses.size());
+  st.T_best = hypotheses.empty() ? search.current : hypotheses.front();
+  st.best = search.current_score;
+  st.evaluations = poses.size();
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  search.result.evaluations += poses.size();
+  search.result.stages.push_back(st);
+  if (hypotheses.empty()) return;
+
+  // Refine each hypothesis on all points; the best refined one wins (ties: the earlier one).
+  const int half_t = std::max(1, static_cast<int>(std::lround(translation_range_m /
+                                                              s.c2f_translation_step_m)));
+  SE3 best_pose = search.current;
+  Score best_score = search.current_score;
+  for (std::size_t h = 0; h < hypotheses.size() && !search.result.cancelled; ++h) {
+    Searcher sub{search.evaluate, s, search.cancel, {}, hypotheses[h], {}};
+    sub.current_score = search.evaluate({hypotheses[h]}, 1).front();
+    sub.margin = search.margin;
+    sub.stage(fmt::format("c2f-{}-translation", h),
+              translation_grid(half_t, s.c2f_translation_step_m), false);
+    const double fine = step / 3.0;
+    sub.stage(fmt::format("c2f-{}-rotation", h), rotation_grid(3, fine), false);
+    double rot = fine, trans = s.c2f_translation_step_m / 2.0;
+    for (int r = 0; r < s.c2f_rounds && !sub.result.cancelled; ++r) {
+      Rng rng(mix_seed(seed, 5, static_cast<std::uint64_t>(h * 1000 + r)));
+      sub.stage(fmt::format("c2f-{}-random-{}", h, r), random_vars(s.c2f_samples, rot, trans, rng),
+                false);
+      rot /= 2.0;
+      trans /= 2.0;
+    }
+    search.result.evaluations += sub.result.evaluations + 1;
+    for (const SearchStage& x : sub.result.stages) search.result.stages.push_back(x);
+    if (sub.result.cancelled) search.result.cancelled = true;
+    if (better(sub.current_score, best_score)) {
+      best_pose = sub.current;
+      best_score = sub.current_score;
+    }
+  }
+  search.current = best_pose;
+  search.current_score = best_score;
+}
+
 }  // namespace
 
 SE3 delta_transform(const Vec6& var) {
@@ -148,6 +228,8 @@ SearchResult search_extrinsic(const SE3& T_init, double rotation_range_rad,
                   : std::max(trans / 2.0, s.random_min_translation_m);
     }
     if (s.final_rotation_grid) search.stage("final-grid", rotation_grid(fine_half, fine), false);
+  } else if (s.schedule == Schedule::kCoarseToFine) {
+    coarse_to_fine(search, rotation_range_rad, translation_range_m, s, seed);
   } else {
     // The public code's schedule: random rounds, range + 0.5 deg / + 0.05 m, shrinking.
     double rot = rotation_range_rad + 0.5 * kDeg;

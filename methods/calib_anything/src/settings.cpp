@@ -80,12 +80,20 @@ void apply(const YAML::Node& node, const std::string& prefix,
 
 const std::map<std::string, MaskSource> kMaskSources{
     {"builtin", MaskSource::kBuiltin}, {"sam", MaskSource::kSam}, {"gt", MaskSource::kGroundTruth}};
-const std::map<std::string, ScoreForm> kForms{{"paper", ScoreForm::kPaper},
-                                              {"code", ScoreForm::kCode}};
+const std::map<std::string, ScoreForm> kForms{
+    {"paper", ScoreForm::kPaper}, {"code", ScoreForm::kCode}, {"balanced", ScoreForm::kBalanced}};
+const std::map<std::string, SegmenterAlgorithm> kSegmenterAlgorithms{
+    {"graph", SegmenterAlgorithm::kGraph},
+    {"slic", SegmenterAlgorithm::kSlic},
+    {"seeds", SegmenterAlgorithm::kSeeds},
+    {"lsc", SegmenterAlgorithm::kLsc}};
+const std::map<std::string, MaskWeight> kMaskWeights{
+    {"points", MaskWeight::kPoints}, {"sqrt", MaskWeight::kSqrt}, {"equal", MaskWeight::kEqual}};
 const std::map<std::string, NormalTerm> kNormalTerms{{"squared", NormalTerm::kSquared},
                                                      {"absolute", NormalTerm::kAbsolute}};
 const std::map<std::string, Schedule> kSchedules{{"paper", Schedule::kPaper},
-                                                 {"random-rounds", Schedule::kRandomRounds}};
+                                                 {"random-rounds", Schedule::kRandomRounds},
+                                                 {"coarse-to-fine", Schedule::kCoarseToFine}};
 
 template <typename E>
 std::string name_of(const std::map<std::string, E>& names, E value) {
@@ -99,7 +107,8 @@ void weights(ScoreWeights& w, const YAML::Node& node, const std::string& prefix)
         {{"normal", set(w.normal)},
          {"intensity", set(w.intensity)},
          {"segment", set(w.segment)},
-         {"mask_count", set(w.mask_count)}});
+         {"mask_count", set(w.mask_count)},
+         {"cluster", set(w.cluster)}});
 }
 
 YAML::Node weights_yaml(const ScoreWeights& w) {
@@ -108,6 +117,7 @@ YAML::Node weights_yaml(const ScoreWeights& w) {
   n["intensity"] = w.intensity;
   n["segment"] = w.segment;
   n["mask_count"] = w.mask_count;
+  n["cluster"] = w.cluster;
   return n;
 }
 
@@ -131,7 +141,17 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
       {{"segmenter",
         [&](const YAML::Node& n) {
           apply(n, "segmenter",
-                {{"sigma", set(seg.sigma)},
+                {{"algorithm", set_enum(seg.algorithm, kSegmenterAlgorithms)},
+                 {"region_size", set(seg.region_size)},
+                 {"hierarchy_k",
+                  [&seg](const YAML::Node& v, const std::string& key) {
+                    if (!v.IsSequence())
+                      throw ConfigError(fmt::format(
+                          "calib-anything setting '{}': expected a list of numbers", key));
+                    seg.hierarchy_k.clear();
+                    for (const auto& x : v) seg.hierarchy_k.push_back(read_scalar<double>(x, key));
+                  }},
+                 {"sigma", set(seg.sigma)},
                  {"k", set(seg.k)},
                  {"min_size", set(seg.min_size)},
                  {"min_area_fraction", set(seg.min_area_fraction)},
@@ -162,6 +182,7 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
               n, "score",
               {{"form", set_enum(sc.form, kForms)},
                {"normal_term", set_enum(sc.normal_term, kNormalTerms)},
+               {"mask_weight", set_enum(sc.mask_weight, kMaskWeights)},
                {"min_mask_pixels_divisor", set(sc.min_mask_pixels_divisor)},
                {"min_mask_pixels_cap", set(sc.min_mask_pixels_cap)},
                {"min_points_per_mask", set(sc.min_points_per_mask)},
@@ -174,7 +195,10 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
               {{"paper_weights",
                 [&](const YAML::Node& w) { weights(sc.paper_weights, w, "score.paper_weights"); }},
                {"code_weights",
-                [&](const YAML::Node& w) { weights(sc.code_weights, w, "score.code_weights"); }}});
+                [&](const YAML::Node& w) { weights(sc.code_weights, w, "score.code_weights"); }},
+               {"balanced_weights", [&](const YAML::Node& w) {
+                  weights(sc.balanced_weights, w, "score.balanced_weights");
+                }}});
         }},
        {"search", [&](const YAML::Node& n) {
           apply(n, "search",
@@ -196,6 +220,14 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
                  {"pyramid_stride", set(se.pyramid_stride)},
                  {"pyramid_keep", set(se.pyramid_keep)},
                  {"min_improvement", set(se.min_improvement)},
+                 {"c2f_rotation_range_deg", set(se.c2f_rotation_range_deg)},
+                 {"c2f_rotation_step_deg", set(se.c2f_rotation_step_deg)},
+                 {"c2f_stride", set(se.c2f_stride)},
+                 {"c2f_keep", set(se.c2f_keep)},
+                 {"c2f_min_separation_deg", set(se.c2f_min_separation_deg)},
+                 {"c2f_translation_step_m", set(se.c2f_translation_step_m)},
+                 {"c2f_rounds", set(se.c2f_rounds)},
+                 {"c2f_samples", set(se.c2f_samples)},
                  {"threads", set(se.threads)}});
         }}});
   check(s.masks != MaskSource::kSam || !s.sam_dir.empty(), "masks: sam needs sam_dir: PATH");
@@ -209,6 +241,8 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
   check(seg.k > 0.0 && seg.sigma >= 0.0 && seg.min_size >= 1,
         "segmenter: k > 0, sigma >= 0, "
         "min_size >= 1");
+  check(seg.region_size >= 4, "segmenter.region_size must be >= 4");
+  for (double k : seg.hierarchy_k) check(k > 0.0, "segmenter.hierarchy_k: every k must be > 0");
   check(seg.max_masks >= 1 && seg.max_masks <= 255, "segmenter.max_masks must be in [1, 255]");
   check(sc.point_range_top >= 0.0 && sc.point_range_top < sc.point_range_bottom &&
             sc.point_range_bottom <= 1.0,
@@ -227,6 +261,11 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
         "search: pyramid_stride and "
         "pyramid_keep must be >= 1");
   check(se.threads >= 0, "search.threads must be >= 0");
+  check(se.c2f_rotation_range_deg > 0.0 && se.c2f_rotation_step_deg > 0.0 &&
+            se.c2f_translation_step_m > 0.0,
+        "search: c2f ranges and steps must be > 0");
+  check(se.c2f_stride >= 1 && se.c2f_keep >= 1 && se.c2f_rounds >= 0 && se.c2f_samples >= 1,
+        "search: c2f_stride, c2f_keep, c2f_samples must be >= 1 and c2f_rounds >= 0");
   check(se.min_improvement >= 0.0, "search.min_improvement must be >= 0");
   return s;
 }
@@ -237,6 +276,10 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   if (!s.sam_dir.empty()) n["sam_dir"] = s.sam_dir;
   n["sam_edge_band"] = s.sam_edge_band;
   YAML::Node seg;
+  seg["algorithm"] = to_string(s.segmenter.algorithm);
+  seg["region_size"] = s.segmenter.region_size;
+  seg["hierarchy_k"] = YAML::Node(YAML::NodeType::Sequence);
+  for (double k : s.segmenter.hierarchy_k) seg["hierarchy_k"].push_back(k);
   seg["sigma"] = s.segmenter.sigma;
   seg["k"] = s.segmenter.k;
   seg["min_size"] = s.segmenter.min_size;
@@ -267,6 +310,8 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   sc["normal_term"] = to_string(c.normal_term);
   sc["paper_weights"] = weights_yaml(c.paper_weights);
   sc["code_weights"] = weights_yaml(c.code_weights);
+  sc["balanced_weights"] = weights_yaml(c.balanced_weights);
+  sc["mask_weight"] = to_string(c.mask_weight);
   sc["min_mask_pixels_divisor"] = c.min_mask_pixels_divisor;
   sc["min_mask_pixels_cap"] = c.min_mask_pixels_cap;
   sc["min_points_per_mask"] = c.min_points_per_mask;
@@ -297,6 +342,14 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   se["pyramid_stride"] = e.pyramid_stride;
   se["pyramid_keep"] = e.pyramid_keep;
   se["min_improvement"] = e.min_improvement;
+  se["c2f_rotation_range_deg"] = e.c2f_rotation_range_deg;
+  se["c2f_rotation_step_deg"] = e.c2f_rotation_step_deg;
+  se["c2f_stride"] = e.c2f_stride;
+  se["c2f_keep"] = e.c2f_keep;
+  se["c2f_min_separation_deg"] = e.c2f_min_separation_deg;
+  se["c2f_translation_step_m"] = e.c2f_translation_step_m;
+  se["c2f_rounds"] = e.c2f_rounds;
+  se["c2f_samples"] = e.c2f_samples;
   se["threads"] = e.threads;
   n["search"] = se;
   return n;
@@ -307,6 +360,12 @@ std::string to_string(MaskSource source) {
 }
 std::string to_string(ScoreForm form) {
   return name_of(kForms, form);
+}
+std::string to_string(SegmenterAlgorithm algorithm) {
+  return name_of(kSegmenterAlgorithms, algorithm);
+}
+std::string to_string(MaskWeight weight) {
+  return name_of(kMaskWeights, weight);
 }
 std::string to_string(NormalTerm term) {
   return name_of(kNormalTerms, term);

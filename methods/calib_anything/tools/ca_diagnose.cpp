@@ -2,25 +2,33 @@
 // truth is known, to find why a search ends where it ends (not part of the default build:
 // `ninja ca_diagnose`).
 //
-//   ca_diagnose DATASET [--config ca.yaml] [--range DEG,M] [--frames 0,1,2]
-//               [--landscape] [--trials N] [--joint]
+//   ca_diagnose DATASET [--config ca.yaml] [--range DEG,M] [--frames 0,1,2] [--random N]
+//               [--landscape] [--trials N] [--joint] [--segeval] [--set YAML]
 //
 // --landscape: per frame, the score and its parts at T_gt, the masks, and a rotation grid
 //   (+-6 deg in 1 deg steps) and translation lines (+-0.3 m) around T_gt: how many poses beat
 //   T_gt, the best of them and which term makes it win.
+// --random N: N random poses uniform per axis within the range around T_gt: how many beat it,
+//   and the Spearman correlation of the score with the pose errors.
+// --segeval: the built-in segmenter against the instance masks (boundary recall,
+//   under-segmentation error).
 // --trials N: the method end to end from N uniform decalibrations (sampler seed 2026) per
 //   frame; --joint scores all listed frames jointly (the first is calibrated).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <cstdlib>
 #include <string>
 #include <vector>
 
+#include <opencv2/imgproc.hpp>
 #include <yaml-cpp/yaml.h>
 
 #include "calibench/calib_anything/calib_anything.hpp"
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
+#include "calibench/core/random.hpp"
 
 namespace ca = calibench::calib_anything;
 using calibench::Frame;
@@ -33,14 +41,17 @@ constexpr double kDeg = M_PI / 180.0;
 double rot_err_deg(const SE3& a, const SE3& b) {
   return calibench::rotation_distance(a.linear(), b.linear()) / kDeg;
 }
+// calibench's metrics v2: |t(E)| with E = T_est * T_gt^-1.
 double trans_err_cm(const SE3& a, const SE3& b) {
-  return (a.translation() - b.translation()).norm() * 100.0;
+  return (a * b.inverse()).translation().norm() * 100.0;
 }
 
 void print_score(const char* what, const ca::Score& s) {
   std::printf(
-      "  %-10s valid %d obj %.5f  N %.4f I %.4f S %.4f masks %d pts_in %zu pts_scored %zu\n", what,
-      s.valid ? 1 : 0, s.objective, s.normal, s.intensity, s.segment, s.masks_scored,
+      "  %-10s valid %d obj %.5f  N %.4f I %.4f S %.4f C %.4f masks %d pts_in %zu pts_scored "
+      "%zu\n",
+      what, s.valid ? 1 : 0, s.objective, s.normal, s.intensity, s.segment, s.cluster,
+      s.masks_scored,
       s.points_in_image, s.points_scored);
 }
 
@@ -115,6 +126,116 @@ void landscape(const std::vector<const Frame*>& fs, const ca::CalibAnythingSetti
   }
 }
 
+// Random poses uniform per axis within +-rot / +-trans around T_gt (seeded): how many score
+// above T_gt, and how the score ranks them by their distance to it (Spearman correlation of
+// the objective with the rotation and translation errors; negative is right).
+void random_landscape(const std::vector<const Frame*>& fs, const ca::CalibAnythingSettings& s,
+                      const ca::MaskProvider& masks, double rot, double trans, int n) {
+  const SE3& T = fs.front()->T_cam_lidar;
+  ca::Problem p = ca::prepare_problem(fs, T, rot, trans, s, masks);
+  if (!p.failure.empty()) {
+    std::printf("  failure: %s\n", p.failure.c_str());
+    return;
+  }
+  const ca::Scorer scorer(std::move(p.frames), s.score, s.search.threads);
+  const ca::Score at_gt = scorer.evaluate(T);
+  calibench::Rng rng(calibench::mix_seed(77, 1, 0));
+  std::vector<SE3> poses;
+  std::vector<double> er, et;
+  for (int k = 0; k < n; ++k) {
+    ca::Vec6 v;
+    for (int a = 0; a < 3; ++a) v[a] = rng.uniform(-rot, rot);
+    for (int a = 3; a < 6; ++a) v[a] = rng.uniform(-trans, trans);
+    poses.push_back(ca::delta_transform(v) * T);
+    er.push_back(rot_err_deg(poses.back(), T));
+    et.push_back(trans_err_cm(poses.back(), T));
+  }
+  const std::vector<ca::Score> sc = scorer.evaluate_batch(poses);
+  std::vector<double> obj;
+  int above = 0, valid = 0;
+  std::size_t best = 0;
+  for (int k = 0; k < n; ++k) {
+    obj.push_back(sc[k].valid ? sc[k].objective : -1e9);
+    if (sc[k].valid) ++valid;
+    if (sc[k].valid && sc[k].objective > at_gt.objective) ++above;
+    if (obj[k] > obj[best]) best = static_cast<std::size_t>(k);
+  }
+  auto ranks = [](const std::vector<double>& x) {
+    std::vector<std::size_t> idx(x.size());
+    for (std::size_t k = 0; k < idx.size(); ++k) idx[k] = k;
+    std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) { return x[a] < x[b]; });
+    std::vector<double> r(x.size());
+    for (std::size_t k = 0; k < idx.size(); ++k) r[idx[k]] = static_cast<double>(k);
+    return r;
+  };
+  auto spearman = [&](const std::vector<double>& a, const std::vector<double>& b) {
+    const std::vector<double> ra = ranks(a), rb = ranks(b);
+    const double m = (static_cast<double>(a.size()) - 1) / 2.0;
+    double sab = 0, saa = 0, sbb = 0;
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      sab += (ra[k] - m) * (rb[k] - m);
+      saa += (ra[k] - m) * (ra[k] - m);
+      sbb += (rb[k] - m) * (rb[k] - m);
+    }
+    return sab / std::sqrt(saa * sbb);
+  };
+  std::printf(
+      "  random %d poses (+-%.0f deg, +-%.2f m per axis): %d valid, %d above T_gt; "
+      "spearman(obj, rot err) %+.2f, (obj, trans err) %+.2f; best %.1f deg %.0f cm\n",
+      n, rot / kDeg, trans, valid, above, spearman(obj, er), spearman(obj, et), er[best],
+      et[best]);
+  print_score("T_gt", at_gt);
+  print_score("best", sc[best]);
+}
+
+// The built-in segmenter's regions against the renderer's instance masks: region count,
+// boundary recall (share of instance-boundary pixels within 2 px of a region boundary) and
+// under-segmentation error (Neubert & Protzel: sum over instances g and regions r meeting it
+// of min(|r & g|, |r - g|), over the pixel count).
+void segment_eval(const Frame& f, const ca::SegmenterSettings& seg) {
+  if (f.instance_mask.empty() || f.image.empty()) {
+    std::printf("  no instance mask or image\n");
+    return;
+  }
+  cv::Mat gt;
+  f.instance_mask.convertTo(gt, CV_32S);
+  const cv::Mat regions = ca::segment_image(f.image, seg);
+  auto boundary = [](const cv::Mat& ids) {
+    cv::Mat b(ids.size(), CV_8U, cv::Scalar(0));
+    for (int v = 0; v < ids.rows; ++v)
+      for (int u = 0; u < ids.cols; ++u) {
+        const int a = ids.at<int>(v, u);
+        if ((u + 1 < ids.cols && ids.at<int>(v, u + 1) != a) ||
+            (v + 1 < ids.rows && ids.at<int>(v + 1, u) != a))
+          b.at<uchar>(v, u) = 255;
+      }
+    return b;
+  };
+  const cv::Mat bg = boundary(gt), br = boundary(regions);
+  cv::Mat near;
+  cv::dilate(br, near, cv::Mat::ones(5, 5, CV_8U));
+  long gt_px = 0, hit = 0;
+  for (int v = 0; v < bg.rows; ++v)
+    for (int u = 0; u < bg.cols; ++u)
+      if (bg.at<uchar>(v, u)) {
+        ++gt_px;
+        if (near.at<uchar>(v, u)) ++hit;
+      }
+  std::map<std::pair<int, int>, long> overlap;
+  std::map<int, long> region_area;
+  for (int v = 0; v < gt.rows; ++v)
+    for (int u = 0; u < gt.cols; ++u) {
+      ++overlap[{gt.at<int>(v, u), regions.at<int>(v, u)}];
+      ++region_area[regions.at<int>(v, u)];
+    }
+  double use = 0;
+  for (const auto& [gr, n] : overlap)
+    use += static_cast<double>(std::min(n, region_area[gr.second] - n));
+  use /= static_cast<double>(gt.total());
+  std::printf("  segments %zu, boundary recall %.3f, under-segmentation error %.3f\n",
+              region_area.size(), gt_px > 0 ? static_cast<double>(hit) / gt_px : 0.0, use);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -128,8 +249,8 @@ int main(int argc, char** argv) {
   YAML::Node config(YAML::NodeType::Map);
   double range_deg = 5, range_m = 0.2;
   std::vector<int> frame_list;
-  bool do_landscape = false, joint = false;
-  int trials = 0;
+  bool do_landscape = false, joint = false, do_segeval = false;
+  int trials = 0, random_n = 0;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--config" && i + 1 < argc)
@@ -160,6 +281,10 @@ int main(int argc, char** argv) {
       trials = std::atoi(argv[++i]);
     else if (a == "--joint")
       joint = true;
+    else if (a == "--segeval")
+      do_segeval = true;
+    else if (a == "--random" && i + 1 < argc)
+      random_n = std::atoi(argv[++i]);
     else {
       std::fprintf(stderr, "unknown argument %s\n", a.c_str());
       return 2;
@@ -184,6 +309,18 @@ int main(int argc, char** argv) {
         std::printf("frame %s\n", f.id.c_str());
         landscape({&f}, s, *provider, rot, trans);
       }
+    }
+  }
+  if (do_segeval) {
+    for (const Frame& f : frames) {
+      std::printf("frame %s\n", f.id.c_str());
+      segment_eval(f, s.segmenter);
+    }
+  }
+  if (random_n > 0) {
+    for (const Frame& f : frames) {
+      std::printf("frame %s\n", f.id.c_str());
+      random_landscape({&f}, s, *provider, rot, trans, random_n);
     }
   }
   if (trials > 0) {

@@ -32,6 +32,9 @@ struct MaskSet {
 /// From an image of region ids (CV_32S or CV_16U, 0 = no region): each region becomes one
 /// mask; the largest max_masks regions are kept (ids ordered by decreasing area).
 MaskSet masks_from_regions(const cv::Mat& regions, int max_masks = 255);
+/// Appends src's masks to dst as overlapping masks (ids after dst's; at most 255 in all, a
+/// pixel keeps up to four).
+void add_masks(MaskSet& dst, const MaskSet& src);
 /// From binary masks (CV_8U, pixel >= 128 is inside), in order: mask k gets id k + 1. Masks
 /// beyond 255 are dropped; a pixel keeps the first four masks that cover it (public code).
 MaskSet masks_from_binary(const std::vector<cv::Mat>& masks);

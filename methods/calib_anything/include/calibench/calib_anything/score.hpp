@@ -33,6 +33,7 @@ struct ScoreFrame {
   MaskSet masks;
   std::vector<LabelledPoint> points;
   int n_segments = 0;
+  int n_planes = 0;                ///< segments 0..n_planes-1 are planes, the rest clusters
   double points_per_pixel = 0.0;   ///< at T_init, over the point_range rows
   std::size_t projected_init = 0;  ///< points in the image at T_init
   std::size_t scored_init = 0;     ///< points in scored masks at T_init
@@ -56,6 +57,7 @@ struct Score {
   double objective = -1e9;  ///< higher is better (paper score, or minus the code's loss)
   double value = 0.0;       ///< the paper score (maximised) or the code loss (minimised)
   double normal = 0.0, intensity = 0.0, segment = 0.0;  ///< mean over valid frames
+  double cluster = 0.0;  ///< cluster-to-mask consistency (form: balanced), mean over frames
   int masks_scored = 0;
   std::size_t points_in_image = 0;
   std::size_t points_scored = 0;  ///< points in scored masks (a point in two masks counts twice)

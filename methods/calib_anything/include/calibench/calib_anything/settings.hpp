@@ -4,6 +4,7 @@
 // The in-class defaults below are the only defaults: YAML only overrides them. Every length is
 // in metres and every angle in degrees at this edge (they are converted to radians inside).
 #include <string>
+#include <vector>
 
 #include <yaml-cpp/yaml.h>
 
@@ -19,7 +20,20 @@ enum class MaskSource {
 /// Built-in segmenter: Felzenszwalb-Huttenlocher graph segmentation (OpenCV ximgproc) on a
 /// smoothed image, then small regions merged into their most similar neighbour. Tuned on
 /// KITTI-sized images (1242x375) to give a few dozen object-level regions, as SAM does.
+/// The built-in segmenter's over-segmentation before the colour merging.
+enum class SegmenterAlgorithm {
+  kGraph,  ///< Felzenszwalb-Huttenlocher graph segmentation (ximgproc), sigma / k / min_size
+  kSlic,   ///< SLIC superpixels (ximgproc, SLICO variant) of region_size pixels
+  kSeeds,  ///< SEEDS superpixels (ximgproc), W*H / region_size^2 of them
+  kLsc,    ///< LSC superpixels (ximgproc) of region_size pixels
+};
+
 struct SegmenterSettings {
+  SegmenterAlgorithm algorithm = SegmenterAlgorithm::kGraph;
+  int region_size = 25;  ///< superpixel size (slic, seeds, lsc), pixels
+  /// A hierarchy: for each k listed, one more graph segmentation (same sigma, min_size and
+  /// merging) whose regions are added as overlapping masks (a pixel keeps up to four).
+  std::vector<double> hierarchy_k;
   double sigma = 0.8;                ///< Gaussian pre-smoothing of the graph segmentation (pixels)
   double k = 150.0;                  ///< scale parameter: larger gives larger regions
   int min_size = 400;                ///< minimum region size inside the graph segmentation (pixels)
@@ -52,6 +66,17 @@ struct PreprocessSettings {
 enum class ScoreForm {
   kPaper,  ///< maximise w_n N + w_i I + w_s S (paper, eq. 4)
   kCode,   ///< minimise 2 - w_n N - w_i I - w_s S - w_m #masks (public code, CalScore)
+  /// calibench's: maximise w_n N + w_i I + w_s S + w_c C, masks weighted by `mask_weight`
+  /// (not by their point count), C the cluster-to-mask consistency (see README, "Score").
+  kBalanced,
+};
+
+/// How masks are weighted in the mean over masks (form: balanced only; the paper and the
+/// public code weight by point count).
+enum class MaskWeight {
+  kPoints,  ///< by point count (paper)
+  kSqrt,    ///< by the square root of the point count: large masks weigh less
+  kEqual,   ///< every scored mask the same
 };
 
 /// How the normal consistency of a mask is measured.
@@ -69,6 +94,9 @@ struct ScoreWeights {
   double intensity = 0.3;
   double segment = 0.4;
   double mask_count = 0.0;  ///< per scored mask (only the code form uses one)
+  /// Cluster-to-mask consistency C (form: balanced only): per PCL Euclidean cluster, the
+  /// segment-consistency formula over the masks its points fall in (one mask: 1).
+  double cluster = 0.0;
 };
 
 struct ScoreSettings {
@@ -76,6 +104,8 @@ struct ScoreSettings {
   NormalTerm normal_term = NormalTerm::kSquared;
   ScoreWeights paper_weights{0.3, 0.3, 0.4, 0.0};    ///< paper: 0.3 N + 0.3 I + 0.4 S
   ScoreWeights code_weights{0.3, 0.2, 0.5, 0.0001};  ///< public code's CalScore
+  ScoreWeights balanced_weights{0.3, 0.3, 0.4, 0.0, 0.3};  ///< form: balanced
+  MaskWeight mask_weight = MaskWeight::kSqrt;             ///< form: balanced
   /// Masks with fewer pixels are ignored: min(H*W / min_mask_pixels_divisor, 2000) (code).
   double min_mask_pixels_divisor = 1200.0;
   int min_mask_pixels_cap = 2000;
@@ -99,6 +129,10 @@ struct ScoreSettings {
 enum class Schedule {
   kPaper,         ///< rotation grid, finer rotation grid, random refinement of all six
   kRandomRounds,  ///< public code: random rounds whose range shrinks (rot / 2, trans / 1.5)
+  /// calibench's: a coarse rotation grid wide enough for 10 deg starts, the best few distinct
+  /// hypotheses each refined (translation grid, rotation grid, shrinking random rounds), the
+  /// best refined one kept (see README, "Search").
+  kCoarseToFine,
 };
 
 struct SearchSettings {
@@ -139,6 +173,20 @@ struct SearchSettings {
   /// (translation along the optical axis: < 0.001 over 0.3 m) and gains below ~0.003 are
   /// noise; without the margin the random rounds drift along them (see README, "Real frames").
   double min_improvement = 0.003;
+  /// schedule: coarse-to-fine. Stage 1: rotation grid of +-c2f_rotation_range_deg in
+  /// c2f_rotation_step_deg steps at the initial translation (scored on every
+  /// c2f_stride-th point), the best c2f_keep poses at least c2f_min_separation_deg apart kept.
+  /// Each is refined: translation grid +-translation range in c2f_translation_step_m steps,
+  /// rotation grid +-c2f_rotation_step_deg in its thirds, then c2f_rounds random rounds of
+  /// c2f_samples samples whose ranges halve. The refined hypothesis that scores best wins.
+  double c2f_rotation_range_deg = 12.0;
+  double c2f_rotation_step_deg = 2.0;
+  int c2f_stride = 4;
+  int c2f_keep = 6;
+  double c2f_min_separation_deg = 3.0;
+  double c2f_translation_step_m = 0.25;
+  int c2f_rounds = 5;
+  int c2f_samples = 400;
   int threads = 0;  ///< OpenMP threads (0: all cores)
 };
 
@@ -159,8 +207,10 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node);
 YAML::Node settings_to_yaml(const CalibAnythingSettings& settings);
 
 std::string to_string(MaskSource source);
+std::string to_string(SegmenterAlgorithm algorithm);
 std::string to_string(ScoreForm form);
 std::string to_string(NormalTerm term);
+std::string to_string(MaskWeight weight);
 std::string to_string(Schedule schedule);
 
 }  // namespace calibench::calib_anything
