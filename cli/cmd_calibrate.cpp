@@ -80,6 +80,18 @@ int run_calibrate(const CalibrateOptions& o) {
     } catch (const YAML::Exception& e) {
       throw ConfigError(fmt::format("--config {}: {}", o.config, e.what()));
     }
+    // An external method's workers run in its `cwd`, relative to the config file's folder,
+    // which is also the default (as in a sweep spec): the script beside the config is found
+    // from wherever calibench is started.
+    if (o.method == "external" && (config.IsMap() || config.IsNull()) &&
+        (!config["cwd"] || config["cwd"].IsScalar())) {
+      if (config.IsNull()) config = YAML::Node(YAML::NodeType::Map);
+      const fs::path dir = fs::absolute(o.config).parent_path();
+      const fs::path cwd(config["cwd"] ? config["cwd"].as<std::string>() : std::string("."));
+      fs::path folder = (cwd.is_absolute() ? cwd : dir / cwd).lexically_normal();
+      if (!folder.has_filename()) folder = folder.parent_path();  // "dir/." -> "dir"
+      config["cwd"] = folder.string();
+    }
   }
   if (!o.weights.empty()) config["weights"] = o.weights;
   std::optional<DecalibrationSampler> sampler;
@@ -156,6 +168,7 @@ int run_calibrate(const CalibrateOptions& o) {
                e.rotation_deg, e.translation_cm);
   }
   for (const auto& [k, v] : est.diagnostics) fmt::print("  {:<22} {}\n", k, v);
+  for (const auto& [k, v] : est.provenance) fmt::print("  {:<22} {}\n", k, v);
 
   if (!o.out.empty()) {
     nlohmann::json j;
@@ -203,6 +216,7 @@ int run_calibrate(const CalibrateOptions& o) {
     for (const auto& [k, v] : est.diagnostics)
       diagnostics[k] = std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
     j["diagnostics"] = diagnostics;
+    if (!est.provenance.empty()) j["provenance"] = est.provenance;
     write_file_atomic(o.out, j.dump(2) + "\n");
     fmt::print("wrote    {}\n", o.out);
   }

@@ -5,13 +5,19 @@ as an external method (methods/external/README.md).
 The idea is Levinson & Thrun's (RSS 2013): where the LiDAR range jumps (a depth
 discontinuity), the image should have an edge. Each candidate T_cam_lidar is scored by the
 image-gradient field at the projections of the LiDAR edge points, weighted by the size of
-their range jump; a greedy search over a small grid of rotations and translations around
-T_init climbs that score, coarse to fine.
+their range jump. A greedy search climbs that score around T_init, coarse to fine:
+
+  1. coarse: rotation only, in a wide basin (rotation moves the image most);
+  2. translation: rotation and translation together in a medium basin, started from the
+     coarse result and from it moved 6 cm either way along each axis (seven climbs); the
+     best score wins, since the score has local maxima a few centimetres apart where a
+     rotation partly makes up for a translation;
+  3. fine: a narrow basin and small steps.
 
     methods:
       - {name: external, label: edge-align,
          joint_frames: 3,   # optional: fit each frame together with the next two
-         settings: {command: [python3, examples/external/edge_align.py], workers: 2}}
+         settings: {command: [python3, edge_align.py], workers: 2}}   # beside the spec
 
 Measured (tests/external/test_python.py, a generated street, 2 deg / 0.1 m starts): see
 methods/external/README.md.
@@ -87,16 +93,30 @@ def scan_neighbour_stride(xyz):
 
 
 def lidar_edges(points, min_jump_m=0.3):
-    """Points where the range drops against a scan neighbour (the near side of a depth
+    """Edge points where the range drops against a scan neighbour (the near side of a depth
     discontinuity), with weights sqrt(jump): Levinson & Thrun's X_i = max(r_{i-1} - r_i,
-    r_{i+1} - r_i, 0)^(1/2)."""
+    r_{i+1} - r_i, 0)^(1/2). The object's outline lies between the near return and its far
+    neighbour, so the edge point is put halfway between the two rays, at the near range
+    (the near return itself sits up to one beam step inside the outline)."""
     xyz = points[:, :3].astype(np.float64)
     r = np.linalg.norm(xyz, axis=1)
     s = scan_neighbour_stride(xyz)
-    jump = np.zeros_like(r)
-    jump[s:-s] = np.maximum(np.maximum(r[:-2 * s] - r[s:-s], r[2 * s:] - r[s:-s]), 0.0)
-    keep = (jump > min_jump_m) & (r > 1.0)
-    return xyz[keep], np.sqrt(np.minimum(jump[keep], 10.0))
+    unit = xyz / np.maximum(r, 1e-9)[:, None]
+    step = np.median(np.linalg.norm(unit[s:] - unit[:-s], axis=1))  # one beam step (rad)
+    out, weight = [], []
+    for side in (-1, 1):  # the neighbour before, then after
+        idx = np.arange(s, len(r) - s)
+        nb = idx + side * s
+        jump = r[nb] - r[idx]
+        # a neighbour more than 1.5 steps away is across a missing return: no outline there
+        near_rays = np.linalg.norm(unit[nb] - unit[idx], axis=1) < 1.5 * step
+        keep = (jump > min_jump_m) & (r[idx] > 1.0) & near_rays
+        i, n = idx[keep], nb[keep]
+        mid = unit[i] + unit[n]
+        mid /= np.linalg.norm(mid, axis=1)[:, None]
+        out.append(mid * r[i][:, None])
+        weight.append(np.sqrt(np.minimum(jump[keep], 10.0)))
+    return np.vstack(out), np.concatenate(weight)
 
 
 def rotation(rv):
@@ -118,54 +138,85 @@ def perturbation(x):
     return T
 
 
+_cache = {}
+
+
+def cached(key, make, size=64):
+    """A small cache across trials: a worker sees the same frames again and again (each frame
+    is an extra frame of its neighbours' trials). calibench names the files by content."""
+    if key not in _cache:
+        if len(_cache) >= size:
+            _cache.pop(next(iter(_cache)))
+        _cache[key] = make()
+    return _cache[key]
+
+
 class Scorer:
     def __init__(self, frame, radius, gamma):
-        self.field = edge_field(frame.image, radius, gamma)
-        self.xyz, self.weight = lidar_edges(frame.points)
+        image_key = getattr(frame, "image_path", None) or id(frame)
+        scan_key = getattr(frame, "scan_path", None) or id(frame)
+        self.field = cached(("field", image_key, radius, gamma),
+                            lambda: edge_field(frame.image, radius, gamma))
+        self.xyz, self.weight = cached(("edges", scan_key), lambda: lidar_edges(frame.points))
         self.P = frame.P if frame.P is not None else np.hstack([frame.K, np.zeros((3, 1))])
         self.h, self.w = self.field.shape
+        self.flat = np.ascontiguousarray(self.field, dtype=np.float64).ravel()
 
-    def __call__(self, T):
-        p = self.xyz @ T[:3, :3].T + T[:3, 3]
-        uvw = p @ self.P[:, :3].T + self.P[:, 3]
+    def scores(self, Ts):
+        """The scores of a batch of transforms (B x 4 x 4) at once."""
+        M = np.einsum("ij,bjk->bik", self.P, Ts)  # B x 3 x 4: P T
+        uvw = M[:, :, :3] @ self.xyz.T + M[:, :, 3:]  # B x 3 x N
         z = uvw[:, 2]
-        front = z > 0.5
-        u = uvw[front, 0] / z[front]
-        v = uvw[front, 1] / z[front]
-        inside = (u >= 0) & (u < self.w - 1) & (v >= 0) & (v < self.h - 1)
-        u, v = u[inside], v[inside]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u, v = uvw[:, 0] / z, uvw[:, 1] / z
+        inside = (z > 0.5) & (u >= 0) & (u < self.w - 1) & (v >= 0) & (v < self.h - 1)
+        u, v = np.where(inside, u, 0.0), np.where(inside, v, 0.0)
         # Bilinear: a translation of a fraction of a pixel still changes the score.
         u0, v0 = u.astype(np.int64), v.astype(np.int64)
         fu, fv = u - u0, v - v0
-        F = self.field
-        value = (F[v0, u0] * (1 - fu) * (1 - fv) + F[v0, u0 + 1] * fu * (1 - fv) +
-                 F[v0 + 1, u0] * (1 - fu) * fv + F[v0 + 1, u0 + 1] * fu * fv)
-        return float(np.sum(self.weight[front][inside] * value))
+        i = v0 * self.w + u0
+        F = self.flat
+        top = F.take(i) * (1 - fu) + F.take(i + 1) * fu
+        bottom = F.take(i + self.w) * (1 - fu) + F.take(i + self.w + 1) * fu
+        value = top * (1 - fv) + bottom * fv
+        return (value * inside) @ self.weight
+
+
+def bounds_about(T_init, T, bounds):
+    """The search bounds (about T_init) as bounds on a perturbation of T: what is left of them."""
+    D = T @ np.linalg.inv(T_init)
+    angle = np.arccos(np.clip((np.trace(D[:3, :3]) - 1) / 2, -1, 1))
+    return (max(bounds[0] - angle, 0.0), max(bounds[1] - np.linalg.norm(D[:3, 3]), 0.0))
 
 
 def greedy_search(score, T_init, steps, min_steps, bounds):
-    """Coordinate-wise greedy climb over the grid {-2, -1, +1, +2} x step per parameter;
-    the steps halve when no move improves, until they reach min_steps."""
+    """Coordinate-wise greedy climb over the grid {-2, -1, +1, +2} x step per parameter (the
+    four moves of a parameter scored in one batch, the best taken if it improves); the steps
+    halve when no move improves, until they fall below min_steps."""
     x = np.zeros(6)
-    best = score(perturbation(x) @ T_init)
+    best = score.scores(T_init[None])[0]
     evaluations = 1
     steps = np.array(steps, dtype=np.float64)
     searched = [i for i in range(6) if steps[i] > 0]
     while any(steps[i] >= min_steps[i] for i in searched):
         improved = False
         for i in searched:
+            moves = []
             for m in (-2, -1, 1, 2):
                 y = x.copy()
                 y[i] += m * steps[i]
-                if np.linalg.norm(y[:3]) > bounds[0] or np.linalg.norm(y[3:]) > bounds[1]:
-                    continue
-                s = score(perturbation(y) @ T_init)
-                evaluations += 1
-                if s > best:
-                    best, x, improved = s, y, True
+                if np.linalg.norm(y[:3]) <= bounds[0] and np.linalg.norm(y[3:]) <= bounds[1]:
+                    moves.append(y)
+            if not moves:
+                continue
+            s = score.scores(np.stack([perturbation(y) @ T_init for y in moves]))
+            evaluations += len(moves)
+            k = int(np.argmax(s))
+            if s[k] > best:
+                best, x, improved = s[k], moves[k], True
         if not improved:
             steps = steps / 2.0
-    return perturbation(x) @ T_init, best, evaluations
+    return perturbation(x) @ T_init, float(best), evaluations
 
 
 class JointScorer:
@@ -175,8 +226,8 @@ class JointScorer:
         self.scorers = [Scorer(f, radius, gamma) for f in frames]
         self.n_edges = sum(len(s.weight) for s in self.scorers)
 
-    def __call__(self, T):
-        return sum(s(T) for s in self.scorers)
+    def scores(self, Ts):
+        return sum(s.scores(Ts) for s in self.scorers)
 
 
 def calibrate(frame, T_init, context):
@@ -192,21 +243,43 @@ def calibrate(frame, T_init, context):
     fx = float(frame.K[0, 0])
     coarse_radius = int(np.clip(fx * np.radians(1.6), 4, 40))
     fine_radius = int(np.clip(fx * np.radians(0.5), 2, 12))
+    mid_radius = int(round(np.sqrt(coarse_radius * fine_radius)))
     stages = []
     T = np.asarray(T_init, dtype=np.float64)
     evaluations = 0
-    # Coarse: rotation only (it moves the image most; translation there only wanders).
-    # Fine: rotation and translation in small steps.
-    for name, radius, gamma, step_deg, step_m in (("coarse", coarse_radius, 0.9, 0.5, 0.0),
-                                                  ("fine", fine_radius, 0.7, 0.1, 0.02)):
-        scorer = JointScorer(frames, radius, gamma)
-        if scorer.n_edges < 30:
-            return Result(ok=False, failure_reason=f"only {scorer.n_edges} LiDAR edge points")
-        steps = [np.radians(step_deg)] * 3 + [step_m] * 3
-        min_steps = [np.radians(step_deg) / 4] * 3 + [step_m / 4] * 3  # two halvings
-        T, best, n = greedy_search(scorer, T, steps, min_steps, bounds)
-        evaluations += n
-        stages.append(Stage(name, T))
+    r = np.radians
+    # Coarse: rotation only, in a wide basin (rotation moves the image most).
+    scorer = JointScorer(frames, coarse_radius, 0.9)
+    if scorer.n_edges < 30:
+        return Result(ok=False, failure_reason=f"only {scorer.n_edges} LiDAR edge points")
+    T, best, n = greedy_search(scorer, T, [r(0.5)] * 3 + [0.0] * 3, [r(0.125)] * 3 + [1.0] * 3,
+                               bounds)
+    evaluations += n
+    stages.append(Stage("coarse", T))
+    # Translation: a medium basin, rotation and translation together, from the coarse result
+    # and from it moved by 6 cm either way along each axis; the best score wins (the score has
+    # local maxima a few centimetres apart, where a rotation partly makes up for a translation).
+    scorer = JointScorer(frames, mid_radius, 0.8)
+    candidates = []
+    for axis in range(-1, 3):
+        for sign in ((1,) if axis < 0 else (-1, 1)):
+            x = np.zeros(6)
+            if axis >= 0:
+                x[3 + axis] = sign * 0.06
+            start = perturbation(x) @ T
+            Tc, sc, n = greedy_search(scorer, start, [r(0.2)] * 3 + [0.02] * 3,
+                                      [r(0.1)] * 3 + [0.01] * 3,
+                                      bounds_about(T_init, start, bounds))
+            evaluations += n
+            candidates.append((sc, Tc))
+    best, T = max(candidates, key=lambda c: c[0])
+    stages.append(Stage("translation", T))
+    # Fine: a narrow basin, small steps.
+    scorer = JointScorer(frames, fine_radius, 0.7)
+    T, best, n = greedy_search(scorer, T, [r(0.1)] * 3 + [0.01] * 3,
+                               [r(0.025)] * 3 + [0.0025] * 3, bounds_about(T_init, T, bounds))
+    evaluations += n
+    stages.append(Stage("fine", T))
     return Result(T_est=T, stages=stages,
                   diagnostics={"score": best, "edge_points": scorer.n_edges, "frames": len(frames),
                                "evaluations": evaluations},
@@ -217,4 +290,4 @@ if __name__ == "__main__":
     if len(sys.argv) > 1:
         sys.exit("edge_align.py takes no arguments: calibench starts it as a worker")
     # Extra frames are used where the spec fits several frames jointly (joint_frames: N).
-    serve(calibrate, name="edge-align", version="1.0", extra_frames=True)
+    serve(calibrate, name="edge-align", version="2.0", extra_frames=True)

@@ -31,10 +31,12 @@ Estimate RefinedMethod::estimate(const Frame& frame, const SE3& T_init, const Co
   est.stages = first.stages;
   est.stages.push_back({inner_->name(), first.T_est, first.seconds});
   est.diagnostics = first.diagnostics;
+  est.provenance = first.provenance;
   const Estimate refined = run_method(*refiner_, frame, first.T_est, context);
   est.stages.push_back({"refine:" + refiner_->name(), refined.ok ? refined.T_est : first.T_est,
                         refined.seconds});
   for (const auto& [key, value] : refined.diagnostics) est.diagnostics["refine." + key] = value;
+  for (const auto& [key, value] : refined.provenance) est.provenance["refine." + key] = value;
   est.iterations = first.iterations + refined.iterations;
   if (!refined.ok) {
     est.T_est = first.T_est;

@@ -535,6 +535,17 @@ std::string section_provenance(ReportContext& ctx) {
     add("trials expected", field("n_trials_expected"));
     add("trials recorded", std::to_string(run->records.size()));
     add("machine (sweep)", field("machine"));
+    // What each method said ran (an external worker's method name and version).
+    if (man.is_object() && man.contains("method_provenance") &&
+        man["method_provenance"].is_object())
+      for (const auto& [label, kv] : man["method_provenance"].items()) {
+        if (!kv.is_object()) continue;
+        std::string v;
+        for (const auto& [k, x] : kv.items())
+          v += (v.empty() ? "" : ", ") + k + " " +
+               (x.is_string() ? x.get<std::string>() : x.dump());
+        add("method " + label, v);
+      }
     std::set<std::string> protocols;
     for (const json& g : run->summary["groups"]) protocols.insert(json_string(g, "protocol"));
     std::string p;

@@ -15,4 +15,7 @@ if(TARGET calibench_python)
               ${CMAKE_CURRENT_SOURCE_DIR}/test_python.py)
     set_tests_properties(${name} PROPERTIES TIMEOUT 300 ENVIRONMENT "${env}")
   endforeach()
+  # The sweeps (edge-align against identity, 48 trials; the end-to-end sweep with kill,
+  # resume, shards, merge and report) take 1 to 3 minutes each on 2 cores: label long.
+  set_tests_properties(python.calibench.sweeps PROPERTIES TIMEOUT 900 LABELS long)
 endif()

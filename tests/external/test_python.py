@@ -212,13 +212,22 @@ methods:
     rot0, trans0 = median_errors(records, "identity")
     rot1, trans1 = median_errors(records, "edge-align")
     print(f"identity {rot0:.2f} deg {trans0:.1f} cm; edge-align {rot1:.2f} deg {trans1:.1f} cm")
-    # Rotation falls to about a third (seeds 21, 22, 23: 0.32, 0.34, 0.31 of identity's);
-    # translation stays near identity's (1.03, 0.77, 1.04 of it): 10 cm is a pixel or two here.
-    assert rot1 < 0.7 * rot0
-    assert trans1 < 1.15 * trans0
+    # Sweep seeds 21, 22, 23 (this test's is 21): rotation 0.25, 0.29, 0.22 of identity's,
+    # translation 0.50, 0.55, 0.58 of it (methods/external/README.md).
+    assert rot1 < 0.4 * rot0
+    assert trans1 < 0.7 * trans0
     assert (out / "logs" / "edge-align" / "worker-1.stderr.log").exists()
     stages = [r["stages"] for r in records if r["method"] == "edge-align"]
-    assert all([s["name"] for s in st] == ["coarse", "fine"] for st in stages)
+    assert all([s["name"] for s in st] == ["coarse", "translation", "fine"] for st in stages)
+    # The worker's handshake says what ran: in every record and in the manifest.
+    assert all(r["provenance"] == {"worker_method": "edge-align", "worker_version": "2.0",
+                                   "worker_protocol": "1"}
+               for r in records if r["method"] == "edge-align")
+    assert all("provenance" not in r for r in records if r["method"] == "identity")
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["method_provenance"] == {
+        "edge-align": {"worker_method": "edge-align", "worker_version": "2.0",
+                       "worker_protocol": "1"}}
 
 
 def test_torch_skeleton_says_it_cannot_run_here():
@@ -309,19 +318,41 @@ methods:
     md = (report / "summary.md").read_text()
     for label in ("identity", "edge-align", "calib-anything"):
         assert label in md
+    # Which external method and version ran: in the merged manifest and the report.
+    manifest = json.loads((merged / "manifest.json").read_text())
+    assert manifest["method_provenance"]["edge-align"]["worker_version"] == "2.0"
+    html = (report / "index.html").read_text()
+    assert "method edge-align" in html and "worker_method edge-align" in html
 
 
 def test_calibrate_runs_an_external_method_on_one_frame(sim_sequence, tmp_path):
-    config = tmp_path / "edge-align.yaml"
-    config.write_text(f"command: [{PYTHON}, {os.path.join(EXAMPLES, 'edge_align.py')}]\n")
+    # The script beside the config, named relative to it: calibrate started elsewhere finds
+    # it, since the workers run in the config file's folder.
+    methods = tmp_path / "methods"
+    methods.mkdir()
+    with open(os.path.join(EXAMPLES, "edge_align.py")) as f:
+        (methods / "edge_align.py").write_text(f.read())
+    config = methods / "edge-align.yaml"
+    config.write_text(f"command: [{PYTHON}, edge_align.py]\n")
     out = tmp_path / "result.json"
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
     p = subprocess.run([CLI, "calibrate", "--method", "external", "--config", str(config),
                         "--data", sim_sequence, "--frame", "0", "--decalib", "2,0.1",
-                        "--seed", "3", "--out", str(out)], capture_output=True, text=True)
+                        "--seed", "3", "--out", str(out)], capture_output=True, text=True,
+                       cwd=elsewhere)
     assert p.returncode == 0, p.stderr
     assert "result" in p.stdout and "stage  fine" in p.stdout
+    assert "worker_version" in p.stdout
     result = json.loads(out.read_text())
     assert result["method"] == "external"
+    assert result["provenance"]["worker_method"] == "edge-align"
+    # A relative cwd is the config's too.
+    config.write_text(f"command: [{PYTHON}, methods/edge_align.py]\ncwd: ..\n")
+    p = subprocess.run([CLI, "calibrate", "--method", "external", "--config", str(config),
+                        "--data", sim_sequence, "--frame", "0", "--decalib", "2,0.1",
+                        "--seed", "3"], capture_output=True, text=True, cwd=elsewhere)
+    assert p.returncode == 0, p.stderr
     # A worker that cannot start is a clear error before any data is read.
     config.write_text("command: [no-such-worker-program]\n")
     p = subprocess.run([CLI, "calibrate", "--method", "external", "--config", str(config),

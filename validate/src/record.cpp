@@ -129,6 +129,7 @@ json to_json(const TrialRecord& r) {
   json diag = json::object();
   for (const auto& [k, v] : r.diagnostics) diag[k] = number(v);
   j["diagnostics"] = diag;
+  if (!r.provenance.empty()) j["provenance"] = r.provenance;
   return j;
 }
 
@@ -241,6 +242,16 @@ TrialRecord record_from_json(const json& j_in, const std::string& where) {
   if (j.contains("diagnostics"))
     for (const auto& [k, v] : j["diagnostics"].items())
       r.diagnostics[k] = v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN();
+  if (j.contains("provenance")) {
+    const json& p = j["provenance"];
+    if (!p.is_object())
+      throw DataError(w, "field 'provenance' must be an object of strings");
+    for (const auto& [k, v] : p.items()) {
+      if (!v.is_string())
+        throw DataError(w, fmt::format("field 'provenance.{}' must be a string", k));
+      r.provenance[k] = v.get<std::string>();
+    }
+  }
   return r;
 }
 
@@ -275,6 +286,7 @@ json to_json(const Manifest& m) {
   j["complete"] = m.complete;
   j["shard"] = m.shard ? json(*m.shard) : json(nullptr);
   j["n_trials_expected"] = m.n_trials_expected;
+  if (!m.method_provenance.empty()) j["method_provenance"] = m.method_provenance;
   return j;
 }
 
@@ -291,7 +303,35 @@ Manifest manifest_from_json(const json& j, const std::string& where) {
   m.complete = get_field<bool>(j, "complete", where);
   if (j.contains("shard") && !j["shard"].is_null()) m.shard = j["shard"].get<std::string>();
   m.n_trials_expected = get_field<std::size_t>(j, "n_trials_expected", where);
+  if (j.contains("method_provenance")) {
+    const json& p = j["method_provenance"];
+    const std::string bad =
+        "field 'method_provenance' must map method labels to objects of strings";
+    if (!p.is_object()) throw DataError(where, bad);
+    for (const auto& [label, kv] : p.items()) {
+      if (!kv.is_object()) throw DataError(where, bad);
+      for (const auto& [k, v] : kv.items()) {
+        if (!v.is_string()) throw DataError(where, bad);
+        m.method_provenance[label][k] = v.get<std::string>();
+      }
+    }
+  }
   return m;
+}
+
+std::map<std::string, std::map<std::string, std::string>> gather_method_provenance(
+    const std::vector<TrialRecord>& records) {
+  std::map<std::string, std::map<std::string, std::set<std::string>>> seen;
+  for (const TrialRecord& r : records)
+    for (const auto& [k, v] : r.provenance) seen[r.method][k].insert(v);
+  std::map<std::string, std::map<std::string, std::string>> out;
+  for (const auto& [label, keys] : seen)
+    for (const auto& [k, values] : keys) {
+      std::string joined;
+      for (const std::string& v : values) joined += (joined.empty() ? "" : "; ") + v;
+      out[label][k] = joined;
+    }
+  return out;
 }
 
 Manifest read_manifest(const fs::path& results_dir) {

@@ -153,8 +153,10 @@ DatasetSpec parse_dataset(const YAML::Node& node, const Where& w, const fs::path
   return d;
 }
 
+/// `base`: the spec's folder as written (empty for a spec in the working folder or from a
+/// string); `spec_dir`: the same made absolute (empty for a spec from a string).
 MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& base,
-                        const std::string& field) {
+                        const fs::path& spec_dir, const std::string& field) {
   MethodSpec m;
   if (node.IsScalar()) {
     m.name = node.as<std::string>();
@@ -202,6 +204,18 @@ MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& 
             .string();
   } else if (m.config.IsMap() && m.config["weights"]) {
     m.config["weights"] = resolve(base, m.config["weights"].as<std::string>()).string();
+  }
+  // An external method's workers run in its `cwd`, relative to the spec's folder, which is
+  // also the default: `command: [python3, my_method.py]` finds the script beside the spec
+  // wherever calibench is started (and a relative program path is taken from there too).
+  if (m.name == "external" && !spec_dir.empty() && (m.config.IsMap() || m.config.IsNull())) {
+    if (m.config.IsNull()) m.config = YAML::Node(YAML::NodeType::Map);
+    const YAML::Node cwd = m.config["cwd"];
+    const std::string rel = cwd ? scalar<std::string>(cwd, w, field + ".settings.cwd", "a folder")
+                                : std::string(".");
+    fs::path folder = resolve(spec_dir, rel).lexically_normal();
+    if (!folder.has_filename()) folder = folder.parent_path();  // "dir/." -> "dir"
+    m.config["cwd"] = folder.string();
   }
   return m;
 }
@@ -454,7 +468,9 @@ SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& sourc
     throw ConfigError(w.file + ": the spec needs a non-empty list 'methods'");
   std::set<std::string> method_labels;
   for (std::size_t i = 0; i < root["methods"].size(); ++i) {
-    MethodSpec m = parse_method(root["methods"][i], w, base, fmt::format("methods[{}]", i));
+    MethodSpec m = parse_method(root["methods"][i], w, base,
+                                source.empty() ? fs::path() : fs::absolute(source).parent_path(),
+                                fmt::format("methods[{}]", i));
     if (any_method_ranges) {
       if (!method_ranges[i].empty()) {
         for (const auto& r : method_ranges[i]) m.ranges.push_back(range_index(r));

@@ -378,6 +378,7 @@ Summary summarize_folder(const fs::path& results_dir) {
                   {"complete", m.complete},
                   {"shard", m.shard ? json(*m.shard) : json(nullptr)},
                   {"n_trials_expected", m.n_trials_expected}};
+    if (!m.method_provenance.empty()) provenance["method_provenance"] = m.method_provenance;
   }
   Summary s = compute_summary(read_records(results_dir), settings);
   for (const auto& [k, v] : provenance.items()) s.provenance[k] = v;

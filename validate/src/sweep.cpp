@@ -544,6 +544,7 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
                                   se.translation_diff_cm, s.T_est});
           }
           rec.diagnostics = est.diagnostics;
+          rec.provenance = est.provenance;
           const std::string line = to_json(rec).dump();
 
           std::lock_guard<std::mutex> lock(record_mutex);
@@ -581,6 +582,9 @@ SweepResult run_sweep(SweepSpec spec, const fs::path& out_dir, const SweepSettin
     manifest.complete = true;
     manifest.finished_utc = utc_now();
   }
+  // What each method said ran (an external worker's name and version), over every record of
+  // the folder, so a resumed sweep keeps the earlier runs' too.
+  manifest.method_provenance = gather_method_provenance(read_records(result.records_path));
   write_manifest(out_dir, manifest);
   write_summary(out_dir, summarize_folder(out_dir));
   return result;
@@ -672,6 +676,11 @@ MergeResult merge_sweeps(const std::vector<fs::path>& shard_dirs_in, const fs::p
     out.finished_utc = latest;
   }
   if (!out.complete) out.n_trials_expected = std::max(out.n_trials_expected, merged.size());
+  {
+    std::vector<TrialRecord> all;
+    for (const auto& [key, r] : merged) all.push_back(r);
+    out.method_provenance = gather_method_provenance(all);
+  }
 
   fs::create_directories(out_dir);
   std::string text;

@@ -53,6 +53,10 @@ struct Estimate {
   double seconds = 0.0;  ///< wall time of estimate(), filled in by run_method()
   std::vector<StageResult> stages;
   std::map<std::string, double> diagnostics;  ///< method-specific numbers (score, points, ...)
+  /// What ran, where a method learns it only at run time (an external worker's handshake:
+  /// worker_method, worker_version, worker_protocol). Recorded with the trial and gathered
+  /// into the sweep's manifest; empty for built-in methods.
+  std::map<std::string, std::string> provenance;
 };
 
 class Method {

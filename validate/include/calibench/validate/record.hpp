@@ -62,6 +62,9 @@ struct TrialRecord {
   bool converged = true;
   std::vector<StageRecord> stages;
   std::map<std::string, double> diagnostics;
+  /// What ran, as the method reported it at run time (methods::Estimate::provenance: an
+  /// external worker's worker_method and worker_version); empty for built-in methods.
+  std::map<std::string, std::string> provenance;
   /// The metrics definitions the errors follow (kMetricsVersion when written by this build).
   int metrics_version = kMetricsVersion;
   /// Read from a record of an older metrics version: its errors were recomputed from the
@@ -106,7 +109,13 @@ struct Manifest {
   bool complete = false;
   std::optional<std::string> shard;   ///< "K/N"
   std::size_t n_trials_expected = 0;  ///< in this shard (all trials when unsharded)
+  /// Per method label, what its records say ran (TrialRecord::provenance): key -> value, or
+  /// the values joined with "; " when trials disagree (a worker replaced mid-sweep).
+  std::map<std::string, std::map<std::string, std::string>> method_provenance;
 };
+/// Manifest::method_provenance gathered from a sweep's records.
+std::map<std::string, std::map<std::string, std::string>> gather_method_provenance(
+    const std::vector<TrialRecord>& records);
 nlohmann::json to_json(const Manifest& manifest);
 Manifest manifest_from_json(const nlohmann::json& j, const std::string& where = "manifest");
 Manifest read_manifest(const fs::path& results_dir);
