@@ -50,9 +50,35 @@ struct Value {
   torch::Tensor tensor;                             // tensor; storage: its flat data
 };
 
+// A hostile pickle can make a list, dict or object hold itself (through the memo), a cycle of
+// shared_ptrs that would never be freed. Every Value made while a file is read is noted here,
+// and ValueArena's destructor empties the containers of those still alive, breaking any cycle.
+thread_local std::vector<std::weak_ptr<Value>>* g_values = nullptr;
+
+class ValueArena {
+ public:
+  ValueArena() : outer_(g_values) { g_values = &values_; }
+  ~ValueArena() {
+    for (const auto& w : values_)
+      if (const ValuePtr v = w.lock()) {
+        v->items.clear();
+        v->dict.clear();
+        v->callable.reset();
+      }
+    g_values = outer_;
+  }
+  ValueArena(const ValueArena&) = delete;
+  ValueArena& operator=(const ValueArena&) = delete;
+
+ private:
+  std::vector<std::weak_ptr<Value>> values_;
+  std::vector<std::weak_ptr<Value>>* outer_;
+};
+
 ValuePtr make(Value::Kind kind) {
   auto v = std::make_shared<Value>();
   v->kind = kind;
+  if (g_values != nullptr) g_values->push_back(v);
   return v;
 }
 ValuePtr make_int(std::int64_t i) {
@@ -742,6 +768,7 @@ TorchFile read_legacy(const std::string& bytes, const std::string& name) {
 }  // namespace
 
 TorchFile read_torch_bytes(const std::string& bytes, const std::string& name) {
+  const ValueArena arena;  // frees self-referencing pickled values when the read ends
   static const std::string kMagic = std::string(
       "\x80\x02\x8a\x0a\x6c\xfc\x9c\x46\xf9\x20\x6a\xa8"
       "\x50\x19",
