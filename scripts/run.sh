@@ -2,6 +2,10 @@
 # One entry point for the README's two commands:
 #   scripts/run.sh demo   install what is missing, build, run `calibench demo`
 #   scripts/run.sh test   install what is missing, build, run the test suite (ctest)
+#   scripts/run.sh sanitize [address|thread]
+#                         the fast tests under ASan + UBSan (build-asan/, default) or the
+#                         thread-pool tests under TSan (build-tsan/), halting at the first
+#                         report (tests/fuzz/README.md "Sanitizers")
 # Extra arguments after the verb go to `calibench demo` or to ctest.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -13,7 +17,7 @@ bash scripts/install-deps.sh
 
 BUILD_DIR="${CALIBENCH_BUILD_DIR:-$here/build}"
 JOBS="${CALIBENCH_JOBS:-$(nproc)}"
-if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
+if [ "$verb" != sanitize ] && [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
   cmake -S "$here" -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE="${CMAKE_BUILD_TYPE:-Release}"
 fi
 
@@ -31,8 +35,52 @@ case "$verb" in
   build)
     exec cmake --build "$BUILD_DIR" -j "$JOBS"
     ;;
+  sanitize)
+    kind="${1:-address}"
+    shift || true
+    case "$kind" in
+      address)
+        SAN_DIR="${CALIBENCH_ASAN_BUILD_DIR:-$here/build-asan}"
+        flags=address,undefined
+        ;;
+      thread)
+        SAN_DIR="${CALIBENCH_TSAN_BUILD_DIR:-$here/build-tsan}"
+        flags=thread
+        ;;
+      *)
+        echo "usage: scripts/run.sh sanitize [address|thread] [ctest args...]" >&2
+        exit 2
+        ;;
+    esac
+    if [ ! -f "$SAN_DIR/CMakeCache.txt" ]; then
+      # -O1 with line tables (-g1): reports keep file and line at a smaller build cost.
+      cmake -S "$here" -B "$SAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+        -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1" \
+        -DCALIBENCH_SANITIZE="$flags" -DCALIBENCH_WERROR=OFF -DCALIBENCH_BUILD_BENCH=OFF
+    fi
+    export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
+    if [ "$kind" = address ]; then
+      cmake --build "$SAN_DIR" -j "$JOBS"
+      # detect_leaks=0: LibTorch, OpenCV and Embree keep process-lifetime allocations that
+      # LeakSanitizer reports at exit; every other ASan check stays on.
+      export ASAN_OPTIONS="halt_on_error=1:detect_leaks=0:detect_stack_use_after_return=0${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
+      # Not under ASan: the Python tests (the interpreter would need libasan preloaded) and
+      # the configure-only learning-stack check.
+      exec ctest --test-dir "$SAN_DIR" -LE long -E '^(python\.|Build\.)' \
+        --output-on-failure -j "$JOBS" "$@"
+    else
+      cmake --build "$SAN_DIR" -j "$JOBS" --target test_render test_learning test_validate
+      export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+      # The thread pools: the sweep's trial pool, the generator's frame pool, the trainer's
+      # batch loader (and the renderer's row pool).
+      tsan_tests='^(Generate\.SameSeedSameFilesAndRegenerateFrameK|RenderAnalytic\.ImagesDoNotDependOnTheThreadCount'
+      tsan_tests+='|Sweep\.(PerturbedOracleGivesBackTheInjectedDistribution|InterruptAndResumeEqualsUninterrupted'
+      tsan_tests+='|ShardsMergeIntoTheUnshardedResult)|TrainingData\.Loader.*|Trainer\.ResumeContinuesExactly)$'
+      exec ctest --test-dir "$SAN_DIR" -R "$tsan_tests" --output-on-failure -j "$JOBS" "$@"
+    fi
+    ;;
   *)
-    echo "usage: scripts/run.sh demo|test|build [args...]" >&2
+    echo "usage: scripts/run.sh demo|test|build|sanitize [args...]" >&2
     exit 2
     ;;
 esac
