@@ -25,6 +25,12 @@ inline std::filesystem::path scratch(const std::string& name) {
     const std::filesystem::path d = std::filesystem::temp_directory_path() /
                                     ("calibench-fuzz-" + std::to_string(::getpid()));
     std::filesystem::create_directories(d);
+    std::atexit([] {  // leave nothing behind in the temporary folder
+      std::error_code ec;
+      std::filesystem::remove_all(std::filesystem::temp_directory_path() /
+                                      ("calibench-fuzz-" + std::to_string(::getpid())),
+                                  ec);
+    });
     return d;
   }();
   return dir / name;
