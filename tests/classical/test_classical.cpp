@@ -62,7 +62,7 @@ const Scene& shared_scene() {
 // ---------------------------------------------------------------- edges: building blocks
 
 TEST(EdgesFeatures, DepthEdgesLieOnTheForegroundSideOfEachDiscontinuity) {
-  // One ring: a wall at 20 m with a board at 10 m in the middle of it.
+  // One ring: a wall at 20 m with a board at 10 m in the middle of it (azimuths -2..2 deg).
   PointCloud cloud;
   for (int k = -50; k <= 50; ++k) {
     const double az = k * 0.2 * kDeg;
@@ -70,12 +70,35 @@ TEST(EdgesFeatures, DepthEdgesLieOnTheForegroundSideOfEachDiscontinuity) {
     cloud.points.push_back({static_cast<float>(r * std::cos(az)),
                             static_cast<float>(r * std::sin(az)), 0.f, 0.5f});
   }
+  // Between the rays (the default): the board's outline lies between its outermost return
+  // (+-2.0 deg) and the wall's next one (+-2.2 deg), so the edge point is at +-2.1 deg, at
+  // the board's range.
   const auto edges = edges::lidar_edge_points(cloud, edges::EdgeSettings{});
-  ASSERT_EQ(edges.size(), 2u);  // the board's two outermost points
+  ASSERT_EQ(edges.size(), 2u);
   for (const auto& e : edges) {
     EXPECT_NEAR(e.p_lidar.norm(), 10.0, 1e-4);
+    EXPECT_NEAR(std::abs(std::atan2(e.p_lidar.y(), e.p_lidar.x())), 2.1 * kDeg, 1e-6);
     EXPECT_NEAR(e.weight, std::sqrt(10.0), 1e-4);  // L&T: step^0.5
   }
+  // L&T's own placement: the outermost returns themselves.
+  edges::EdgeSettings at_return;
+  at_return.edge_between_rays = false;
+  const auto returns = edges::lidar_edge_points(cloud, at_return);
+  ASSERT_EQ(returns.size(), 2u);
+  for (const auto& e : returns) {
+    EXPECT_NEAR(e.p_lidar.norm(), 10.0, 1e-4);
+    EXPECT_NEAR(std::abs(std::atan2(e.p_lidar.y(), e.p_lidar.x())), 2.0 * kDeg, 1e-6);
+    EXPECT_NEAR(e.weight, std::sqrt(10.0), 1e-4);
+  }
+  // A one-return pole (both neighbours further): an outline on each side of it.
+  PointCloud pole;
+  for (int k = -5; k <= 5; ++k) {
+    const double az = k * 0.2 * kDeg, r = k == 0 ? 5.0 : 15.0;
+    pole.points.push_back({static_cast<float>(r * std::cos(az)),
+                           static_cast<float>(r * std::sin(az)), 0.f, 0.5f});
+  }
+  EXPECT_EQ(edges::lidar_edge_points(pole, edges::EdgeSettings{}).size(), 2u);
+  EXPECT_EQ(edges::lidar_edge_points(pole, at_return).size(), 1u);
 }
 
 TEST(EdgesFeatures, InverseDistanceTransformDecaysByGammaPerPixel) {
@@ -124,18 +147,25 @@ TEST(EdgesObjective, DerivativesMatchFiniteDifferences) {
 
 TEST(EdgesMethod, RecoversTheAnalyticOptimumJointly) {
   const Scene& s = shared_scene();
-  edges::EdgeMethod method{edges::EdgeSettings{}};
   const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2);
-  const methods::Estimate est = methods::run_method(method, s.frames[0], T_init, s.joint());
-  ASSERT_TRUE(est.ok) << est.failure_reason;
-  // From 2 deg / 20 cm (reached: 0.25 deg / 5.0 cm). The scene's camera is small (f = 240 px):
-  // a pixel is 0.24 deg, and 4 to 8 cm at the boards' 10 to 20 m.
-  const Errors e = errors(est.T_est, s.T_gt);
-  EXPECT_LT(e.rot_deg, 0.35);
-  EXPECT_LT(e.trans_cm, 7.0);
-  ASSERT_EQ(est.stages.size(), 4u);  // one per level
-  EXPECT_EQ(est.stages.back().name, "edges");
-  EXPECT_EQ(est.diagnostics.at("frames"), 3.0);
+  // From 2 deg / 20 cm. The scene's camera is small (f = 240 px): a pixel is 0.24 deg, and 4
+  // to 8 cm at the boards' 10 to 20 m. Reached: 0.37 deg / 6.1 cm with the edge points
+  // between the rays (the default), 0.25 deg / 5.0 cm with L&T's points at the returns; on the
+  // generated street the order is the other way round (0.14 deg / 4.2 cm against 0.20 deg /
+  // 6.0 cm, methods/edges/README.md).
+  for (const bool between : {true, false}) {
+    edges::EdgeSettings settings;
+    settings.edge_between_rays = between;
+    edges::EdgeMethod method{settings};
+    const methods::Estimate est = methods::run_method(method, s.frames[0], T_init, s.joint());
+    ASSERT_TRUE(est.ok) << est.failure_reason;
+    const Errors e = errors(est.T_est, s.T_gt);
+    EXPECT_LT(e.rot_deg, between ? 0.45 : 0.35) << between;
+    EXPECT_LT(e.trans_cm, 7.0) << between;
+    ASSERT_EQ(est.stages.size(), 4u);  // one per level
+    EXPECT_EQ(est.stages.back().name, "edges");
+    EXPECT_EQ(est.diagnostics.at("frames"), 3.0);
+  }
 }
 
 TEST(EdgesMethod, JointFitBeatsSingleFrameFits) {
@@ -200,7 +230,13 @@ TEST(EdgesMethod, ACorrectionBeyondTheAcceptedRangeIsARecordedDivergence) {
   const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2);
   const auto est = methods::run_method(method, s.frames[0], T_init, s.joint());
   EXPECT_FALSE(est.ok);
-  EXPECT_NE(est.failure_reason.find("diverged"), std::string::npos) << est.failure_reason;
+  EXPECT_NE(est.failure_reason.find("diverged on level "), std::string::npos)
+      << est.failure_reason;  // checked after every level, named in the reason
+  EXPECT_TRUE(est.T_est.isApprox(T_init));
+  // The failure keeps what was learnt: the levels it ran and the diagnostics.
+  EXPECT_GE(est.stages.size(), 1u);
+  EXPECT_GT(est.diagnostics.at("edge_points_in_view"), 60.0);
+  EXPECT_EQ(est.diagnostics.count("correction_rot_deg"), 1u);
   // Told the range (knows_range), the bound is a multiple of it instead.
   methods::Context told = s.joint();
   told.max_rotation_rad = 2.0 * kDeg;

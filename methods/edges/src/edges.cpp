@@ -18,6 +18,7 @@ methods::SettingsReader reader(EdgeSettings& s) {
       .field("min_range_m", s.min_range_m, non_negative())
       .field("max_range_m", s.max_range_m, positive())
       .field("min_edge_points", s.min_edge_points, at_least(1))
+      .field("edge_between_rays", s.edge_between_rays)
       .field("image_blur_px", s.image_blur_px, non_negative())
       .field("edge_saturation", s.edge_saturation, positive())
       .field<double>("idt_alpha", s.idt_alpha,
@@ -57,6 +58,7 @@ YAML::Node to_yaml(const EdgeSettings& s) {
   n["min_range_m"] = s.min_range_m;
   n["max_range_m"] = s.max_range_m;
   n["min_edge_points"] = s.min_edge_points;
+  n["edge_between_rays"] = s.edge_between_rays;
   n["image_blur_px"] = s.image_blur_px;
   n["edge_saturation"] = s.edge_saturation;
   n["idt_alpha"] = s.idt_alpha;

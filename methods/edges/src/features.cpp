@@ -41,12 +41,25 @@ std::vector<EdgePoint> lidar_edge_points(const PointCloud& cloud, const EdgeSett
     if (range[i] < s.min_range_m || range[i] > s.max_range_m) continue;
     // L&T eq. 1: the point is an edge when a ring neighbour lies further away (it is the
     // foreground side of the discontinuity, the side that outlines an object in the image).
-    double step = 0.0;
-    if (i > 0 && neighbours(i - 1, i)) step = std::max(step, range[i - 1] - range[i]);
-    if (i + 1 < n && neighbours(i, i + 1)) step = std::max(step, range[i + 1] - range[i]);
-    if (step < s.min_discontinuity_m) continue;
+    const double before = i > 0 && neighbours(i - 1, i) ? range[i - 1] - range[i] : 0.0;
+    const double after = i + 1 < n && neighbours(i, i + 1) ? range[i + 1] - range[i] : 0.0;
     const LidarPoint& p = cloud.points[i];
-    out.push_back({Vec3(p.x, p.y, p.z), std::pow(step, s.discontinuity_gamma)});
+    const Vec3 xyz(p.x, p.y, p.z);
+    if (!s.edge_between_rays) {
+      const double step = std::max(before, after);
+      if (step >= s.min_discontinuity_m)
+        out.push_back({xyz, std::pow(step, s.discontinuity_gamma)});
+      continue;
+    }
+    // The outline lies between this ray and the further neighbour's: the edge point goes
+    // halfway between the two, at this (the foreground) range. A thin object (both
+    // neighbours further) has an outline on each side.
+    for (const auto& [step, j] : {std::pair{before, i - 1}, std::pair{after, i + 1}}) {
+      if (step < s.min_discontinuity_m) continue;
+      const LidarPoint& q = cloud.points[j];
+      const Vec3 mid = xyz / range[i] + Vec3(q.x, q.y, q.z) / range[j];
+      out.push_back({mid.normalized() * range[i], std::pow(step, s.discontinuity_gamma)});
+    }
   }
   return out;
 }

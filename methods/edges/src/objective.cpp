@@ -206,6 +206,21 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
                                        "pose moves by 5 cm or 1 deg",
                                        change, c0));
   est.diagnostics["cost_init"] = c0;
+  est.diagnostics["edge_points"] = static_cast<double>(n_points_);
+  est.diagnostics["edge_points_in_view"] = static_cast<double>(n_in_view_);
+  est.diagnostics["frames"] = static_cast<double>(frames_.size());
+  // A failure keeps what was learnt (diagnostics, the levels' stages) beside its reason.
+  auto fail = [&](const std::string& reason) {
+    methods::Estimate e = failed(T_init_, reason);
+    e.diagnostics = est.diagnostics;
+    e.stages = est.stages;
+    return e;
+  };
+  const double f = settings_.max_correction_factor * std::sqrt(3.0);
+  const double max_rot = context.max_rotation_rad > 0 ? f * context.max_rotation_rad
+                                                      : settings_.max_correction_deg * kDeg;
+  const double max_trans = context.max_translation_m > 0 ? f * context.max_translation_m
+                                                         : settings_.max_correction_m;
 
   int iterations = 0;
   double final_cost = c0;
@@ -234,32 +249,28 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
     const double sigma = level_blur(settings_, l);
     est.stages.push_back({l + 1 < settings_.levels ? fmt::format("edges-blur{:g}px", sigma) : "edges",
                           methods::pose_from_twist(x, T_init_), seconds_since(start)});
+    est.diagnostics["cost_final"] = final_cost;
     if (summary.termination_type == ceres::FAILURE || !summary.IsSolutionUsable())
-      return failed(T_init_, fmt::format("Ceres failed at level {}: {}", l, summary.message));
+      return fail(fmt::format("Ceres failed at level {}: {}", l, summary.message));
+    // Checked after every level: a fit that runs away on a blurred level does so because the
+    // cost keeps falling away from the start, which the finer levels do not undo.
+    const double rot = Vec3(x[3], x[4], x[5]).norm(), trans = Vec3(x[0], x[1], x[2]).norm();
+    est.diagnostics["correction_rot_deg"] = rot / kDeg;
+    est.diagnostics["correction_trans_cm"] = trans * 100;
+    if (rot > max_rot || trans > max_trans)
+      return fail(fmt::format(
+          "diverged on level {} of {} (IDT blur {:g} px): the correction ({:.2f} deg, "
+          "{:.1f} cm) exceeds what the method accepts (max_correction_factor times the range, "
+          "or max_correction_deg / max_correction_m); the edge cost falls away from T_init, "
+          "so the image's edges here are not the depth edges' (foliage, texture, edges beyond "
+          "the LiDAR's field of view): fit more frames jointly",
+          l + 1, settings_.levels, sigma, rot / kDeg, trans * 100));
     if (l == settings_.levels - 1 && summary.termination_type != ceres::CONVERGENCE)
-      return failed(T_init_, fmt::format("Ceres did not converge in {} iterations: {}",
-                                         settings_.max_iterations, summary.message));
+      return fail(fmt::format("Ceres did not converge in {} iterations: {}",
+                              settings_.max_iterations, summary.message));
   }
-  const double rot = Vec3(x[3], x[4], x[5]).norm(), trans = Vec3(x[0], x[1], x[2]).norm();
-  const double f = settings_.max_correction_factor * std::sqrt(3.0);
-  const double max_rot = context.max_rotation_rad > 0 ? f * context.max_rotation_rad
-                                                      : settings_.max_correction_deg * kDeg;
-  const double max_trans = context.max_translation_m > 0 ? f * context.max_translation_m
-                                                         : settings_.max_correction_m;
-  if (rot > max_rot || trans > max_trans)
-    return failed(T_init_,
-                  fmt::format("diverged: the correction ({:.2f} deg, {:.1f} cm) exceeds what "
-                              "the method accepts (max_correction_factor times the range, or "
-                              "max_correction_deg / max_correction_m)",
-                              rot / kDeg, trans * 100));
   est.T_est = methods::pose_from_twist(x, T_init_);
   est.iterations = iterations;
-  est.diagnostics["cost_final"] = final_cost;
-  est.diagnostics["edge_points"] = static_cast<double>(n_points_);
-  est.diagnostics["edge_points_in_view"] = static_cast<double>(n_in_view_);
-  est.diagnostics["frames"] = static_cast<double>(frames_.size());
-  est.diagnostics["correction_rot_deg"] = rot / kDeg;
-  est.diagnostics["correction_trans_cm"] = trans * 100;
   return est;
 }
 

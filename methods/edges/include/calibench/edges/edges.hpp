@@ -40,6 +40,11 @@ struct EdgeSettings {
   double min_range_m = 2.0;           ///< closer points are ignored (the ego vehicle)
   double max_range_m = 60.0;          ///< further points are ignored
   int min_edge_points = 60;           ///< fewer edge points in view at T_init: failure
+  /// Where an edge point sits. true: halfway (in angle) between the foreground return and its
+  /// further ring neighbour, at the foreground range, one point per such neighbour (the
+  /// object's outline lies between the two rays). false: at the foreground return, as L&T,
+  /// up to one azimuth step inside the outline (a bias that pulls a fit's translation).
+  bool edge_between_rays = true;
   // Image edges and the IDT (L&T eq. 3: D = alpha E + (1 - alpha) max E gamma^dist).
   double image_blur_px = 1.0;  ///< Gaussian pre-smoothing of the grey image (sigma, px)
   /// Edge height 1 from this fraction of the 99.5th-percentile gradient up (see image_edges).
@@ -47,8 +52,8 @@ struct EdgeSettings {
   double idt_alpha = 1.0 / 3;  ///< weight of the edge itself against its spread
   double idt_gamma = 0.98;     ///< decay of the spread per pixel (L1 distance)
   // Coarse to fine: the IDT blurred by coarse_blur_px, then halved per level; the last level
-  // keeps fine_blur_px (LiDAR edge points sit up to one azimuth step inside an outline, so a
-  // pixel-sharp transform would weigh sub-pixel offsets).
+  // keeps fine_blur_px (an edge point is known to half an azimuth step, so a pixel-sharp
+  // transform would weigh sub-pixel offsets; 0.5 px lets 10 of 16 sim fits stall).
   int levels = 4;
   double coarse_blur_px = 12.0;
   double fine_blur_px = 1.0;
