@@ -1,7 +1,9 @@
 // Calib-Anything: seconds per calibration with the paper's search schedule at a 10 deg / 0.5 m
 // decalibration, on the analytic test scene (ground-truth masks) and on the real KITTI object
 // frame 000001 (built-in segmenter), against the direct, unoptimised evaluation of the same
-// score over the same candidate poses, in the same run.
+// score over the same candidate poses, in the same run. BM_CalibAnythingKittiFrame: one whole
+// calibration per KITTI object frame with the default settings (the 10 s per frame target) and
+// the coarse-to-fine schedule in the same run.
 //
 // The direct evaluation builds each mask's point lists and sums its N x N normal Gram matrix
 // as the public code does (O(N^2) per mask), one pose at a time per thread. The baseline
@@ -145,8 +147,7 @@ void run(benchmark::State& state, const Frame& frame, ca::MaskSource masks) {
     state.counters["validity_mismatch"] = validity_mismatch;
     state.counters["rot_err_deg"] =
         calibench::rotation_distance(result.T_best.linear(), T_gt.linear()) / kDeg;
-    state.counters["trans_err_cm"] =
-        (result.T_best.translation() - T_gt.translation()).norm() * 100;
+    state.counters["trans_err_cm"] = (result.T_best * T_gt.inverse()).translation().norm() * 100;
     state.counters["points"] = static_cast<double>(problem.points);
     state.counters["masks"] = static_cast<double>(problem.masks);
   }
@@ -177,8 +178,74 @@ void BM_CalibAnythingKitti000001(benchmark::State& state) {
   run(state, *frame, ca::MaskSource::kBuiltin);
 }
 
+// One whole calibration (masks, preprocessing, search: CalibAnythingMethod::estimate) per real
+// KITTI object frame from a 10 deg / 0.5 m uniform start, the range not told (as a sweep
+// without knows_range), with the default settings (the paper's score and schedule, the
+// baseline) and, in the same run, with the coarse-to-fine schedule (c2f_seconds, ratio
+// c2f_ratio). Target: seconds <= 10 on every frame on 2 cores.
+void BM_CalibAnythingKittiFrame(benchmark::State& state) {
+  static std::unique_ptr<calibench::Dataset> dataset;
+  const std::size_t index = static_cast<std::size_t>(state.range(0));
+  try {
+    if (!dataset)
+      dataset = calibench::open_dataset(std::string(CALIBENCH_SHARED_DATA) + "/kitti-object");
+  } catch (const std::exception& e) {
+    state.SkipWithError(e.what());
+    return;
+  }
+  if (index >= dataset->size()) {
+    state.SkipWithError("no such kitti-object frame");
+    return;
+  }
+  const Frame frame = dataset->load(index);
+  const calibench::DecalibrationSampler sampler(calibench::DecalibRange::from_deg_m(10, 0.5),
+                                                calibench::DecalibProtocol::kUniformPerAxis, 1);
+  const SE3 T_init = sampler.perturb(frame.T_cam_lidar, index);
+  ca::CalibAnythingSettings fresh;
+  fresh.search.threads = static_cast<int>(state.range(1));
+  ca::CalibAnythingSettings c2f = fresh;
+  c2f.search.schedule = ca::Schedule::kCoarseToFine;
+  calibench::methods::Context context;
+  context.seed = 1;
+  for (auto _ : state) {
+    ca::CalibAnythingMethod method(fresh), other(c2f);
+    const double t0 = now_s(), c0 = cpu_s();
+    const auto est = method.estimate(frame, T_init, context);
+    const double t_default = now_s() - t0, c_default = cpu_s() - c0;
+    const double t1 = now_s(), c1 = cpu_s();
+    const auto base = other.estimate(frame, T_init, context);
+    const double t_c2f = now_s() - t1, c_c2f = cpu_s() - c1;
+    if (!est.ok || !base.ok) {
+      state.SkipWithError((est.failure_reason + base.failure_reason).c_str());
+      return;
+    }
+    state.SetIterationTime(t_default);
+    state.counters["seconds"] = t_default;
+    state.counters["cpu_s"] = c_default;
+    state.counters["c2f_seconds"] = t_c2f;
+    state.counters["c2f_cpu_s"] = c_c2f;
+    state.counters["c2f_ratio"] = t_c2f / t_default;
+    state.counters["evaluations"] = static_cast<double>(est.iterations);
+    state.counters["c2f_evaluations"] = static_cast<double>(base.iterations);
+    const SE3& T_gt = frame.T_cam_lidar;
+    state.counters["rot_err_deg"] =
+        calibench::rotation_distance(est.T_est.linear(), T_gt.linear()) / kDeg;
+    state.counters["trans_err_cm"] = (est.T_est * T_gt.inverse()).translation().norm() * 100;
+    state.counters["start_rot_deg"] =
+        calibench::rotation_distance(T_init.linear(), T_gt.linear()) / kDeg;
+    state.counters["start_trans_cm"] = (T_init * T_gt.inverse()).translation().norm() * 100;
+  }
+}
+
 }  // namespace
 
+BENCHMARK(BM_CalibAnythingKittiFrame)
+    ->Args({0, 2})
+    ->Args({1, 2})
+    ->Args({2, 2})
+    ->Iterations(1)
+    ->UseManualTime()
+    ->Unit(benchmark::kSecond);
 BENCHMARK(BM_CalibAnythingSynthetic)
     ->Arg(2)
     ->Iterations(1)

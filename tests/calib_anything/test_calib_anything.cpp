@@ -147,7 +147,7 @@ TEST(CalibAnythingScore, FallsOffWithRotationAndTranslationError) {
 
 TEST(CalibAnythingScore, FastEvaluationEqualsDirectEvaluation) {
   const Frame& f = scene();
-  for (ca::ScoreForm form : {ca::ScoreForm::kPaper, ca::ScoreForm::kCode}) {
+  for (ca::ScoreForm form : {ca::ScoreForm::kPaper, ca::ScoreForm::kCode, ca::ScoreForm::kBalanced}) {
     ca::CalibAnythingSettings s = gt_settings();
     s.score.form = form;
     Prepared p = prepare(f, f.T_cam_lidar, 5 * kDeg, 0.5, s);
@@ -165,6 +165,7 @@ TEST(CalibAnythingScore, FastEvaluationEqualsDirectEvaluation) {
         ++valid;
         EXPECT_NEAR(fast.value, direct.value, 1e-9) << k;
         EXPECT_NEAR(fast.normal, direct.normal, 1e-9) << k;
+        EXPECT_NEAR(fast.cluster, direct.cluster, 1e-9) << k;
       }
     }
     EXPECT_GE(valid, 6);
@@ -355,6 +356,22 @@ TEST(CalibAnythingSettings, UnknownKeysAreRejectedAndSettingsRoundTrip) {
   const ca::CalibAnythingSettings again = ca::settings_from_yaml(ca::settings_to_yaml(s));
   EXPECT_EQ(again.search.schedule, ca::Schedule::kRandomRounds);
   EXPECT_EQ(again.score.code_weights.mask_count, s.score.code_weights.mask_count);
+  // The options of issue 26 round-trip too.
+  const ca::CalibAnythingSettings c = ca::settings_from_yaml(YAML::Load(
+      "{score: {form: balanced, mask_weight: equal, balanced_weights: {cluster: 0.2}}, "
+      "search: {schedule: coarse-to-fine, c2f_keep: 4}, "
+      "segmenter: {algorithm: slic, region_size: 30, hierarchy_k: [400, 900]}}"));
+  const ca::CalibAnythingSettings c2 = ca::settings_from_yaml(ca::settings_to_yaml(c));
+  EXPECT_EQ(c2.score.form, ca::ScoreForm::kBalanced);
+  EXPECT_EQ(c2.score.mask_weight, ca::MaskWeight::kEqual);
+  EXPECT_EQ(c2.score.balanced_weights.cluster, 0.2);
+  EXPECT_EQ(c2.search.schedule, ca::Schedule::kCoarseToFine);
+  EXPECT_EQ(c2.search.c2f_keep, 4);
+  EXPECT_EQ(c2.segmenter.algorithm, ca::SegmenterAlgorithm::kSlic);
+  EXPECT_EQ(c2.segmenter.region_size, 30);
+  EXPECT_EQ(c2.segmenter.hierarchy_k, (std::vector<double>{400, 900}));
+  EXPECT_THROW(ca::settings_from_yaml(YAML::Load("{segmenter: {hierarchy_k: 3}}")),
+               calibench::ConfigError);
 }
 
 // Real KITTI object frames (same calibration): scored jointly with the built-in segmenter, no
@@ -372,7 +389,10 @@ TEST(CalibAnythingRealKitti, JointScoreIsMaximalAtTheCalibration) {
   std::vector<const Frame*> all;
   for (const Frame& f : frames) all.push_back(&f);
   const SE3& T_gt = frames[0].T_cam_lidar;
-  const ca::CalibAnythingSettings s;  // defaults: built-in segmenter, paper score
+  // The built-in graph segmenter (the default before issue 26, when this was measured) and the
+  // paper score.
+  ca::CalibAnythingSettings s;
+  s.segmenter.algorithm = ca::SegmenterAlgorithm::kGraph;
   const auto provider = ca::make_mask_provider(s);
   ca::Problem problem = ca::prepare_problem(all, T_gt, 5 * kDeg, 0.2, s, *provider);
   ASSERT_EQ(problem.failure, "");
