@@ -220,6 +220,34 @@ TEST(CalibAnythingEndToEnd, SeededAndJointOverFrames) {
   EXPECT_TRUE(single.estimate(f, T_init, context).T_est.matrix() == a.T_est.matrix());
 }
 
+// The coarse-to-fine schedule (a +-12 deg rotation grid, the best distinct hypotheses refined)
+// on the analytic scene with its ground-truth masks, one frame, from 10 deg / 0.5 m uniform per
+// axis with the range not told: it ends within 2 deg of the scene's extrinsic and closer than
+// the start in rotation and translation.
+TEST(CalibAnythingEndToEnd, CoarseToFineFromTenDegreesHalfAMetre) {
+  const Frame& f = scene();
+  ca::CalibAnythingSettings s = gt_settings();
+  s.search.schedule = ca::Schedule::kCoarseToFine;
+  s.search.c2f_keep = 3;
+  s.search.c2f_samples = 200;
+  ca::CalibAnythingMethod method(s);
+  const calibench::DecalibrationSampler sampler(calibench::DecalibRange::from_deg_m(10, 0.5),
+                                                calibench::DecalibProtocol::kUniformPerAxis, 2026);
+  for (std::uint64_t trial = 0; trial < 2; ++trial) {
+    const SE3 T_init = sampler.perturb(f.T_cam_lidar, trial);
+    calibench::methods::Context context;
+    context.seed = trial;
+    const auto est = calibench::methods::run_method(method, f, T_init, context);
+    ASSERT_TRUE(est.ok) << est.failure_reason;
+    EXPECT_EQ(est.diagnostics.at("schedule"), 2.0);
+    EXPECT_LT(rot_err_deg(est.T_est, f.T_cam_lidar), 2.0) << "trial " << trial;
+    // One frame observes translation weakly (see README): closer than the start, in both.
+    EXPECT_LT(trans_err_cm(est.T_est, f.T_cam_lidar), trans_err_cm(T_init, f.T_cam_lidar))
+        << "trial " << trial;
+    EXPECT_LT(rot_err_deg(est.T_est, f.T_cam_lidar), rot_err_deg(T_init, f.T_cam_lidar));
+  }
+}
+
 TEST(CalibAnythingMasks, ReadsSamFolderWrittenByTheTest) {
   const fs::path dir = temp_dir("sam");
   fs::create_directories(dir / "000007");
