@@ -1,6 +1,7 @@
-// calibench demo [--quick] [--out DIR]
+// calibench demo [--quick] [--train] [--out DIR]
 // The whole pipeline end to end on an embedded default: synthetic data from the default scene,
-// short CPU training runs of the learned methods (or weights an earlier demo left), a sweep of
+// the learned methods on the reference weights calibench ships (weights/; with --train, or for
+// a method without them, short CPU training runs, or weights an earlier demo left), a sweep of
 // every method on held-out synthetic and real KITTI frames, and the report.
 // Each step uses whatever modules this calibench was built with and says what it skips.
 #include <chrono>
@@ -34,6 +35,7 @@
                   __has_include("calibench/learning/architecture.hpp")
 #define CALIBENCH_DEMO_LEARNING 1
 #include "calibench/learning/architecture.hpp"
+#include "calibench/learning/reference.hpp"
 #include "calibench/learning/trainer.hpp"
 #else
 #define CALIBENCH_DEMO_LEARNING 0
@@ -100,6 +102,7 @@ DemoPlan make_plan(bool quick) {
 
 struct DemoOptions {
   bool quick = false;
+  bool train = false;  ///< train the learned methods briefly instead of using the reference weights
   std::string out = "demo-output";
   int threads = 0;
   bool quiet = false;
@@ -151,14 +154,63 @@ SimData generate_data(const DemoPlan& plan, const fs::path& work, const DemoOpti
   return data;
 }
 
-// Step 2: weights of the learned methods, trained briefly on the training sequences (or the
-// checkpoints an earlier demo left in WORK/weights, which training resumes from or reuses).
+const char* const kReference = "reference";
+
+std::string learning_weights_dir() {
+#if CALIBENCH_DEMO_LEARNING
+  return learning::reference_weights_dir().string();
+#else
+  return "weights/";
+#endif
+}
+
+/// The learned methods this calibench has that will run on their shipped reference weights
+/// (none with --train); `why` receives, per method without them, the reason.
+std::vector<std::string> methods_on_reference(const DemoOptions& o,
+                                              std::map<std::string, std::string>* why) {
+  std::vector<std::string> out;
+#if CALIBENCH_DEMO_LEARNING
+  if (o.train) return out;
+  methods::register_builtin_methods();
+  for (const std::string& method : kLearned) {
+    if (!learning::ArchitectureRegistry::instance().has(method)) continue;
+    try {
+      learning::reference_ladder(method);  // every file's sha256 checked
+      out.push_back(method);
+    } catch (const Error& e) {
+      if (why != nullptr) (*why)[method] = e.what();
+    }
+  }
+#else
+  (void)o;
+  (void)why;
+#endif
+  return out;
+}
+
+// Step 2: weights of the learned methods: the reference ladders calibench ships (weights/), or
+// with --train (or where none ships) networks trained briefly on the training sequences (or
+// the checkpoints an earlier demo left in WORK/weights, which training resumes from or reuses).
 std::map<std::string, fs::path> get_weights(const DemoPlan& plan, const SimData& data,
                                             const fs::path& work, const DemoOptions& o) {
   std::map<std::string, fs::path> weights;
 #if CALIBENCH_DEMO_LEARNING
+  std::map<std::string, std::string> why;
+  const std::vector<std::string> reference = methods_on_reference(o, &why);
+  for (const std::string& method : reference) {
+    const learning::ReferenceLadder r = learning::reference_ladder(method);
+    fmt::print("  {}: reference weights {} ({} preset, {}; sha256 {} checked)\n", method,
+               r.ladder.string(), r.preset, r.precision,
+               learning::sha256_file(r.ladder).substr(0, 12));
+    weights[method] = kReference;
+  }
+  for (const auto& [method, reason] : why) {
+    fmt::print("  {}: no reference weights ({}); training briefly instead, as with --train\n",
+               method, reason);
+  }
+  if (weights.size() == kLearned.size()) return weights;
   if (data.train.empty()) {
-    fmt::print("  skipped: no synthetic training data\n");
+    fmt::print("  skipped training: no synthetic training data\n");
     return weights;
   }
   std::vector<std::shared_ptr<const Dataset>> train, val;
@@ -170,6 +222,7 @@ std::map<std::string, fs::path> get_weights(const DemoPlan& plan, const SimData&
       fmt::print("  {}: not built into this calibench, skipped\n", method);
       continue;
     }
+    if (weights.count(method)) continue;  // on its reference weights
     learning::TrainJob job;
     job.architecture = method;
     job.preset = plan.train_preset;
@@ -263,7 +316,12 @@ std::string sweep_spec(const DemoPlan& plan, const SimData& data, const std::str
       "");
   for (const std::string& m : kLearned) {
     auto it = weights.find(m);
-    if (it != weights.end()) add(m, "", it->second.string());
+    if (it == weights.end()) continue;
+    if (it->second == kReference) {
+      add(m, "{weights: reference}", "");
+    } else {
+      add(m, "", it->second.string());
+    }
   }
   // The public code's shrinking random rounds with fewer samples: seconds, not minutes, per frame.
   add("calib-anything",
@@ -281,7 +339,9 @@ std::string sweep_spec(const DemoPlan& plan, const SimData& data, const std::str
 int run_demo(const DemoOptions& o) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each step's lines appear as they happen
   methods::register_builtin_methods();
-  const DemoPlan plan = make_plan(o.quick);
+  DemoPlan plan = make_plan(o.quick);
+  const std::vector<std::string> on_reference = methods_on_reference(o, nullptr);
+  if (on_reference.size() == kLearned.size()) plan.train_sequences = 0;  // nothing to train
   const fs::path out = o.out;
   const fs::path work = out / ("work-" + plan.mode);
   const std::string kitti = find_shared_data("data/kitti-object");
@@ -296,11 +356,16 @@ int run_demo(const DemoOptions& o) {
       "frames "
       "each) and {} held out with other seeds ({} frames each);\n",
       plan.train_sequences, plan.train_frames, plan.heldout_sequences, plan.heldout_frames);
-  fmt::print(
-      "  2. train lccnet, regnet and calibnet briefly on the CPU ({} preset, {} epoch{}), or reuse "
-      "the "
-      "weights an earlier demo left in {};\n",
-      plan.train_preset, plan.epochs, plan.epochs == 1 ? "" : "s", (work / "weights").string());
+  if (on_reference.size() == kLearned.size()) {
+    fmt::print("  2. run lccnet, regnet and calibnet on the reference weights calibench ships ({});\n",
+               learning_weights_dir());
+  } else {
+    fmt::print(
+        "  2. {} lccnet, regnet and calibnet briefly on the CPU ({} preset, {} epoch{}), or "
+        "reuse the weights an earlier demo left in {};\n",
+        on_reference.empty() ? "train" : "use the reference weights where they ship, else train",
+        plan.train_preset, plan.epochs, plan.epochs == 1 ? "" : "s", (work / "weights").string());
+  }
   std::string ranges;
   for (const std::string& r : plan.ranges) ranges += (ranges.empty() ? "" : ", ") + r;
   fmt::print(
@@ -377,11 +442,15 @@ int run_demo(const DemoOptions& o) {
 
 CALIBENCH_COMMAND(
     "demo",
-    "The whole pipeline end to end: synthetic data, training, a sweep of every method "
-    "on synthetic and real KITTI frames, and the report (under 15 minutes; --quick: under 3)",
+    "The whole pipeline end to end: synthetic data, the learned methods on their reference "
+    "weights (--train: trained briefly), a sweep of every method on synthetic and real KITTI "
+    "frames, and the report (under 15 minutes; --quick: under 3)",
     [](CLI::App& sub) -> std::function<int()> {
       auto o = std::make_shared<DemoOptions>();
       sub.add_flag("--quick", o->quick, "The same pipeline at toy sizes (under 3 minutes)");
+      sub.add_flag("--train", o->train,
+                   "Train the learned methods briefly on the CPU instead of running the "
+                   "reference weights calibench ships");
       sub.add_option("--out", o->out, "Output folder (data, weights, sweep, report)")
           ->capture_default_str();
       sub.add_option("--threads", o->threads, "Worker threads (0: all cores)")

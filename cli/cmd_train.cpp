@@ -16,6 +16,7 @@
 #include "calibench/learning/architecture.hpp"
 #include "calibench/learning/ladder.hpp"
 #include "calibench/learning/options.hpp"
+#include "calibench/learning/reference.hpp"
 #include "calibench/learning/trainer.hpp"
 #include "calibench/methods/builtin.hpp"
 #include "command.hpp"
@@ -26,7 +27,7 @@ namespace {
 using learning::TrainSettings;
 
 struct TrainOptions {
-  std::string method, preset = "small", range, ranges, protocol = "uniform", out;
+  std::string method, preset, range, ranges, protocol = "uniform", out;
   std::vector<std::string> data, val, set;
   std::vector<int> milestones;
   std::string schedule, device, rgb_pretrained, init, config;
@@ -53,11 +54,14 @@ learning::TrainJob make_job(const TrainOptions& o) {
   methods::register_builtin_methods();
   if (o.method.empty()) throw ConfigError("--method is required (e.g. lccnet)");
   const auto& arch = learning::ArchitectureRegistry::instance().get(o.method);
-  learning::check_preset(arch, o.preset);
-  if (o.data.empty()) throw ConfigError("--data DIR is required");
   learning::TrainJob job;
   job.architecture = o.method;
-  job.preset = o.preset;
+  // Fine-tuning from the reference weights trains their preset unless told otherwise.
+  job.preset = !o.preset.empty()        ? o.preset
+               : o.init == "reference" ? learning::reference_ladder(o.method).preset
+                                       : job.preset;
+  learning::check_preset(arch, job.preset);
+  if (o.data.empty()) throw ConfigError("--data DIR is required");
   job.protocol = parse_protocol(o.protocol);
   TrainSettings& s = job.settings;
   if (o.epochs > 0) s.epochs = o.epochs;
@@ -120,7 +124,7 @@ void add_common(CLI::App& sub, const std::shared_ptr<TrainOptions>& o) {
   sub.add_option("--data", o->data, "Training dataset folder (repeatable): synthetic or KITTI")
       ->required();
   sub.add_option("--val", o->val, "Validation dataset folder (repeatable)");
-  sub.add_option("--preset", o->preset, "Size preset: paper, small, lean (CPU-sized, as the reference weights), tiny (default small)");
+  sub.add_option("--preset", o->preset, "Size preset: paper, small, lean (CPU-sized, as the reference weights), tiny (default small; with --init reference, the reference's)");
   sub.add_option("--protocol", o->protocol, "Decalibration protocol: uniform, magnitude, fixed");
   sub.add_option("--epochs", o->epochs, "Epochs per network");
   sub.add_option("--batch", o->batch, "Batch size");
@@ -148,7 +152,9 @@ void add_common(CLI::App& sub, const std::shared_ptr<TrainOptions>& o) {
   sub.add_flag("--no-augment", o->no_augment, "No colour jitter");
   sub.add_option("--rgb-pretrained", o->rgb_pretrained,
                  "ImageNet ResNet-18 state dict (torchvision keys) for the RGB branch");
-  sub.add_option("--init", o->init, "Start from this checkpoint's weights");
+  sub.add_option("--init", o->init,
+                 "Start from this checkpoint's weights ('reference': the shipped reference "
+                 "ladder's stage for --range, and its preset)");
   sub.add_flag("--resume", o->resume, "Continue an interrupted run exactly");
   sub.add_flag("--quiet", o->quiet, "No progress bar");
 }
@@ -167,6 +173,12 @@ CALIBENCH_COMMAND(
         learning::TrainJob job = make_job(*o);
         job.range = DecalibRange::parse(o->range);
         job.out = o->out;
+        if (job.init_weights == "reference") {
+          std::string chosen;
+          job.init_weights = learning::reference_stage_for(
+              learning::reference_ladder(o->method), job.range, &chosen);
+          fmt::print("starting from {}: {}\n", chosen, job.init_weights.string());
+        }
         ProgressBar bar("train " + job.range.label(), !o->quiet);
         learning::TrainCallbacks cb;
         cb.progress = bar.callback();
@@ -189,6 +201,12 @@ CALIBENCH_COMMAND(
           "Stage ranges DEG,M separated by ';' (default 20,1.5;10,1.0;5,0.5;2,0.2;1,0.1)");
       sub.add_option("--out", o->out, "Output folder (stageK_*.pt and ladder.json)")->required();
       return [o] {
+        if (o->init == "reference") {
+          throw ConfigError(
+              "train-ladder --init reference: fine-tune each stage with `calibench train --init "
+              "reference --range DEG,M` (it starts from the reference stage of that range), then "
+              "join them with `calibench make-ladder`");
+        }
         learning::LadderJob job;
         job.base = make_job(*o);
         if (!o->ranges.empty()) job.ranges = DecalibRange::parse_list(o->ranges);

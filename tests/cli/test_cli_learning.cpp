@@ -171,3 +171,91 @@ TEST(CliLearning, ImportWeightsOfTheOfficialLayout) {
   EXPECT_NE(out.find("does not fit"), std::string::npos) << out;
   fs::remove_all(dir);
 }
+
+// Reference weights as a user meets them: a trained ladder exported in fp16 and registered
+// (export-weights --register), then found through CALIBENCH_WEIGHTS by `calibrate` with no
+// --weights, and fine-tuned on the real KITTI frames with `train --init reference`.
+TEST(CliLearning, ReferenceWeightsExportDefaultAndFineTuneOnKitti) {
+  ASSERT_TRUE(fs::exists(kExe)) << kExe;
+  const fs::path kitti = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
+  ASSERT_TRUE(fs::exists(kitti)) << kitti << " (the shared KITTI frames) is missing";
+  const fs::path dir = temp_dir("reference");
+  std::string out;
+  ASSERT_EQ(
+      calibench_cli("generate --preset fixture --seed 5 --quiet --out " + (dir / "data").string(),
+                    dir, out),
+      0)
+      << out;
+  ASSERT_EQ(calibench_cli("train-ladder --method lccnet --preset tiny --data " +
+                              (dir / "data").string() +
+                              " --ranges '20,1.5;10,1.0' --epochs 1 --batch 2 --threads 1 "
+                              "--workers 1 --seed 4 --quiet --out " +
+                              (dir / "w").string(),
+                          dir, out),
+            0)
+      << out;
+  {
+    std::ofstream info(dir / "info.json");
+    info << R"json({"command": "train-ladder ... (test)", "seed": 4})json";
+  }
+  const fs::path weights = dir / "weights";
+  ASSERT_EQ(calibench_cli("export-weights " + (dir / "w" / "ladder.json").string() +
+                              " --precision fp16 --out " + (weights / "lccnet").string() +
+                              " --register lccnet --info " + (dir / "info.json").string(),
+                          dir, out),
+            0)
+      << out;
+  EXPECT_NE(out.find("fp16"), std::string::npos) << out;
+  ASSERT_TRUE(fs::exists(weights / "manifest.json"));
+  const learning::ReferenceLadder ref = learning::reference_ladder("lccnet", weights);
+  EXPECT_EQ(ref.precision, "fp16");
+  // --register needs the folder named after the method.
+  EXPECT_NE(calibench_cli("export-weights " + (dir / "w" / "ladder.json").string() + " --out " +
+                              (dir / "elsewhere").string() + " --register lccnet",
+                          dir, out),
+            0);
+  EXPECT_NE(out.find("--register lccnet needs --out FOLDER/lccnet"), std::string::npos) << out;
+
+  ::setenv("CALIBENCH_WEIGHTS", weights.string().c_str(), 1);
+  // calibrate with no --weights runs the reference ladder (both stages).
+  EXPECT_EQ(calibench_cli("calibrate --method lccnet --data " + (dir / "data").string() +
+                              " --frame 0 --decalib 20,1.5 --seed 1",
+                          dir, out),
+            0)
+      << out;
+  EXPECT_NE(out.find("stage2"), std::string::npos) << out;
+  // Fine-tuning on the real KITTI frames (their own calibration) from the reference stage of
+  // the range, at the reference's preset.
+  EXPECT_EQ(calibench_cli("train --method lccnet --init reference --range 10,1.0 --data " +
+                              kitti.string() + " --epochs 1 --batch 2 --max-train-samples 2 "
+                              "--max-val-samples 2 --val " + kitti.string() +
+                              " --threads 1 --workers 1 --seed 3 --quiet --out " +
+                              (dir / "ft" / "stage2.pt").string(),
+                          dir, out),
+            0)
+      << out;
+  EXPECT_NE(out.find("starting from reference lccnet stage2"), std::string::npos) << out;
+  const learning::CheckpointMeta ft = learning::read_checkpoint_meta(dir / "ft" / "stage2.pt");
+  EXPECT_EQ(ft.preset, "tiny");
+  EXPECT_EQ(ft.epochs_done, 1);
+  ASSERT_EQ(ft.training_data.size(), 1u);
+  EXPECT_NE(ft.training_data[0].find("kitti-object"), std::string::npos);
+  // train-ladder does not take the reference; it says how to fine-tune stage by stage.
+  EXPECT_NE(calibench_cli("train-ladder --method lccnet --init reference --data " +
+                              kitti.string() + " --out " + (dir / "ft2").string(),
+                          dir, out),
+            0);
+  EXPECT_NE(out.find("train --init reference"), std::string::npos) << out;
+  // A damaged reference file stops calibrate with the file named.
+  {
+    std::ofstream damage(weights / "lccnet" / "stage1_20deg_1.5m.pt", std::ios::app);
+    damage << "x";
+  }
+  EXPECT_NE(calibench_cli("calibrate --method lccnet --data " + (dir / "data").string() +
+                              " --frame 0 --decalib 20,1.5 --seed 1",
+                          dir, out),
+            0);
+  EXPECT_NE(out.find("stage1_20deg_1.5m.pt"), std::string::npos) << out;
+  ::unsetenv("CALIBENCH_WEIGHTS");
+  fs::remove_all(dir);
+}

@@ -72,6 +72,7 @@ std::string CheckpointMeta::to_json() const {
             {"calibench_version", calibench_version},
             {"torch_version", torch_version},
             {"created_utc", created_utc},
+            {"storage_precision", storage_precision},
             {"initial_errors", errors_to_json(initial)},
             {"final_errors", errors_to_json(final_errors)}};
   j["settings"] = settings_json.empty() ? json::object() : json::parse(settings_json);
@@ -117,6 +118,12 @@ CheckpointMeta CheckpointMeta::from_json(const std::string& text, const std::str
     m.torch_version = j.value("torch_version", std::string());
     field = "created_utc";
     m.created_utc = j.value("created_utc", std::string());
+    field = "storage_precision";  // absent before export existed: fp32
+    m.storage_precision = j.value("storage_precision", std::string("fp32"));
+    if (m.storage_precision != "fp32" && m.storage_precision != "fp16") {
+      throw DataError(file, 0, field,
+                      "expected \"fp32\" or \"fp16\", not \"" + m.storage_precision + "\"");
+    }
     field = "initial_errors";
     m.initial = errors_from_json(j.at("initial_errors"));
     field = "final_errors";
@@ -148,6 +155,49 @@ void save_checkpoint(const fs::path& file, CalibrationNet& net, const Checkpoint
     write_file_atomic(optimizer_path(file),
                       serialize([&](auto& archive) { optimizer->save(archive); }));
   }
+  write_file_atomic(metadata_path(file), meta.to_json());
+}
+
+void export_checkpoint(const fs::path& file, CalibrationNet& net, CheckpointMeta meta,
+                       const std::string& precision) {
+  if (precision != "fp32" && precision != "fp16") {
+    throw ConfigError("export: precision must be fp32 or fp16, not '" + precision + "'");
+  }
+  meta.storage_precision = precision;
+  if (file.has_parent_path()) fs::create_directories(file.parent_path());
+  std::string bytes;
+  if (precision == "fp16") {
+    // Module::save writes each tensor as it is, so the half copy goes through a network of the
+    // same kind converted in place; integer buffers (batch-norm counters) stay as they are.
+    // The round trip through half would round the network's own values, so they are kept
+    // aside and put back exactly.
+    const torch::Dtype original = net.parameters().empty()
+                                      ? torch::kFloat
+                                      : net.parameters().front().scalar_type();
+    std::vector<torch::Tensor> tensors = net.parameters();
+    for (const torch::Tensor& b : net.buffers()) tensors.push_back(b);
+    std::vector<torch::Tensor> kept;
+    kept.reserve(tensors.size());
+    for (const torch::Tensor& t : tensors) kept.push_back(t.detach().clone());
+    const auto restore = [&] {
+      net.to(original);
+      torch::NoGradGuard no_grad;
+      std::vector<torch::Tensor> now = net.parameters();
+      for (const torch::Tensor& b : net.buffers()) now.push_back(b);
+      for (std::size_t i = 0; i < now.size(); ++i) now[i].copy_(kept[i]);
+    };
+    net.to(torch::kHalf);
+    try {
+      bytes = serialize([&](auto& archive) { net.save(archive); });
+    } catch (...) {
+      restore();
+      throw;
+    }
+    restore();
+  } else {
+    bytes = serialize([&](auto& archive) { net.save(archive); });
+  }
+  write_file_atomic(file, bytes);
   write_file_atomic(metadata_path(file), meta.to_json());
 }
 
@@ -194,7 +244,23 @@ CheckpointMeta load_checkpoint(const fs::path& file, CalibrationNet& net, int in
     std::istringstream is(read_file(file));
     torch::serialize::InputArchive archive;
     archive.load_from(is, device);
-    net.load(archive);
+    if (meta.storage_precision == "fp16") {
+      // Loading replaces each tensor by the file's; the network goes to half for the load and
+      // back to its own precision after it (the fp16 values are exact in fp32).
+      const torch::Dtype original = net.parameters().empty()
+                                        ? torch::kFloat
+                                        : net.parameters().front().scalar_type();
+      net.to(torch::kHalf);
+      try {
+        net.load(archive);
+      } catch (...) {
+        net.to(original);
+        throw;
+      }
+      net.to(original);
+    } else {
+      net.load(archive);
+    }
   } catch (const c10::Error& e) {
     throw DataError(file.string(),
                     std::string("cannot read the weights: ") + e.what_without_backtrace());

@@ -7,18 +7,14 @@
 #include "calibench/core/error.hpp"
 #include "calibench/learning/architecture.hpp"
 #include "calibench/learning/device.hpp"
+#include "calibench/learning/reference.hpp"
 
 namespace calibench::learning {
 
 LearnedMethodSettings LearnedMethodSettings::from_yaml(const YAML::Node& config,
                                                        const std::string& method) {
   LearnedMethodSettings s;
-  if (!config || config.IsNull()) {
-    throw ConfigError(
-        fmt::format("method '{}': config needs 'weights: PATH' (a checkpoint or a "
-                    "ladder manifest)",
-                    method));
-  }
+  if (!config || config.IsNull()) return s;  // the reference weights
   if (!config.IsMap()) throw ConfigError(fmt::format("method '{}': config must be a map", method));
   try {
     for (const auto& kv : config) {
@@ -43,8 +39,11 @@ LearnedMethodSettings LearnedMethodSettings::from_yaml(const YAML::Node& config,
   } catch (const YAML::Exception& e) {
     throw ConfigError(fmt::format("method '{}': bad config value: {}", method, e.what()));
   }
-  if (s.weights.empty())
-    throw ConfigError(fmt::format("method '{}': 'weights' is required", method));
+  if (s.weights.empty()) {
+    throw ConfigError(fmt::format(
+        "method '{}': 'weights' is empty (give a checkpoint, a ladder manifest or 'reference')",
+        method));
+  }
   if (s.threads < 0) throw ConfigError(fmt::format("method '{}': threads must be >= 0", method));
   return s;
 }
@@ -62,14 +61,26 @@ YAML::Node LearnedMethodSettings::to_yaml() const {
 LearnedMethod::LearnedMethod(std::string architecture, LearnedMethodSettings settings)
     : architecture_(std::move(architecture)), settings_(std::move(settings)) {
   set_torch_threads(settings_.threads);
+  if (settings_.weights == "reference") {
+    const ReferenceLadder ref = reference_ladder(architecture_);  // every sha256 checked
+    weights_file_ = ref.ladder;
+    weights_source_ = "reference";
+  } else {
+    weights_file_ = settings_.weights;
+    weights_source_ = "user";
+  }
   estimator_ = std::make_shared<Estimator>(Estimator::load(
-      settings_.weights, select_device(settings_.device), architecture_, settings_.preset));
+      weights_file_, select_device(settings_.device), architecture_, settings_.preset));
+  weights_sha256_ = sha256_file(weights_file_);
 }
 
 methods::Estimate LearnedMethod::estimate(const Frame& frame, const SE3& T_init,
                                           const methods::Context& context) {
   methods::Estimate est;
   est.T_est = T_init;
+  est.provenance["weights"] = weights_file_.string();
+  est.provenance["weights_sha256"] = weights_sha256_;
+  est.provenance["weights_source"] = weights_source_;
   record_trained_range(*estimator_, est);
   SE3 T = T_init;
   for (std::size_t k = 0; k < estimator_->n_stages(); ++k) {

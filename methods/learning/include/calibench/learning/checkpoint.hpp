@@ -44,6 +44,9 @@ struct CheckpointMeta {
   /// The architecture's own settings (loss weights, ...), resolved (every key), as JSON
   /// object text; "{}" for none. The network is rebuilt with them on loading.
   std::string architecture_options = "{}";
+  /// How FILE stores the floating-point weights: "fp32" (training checkpoints) or "fp16"
+  /// (export_checkpoint: half the size, loaded back into fp32 networks).
+  std::string storage_precision = "fp32";
   ErrorSummary initial;       ///< validation errors of T_init itself
   ErrorSummary final_errors;  ///< validation errors after the last finished epoch
 
@@ -63,6 +66,12 @@ fs::path optimizer_path(const fs::path& checkpoint);  ///< FILE.optim
 void save_checkpoint(const fs::path& file, CalibrationNet& net, const CheckpointMeta& meta,
                      torch::optim::Optimizer* optimizer = nullptr);
 
+/// Write `net`'s weights as `precision` ("fp32" or "fp16") into FILE and FILE.json (atomic),
+/// with `meta` (its storage_precision set to `precision`). The network is unchanged. Throws
+/// ConfigError for another precision.
+void export_checkpoint(const fs::path& file, CalibrationNet& net, CheckpointMeta meta,
+                       const std::string& precision);
+
 /// Read only the sidecar. Throws DataError when missing or malformed.
 CheckpointMeta read_checkpoint_meta(const fs::path& file);
 
@@ -72,7 +81,8 @@ void check_compatible(const CheckpointMeta& meta, const CalibrationNet& net, int
                       int input_height, const fs::path& file);
 
 /// Load weights (and the optimizer state when given and present) into an existing network,
-/// after check_compatible(). Returns the metadata.
+/// after check_compatible(). fp16 files are read into the network's fp32 tensors. Returns the
+/// metadata.
 CheckpointMeta load_checkpoint(const fs::path& file, CalibrationNet& net, int input_width,
                                int input_height, torch::optim::Optimizer* optimizer = nullptr);
 

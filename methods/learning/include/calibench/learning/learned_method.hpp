@@ -1,12 +1,14 @@
 #pragma once
 // The generic calibench::methods::Method for every learned architecture. Config (YAML):
-//   weights: PATH     # a checkpoint or a ladder manifest (required)
+//   weights: PATH     # a checkpoint or a ladder manifest; `reference` (the default) is the
+//                     # ladder calibench ships in weights/, sha256-checked (reference.hpp)
 //   preset: NAME      # optional; must match the checkpoint's preset
 //   device: auto      # cpu | cuda | cuda:N | auto
 //   threads: 0        # LibTorch intra-op threads, 0 = default
 //   min_lidar_pixels: 10   # fewer projected pixels in a stage -> ok = false (LCCNet skips
 //                          # frames with 10 or fewer points)
-// Unknown keys are rejected. estimate() records each stage's output and time.
+// Unknown keys are rejected. estimate() records each stage's output and time, and its
+// provenance names the weights file and its sha256.
 #include <memory>
 #include <string>
 
@@ -18,7 +20,7 @@
 namespace calibench::learning {
 
 struct LearnedMethodSettings {
-  std::string weights;
+  std::string weights = "reference";
   std::string preset;  ///< empty: take the checkpoint's
   std::string device = "auto";
   int threads = 0;
@@ -36,11 +38,17 @@ class LearnedMethod : public methods::Method {
   methods::Estimate estimate(const Frame& frame, const SE3& T_init,
                              const methods::Context& context) override;
   const Estimator& estimator() const { return *estimator_; }
+  /// The weights file that was loaded (the reference ladder resolved) and its sha256.
+  const fs::path& weights_file() const { return weights_file_; }
+  const std::string& weights_sha256() const { return weights_sha256_; }
 
  private:
   std::string architecture_;
   LearnedMethodSettings settings_;
   std::shared_ptr<Estimator> estimator_;
+  fs::path weights_file_;
+  std::string weights_sha256_;
+  std::string weights_source_;  ///< "reference" or "user"
 };
 
 /// Register method `architecture` (which must be in the ArchitectureRegistry when the method

@@ -9,6 +9,7 @@
 #include "calibench/learning/net.hpp"
 #include "calibench/learning/options.hpp"
 #include "calibench/learning/preprocess.hpp"
+#include "calibench/learning/reference.hpp"
 #include "calibench/learning/pretrained.hpp"
 #include "calibench/learning/resnet.hpp"
 #include "calibench/learning/torch_file.hpp"

@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# The reference weights in weights/ (issue #20), from a clean clone: regenerates the training,
+# validation and held-out data, trains the `lean` ladder of each learned method, exports it in
+# fp16 and measures it through the validator.
+#
+#   scripts/train-reference.sh [WORK_DIR] [METHOD...]        (default: out/ref, all three)
+#
+# Every step is resumable: kill it at any point and run the same command again; finished
+# sequences and stages are kept and an interrupted stage continues exactly (train --resume).
+# Expected wall time on 2 idle cores: data 10 min; lccnet about 100 min; regnet and calibnet
+# about 60 min each; the held-out sweep 5 min. The figures of record and the measured times
+# are in each method's README ("Reference weights").
+#
+# Data (calibench generate, the `kitti` preset calibrated to KITTI's statistics, render/README.md):
+#   training   96 street sequences x 16 frames, seeds 1001-1096, domain-randomised per frame
+#              (scripts/make-training-data.sh ... kitti-randomized 96 16 1001), each with its
+#              own T_cam_lidar within +-5 deg / +-0.2 m of the KITTI-like rig;
+#   validation street seed 3001, 24 frames, a new street every frame (--val only);
+#   held out   canyon seed 5001 and suburban seed 5002, 16 frames each: scene presets and
+#              seeds no training used; judged by validate/specs/reference-heldout.yaml.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+work="${1:-$root/out/ref}"
+shift || true
+methods=("$@")
+[ ${#methods[@]} -eq 0 ] && methods=(lccnet regnet calibnet)
+bin="${CALIBENCH:-$root/build/bin/calibench}"
+data="$work/data"
+
+gen() {  # OUT ARGS...: one sequence, skipped when complete
+  local out="$1"; shift
+  if [ -f "$out/manifest.json" ] && grep -q '"complete": true' "$out/manifest.json"; then return; fi
+  local resume=(); [ -d "$out" ] && resume=(--resume)
+  "$bin" generate --preset kitti --vary-extrinsic 5,0.2 --quiet "$@" --out "$out" "${resume[@]}"
+}
+echo "[data] $data"
+gen "$data/val-street-3001" --scene street --seed 3001 --frames 24 --vary-scene frame --randomize-per-frame
+CALIBENCH="$bin" "$root/scripts/make-training-data.sh" "$data/train" kitti-randomized 96 16 1001 >/dev/null
+gen "$data/heldout-canyon-5001" --scene canyon --seed 5001 --frames 16 --vary-scene frame
+gen "$data/heldout-suburban-5002" --scene suburban --seed 5002 --frames 16 --vary-scene frame
+train_args=()
+for d in "$data"/train/*/; do train_args+=(--data "${d%/}"); done
+
+# One network per stage: stage 1 from scratch at 20 deg / 1.5 m, stage 2 fine-tuned from stage 1
+# at 10 deg / 1.0 m; each a cosine cycle, Adam, batch 8, 2 LibTorch threads, 1 loader thread.
+stage() {  # METHOD K RANGE EPOCHS LR SEED [EXTRA...]
+  local m="$1" k="$2" range="$3" epochs="$4" lr="$5" seed="$6"; shift 6
+  local out="$work/train/$m/stage${k}.pt"
+  local resume=(); [ -f "$out.json" ] && resume=(--resume)
+  echo "[$m] stage $k: $range, $epochs epochs, lr $lr, seed $seed"
+  "$bin" train --method "$m" --preset lean "${train_args[@]}" --val "$data/val-street-3001" \
+    --range "$range" --epochs "$epochs" --batch 8 --lr "$lr" --schedule cosine --threads 2 \
+    --workers 1 --max-val-samples 24 --seed "$seed" --out "$out" "$@" "${resume[@]}"
+}
+for m in "${methods[@]}"; do
+  case "$m" in
+    lccnet)
+      stage lccnet 1 20,1.5 40 1e-3 7
+      stage lccnet 2 10,1.0 20 3e-4 8 --init "$work/train/lccnet/stage1.pt" ;;
+    regnet)
+      stage regnet 1 20,1.5 30 1e-3 7 --set rotation_weight=100
+      stage regnet 2 10,1.0 15 3e-4 8 --set rotation_weight=100 --init "$work/train/regnet/stage1.pt" ;;
+    calibnet)
+      stage calibnet 1 20,1.5 30 1e-3 7
+      stage calibnet 2 10,1.0 15 3e-4 8 --init "$work/train/calibnet/stage1.pt" ;;
+    *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet)" >&2; exit 2 ;;
+  esac
+  "$bin" make-ladder "$work/train/$m/stage1.pt" "$work/train/$m/stage2.pt" \
+    --out "$work/train/$m/ladder.json"
+  "$bin" export-weights "$work/train/$m/ladder.json" --precision fp16 --out "$work/export/$m"
+done
+echo "[done] ladders in $work/export; copy them into weights/ with scripts/ship-reference.sh"
