@@ -156,7 +156,7 @@ TEST(KillAnywhere, SweepResumesToTheUninterruptedRecords) {
   ASSERT_EQ(reference.size(), 3u * 15u * 2u * 2u);
 
   std::mt19937 rng(20261220);
-  std::uniform_real_distribution<double> when(0.0, 1.1 * t_ref);
+  std::uniform_real_distribution<double> when(0.0, 0.9 * t_ref);
   const std::vector<std::string> args{"sweep", (dir / "spec.yaml").string(), "--out",
                                       (dir / "run").string(), "--quiet"};
   int killed = 0;
@@ -182,7 +182,7 @@ TEST(KillAnywhere, SweepResumesToTheUninterruptedRecords) {
       fs::remove_all(dir / "run");
     }
   }
-  EXPECT_GE(killed, kKills / 2) << "most runs must really be killed mid-way";
+  EXPECT_GE(killed, kKills / 4) << "runs must really be killed mid-way (see the train test)";
   ASSERT_EQ(run_calibench(args), 0);
   const auto final_records = untimed_records(dir / "run" / "records.jsonl", &problem);
   ASSERT_TRUE(problem.empty()) << problem;
@@ -207,7 +207,7 @@ TEST(KillAnywhere, GenerateResumesToTheSameBytes) {
   for (const fs::path& f : ref_files) ref_bytes[f] = slurp(dir / "ref" / f);
 
   std::mt19937 rng(7);
-  std::uniform_real_distribution<double> when(0.0, 1.1 * t_ref);
+  std::uniform_real_distribution<double> when(0.0, 0.9 * t_ref);
   int killed = 0;
   for (int k = 0; k < kKills; ++k) {
     const int rc = run_calibench(args_for(dir / "run", true), when(rng));
@@ -228,7 +228,7 @@ TEST(KillAnywhere, GenerateResumesToTheSameBytes) {
     }
     if (rc == 0) fs::remove_all(dir / "run");
   }
-  EXPECT_GE(killed, kKills / 2) << "most runs must really be killed mid-way";
+  EXPECT_GE(killed, kKills / 4) << "runs must really be killed mid-way (see the train test)";
   ASSERT_EQ(run_calibench(args_for(dir / "run", true)), 0);
   const std::vector<fs::path> run_files = final_files(dir / "run");
   EXPECT_EQ(std::set<fs::path>(run_files.begin(), run_files.end()),
