@@ -474,6 +474,54 @@ TEST(Trainer, ResumeContinuesExactly) {
   int lines = 0;
   for (std::string l; std::getline(csv, l);) ++lines;
   EXPECT_EQ(lines, 4);
+
+  // A kill between the files of one epoch's save. FILE.optim is written first and is what a
+  // resume continues from: (a) killed after FILE.optim of epoch 2, before FILE and FILE.json
+  // (they still hold epoch 1) and with a row cut short in the CSV; (b) killed after the CSV
+  // row of epoch 2, before any state file. Both resume to the uninterrupted weights.
+  const auto copy_set = [](const fs::path& from, const fs::path& to) {
+    for (const char* ext : {"", ".json", ".optim", ".csv"}) {
+      fs::copy_file(from.string() + ext, to.string() + ext, fs::copy_options::overwrite_existing);
+    }
+  };
+  TrainJob killed = job;
+  killed.out = dir / "killed.pt";
+  killed.settings.epochs = 1;
+  train_network(killed, {});
+  copy_set(killed.out, dir / "epoch1.pt");
+  killed.resume = true;
+  killed.settings.epochs = 2;
+  train_network(killed, {});
+  copy_set(killed.out, dir / "epoch2.pt");
+  for (int kase = 0; kase < 2; ++kase) {
+    SCOPED_TRACE(kase == 0 ? "killed before FILE and FILE.json" : "killed before FILE.optim");
+    copy_set(dir / "epoch2.pt", killed.out);
+    for (const char* ext : kase == 0 ? std::vector<const char*>{"", ".json"}
+                                     : std::vector<const char*>{"", ".json", ".optim"}) {
+      fs::copy_file((dir / "epoch1.pt").string() + ext, killed.out.string() + ext,
+                    fs::copy_options::overwrite_existing);
+    }
+    if (kase == 0) {
+      std::ofstream(killed.out.string() + ".csv", std::ios::app) << "1";
+    }
+    killed.settings.epochs = 3;
+    const TrainResult r = train_network(killed, {});
+    EXPECT_EQ(r.start_epoch, kase == 0 ? 2 : 1);
+    const auto k = load_network(killed.out, torch::kCPU);
+    EXPECT_EQ(k.meta.epochs_done, 3);
+    auto sk = module_state(*k.net);
+    ASSERT_EQ(sk.size(), sa.size());
+    for (std::size_t i = 0; i < sa.size(); ++i) {
+      EXPECT_TRUE(torch::allclose(sa[i].second, sk[i].second, 0, 1e-7)) << sa[i].first;
+    }
+    std::ifstream rows(killed.out.string() + ".csv");
+    std::vector<int> epochs;
+    std::string row;
+    std::getline(rows, row);
+    while (std::getline(rows, row)) epochs.push_back(std::atoi(row.c_str()));
+    EXPECT_EQ(epochs, (std::vector<int>{1, 2, 3}));
+  }
+
   // Resuming a finished run does nothing; resuming with another range is refused.
   EXPECT_TRUE(train_network(part, {}).already_complete);
   part.range = DecalibRange::from_deg_m(5, 0.5);

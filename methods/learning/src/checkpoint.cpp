@@ -158,6 +158,87 @@ void save_checkpoint(const fs::path& file, CalibrationNet& net, const Checkpoint
   write_file_atomic(metadata_path(file), meta.to_json());
 }
 
+namespace {
+
+// The keys of the resume state (FILE.optim as save_training_state writes it).
+constexpr const char* kStateNet = "calibench_state_net";
+constexpr const char* kStateOptimizer = "calibench_state_optimizer";
+constexpr const char* kStateMeta = "calibench_state_meta";
+
+// FILE.optim read whole, or nullopt when it is absent or holds the optimizer state alone
+// (written by save_checkpoint or before save_training_state existed).
+std::optional<torch::serialize::InputArchive> read_state_archive(const fs::path& file,
+                                                                 const torch::Device& device) {
+  const fs::path state = optimizer_path(file);
+  if (!fs::exists(state)) return std::nullopt;
+  torch::serialize::InputArchive archive;
+  try {
+    std::istringstream is(read_file(state));
+    archive.load_from(is, device);
+    c10::IValue meta;
+    if (!archive.try_read(kStateMeta, meta)) return std::nullopt;
+  } catch (const c10::Error& e) {
+    throw DataError(state.string(),
+                    std::string("cannot read the training state: ") + e.what_without_backtrace());
+  }
+  return archive;
+}
+
+}  // namespace
+
+void save_training_state(const fs::path& file, CalibrationNet& net, const CheckpointMeta& meta,
+                         torch::optim::Optimizer& optimizer) {
+  if (file.has_parent_path()) fs::create_directories(file.parent_path());
+  const std::string meta_json = meta.to_json();
+  write_file_atomic(optimizer_path(file), serialize([&](auto& archive) {
+                      torch::serialize::OutputArchive weights, state;
+                      net.save(weights);
+                      optimizer.save(state);
+                      archive.write(kStateNet, weights);
+                      archive.write(kStateOptimizer, state);
+                      archive.write(kStateMeta, c10::IValue(meta_json));
+                    }));
+  write_file_atomic(file, serialize([&](auto& archive) { net.save(archive); }));
+  write_file_atomic(metadata_path(file), meta_json);
+}
+
+std::optional<CheckpointMeta> read_resume_meta(const fs::path& file) {
+  if (auto archive = read_state_archive(file, torch::kCPU)) {
+    c10::IValue meta;
+    archive->read(kStateMeta, meta);
+    return CheckpointMeta::from_json(meta.toStringRef(), optimizer_path(file).string());
+  }
+  if (fs::exists(metadata_path(file))) return read_checkpoint_meta(file);
+  return std::nullopt;
+}
+
+CheckpointMeta load_training_state(const fs::path& file, CalibrationNet& net, int input_width,
+                                   int input_height, torch::optim::Optimizer& optimizer) {
+  torch::Device device = torch::kCPU;
+  const auto params = net.parameters();
+  if (!params.empty()) device = params.front().device();
+  auto archive = read_state_archive(file, device);
+  if (!archive) return load_checkpoint(file, net, input_width, input_height, &optimizer);
+  const std::string where = optimizer_path(file).string();
+  c10::IValue meta_text;
+  archive->read(kStateMeta, meta_text);
+  const CheckpointMeta meta = CheckpointMeta::from_json(meta_text.toStringRef(), where);
+  check_compatible(meta, net, input_width, input_height, file);
+  try {
+    torch::serialize::InputArchive weights, state;
+    archive->read(kStateNet, weights);
+    archive->read(kStateOptimizer, state);
+    net.load(weights);
+    optimizer.load(state);
+  } catch (const c10::Error& e) {
+    throw DataError(where, std::string("cannot read the training state: ") +
+                               e.what_without_backtrace());
+  }
+  write_file_atomic(file, serialize([&](auto& a) { net.save(a); }));
+  write_file_atomic(metadata_path(file), meta_text.toStringRef());
+  return meta;
+}
+
 void export_checkpoint(const fs::path& file, CalibrationNet& net, CheckpointMeta meta,
                        const std::string& precision) {
   if (precision != "fp32" && precision != "fp16") {

@@ -95,8 +95,11 @@ void truncate_csv(const fs::path& file, int done) {
     std::istringstream in(read_file(file));
     std::string line;
     std::getline(in, line);  // header
+    const auto fields = [](const std::string& l) { return std::count(l.begin(), l.end(), ','); };
+    const auto expected = fields(kCsvHeader);
     while (std::getline(in, line)) {
-      if (line.empty()) continue;
+      // A row cut short by a kill ("1" of "12,...") is not a row of epoch 1.
+      if (line.empty() || fields(line) != expected) continue;
       const int epoch = std::atoi(line.substr(0, line.find(',')).c_str());
       if (epoch >= 1 && epoch <= done) kept += line + "\n";
     }
@@ -244,8 +247,10 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
   const int in_w = data_settings.preprocess.input_width;
   const int in_h = data_settings.preprocess.input_height;
   bool resumed = false;
-  if (job.resume && fs::exists(metadata_path(job.out))) {
-    const CheckpointMeta old = read_checkpoint_meta(job.out);
+  const std::optional<CheckpointMeta> resume_meta =
+      job.resume ? read_resume_meta(job.out) : std::nullopt;
+  if (resume_meta) {
+    const CheckpointMeta& old = *resume_meta;
     std::string why;
     if (old.range.label() != job.range.label()) why += " range " + old.range.label();
     if (old.protocol != job.protocol) why += " protocol " + calibench::to_string(old.protocol);
@@ -260,7 +265,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
                       job.out.string(), why, job.range.label(), calibench::to_string(job.protocol),
                       s.seed, options));
     }
-    meta = load_checkpoint(job.out, *net, in_w, in_h, &optimizer);
+    meta = load_training_state(job.out, *net, in_w, in_h, optimizer);
     result.start_epoch = meta.epochs_done;
     resumed = true;
   } else if (!job.init_weights.empty()) {
@@ -376,8 +381,10 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     meta.epochs_done = epoch + 1;
     meta.created_utc = utc_timestamp();
-    save_checkpoint(job.out, *net, meta, &optimizer);
+    // The row first: a kill before the state is saved resumes this epoch again and
+    // truncate_csv drops the row; after, FILE.optim and the rows agree.
     append_line(csv_path(job.out), csv_row(stats));
+    save_training_state(job.out, *net, meta, optimizer);
     result.epochs.push_back(stats);
     if (callbacks.on_epoch) callbacks.on_epoch(stats);
   }

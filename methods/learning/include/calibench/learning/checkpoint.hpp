@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -62,9 +63,27 @@ fs::path metadata_path(const fs::path& checkpoint);   ///< FILE.json
 fs::path optimizer_path(const fs::path& checkpoint);  ///< FILE.optim
 
 /// Write FILE, FILE.json and (when given) FILE.optim atomically. The sidecar goes last, so a
-/// checkpoint whose sidecar reports N epochs has weights of at least N epochs.
+/// checkpoint whose sidecar reports N epochs has weights of at least N epochs. FILE.optim
+/// written here holds the optimizer state alone; training writes save_training_state().
 void save_checkpoint(const fs::path& file, CalibrationNet& net, const CheckpointMeta& meta,
                      torch::optim::Optimizer* optimizer = nullptr);
+
+/// Training's per-epoch save. FILE.optim is the resume state, written first in one atomic
+/// write: the weights, the optimizer state and the sidecar together. FILE and FILE.json follow
+/// for users. Three files cannot be replaced at once, so a kill between them leaves FILE and
+/// FILE.json one epoch behind FILE.optim, never a mix that resumes wrongly.
+void save_training_state(const fs::path& file, CalibrationNet& net, const CheckpointMeta& meta,
+                         torch::optim::Optimizer& optimizer);
+
+/// The sidecar of the state a resume would continue from: FILE.optim's when it holds one
+/// (save_training_state), else FILE.json's; nullopt when neither exists.
+std::optional<CheckpointMeta> read_resume_meta(const fs::path& file);
+
+/// Restore the state that save_training_state() wrote (or, for checkpoints written before
+/// it, FILE + FILE.optim + FILE.json) into `net` and `optimizer`, then rewrite FILE and
+/// FILE.json from it, so that they agree with FILE.optim again. Returns the sidecar.
+CheckpointMeta load_training_state(const fs::path& file, CalibrationNet& net, int input_width,
+                                   int input_height, torch::optim::Optimizer& optimizer);
 
 /// Write `net`'s weights as `precision` ("fp32" or "fp16") into FILE and FILE.json (atomic),
 /// with `meta` (its storage_precision set to `precision`). The network is unchanged. Throws

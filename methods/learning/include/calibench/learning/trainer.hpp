@@ -72,7 +72,7 @@ struct TrainJob {
   DecalibRange range;
   DecalibProtocol protocol = DecalibProtocol::kUniformPerAxis;
   TrainSettings settings;
-  fs::path out;             ///< checkpoint file; FILE.json, FILE.optim, FILE.csv beside it
+  fs::path out;  ///< checkpoint file; FILE.json, FILE.optim (resume state), FILE.csv beside it
   bool resume = false;      ///< continue from `out` when it exists (exactly)
   fs::path rgb_pretrained;  ///< optional ImageNet ResNet-18 state dict for the RGB branch
   fs::path init_weights;    ///< optional checkpoint to start from (same architecture)
