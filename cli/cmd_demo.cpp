@@ -83,8 +83,11 @@ DemoPlan make_plan(bool quick) {
   } else {
     p.mode = "full";
     p.minutes = 15;
-    p.generate_preset = "default";  // KITTI-like rig (HDL-64E) ...
-    p.camera = "half";              // ... with a half-size KITTI camera to keep rendering short
+    // The KITTI-calibrated rig at KITTI's full camera size: what the reference weights were
+    // trained on (scripts/train-reference.sh). The networks see the camera's intrinsics
+    // through the image, and a half-size camera leaves them worse than the identity (measured
+    // for LCCNet: 1.2x rotation at 20 deg / 1.5 m, against 0.02x at full size).
+    p.generate_preset = "kitti";
     p.train_sequences = 2;
     p.train_frames = 8;
     p.heldout_sequences = 2;

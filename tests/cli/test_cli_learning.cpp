@@ -12,29 +12,15 @@
 
 #include "calibench/lccnet/lccnet.hpp"
 #include "calibench/learning/learning.hpp"
+#include "cli_run.hpp"
 
 namespace fs = std::filesystem;
 using namespace calibench;
+using calibench::test::calibench_cli;
+using calibench::test::kExe;
+using calibench::test::slurp;
 
 namespace {
-
-const fs::path kExe = fs::path(CALIBENCH_BINARY_DIR) / "bin" / "calibench";
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-/// Runs `calibench ARGS`, returns the exit code; `out` receives stdout and stderr.
-int calibench_cli(const std::string& args, const fs::path& dir, std::string& out) {
-  const fs::path log = dir / "cli.log";
-  const std::string cmd = kExe.string() + " " + args + " > " + log.string() + " 2>&1";
-  const int rc = std::system(cmd.c_str());
-  out = slurp(log);
-  return WEXITSTATUS(rc);
-}
 
 fs::path temp_dir(const std::string& name) {
   const fs::path dir =

@@ -763,6 +763,24 @@ methods:
   EXPECT_EQ(m.spec["methods"][1]["knows_range"], true);
 }
 
+TEST(Spec, WeightsPathsAreTakenFromTheSpecsFolderAndReferenceIsAName) {
+  const SweepSpec spec = parse_sweep_spec(YAML::Load(R"(
+ranges: [10deg/0.5m]
+datasets: [{label: d, domain: sim, path: data}]
+methods:
+  - {name: lccnet, label: a, weights: reference}
+  - {name: lccnet, label: b, settings: {weights: reference}}
+  - {name: lccnet, label: c, weights: w/ladder.json}
+  - {name: lccnet, label: d, settings: {weights: /abs/stage1.pt}}
+)"),
+                                          "/specs/sweep.yaml");
+  ASSERT_EQ(spec.methods.size(), 4u);
+  EXPECT_EQ(spec.methods[0].config["weights"].as<std::string>(), "reference");
+  EXPECT_EQ(spec.methods[1].config["weights"].as<std::string>(), "reference");
+  EXPECT_EQ(spec.methods[2].config["weights"].as<std::string>(), "/specs/w/ladder.json");
+  EXPECT_EQ(spec.methods[3].config["weights"].as<std::string>(), "/abs/stage1.pt");
+}
+
 TEST(Spec, PerMethodRangesRunEachMethodAtItsOwnRanges) {
   const SweepSpec spec = spec_from(R"(
 trials_per_frame: 3

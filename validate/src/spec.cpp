@@ -195,15 +195,19 @@ MethodSpec parse_method(const YAML::Node& node, const Where& w, const fs::path& 
   m.config = node["settings"] ? YAML::Clone(node["settings"]) : YAML::Node(YAML::NodeType::Map);
   if (!m.config.IsMap() && !m.config.IsNull())
     throw ConfigError(w.at(node["settings"], field + ".settings") + " must be a mapping");
+  // A weights path is taken from the spec's folder; `reference` (the weights calibench ships,
+  // the learned methods' default) is a name, not a path.
+  const auto resolve_weights = [&](const std::string& text) {
+    return text == "reference" ? text : resolve(base, text).string();
+  };
   if (node["weights"]) {
     if (m.config.IsNull()) m.config = YAML::Node(YAML::NodeType::Map);
     if (m.config["weights"])
       throw ConfigError(w.at(node, field) + ": give 'weights' once (beside or inside settings)");
     m.config["weights"] =
-        resolve(base, scalar<std::string>(node["weights"], w, field + ".weights", "a path"))
-            .string();
+        resolve_weights(scalar<std::string>(node["weights"], w, field + ".weights", "a path"));
   } else if (m.config.IsMap() && m.config["weights"]) {
-    m.config["weights"] = resolve(base, m.config["weights"].as<std::string>()).string();
+    m.config["weights"] = resolve_weights(m.config["weights"].as<std::string>());
   }
   // An external method's workers run in its `cwd`, relative to the spec's folder, which is
   // also the default: `command: [python3, my_method.py]` finds the script beside the spec
