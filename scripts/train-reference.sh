@@ -38,6 +38,8 @@ gen "$data/val-street-3001" --scene street --seed 3001 --frames 24 --vary-scene 
 CALIBENCH="$bin" "$root/scripts/make-training-data.sh" "$data/train" kitti-randomized 96 16 1001 >/dev/null
 gen "$data/heldout-canyon-5001" --scene canyon --seed 5001 --frames 16 --vary-scene frame
 gen "$data/heldout-suburban-5002" --scene suburban --seed 5002 --frames 16 --vary-scene frame
+# Street with a seed no training used: the training scene preset, for the scene gap.
+gen "$data/heldout-street-5003" --scene street --seed 5003 --frames 16 --vary-scene frame
 train_args=()
 for d in "$data"/train/*/; do train_args+=(--data "${d%/}"); done
 
@@ -56,13 +58,13 @@ for m in "${methods[@]}"; do
   case "$m" in
     lccnet)
       stage lccnet 1 20,1.5 40 1e-3 7
-      stage lccnet 2 10,1.0 20 3e-4 8 --init "$work/train/lccnet/stage1.pt" ;;
+      stage lccnet 2 10,1.0 12 3e-4 8 --init "$work/train/lccnet/stage1.pt" ;;
     regnet)
-      stage regnet 1 20,1.5 30 1e-3 7 --set rotation_weight=100
-      stage regnet 2 10,1.0 15 3e-4 8 --set rotation_weight=100 --init "$work/train/regnet/stage1.pt" ;;
+      stage regnet 1 20,1.5 8 1e-3 7 --set rotation_weight=100
+      stage regnet 2 10,1.0 2 3e-4 8 --set rotation_weight=100 --init "$work/train/regnet/stage1.pt" ;;
     calibnet)
-      stage calibnet 1 20,1.5 30 1e-3 7
-      stage calibnet 2 10,1.0 15 3e-4 8 --init "$work/train/calibnet/stage1.pt" ;;
+      stage calibnet 1 20,1.5 8 1e-3 7
+      stage calibnet 2 10,1.0 2 3e-4 8 --init "$work/train/calibnet/stage1.pt" ;;
     *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet)" >&2; exit 2 ;;
   esac
   "$bin" make-ladder "$work/train/$m/stage1.pt" "$work/train/$m/stage2.pt" \

@@ -2,7 +2,8 @@
 # method as it ships (no `weights` given: the reference ladder, sha256-checked), and each first
 # stage alone, beside the identity baseline; uniform per axis in +-20 deg / +-1.5 m.
 # The synthetic sets are scene presets (canyon, suburban) and seeds (5001, 5002) that no training
-# used (the training data is street only, seeds 1001-1096; validation street 3001). The real
+# used (the training data is street only, seeds 1001-1096; validation street 3001); street 5003 is
+# the training scene preset with a new seed, to show the scene gap apart. The real
 # KITTI frames are measured as they come out: that is the sim-to-real gap, not a target.
 #
 #   scripts/train-reference.sh out/ref              # data, training, export (resumable)
@@ -22,6 +23,9 @@ datasets:
   - label: sim-suburban-5002
     domain: sim
     path: ../../out/ref/data/heldout-suburban-5002
+  - label: sim-street-5003
+    domain: sim
+    path: ../../out/ref/data/heldout-street-5003
   - label: kitti-object
     domain: real
     path: ../../../shared/data/kitti-object
@@ -29,3 +33,6 @@ methods:
   - identity
   - {name: lccnet, settings: {device: cpu, threads: 2}}
   - {name: lccnet, label: lccnet-stage1, settings: {weights: ../../out/ref/export/lccnet/stage1_20deg_1.5m.pt, device: cpu, threads: 2}}
+  # What fp16 storage costs: the same ladder as trained, in fp32.
+  - {name: lccnet, label: lccnet-fp32, settings: {weights: ../../out/ref/train/lccnet/ladder.json, device: cpu, threads: 2}}
+# RegNet and CalibNet join here when their reference ladders ship (see their READMEs).
