@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
 # The reference weights in weights/ (issue #20), from a clean clone: regenerates the training,
-# validation and held-out data, trains the `lean` ladder of each learned method, exports it in
-# fp16 and measures it through the validator.
+# validation and held-out data, trains the `lean` ladder of each learned method and exports it
+# in fp16 to WORK_DIR/export; scripts/ship-reference.sh then measures it through the validator
+# and puts it into weights/.
 #
 #   scripts/train-reference.sh [WORK_DIR] [METHOD...]        (default: out/ref, all three)
 #
 # Every step is resumable: kill it at any point and run the same command again; finished
 # sequences and stages are kept and an interrupted stage continues exactly (train --resume).
-# Expected wall time on 2 idle cores: data 10 min; lccnet about 100 min; regnet and calibnet
-# about 60 min each; the held-out sweep 5 min. The figures of record and the measured times
-# are in each method's README ("Reference weights").
+# Expected wall time on 2 idle cores, from the times measured on 2026-12-20 (each method's
+# README, "Reference weights"): data 10 min; lccnet about 90 min (stage 1 40 epochs of about
+# 100 s, stage 2 12 epochs); regnet and calibnet about 40 min each for the short schedules
+# below (8 + 2 epochs of about 200 s), which are not enough for their targets: only LCCNet's
+# ladder ships so far.
 #
 # Data (calibench generate, the `kitti` preset calibrated to KITTI's statistics, render/README.md):
 #   training   96 street sequences x 16 frames, seeds 1001-1096, domain-randomised per frame
