@@ -1,5 +1,5 @@
 // calibench demo [--quick] [--train] [--out DIR]
-// The whole pipeline end to end on an embedded default: synthetic data from the default scene,
+// The whole pipeline end to end on an embedded default: synthetic data of the kitti preset,
 // the learned methods on the reference weights calibench ships (weights/; with --train, or for
 // a method without them, short CPU training runs, or weights an earlier demo left), a sweep of
 // every method on held-out synthetic and real KITTI frames, and the report.
@@ -122,7 +122,7 @@ struct SimData {
   std::vector<fs::path> train, heldout;
 };
 
-// Step 1: synthetic sequences from the default scene.
+// Step 1: synthetic sequences of the plan's generate preset.
 SimData generate_data(const DemoPlan& plan, const fs::path& work, const DemoOptions& o) {
   SimData data;
 #if CALIBENCH_DEMO_RENDER
@@ -355,10 +355,10 @@ int run_demo(const DemoOptions& o) {
       o.quick ? " --quick" : "", plan.minutes);
   fmt::print("It will:\n");
   fmt::print(
-      "  1. generate synthetic KITTI-layout sequences from the default scene: {} for training ({} "
-      "frames "
-      "each) and {} held out with other seeds ({} frames each);\n",
-      plan.train_sequences, plan.train_frames, plan.heldout_sequences, plan.heldout_frames);
+      "  1. generate synthetic KITTI-layout sequences of the '{}' preset: {} for training ({} "
+      "frames each) and {} held out with other seeds ({} frames each);\n",
+      plan.generate_preset, plan.train_sequences, plan.train_frames, plan.heldout_sequences,
+      plan.heldout_frames);
   if (on_reference.size() == kLearned.size()) {
     fmt::print("  2. run lccnet, regnet and calibnet on the reference weights calibench ships ({});\n",
                learning_weights_dir());
