@@ -157,15 +157,16 @@ TEST(CalibNetLoss, GradientsMatchFiniteDifferences) {
   const auto T_true =
       make_transform(to_tensor(Vec3(0.01, 0.02, -0.015)), to_tensor(Vec3(0.05, -0.02, 0.03)));
   const Vec6 x0 = (Vec6() << 0.031, -0.017, 0.044, 0.12, -0.07, 0.09).finished();
-  for (const std::string term : {"photometric", "chamfer", "total"}) {
+  for (const std::string term : {"photometric", "chamfer", "emd", "total"}) {
     LossSettings settings;
+    settings.earth_movers = term == "emd";
     settings.alpha = 0.7;
     settings.beta = 1.3;
     settings.photometric_depth_scale_m = 1.0;
     const auto eval = [&](const torch::Tensor& x) {
       const auto l = calibnet_loss(
           depth, camera, make_transform(x.narrow(1, 0, 3), x.narrow(1, 3, 3)), T_true, settings);
-      return term == "photometric" ? l.photometric : term == "chamfer" ? l.chamfer : l.total;
+      return term == "photometric" ? l.photometric : term == "total" ? l.total : l.cloud;
     };
     auto x = torch::from_blob(const_cast<double*>(x0.data()), {1, 6}, torch::kDouble)
                  .clone()
@@ -199,7 +200,35 @@ TEST(CalibNetLoss, VanishesAtTheTrueCorrection) {
   const auto off =
       calibnet_loss(depth, tensor_camera(cam), torch::eye(4, torch::kDouble).unsqueeze(0), T);
   EXPECT_GT(off.photometric.item<double>(), 1e-3);
-  EXPECT_GT(off.chamfer.item<double>(), 1e-3);
+  EXPECT_GT(off.cloud.item<double>(), 1e-3);
+}
+
+TEST(CalibNetLoss, EarthMoversSeesTranslationAlongASurfaceAndChamferBarelyDoes) {
+  // A street-like cloud: a 20 m x 8 m ground grid at 0.25 m spacing (camera frame, y down).
+  // Moved 0.5 m along the street (z), its Chamfer distance to itself is only the sampling
+  // gap, while the Earth Mover's distance of a cloud and its translate by t is |t|^2
+  // exactly (the identity plan is optimal for a translation).
+  std::vector<double> xyz;
+  for (int i = 0; i < 32; ++i)
+    for (int k = 0; k < 8; ++k) xyz.insert(xyz.end(), {-4.0 + 0.25 * i, 1.7, 5.0 + 2.5 * k});
+  const auto cloud =
+      torch::from_blob(xyz.data(), {static_cast<int64_t>(xyz.size() / 3), 3}, torch::kDouble)
+          .clone();
+  for (const Vec3& t : {Vec3(0, 0, 0.5), Vec3(0.3, 0, 0), Vec3(0.2, -0.1, 0.4)}) {
+    // In float, as training runs it.
+    const auto a = (cloud + to_tensor(t).view({1, 3})).to(torch::kFloat);
+    const auto b = cloud.to(torch::kFloat);
+    const double emd = earth_movers_distance(a, b).item<double>();
+    EXPECT_NEAR(emd, t.squaredNorm(), 0.02 * t.squaredNorm()) << t.transpose();
+    EXPECT_NEAR(earth_movers_distance(b, b).item<double>(), 0.0, 1e-3);
+  }
+  // Slid 0.5 m along x (the grid's 0.25 m direction), every point but the two edge columns
+  // lands on another grid point: Chamfer sees under a tenth of the slide's square.
+  const auto slid = cloud + to_tensor(Vec3(0.5, 0, 0)).view({1, 3});
+  const double chamfer = chamfer_distance(slid, cloud).item<double>();
+  const double emd = earth_movers_distance(slid, cloud).item<double>();
+  EXPECT_LT(chamfer, 0.1 * 0.25);
+  EXPECT_NEAR(emd, 0.25, 0.005);
 }
 
 TEST(CalibNetNet, ShapesAtTinyPreset) {
@@ -334,6 +363,7 @@ TEST(CalibNetNet, ArchitectureSettingsReachTheLossAndUnknownKeysAreRefused) {
   EXPECT_DOUBLE_EQ(net->loss_settings().alpha, 2.0);
   EXPECT_DOUBLE_EQ(net->loss_settings().beta, 0.3);
   EXPECT_EQ(net->loss_settings().chamfer_max_points, 256);
+  EXPECT_FALSE(net->loss_settings().earth_movers);
   const auto resolved =
       YAML::Load(learning::resolve_architecture_options(arch, YAML::Load("{beta: 0.3}")));
   EXPECT_DOUBLE_EQ(resolved["alpha"].as<double>(), 1.0);

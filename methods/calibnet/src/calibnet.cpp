@@ -167,7 +167,7 @@ learning::LossTerms CalibNetImpl::loss(const learning::Prediction& prediction,
   learning::LossTerms terms;
   terms.total = l.total;
   terms.parts["photometric"] = l.photometric;
-  terms.parts["chamfer"] = l.chamfer;
+  terms.parts[loss_settings_.earth_movers ? "emd" : "chamfer"] = l.cloud;
   return terms;
 }
 

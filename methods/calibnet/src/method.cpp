@@ -85,13 +85,18 @@ LossSettings loss_settings_from_yaml(const YAML::Node& options, std::string* res
   r.read("chamfer_max_points", s.chamfer_max_points);
   r.read("photometric_depth_scale_m", s.photometric_depth_scale_m);
   r.read("min_depth_m", s.transformer.min_depth_m);
+  r.read("earth_movers", s.earth_movers);
+  r.read("emd_max_points", s.emd_max_points);
+  r.read("emd_blur_m", s.emd_blur_m);
   const std::string text = r.finish();
   if (!(s.alpha >= 0.0) || !(s.beta >= 0.0)) {
     throw ConfigError("calibnet settings: alpha and beta must be >= 0");
   }
-  if (s.chamfer_max_points < 1) {
-    throw ConfigError("calibnet settings: chamfer_max_points must be at least 1");
+  if (s.chamfer_max_points < 1 || s.emd_max_points < 1) {
+    throw ConfigError(
+        "calibnet settings: chamfer_max_points and emd_max_points must be at least 1");
   }
+  if (!(s.emd_blur_m > 0.0)) throw ConfigError("calibnet settings: emd_blur_m must be > 0");
   if (!(s.photometric_depth_scale_m > 0.0) || !(s.transformer.min_depth_m > 0.0)) {
     throw ConfigError("calibnet settings: photometric_depth_scale_m and min_depth_m must be > 0");
   }

@@ -57,7 +57,7 @@ class CalibNetImpl : public learning::CalibrationNet {
   /// Prediction::extras["rotation_vector"] holds the so(3) output, extras["transform"] the
   /// [B, 4, 4] T_corr.
   learning::Prediction forward(const torch::Tensor& rgb, const torch::Tensor& lidar) override;
-  /// Parts: "photometric", "chamfer". Uses target.lidar (the input depth map), target.camera
+  /// Parts: "photometric" and "chamfer" (or "emd" with earth_movers). Uses target.lidar (the input depth map), target.camera
   /// and target.points.
   learning::LossTerms loss(const learning::Prediction& prediction,
                            const learning::LossTarget& target) override;
@@ -106,7 +106,8 @@ class CalibNetMethod : public methods::Method {
 
 /// The architecture settings `calibench train --config/--set` may change (every key optional):
 /// alpha, beta (>= 0), chamfer_max_points (>= 1), photometric_depth_scale_m (> 0),
-/// min_depth_m (the transformer's near plane, > 0) (LossSettings). Strict: unknown keys and
+/// min_depth_m (the transformer's near plane, > 0), earth_movers (bool), emd_max_points (>= 1),
+/// emd_blur_m (> 0) (LossSettings). Strict: unknown keys and
 /// bad values throw ConfigError. `resolved` (optional) receives every setting as JSON text.
 LossSettings loss_settings_from_yaml(const YAML::Node& options, std::string* resolved = nullptr);
 
