@@ -424,12 +424,13 @@ void BM_Encode(benchmark::State& state) {
       if (what < 2 && variant == 4) {
         bytes = encode_exr_imf_zip(what == 0 ? frame.depth : frame.normals);
       } else if (what < 2 && (variant == 5 || variant == 6)) {
-        bytes = render::encode_exr(
+        bytes = render::encode_exr_fast(
                     what == 0 ? frame.depth : frame.normals, render::ExrCompression::kZip,
                     variant == 5 ? render::ZlibCoder::kRuns : render::ZlibCoder::kHuffman)
                     .size();
       } else if (what < 2) {
-        bytes = render::encode_exr(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
+        bytes =
+            render::encode_exr_fast(what == 0 ? frame.depth : frame.normals, exr[variant]).size();
       } else if (variant >= 4) {
         // calibench's encoder: Sub, Up, Paeth; Up + Huffman only; Up + fixed-distance runs
         const render::PngFilter filters[] = {render::PngFilter::kSub, render::PngFilter::kUp,

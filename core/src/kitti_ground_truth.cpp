@@ -16,6 +16,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/exr.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/kitti.hpp"
 
@@ -34,22 +35,43 @@ struct LabelRecord {
 static_assert(sizeof(LabelRecord) == 16, "velodyne_labels records are 16 bytes");
 
 /// In-memory OpenEXR output stream, so the file can be written atomically afterwards.
-class MemoryOStream : public Imf::OStream {
+class MemoryOStream final : public Imf::OStream {
  public:
-  MemoryOStream() : Imf::OStream("memory") {}
+  /// `expected` bytes are reserved up front: no reallocation and copy as the file grows
+  /// (untouched reserved pages cost nothing).
+  explicit MemoryOStream(std::size_t expected) : Imf::OStream("memory") { data_.reserve(expected); }
   void write(const char c[], int n) override {
-    if (pos_ + static_cast<std::size_t>(n) > bytes_.size()) bytes_.resize(pos_ + n);
-    std::memcpy(bytes_.data() + pos_, c, static_cast<std::size_t>(n));
-    pos_ += static_cast<std::size_t>(n);
+    const std::size_t count = static_cast<std::size_t>(n);
+    if (pos_ == data_.size()) {
+      data_.append(c, count);  // the usual case: at the end
+    } else {
+      if (pos_ + count > data_.size()) data_.resize(pos_ + count);
+      std::memcpy(&data_[pos_], c, count);
+    }
+    pos_ += count;
   }
   uint64_t tellp() override { return pos_; }
   void seekp(uint64_t pos) override { pos_ = static_cast<std::size_t>(pos); }
-  const std::string& bytes() const { return bytes_; }
+  std::string& data() { return data_; }
 
  private:
-  std::string bytes_;
+  std::string data_;
   std::size_t pos_ = 0;
 };
+
+Imf::Compression imf_compression(ExrCompression c) {
+  switch (c) {
+    case ExrCompression::kNone:
+      return Imf::NO_COMPRESSION;
+    case ExrCompression::kZip:
+      return Imf::ZIP_COMPRESSION;
+    case ExrCompression::kPiz:
+      return Imf::PIZ_COMPRESSION;
+    case ExrCompression::kRle:
+      return Imf::RLE_COMPRESSION;
+  }
+  return Imf::ZIP_COMPRESSION;
+}
 
 /// Maps EXR channel names to Mat channels in OpenCV's order (see kitti.hpp).
 int channel_slot(const std::string& name, int n_channels) {
@@ -262,13 +284,35 @@ cv::Mat read_exr(const fs::path& path, const cv::Size& expected) {
   }
 }
 
-void write_exr(const fs::path& path, const cv::Mat& image) {
+std::string to_string(ExrCompression c) {
+  switch (c) {
+    case ExrCompression::kNone:
+      return "none";
+    case ExrCompression::kZip:
+      return "zip";
+    case ExrCompression::kPiz:
+      return "piz";
+    case ExrCompression::kRle:
+      return "rle";
+  }
+  return "zip";
+}
+
+ExrCompression parse_exr_compression(const std::string& name) {
+  for (ExrCompression c :
+       {ExrCompression::kNone, ExrCompression::kZip, ExrCompression::kPiz, ExrCompression::kRle})
+    if (to_string(c) == name) return c;
+  throw ConfigError(
+      fmt::format("unknown EXR compression '{}': expected none, zip, piz or rle", name));
+}
+
+std::string encode_exr(const cv::Mat& image, ExrCompression compression) {
   if (image.empty() || (image.type() != CV_32F && image.type() != CV_32FC3))
-    throw Error(fmt::format("{}: write_exr wants a CV_32F or CV_32FC3 image", path.string()));
+    throw Error("encode_exr: expected a non-empty CV_32F or CV_32FC3 image");
   const cv::Mat pixels = image.isContinuous() ? image : image.clone();
   const int n = pixels.channels();
   Imf::Header header(pixels.cols, pixels.rows);
-  header.compression() = Imf::ZIP_COMPRESSION;
+  header.compression() = imf_compression(compression);
   static const char* const names3[3] = {"B", "G", "R"};
   Imf::FrameBuffer buffer;
   const std::size_t x_stride = sizeof(float) * static_cast<std::size_t>(n);
@@ -279,15 +323,27 @@ void write_exr(const fs::path& path, const cv::Mat& image) {
         const_cast<char*>(reinterpret_cast<const char*>(pixels.ptr<float>(0))) + c * sizeof(float);
     buffer.insert(name, Imf::Slice(Imf::FLOAT, base, x_stride, pixels.step[0]));
   }
-  MemoryOStream stream;
+  // Uncompressed pixels, line offsets and the header: a bound for every compression here.
+  MemoryOStream stream(pixels.step[0] * static_cast<std::size_t>(pixels.rows) +
+                       16 * static_cast<std::size_t>(pixels.rows) + 65536);
   try {
-    Imf::OutputFile file(stream, header);
+    Imf::OutputFile file(stream, header, /*numThreads=*/0);
     file.setFrameBuffer(buffer);
     file.writePixels(pixels.rows);
   } catch (const std::exception& e) {
-    throw Error(fmt::format("{}: cannot encode OpenEXR image: {}", path.string(), e.what()));
+    throw Error(fmt::format("encode_exr: OpenEXR failed: {}", e.what()));
   }
-  write_file_atomic(path, stream.bytes());
+  return std::move(stream.data());
+}
+
+void write_exr(const fs::path& path, const cv::Mat& image) {
+  std::string bytes;
+  try {
+    bytes = encode_exr(image, ExrCompression::kZip);
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: {}", path.string(), e.what()));
+  }
+  write_file_atomic(path, bytes);
 }
 
 cv::Size image_size(const fs::path& path) {

@@ -701,8 +701,8 @@ void SequenceGenerator::write_frame(GeneratedFrame& f, const fs::path& dir) cons
   // string matching at the previous pixel and the row above finds what libdeflate finds
   // (normals 2x, masks 9x faster); the image, whose sensor noise leaves string matching few
   // matches, is Huffman coded alone (21 -> 4.7 ms against OpenCV, and 4% smaller).
-  const std::string depth = encode_exr(f.render.depth, exr_compression_);
-  const std::string normals = encode_exr(f.render.normals, exr_compression_, ZlibCoder::kRuns);
+  const std::string depth = encode_exr_fast(f.render.depth, exr_compression_);
+  const std::string normals = encode_exr_fast(f.render.normals, exr_compression_, ZlibCoder::kRuns);
   const std::string instance = encode_png(f.render.instance, PngFilter::kUp, PngCoder::kRuns);
   const std::string semantic = encode_png(f.render.semantic, PngFilter::kUp, PngCoder::kRuns);
   const std::string image = encode_png(f.image, PngFilter::kUp, PngCoder::kHuffman);

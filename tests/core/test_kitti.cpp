@@ -13,6 +13,7 @@
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/error.hpp"
+#include "calibench/core/exr.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/kitti.hpp"
 #include "calibench/core/overlay.hpp"
@@ -583,6 +584,32 @@ TEST(KittiExr, MatchesOpenCvChannelOrderAndRejectsGarbage) {
   write_file_atomic(tmp.path() / "bad.exr", std::string("not an exr"));
   expect_data_error([&] { kitti::read_exr(tmp.path() / "bad.exr"); },
                     {(tmp.path() / "bad.exr").string(), "cannot read OpenEXR image"});
+}
+
+TEST(KittiExr, EveryCompressionOfTheOneWriterReadsBackBitForBit) {
+  TempDir tmp;
+  cv::Mat depth(37, 41, CV_32F);  // odd sizes: partial ZIP (16-line) and PIZ (32-line) blocks
+  cv::randu(depth, 0.5, 90.0);
+  depth.at<float>(3, 4) = std::numeric_limits<float>::infinity();
+  cv::Mat normals(37, 41, CV_32FC3);
+  cv::randu(normals, -1.0, 1.0);
+  for (const kitti::ExrCompression c : {kitti::ExrCompression::kNone, kitti::ExrCompression::kZip,
+                                        kitti::ExrCompression::kPiz, kitti::ExrCompression::kRle}) {
+    EXPECT_EQ(kitti::parse_exr_compression(kitti::to_string(c)), c);
+    for (const cv::Mat* m : {&depth, &normals}) {
+      const fs::path file = tmp.path() / ("x-" + kitti::to_string(c) + ".exr");
+      write_file_atomic(file, kitti::encode_exr(*m, c));
+      const cv::Mat back = kitti::read_exr(file);
+      ASSERT_EQ(back.type(), m->type()) << kitti::to_string(c);
+      EXPECT_EQ(std::memcmp(back.data, m->data, m->total() * m->elemSize()), 0)
+          << kitti::to_string(c);
+    }
+  }
+  // write_exr is ZIP through the same encoder.
+  kitti::write_exr(tmp.path() / "w.exr", depth);
+  EXPECT_EQ(read_file(tmp.path() / "w.exr"), kitti::encode_exr(depth, kitti::ExrCompression::kZip));
+  EXPECT_THROW(kitti::parse_exr_compression("zstd"), ConfigError);
+  EXPECT_THROW(kitti::encode_exr(cv::Mat(4, 4, CV_8U, cv::Scalar(0))), Error);
 }
 
 }  // namespace

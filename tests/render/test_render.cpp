@@ -22,6 +22,7 @@
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
+#include "calibench/core/kitti.hpp"
 #include "calibench/core/projection.hpp"
 #include "calibench/core/simd.hpp"
 #include "calibench/raycast/world.hpp"
@@ -570,7 +571,7 @@ TEST(Generate, CoreReadersOpenTheSequenceLikeKitti) {
   EXPECT_NEAR(n[0] * n[0] + n[1] * n[1] + n[2] * n[2], 1.0f, 1e-4);
   EXPECT_LT(n[1], -0.9f);  // the road's normal points up: -y in the camera frame
   // Our EXR reader and core's agree.
-  const cv::Mat mine = read_exr(sh.dir / "normals_2" / "000000.exr");
+  const cv::Mat mine = kitti::read_exr(sh.dir / "normals_2" / "000000.exr");
   EXPECT_EQ(cv::norm(mine, f.normals, cv::NORM_INF), 0.0);
   // What `calibench inspect` prints (summarize_dataset), against the files: every frame loads,
   // at the fixture camera's size, with labels, simulator ground truth and the times of
@@ -1142,11 +1143,11 @@ TEST(Exr, RoundTripIsExactForEveryCompression) {
     fs::create_directories(d);
     write_exr_atomic(d / "d.exr", depth, c);
     write_exr_atomic(d / "n.exr", normals, c);
-    EXPECT_EQ(cv::norm(read_exr(d / "d.exr"), depth, cv::NORM_INF), 0.0);
-    EXPECT_EQ(cv::norm(read_exr(d / "n.exr"), normals, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(kitti::read_exr(d / "d.exr"), depth, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(kitti::read_exr(d / "n.exr"), normals, cv::NORM_INF), 0.0);
     fs::remove_all(d);
   }
-  EXPECT_THROW(read_exr("/nonexistent/x.exr"), DataError);
+  EXPECT_THROW(kitti::read_exr("/nonexistent/x.exr"), DataError);
 }
 
 TEST(Exr, ZipBlocksReadBackBitExactThroughOpenExrsOwnReader) {
@@ -1174,11 +1175,11 @@ TEST(Exr, ZipBlocksReadBackBitExactThroughOpenExrsOwnReader) {
     for (const cv::Mat* m : {&depth, &normals}) {
       SCOPED_TRACE(::testing::Message()
                    << "coder " << static_cast<int>(coder) << " channels " << m->channels());
-      const std::string zip = encode_exr(*m, ExrCompression::kZip, coder);
-      const std::string none = encode_exr(*m, ExrCompression::kNone);
+      const std::string zip = encode_exr_fast(*m, ExrCompression::kZip, coder);
+      const std::string none = encode_exr_fast(*m, ExrCompression::kNone);
       EXPECT_LT(static_cast<double>(zip.size()), 0.9 * static_cast<double>(none.size()));
       write_exr_atomic(d / "z.exr", *m, ExrCompression::kZip, coder);
-      EXPECT_TRUE(same_bits(read_exr(d / "z.exr"), *m));
+      EXPECT_TRUE(same_bits(kitti::read_exr(d / "z.exr"), *m));
     }
   fs::remove_all(d);
 }
