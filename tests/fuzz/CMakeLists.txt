@@ -17,7 +17,7 @@ set(fuzz_libs_side_files calibench::core)
 set(fuzz_libs_external_reply calibench::external)
 set(learning_src ${CMAKE_SOURCE_DIR}/methods/learning/src)
 set(learning_inc ${CMAKE_SOURCE_DIR}/methods/learning/include)
-set(fuzz_sources_torch_file ${learning_src}/torch_file.cpp)
+set(fuzz_sources_torch_file ${learning_src}/torch_file.cpp ${learning_src}/pickle.cpp)
 set(fuzz_fuzzlibs_torch_file calibench::core calibench_torch)
 set(fuzz_sources_method_config ${learning_src}/options.cpp)
 set(fuzz_fuzzlibs_method_config calibench::calib_anything calibench::edges calibench::mutual_info
