@@ -33,7 +33,8 @@ struct Shard {
 };
 
 struct SweepSettings {
-  int threads = 0;  ///< worker threads; 0 = hardware concurrency
+  /// Workers (parallel_for); 0 = OpenMP's default (OMP_NUM_THREADS, else all cores).
+  int threads = 0;
   Shard shard;
   /// Test hook: stop after this many trials have been recorded in this run (0 = never), as if
   /// the process had been killed. The folder stays resumable.
