@@ -12,8 +12,8 @@ option(CALIBENCH_WERROR "Treat warnings in calibench's own code as errors" ON)
 option(CALIBENCH_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CALIBENCH_BUILD_BENCH "Build the Google Benchmark programs" ON)
 # The learning stack alone: core, the method interface, methods/learning, LCCNet, RegNet,
-# CalibNet, the reference methods, lccnet_experiment (the trainer's command line, with CLI11)
-# and their tests. It needs LibTorch (CPU or CUDA), Eigen, OpenCV, OpenEXR, fmt, yaml-cpp,
+# CalibNet, the reference methods and their tests (with -DCALIBENCH_EXPERIMENTS=ON also
+# lccnet_experiment, the trainer's command line). It needs LibTorch (CPU or CUDA), Eigen, OpenCV, OpenEXR, fmt, yaml-cpp,
 # nlohmann-json and OpenMP (the compiler's; core's parallel_for), and not Embree, PCL, VTK, MPI, Ceres, Assimp or libdeflate, so it builds
 # where a GPU and an official LibTorch are (README "Learned methods on a GPU").
 option(CALIBENCH_LEARNING_ONLY "Build only the learning stack (no Embree, PCL, Ceres, MPI)" OFF)

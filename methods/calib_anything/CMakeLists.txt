@@ -6,7 +6,3 @@ calibench_module(calib_anything
           src/calib_anything.cpp
   PUBLIC_LIBS calibench::methods opencv_core opencv_imgproc
   PRIVATE_LIBS calibench_pcl opencv_imgcodecs opencv_ximgproc OpenMP::OpenMP_CXX fmt::fmt)
-
-# Objective diagnostics on frames with known ground truth (not built by default).
-add_executable(ca_diagnose EXCLUDE_FROM_ALL tools/ca_diagnose.cpp)
-target_link_libraries(ca_diagnose PRIVATE calibench::calib_anything calibench::core)

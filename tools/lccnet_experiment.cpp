@@ -15,7 +15,7 @@
 #include <fmt/format.h>
 #include <CLI/CLI.hpp>
 
-#include "../../../tests/learning/synthetic_scene.hpp"
+#include "learning/synthetic_scene.hpp"
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"

@@ -20,7 +20,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include "../../../tests/regnet/synthetic_frames.hpp"
+#include "regnet/synthetic_frames.hpp"
 #include "calibench/calibnet/calibnet.hpp"
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/io_util.hpp"
