@@ -5,6 +5,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 #include "calibench/raycast/lidar.hpp"
 
 #ifndef CALIBENCH_LIDAR_DATA_DIR
@@ -55,36 +56,14 @@ BeamRay SpinningLidar::ray(std::size_t laser, std::size_t firing) const {
 SpinningLidarSpec load_lidar_spec(const fs::path& path) {
   const std::string file = path.string();
   if (!fs::exists(path)) throw DataError(file, "LiDAR beam table does not exist");
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(file);
-  } catch (const YAML::ParserException& e) {
-    throw DataError(file, e.mark.line + 1, "yaml", "malformed YAML: " + e.msg);
-  }
-  if (!root.IsMap()) throw DataError(file, "a beam table must be a YAML mapping");
-  const std::vector<std::string> allowed{
-      "name",        "rotation_hz",        "firings_per_revolution", "min_range_m",
-      "max_range_m", "range_resolution_m", "beam_divergence_mrad",   "start_azimuth_deg",
-      "lasers"};
-  for (auto it = root.begin(); it != root.end(); ++it) {
-    const std::string key = it->first.as<std::string>();
-    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
-      throw DataError(file, it->first.Mark().line + 1, key,
-                      "unknown key; expected name, rotation_hz, firings_per_revolution, "
-                      "min_range_m, max_range_m, range_resolution_m, beam_divergence_mrad, "
-                      "start_azimuth_deg or lasers");
-  }
-  auto number = [&](const char* key, double fallback) {
-    const YAML::Node v = root[key];
-    if (!v) return fallback;
-    try {
-      return v.as<double>();
-    } catch (const YAML::BadConversion&) {
-      throw DataError(file, v.Mark().line + 1, key, "expected a number");
-    }
-  };
+  const YAML::Node root = load_yaml_file(file);
+  const YamlReader r(file, YamlReader::Errors::kData);
+  r.check_keys(root, "a beam table",
+               {"name", "min_range_m", "max_range_m", "range_resolution_m", "rotation_hz",
+                "firings_per_revolution", "beam_divergence_mrad", "start_azimuth_deg", "lasers"});
+  auto number = [&](const char* key, double fallback) { return r.number(root, key, fallback); };
   SpinningLidarSpec spec;
-  spec.name = root["name"] ? root["name"].as<std::string>() : path.stem().string();
+  spec.name = r.string(root, "name", path.stem().string());
   spec.rotation_hz = number("rotation_hz", spec.rotation_hz);
   const double firings =
       number("firings_per_revolution", static_cast<double>(spec.firings_per_revolution));
@@ -105,12 +84,7 @@ SpinningLidarSpec load_lidar_spec(const fs::path& path) {
       throw DataError(file, l.Mark().line + 1, "lasers",
                       "expected [elevation_deg, azimuth_offset_deg] or [elevation_deg, "
                       "azimuth_offset_deg, horizontal_offset_m, vertical_offset_m]");
-    std::vector<double> v;
-    try {
-      for (const YAML::Node& x : l) v.push_back(x.as<double>());
-    } catch (const YAML::BadConversion&) {
-      throw DataError(file, l.Mark().line + 1, "lasers", "expected numbers");
-    }
+    const std::vector<double> v = r.as_numbers(l, "lasers");
     if (std::abs(v[0]) > 90.0)
       throw DataError(file, l.Mark().line + 1, "lasers", "elevation must lie in [-90, 90] deg");
     Beam beam;

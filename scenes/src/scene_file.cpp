@@ -15,6 +15,7 @@
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
+#include "calibench/core/yaml_reader.hpp"
 #include "calibench/scenes/primitives.hpp"
 #include "calibench/scenes/street.hpp"
 
@@ -28,97 +29,15 @@ namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
-/// Reads typed values out of YAML nodes, throwing DataError(file, line, key, ...).
-class Reader {
+/// The core YAML reader (DataError(file, line, key, ...)) plus the scene file's own value
+/// kinds: vectors, colours, transforms and paths relative to the file.
+class Reader : public YamlReader {
  public:
-  explicit Reader(fs::path file) : file_(std::move(file)) {}
+  explicit Reader(fs::path file)
+      : YamlReader(file.string(), Errors::kData), file_(std::move(file)) {}
 
-  [[noreturn]] void fail(const YAML::Node& node, const std::string& key,
-                         const std::string& what) const {
-    const int line = node.IsDefined() ? node.Mark().line + 1 : 0;
-    throw DataError(file_.string(), line, key, what);
-  }
-
-  void require_map(const YAML::Node& node, const std::string& key) const {
-    if (!node.IsMap()) fail(node, key, "expected a mapping (key: value pairs)");
-  }
-
-  void check_keys(const YAML::Node& map, const std::string& section,
-                  const std::vector<std::string>& allowed) const {
-    require_map(map, section);
-    for (auto it = map.begin(); it != map.end(); ++it) {
-      const std::string key = it->first.as<std::string>();
-      if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
-        std::string list;
-        for (const std::string& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        throw DataError(file_.string(), it->first.Mark().line + 1, key,
-                        fmt::format("unknown key in {}; expected one of: {}", section, list));
-      }
-    }
-  }
-
-  double number(const YAML::Node& map, const std::string& key, double fallback) const {
-    const YAML::Node v = map[key];
-    if (!v) return fallback;
-    return as_number(v, key);
-  }
-  double as_number(const YAML::Node& v, const std::string& key) const {
-    if (!v.IsScalar()) fail(v, key, "expected a number");
-    try {
-      const double x = v.as<double>();
-      if (!std::isfinite(x)) fail(v, key, "expected a finite number");
-      return x;
-    } catch (const YAML::BadConversion&) {
-      fail(v, key, fmt::format("expected a number, got '{}'", v.Scalar()));
-    }
-  }
-  double positive(const YAML::Node& map, const std::string& key, double fallback) const {
-    const double x = number(map, key, fallback);
-    if (!(x > 0.0)) fail(map[key], key, fmt::format("expected a positive number, got {}", x));
-    return x;
-  }
-  double in_range(const YAML::Node& map, const std::string& key, double fallback, double lo,
-                  double hi) const {
-    const double x = number(map, key, fallback);
-    if (x < lo || x > hi)
-      fail(map[key], key, fmt::format("expected a number in [{}, {}], got {}", lo, hi, x));
-    return x;
-  }
-  int integer(const YAML::Node& map, const std::string& key, int fallback) const {
-    const YAML::Node v = map[key];
-    if (!v) return fallback;
-    try {
-      return v.as<int>();
-    } catch (const YAML::BadConversion&) {
-      fail(v, key, fmt::format("expected an integer, got '{}'", v.IsScalar() ? v.Scalar() : "?"));
-    }
-  }
-  bool boolean(const YAML::Node& map, const std::string& key, bool fallback) const {
-    const YAML::Node v = map[key];
-    if (!v) return fallback;
-    try {
-      return v.as<bool>();
-    } catch (const YAML::BadConversion&) {
-      fail(v, key, "expected true or false");
-    }
-  }
-  std::string string(const YAML::Node& map, const std::string& key,
-                     const std::string& fallback) const {
-    const YAML::Node v = map[key];
-    if (!v) return fallback;
-    if (!v.IsScalar()) fail(v, key, "expected a string");
-    return v.Scalar();
-  }
-  std::string required_string(const YAML::Node& map, const std::string& key) const {
-    if (!map[key]) fail(map, key, "missing required key");
-    return string(map, key, "");
-  }
   std::vector<double> numbers(const YAML::Node& v, const std::string& key, std::size_t n) const {
-    if (!v.IsSequence() || v.size() != n)
-      fail(v, key, fmt::format("expected a list of {} numbers", n));
-    std::vector<double> out;
-    for (const YAML::Node& x : v) out.push_back(as_number(x, key));
-    return out;
+    return as_numbers(v, key, n);
   }
   Vec3 vec3(const YAML::Node& map, const std::string& key, const Vec3& fallback) const {
     const YAML::Node v = map[key];

@@ -1103,7 +1103,7 @@ TEST(Sweep, BadSpecsFailBeforeAnyWork) {
       "unknown method 'nonsense'");
   expect_config("ranges: []\n" + ok_tail, "empty");
   expect_config("ranges: [0deg/0m]\n" + ok_tail, "empty");
-  expect_config("ranges: [10deg/0.5m]\ntrials: 3\n" + ok_tail, "unknown key 'trials'");
+  expect_config("ranges: [10deg/0.5m]\ntrials: 3\n" + ok_tail, "'trials': unknown key");
   expect_config("ranges: [10deg/0.5m]\nprotocols: [gaussian]\n" + ok_tail, "protocol");
   expect_config(
       "ranges: [10deg/0.5m]\ndatasets: [{label: d, domain: sim, path: \"/no/such\"}]\n"
@@ -1126,7 +1126,7 @@ TEST(Sweep, BadSpecsFailBeforeAnyWork) {
   expect_config(
       "ranges: [10deg/0.5m]\ndatasets: [{label: d, domain: sim, path: \"mem://a/2\"}]\n"
       "methods: [{name: identity, settings: {speed: 2}}]\n",
-      "unknown setting 'speed'");
+      "'speed': unknown key");
   expect_config("ranges: [10deg/0.5m]\nmethods: [identity]\n", "datasets");
   expect_config(
       "ranges: [10deg/0.5m]\ndatasets: [{label: d, domain: sim, path: \"mem://a/2\"}, "

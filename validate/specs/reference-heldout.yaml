@@ -35,4 +35,7 @@ methods:
   - {name: lccnet, label: lccnet-stage1, settings: {weights: ../../out/ref/export/lccnet/stage1_20deg_1.5m.pt, device: cpu, threads: 2}}
   # What fp16 storage costs: the same ladder as trained, in fp32.
   - {name: lccnet, label: lccnet-fp32, settings: {weights: ../../out/ref/train/lccnet/ladder.json, device: cpu, threads: 2}}
-# RegNet and CalibNet join here when their reference ladders ship (see their READMEs).
+  - {name: regnet, settings: {device: cpu, threads: 2}}
+  - {name: regnet, label: regnet-stage1, settings: {weights: ../../out/ref/export/regnet/stage1_20deg_1.5m.pt, device: cpu, threads: 2}}
+  - {name: regnet, label: regnet-fp32, settings: {weights: ../../out/ref/train/regnet/ladder.json, device: cpu, threads: 2}}
+# CalibNet joins here when its reference ladder ships (methods/calibnet/README.md).

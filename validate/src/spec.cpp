@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 #include "calibench/validate/generation.hpp"
 
 namespace calibench::validate {
@@ -18,40 +19,36 @@ namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
 
-// Error context: "spec.yaml: line 12: field 'methods[1].name': ...".
+// Error context: core's YAML reader, whose errors read "spec.yaml:12: 'methods[1].name': ...".
 struct Where {
+  YamlReader reader;
+  explicit Where(const std::string& source)
+      : reader(source, YamlReader::Errors::kConfig), file(source) {}
   std::string file;
   std::string at(const YAML::Node& node, const std::string& field) const {
     const int line = node.Mark().line;
-    return line >= 0 ? fmt::format("{}: line {}: '{}'", file, line + 1, field)
-                     : fmt::format("{}: '{}'", file, field);
+    return line >= 0 ? fmt::format("{}:{}: '{}'", reader.source(), line + 1, field)
+                     : fmt::format("{}: '{}'", reader.source(), field);
   }
 };
 
 void require_map(const YAML::Node& node, const Where& w, const std::string& field) {
-  if (!node.IsMap()) throw ConfigError(w.at(node, field) + " must be a mapping");
+  w.reader.require_map(node, field);
 }
 
 void check_keys(const YAML::Node& node, const Where& w, const std::string& field,
                 const std::set<std::string>& allowed) {
-  for (const auto& kv : node) {
-    const std::string key = kv.first.as<std::string>();
-    if (!allowed.count(key)) {
-      std::string list;
-      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      throw ConfigError(fmt::format("{}: unknown key '{}' (expected one of: {})",
-                                    w.at(kv.first, field), key, list));
-    }
-  }
+  w.reader.check_keys(node, field, std::vector<std::string>(allowed.begin(), allowed.end()));
 }
 
+// A scalar of type T, the error saying what was `expected` in the spec's words.
 template <typename T>
 T scalar(const YAML::Node& node, const Where& w, const std::string& field, const char* expected) {
   try {
     if (!node.IsScalar()) throw YAML::Exception(node.Mark(), "not a scalar");
     return node.as<T>();
   } catch (const YAML::Exception&) {
-    throw ConfigError(fmt::format("{} must be {}", w.at(node, field), expected));
+    w.reader.fail(node, field, fmt::format("must be {}", expected));
   }
 }
 
@@ -387,7 +384,7 @@ SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source) {
 
 namespace {
 SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& source) {
-  const Where w{source.empty() ? std::string("sweep spec") : source.string()};
+  const Where w(source.empty() ? std::string("sweep spec") : source.string());
   if (!root.IsMap()) throw ConfigError(w.file + ": the spec must be a YAML mapping");
   check_keys(root, w, "spec",
              {"seed", "trials_per_frame", "protocols", "ranges", "datasets", "methods",

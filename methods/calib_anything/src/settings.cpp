@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 
 namespace calibench::calib_anything {
 namespace {
@@ -13,16 +14,24 @@ namespace {
 // A table of setters per key: unknown keys are errors, every value is checked by type.
 using Setter = std::function<void(const YAML::Node&, const std::string& key)>;
 
+const YamlReader& reader() {
+  static const YamlReader r("calib-anything settings");
+  return r;
+}
+
 template <typename T>
 T read_scalar(const YAML::Node& value, const std::string& key) {
-  try {
-    return value.as<T>();
-  } catch (const YAML::Exception&) {
-    throw ConfigError(fmt::format("calib-anything setting '{}': expected a {} value", key,
-                                  std::is_same_v<T, bool>       ? "boolean"
-                                  : std::is_floating_point_v<T> ? "number"
-                                  : std::is_integral_v<T>       ? "integer"
-                                                                : "string"));
+  if constexpr (std::is_same_v<T, bool>) {
+    return reader().as_boolean(value, key);
+  } else if constexpr (std::is_floating_point_v<T>) {
+    return static_cast<T>(reader().as_number(value, key));
+  } else if constexpr (std::is_integral_v<T>) {
+    const std::int64_t x = reader().as_integer(value, key);
+    if (std::is_unsigned_v<T> && x < 0)
+      reader().fail(value, key, fmt::format("expected a non-negative integer, got {}", x));
+    return static_cast<T>(x);
+  } else {
+    return reader().as_string(value, key);
   }
 }
 
@@ -41,8 +50,7 @@ Setter set_enum(E& field, std::map<std::string, E> names) {
     if (it == names.end()) {
       std::string known;
       for (const auto& [n, e] : names) known += (known.empty() ? "" : ", ") + n;
-      throw ConfigError(
-          fmt::format("calib-anything setting '{}': '{}' is not one of {}", key, text, known));
+      reader().fail(value, key, fmt::format("'{}' is not one of {}", text, known));
     }
     field = it->second;
   };
@@ -56,24 +64,17 @@ void apply(const YAML::Node& node, const std::string& prefix,
     throw ConfigError(fmt::format("calib-anything settings{}: expected a map",
                                   prefix.empty() ? "" : " '" + prefix + "'"));
   }
+  std::vector<std::string> known;
+  for (const auto& [n, f] : setters) known.push_back(n);
+  for (const auto& [n, f] : sections) known.push_back(n);
+  reader().check_keys(node, prefix.empty() ? "the settings" : "'" + prefix + "'", known);
   for (const auto& entry : node) {
-    if (!entry.first.IsScalar())
-      throw ConfigError(fmt::format("calib-anything settings{}: a setting's name (line {}) must "
-                                    "be a plain string, not a list or map",
-                                    prefix.empty() ? "" : " '" + prefix + "'",
-                                    entry.first.Mark().line + 1));
     const std::string key = entry.first.as<std::string>();
     const std::string full = prefix.empty() ? key : prefix + "." + key;
     if (const auto s = setters.find(key); s != setters.end()) {
       s->second(entry.second, full);
-    } else if (const auto sec = sections.find(key); sec != sections.end()) {
-      sec->second(entry.second);
     } else {
-      std::string known;
-      for (const auto& [n, f] : setters) known += (known.empty() ? "" : ", ") + n;
-      for (const auto& [n, f] : sections) known += (known.empty() ? "" : ", ") + n;
-      throw ConfigError(
-          fmt::format("calib-anything: unknown setting '{}' (known: {})", full, known));
+      sections.at(key)(entry.second);
     }
   }
 }

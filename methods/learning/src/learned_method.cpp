@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 #include "calibench/learning/architecture.hpp"
 #include "calibench/learning/device.hpp"
 #include "calibench/learning/reference.hpp"
@@ -15,7 +16,9 @@ LearnedMethodSettings LearnedMethodSettings::from_yaml(const YAML::Node& config,
                                                        const std::string& method) {
   LearnedMethodSettings s;
   if (!config || config.IsNull()) return s;  // the reference weights
-  if (!config.IsMap()) throw ConfigError(fmt::format("method '{}': config must be a map", method));
+  YamlReader(fmt::format("method '{}'", method))
+      .check_keys(config, "the method's config",
+                  {"weights", "preset", "device", "threads", "min_lidar_pixels"});
   try {
     for (const auto& kv : config) {
       const std::string key = kv.first.as<std::string>();
@@ -27,13 +30,8 @@ LearnedMethodSettings LearnedMethodSettings::from_yaml(const YAML::Node& config,
         s.device = kv.second.as<std::string>();
       } else if (key == "threads") {
         s.threads = kv.second.as<int>();
-      } else if (key == "min_lidar_pixels") {
+      } else {  // min_lidar_pixels
         s.min_lidar_pixels = kv.second.as<std::size_t>();
-      } else {
-        throw ConfigError(
-            fmt::format("method '{}': unknown config key '{}' (known: weights, "
-                        "preset, device, threads, min_lidar_pixels)",
-                        method, key));
       }
     }
   } catch (const YAML::Exception& e) {

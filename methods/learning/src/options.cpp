@@ -2,84 +2,60 @@
 
 #include <algorithm>
 #include <fstream>
+#include <limits>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 
 namespace calibench::learning {
 
+namespace {
+
+YamlReader reader_for(const std::string& architecture) {
+  return YamlReader(architecture + " settings");
+}
+
+}  // namespace
+
 OptionReader::OptionReader(const YAML::Node& options, std::string architecture)
     : options_(options), architecture_(std::move(architecture)) {
-  if (options_ && !options_.IsNull() && !options_.IsMap()) {
-    throw ConfigError(architecture_ + " settings: expected a map of key: value");
-  }
+  if (options_ && !options_.IsNull()) reader_for(architecture_).require_map(options_, "settings");
 }
 
 std::optional<YAML::Node> OptionReader::find(const std::string& key) {
   known_.push_back(key);
   if (!options_ || options_.IsNull()) return std::nullopt;
-  for (auto it = options_.begin(); it != options_.end(); ++it) {
-    if (!it->first.IsScalar())
-      throw ConfigError(fmt::format("{} settings: a setting's name (line {}) must be a plain "
-                                    "string, not a list or map",
-                                    architecture_, it->first.Mark().line + 1));
-    if (it->first.as<std::string>() == key) return it->second;
-  }
+  for (auto it = options_.begin(); it != options_.end(); ++it)
+    if (it->first.Scalar() == key) return it->second;
   return std::nullopt;
 }
 
 void OptionReader::read(const std::string& key, double& value) {
-  if (const auto node = find(key)) {
-    try {
-      value = node->as<double>();
-    } catch (const YAML::Exception&) {
-      throw ConfigError(fmt::format("{} settings: '{}' must be a number, got '{}'", architecture_,
-                                    key, YAML::Dump(*node)));
-    }
-  }
+  if (const auto node = find(key)) value = reader_for(architecture_).as_number(*node, key);
   resolved_.emplace_back(key, nlohmann::json(value).dump());
 }
 
 void OptionReader::read(const std::string& key, int& value) {
   if (const auto node = find(key)) {
-    try {
-      value = node->as<int>();
-    } catch (const YAML::Exception&) {
-      throw ConfigError(fmt::format("{} settings: '{}' must be an integer, got '{}'", architecture_,
-                                    key, YAML::Dump(*node)));
-    }
+    const std::int64_t x = reader_for(architecture_).as_integer(*node, key);
+    if (x < std::numeric_limits<int>::min() || x > std::numeric_limits<int>::max())
+      reader_for(architecture_).fail(*node, key, "expected an integer of at most 32 bits");
+    value = static_cast<int>(x);
   }
   resolved_.emplace_back(key, nlohmann::json(value).dump());
 }
 
 void OptionReader::read(const std::string& key, bool& value) {
-  if (const auto node = find(key)) {
-    try {
-      value = node->as<bool>();
-    } catch (const YAML::Exception&) {
-      throw ConfigError(fmt::format("{} settings: '{}' must be true or false, got '{}'",
-                                    architecture_, key, YAML::Dump(*node)));
-    }
-  }
+  if (const auto node = find(key)) value = reader_for(architecture_).as_boolean(*node, key);
   resolved_.emplace_back(key, nlohmann::json(value).dump());
 }
 
 std::string OptionReader::finish() const {
-  std::vector<std::string> unknown;
-  if (options_ && options_.IsMap()) {
-    for (auto it = options_.begin(); it != options_.end(); ++it) {
-      const std::string key = it->first.as<std::string>();
-      if (std::find(known_.begin(), known_.end(), key) == known_.end()) unknown.push_back(key);
-    }
-  }
-  if (!unknown.empty()) {
-    throw ConfigError(
-        fmt::format("{} settings: unknown key{} '{}'; known keys are {}", architecture_,
-                    unknown.size() > 1 ? "s" : "", fmt::join(unknown, "', '"),
-                    known_.empty() ? "(none)" : fmt::format("{}", fmt::join(known_, ", "))));
-  }
+  if (options_ && options_.IsMap())
+    reader_for(architecture_).check_keys(options_, "the settings", known_);
   std::string out = "{";
   for (std::size_t k = 0; k < resolved_.size(); ++k) {
     out += fmt::format("{}{}:{}", k == 0 ? "" : ",", nlohmann::json(resolved_[k].first).dump(),

@@ -1,6 +1,7 @@
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 #include "calibench/methods/reference.hpp"
 
 namespace calibench::methods {
@@ -21,13 +22,8 @@ class IdentityMethod final : public Method {
 }  // namespace
 
 std::unique_ptr<Method> create_identity_method(const YAML::Node& config) {
-  if (config && !config.IsNull()) {
-    if (!config.IsMap())
-      throw ConfigError("method 'identity': settings must be a mapping (it takes none)");
-    for (const auto& kv : config)
-      throw ConfigError(fmt::format("method 'identity': unknown setting '{}' (it takes none)",
-                                    kv.first.as<std::string>()));
-  }
+  if (config && !config.IsNull())
+    YamlReader("method 'identity'").check_keys(config, "its settings (it takes none)", {});
   return std::make_unique<IdentityMethod>();
 }
 

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 #include "calibench/core/random.hpp"
 #include "calibench/methods/reference.hpp"
 
@@ -51,11 +52,10 @@ MagnitudeDistribution parse_distribution(const YAML::Node& node, const std::stri
         "{}: {}.distribution '{}' is unknown: expected fixed, uniform, halfnormal or gaussian3d",
         kWhere, field, kind));
   }
+  YamlReader(kWhere).check_keys(node, fmt::format("{} (distribution '{}')", field, kind),
+                               std::vector<std::string>(allowed.begin(), allowed.end()));
   for (const auto& kv : node) {
     const std::string key = kv.first.as<std::string>();
-    if (!allowed.count(key))
-      throw ConfigError(fmt::format("{}: unknown key '{}.{}' for distribution '{}' (line {})",
-                                    kWhere, field, key, kind, kv.first.Mark().line + 1));
     if (key == "value") d.value = read_number(kv.second, field + ".value");
     if (key == "min") d.min = read_number(kv.second, field + ".min");
     if (key == "max") d.max = read_number(kv.second, field + ".max");
@@ -152,22 +152,18 @@ std::string to_string(MagnitudeDistribution::Kind kind) {
 PerturbedOracleSettings parse_perturbed_oracle_settings(const YAML::Node& config) {
   PerturbedOracleSettings s;
   if (!config || config.IsNull()) return s;
-  if (!config.IsMap()) throw ConfigError(fmt::format("{}: settings must be a mapping", kWhere));
+  YamlReader(kWhere).check_keys(config, "the settings",
+                                {"rotation_deg", "translation_cm", "failure_rate"});
   for (const auto& kv : config) {
     const std::string key = kv.first.as<std::string>();
     if (key == "rotation_deg") {
       s.rotation_deg = parse_distribution(kv.second, key);
     } else if (key == "translation_cm") {
       s.translation_cm = parse_distribution(kv.second, key);
-    } else if (key == "failure_rate") {
+    } else {  // failure_rate
       s.failure_rate = read_number(kv.second, key);
       if (s.failure_rate < 0 || s.failure_rate > 1)
         throw ConfigError(fmt::format("{}: failure_rate must lie in [0, 1]", kWhere));
-    } else {
-      throw ConfigError(
-          fmt::format("{}: unknown setting '{}' (line {}): expected rotation_deg, translation_cm, "
-                      "failure_rate",
-                      kWhere, key, kv.first.Mark().line + 1));
     }
   }
   return s;

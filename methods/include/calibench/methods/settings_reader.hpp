@@ -1,17 +1,21 @@
 #pragma once
-// Strict reading of a method's flat YAML settings into its Settings struct: every key must be
-// known, every value of the right type, and an error names the method, the key, its line and
-// what was expected. Defaults stay in the Settings struct (this only overrides).
-#include <cmath>
+// Strict reading of a method's flat YAML settings into its Settings struct, on core's YAML
+// reader: every key must be known, every value of the right type, and an error names the
+// method, the key, its line and what was expected. Defaults stay in the Settings struct (this
+// only overrides).
+#include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include "calibench/core/error.hpp"
+#include "calibench/core/yaml_reader.hpp"
 
 namespace calibench::methods {
 
@@ -25,23 +29,27 @@ class SettingsReader {
   SettingsReader& field(const std::string& key, T& target,
                         std::function<std::string(T)> check = {}) {
     fields_[key] = [this, key, &target, check](const YAML::Node& node) {
+      const YamlReader r = reader();
       T v{};
-      try {
-        if (!node.IsScalar()) throw YAML::Exception(node.Mark(), "not a scalar");
-        v = node.as<T>();
-      } catch (const YAML::Exception&) {
-        throw ConfigError(fmt::format("method '{}': setting '{}' (line {}) must be {}", method_,
-                                      key, node.Mark().line + 1, kind<T>()));
+      if constexpr (std::is_same_v<T, bool>) {
+        v = r.as_boolean(node, key);
+      } else if constexpr (std::is_floating_point_v<T>) {
+        v = static_cast<T>(r.as_number(node, key));
+      } else if constexpr (std::is_same_v<T, std::string>) {
+        v = r.as_string(node, key);
+      } else {
+        static_assert(std::is_integral_v<T>, "a number, integer, boolean or string field");
+        const std::int64_t x = r.as_integer(node, key);
+        if (x < static_cast<std::int64_t>(std::numeric_limits<T>::min()) ||
+            static_cast<std::uint64_t>(x) > std::numeric_limits<T>::max())
+          r.fail(node, key, fmt::format("expected an integer in [{}, {}], got {}",
+                                        std::numeric_limits<T>::min(),
+                                        std::numeric_limits<T>::max(), x));
+        v = static_cast<T>(x);
       }
-      if constexpr (std::is_floating_point_v<T>)
-        if (!std::isfinite(v))
-          throw ConfigError(
-              fmt::format("method '{}': setting '{}' must be finite", method_, key));
       if (check) {
         const std::string expected = check(v);
-        if (!expected.empty())
-          throw ConfigError(fmt::format("method '{}': setting '{}' (line {}) must be {}", method_,
-                                        key, node.Mark().line + 1, expected));
+        if (!expected.empty()) r.fail(node, key, fmt::format("expected {}, got {}", expected, v));
       }
       target = v;
     };
@@ -51,33 +59,14 @@ class SettingsReader {
   /// Applies `config` (null or a mapping); throws ConfigError on unknown keys and bad values.
   void read(const YAML::Node& config) const {
     if (!config || config.IsNull()) return;
-    if (!config.IsMap())
-      throw ConfigError(fmt::format("method '{}': settings must be a mapping", method_));
-    for (const auto& kv : config) {
-      if (!kv.first.IsScalar())
-        throw ConfigError(fmt::format("method '{}': a setting's name (line {}) must be a plain "
-                                      "string, not a list or map",
-                                      method_, kv.first.Mark().line + 1));
-      const std::string key = kv.first.as<std::string>();
-      const auto it = fields_.find(key);
-      if (it == fields_.end()) {
-        std::string known;
-        for (const auto& [k, f] : fields_) known += (known.empty() ? "" : ", ") + k;
-        throw ConfigError(fmt::format("method '{}': unknown setting '{}' (line {}); known: {}",
-                                      method_, key, kv.first.Mark().line + 1, known));
-      }
-      it->second(kv.second);
-    }
+    std::vector<std::string> known;
+    for (const auto& [k, f] : fields_) known.push_back(k);
+    reader().check_keys(config, "its settings", known);
+    for (const auto& kv : config) fields_.at(kv.first.Scalar())(kv.second);
   }
 
  private:
-  template <typename T>
-  static const char* kind() {
-    if constexpr (std::is_same_v<T, bool>) return "a boolean";
-    if constexpr (std::is_floating_point_v<T>) return "a number";
-    if constexpr (std::is_integral_v<T>) return "an integer";
-    return "a string";
-  }
+  YamlReader reader() const { return YamlReader(fmt::format("method '{}'", method_)); }
   std::string method_;
   std::map<std::string, std::function<void(const YAML::Node&)>> fields_;
 };
