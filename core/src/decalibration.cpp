@@ -15,7 +15,7 @@ constexpr double kDeg = M_PI / 180.0;
 }
 
 std::uint64_t mix_seed(std::uint64_t seed, std::uint64_t stream, std::uint64_t index) {
-  return splitmix64(splitmix64(splitmix64(seed) ^ (stream * 0x9E3779B97F4A7C15ULL)) ^ index);
+  return splitmix64(splitmix64(splitmix64(seed) ^ (stream * kSplitMix64Increment)) ^ index);
 }
 
 DecalibRange DecalibRange::from_deg_m(double deg, double m) {

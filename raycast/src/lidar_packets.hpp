@@ -12,6 +12,7 @@
 #include "calibench/raycast/world.hpp"
 #include "lidar_compaction.hpp"
 #include "lidar_draws.hpp"
+#include "lidar_keys.hpp"
 #include "lidar_sweep_state.hpp"
 
 namespace calibench::raycast {
@@ -292,7 +293,7 @@ void finish_lanes(const PacketContext& c, const PacketLanes& L, PacketHits& H, S
   alignas(64) float noise[kPacket];
   alignas(64) std::int32_t status[kPacket];
   {
-    const std::uint64_t key = splitmix64(c.laser_key[laser] ^ f0);  // = mix_seed(seed, laser, f0)
+    const std::uint64_t key = packet_key(c.laser_key[laser], f0);  // = mix_seed(seed, laser, f0)
     std::size_t n_status[5] = {};
 #if CALIBENCH_AVX2_DISPATCH
     if (c.avx2 && c.draws.p_random <= 0.0)

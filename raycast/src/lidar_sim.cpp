@@ -194,7 +194,7 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   const GroupFn trace_group = group_tracer(ctx.packet_width);
   std::vector<std::uint64_t> laser_keys(tb.lasers);
   for (std::size_t l = 0; l < tb.lasers; ++l)
-    laser_keys[l] = splitmix64(splitmix64(seed) ^ (l * kPhi));
+    laser_keys[l] = laser_key(seed, l);
   ctx.laser_key = laser_keys.data();
   ctx.inv_resolution = 1.0f / tb.resolution;
   ctx.draws = draw_settings(s);

@@ -22,6 +22,7 @@
 #include "calibench/raycast/lidar.hpp"
 #include "calibench/raycast/sequence.hpp"
 #include "calibench/raycast/world.hpp"
+#include "lidar_keys.hpp"
 #include "calibench/scenes/primitives.hpp"
 #include "calibench/scenes/scene_file.hpp"
 
@@ -870,16 +871,20 @@ TEST(LidarSim, StreamsAndPacketsGiveTheSameBytes) {
   }
 }
 
-// The simulator keys each packet's random draws by mix_seed(seed, laser, first firing) and
-// computes it as one splitmix64 from a per-laser key; the two must agree.
+// The simulator keys each packet's random draws by mix_seed(seed, laser, first firing), in two
+// steps (raycast/src/lidar_keys.hpp, the functions the simulator calls); the two must agree,
+// and mix_seed itself keeps its values, or every generated sequence would change.
 TEST(LidarSim, PacketKeysAreMixSeedOfSeedLaserAndFiring) {
   for (const std::uint64_t seed : {0ull, 1ull, 0xDEADBEEFull, ~0ull})
     for (std::uint64_t laser = 0; laser < 128; laser += 7)
-      for (std::uint64_t f0 = 0; f0 < 4000; f0 += 16 * 37) {
-        const std::uint64_t laser_key =
-            splitmix64(splitmix64(seed) ^ (laser * 0x9E3779B97F4A7C15ULL));
-        EXPECT_EQ(splitmix64(laser_key ^ f0), mix_seed(seed, laser, f0));
-      }
+      for (std::uint64_t f0 = 0; f0 < 4000; f0 += 16 * 37)
+        EXPECT_EQ(raycast::packet_key(raycast::laser_key(seed, laser), f0),
+                  mix_seed(seed, laser, f0));
+  // Values from the Python model of mix_seed (three SplitMix64 steps, stream times phi).
+  EXPECT_EQ(mix_seed(0, 0, 0), 0x238275BC38FCBE91ull);
+  EXPECT_EQ(mix_seed(1, 2, 3), 0x0CFCFA9905534C7Bull);
+  EXPECT_EQ(mix_seed(0xDEADBEEF, 63, 4000), 0xD10B8F229D0E316Bull);
+  EXPECT_EQ(mix_seed(~0ull, 127, 16), 0x96CA9A5E799D3C97ull);
 }
 
 TEST(Sequence, WritesAKittiOdometrySequence) {
