@@ -5,7 +5,7 @@
 #include <functional>
 #include <unordered_map>
 
-#include <omp.h>
+#include "calibench/core/parallel.hpp"
 
 namespace calibench::calib_anything {
 namespace {
@@ -438,12 +438,10 @@ Score Scorer::evaluate_direct(const SE3& T) const {
 std::vector<Score> Scorer::evaluate_batch(const std::vector<SE3>& poses, bool direct,
                                           int stride) const {
   std::vector<Score> out(poses.size());
-  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
-  const long n = static_cast<long>(poses.size());
-#pragma omp parallel for schedule(dynamic, 4) num_threads(threads)
-  for (long k = 0; k < n; ++k) {
+  // Poses are independent: each worker scores whole poses (parallel_for, core/parallel.hpp).
+  parallel_for(poses.size(), threads_, [&](std::size_t k, int) {
     out[k] = direct ? evaluate_direct(poses[k]) : evaluate(poses[k], stride);
-  }
+  });
   return out;
 }
 
