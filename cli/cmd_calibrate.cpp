@@ -15,6 +15,7 @@
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
+#include "calibench/core/defaults.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/overlay.hpp"
@@ -37,7 +38,7 @@ struct CalibrateOptions {
   std::size_t frame = 0;
   std::string decalib;  ///< "DEG,M"; empty starts from the ground truth
   std::uint64_t seed = 0;
-  std::string protocol = "uniform";
+  std::string protocol = to_string(kDefaultProtocol);
   std::uint64_t trial = 0;
   std::size_t frames_joint = 1;
   bool knows_range = false;

@@ -7,6 +7,7 @@
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
+#include "calibench/core/defaults.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/overlay.hpp"
@@ -22,7 +23,7 @@ struct OverlayOptions {
   std::size_t frame = 0;
   std::string decalib;  ///< "DEG,M"; empty draws the ground truth
   std::uint64_t seed = 0;
-  std::string protocol = "uniform";
+  std::string protocol = to_string(kDefaultProtocol);
   std::uint64_t trial = 0;
   int radius = OverlaySettings{}.point_radius_px;
   double near_m = OverlaySettings{}.near_m;

@@ -11,6 +11,7 @@
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
+#include "calibench/core/defaults.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/progress.hpp"
 #include "calibench/learning/architecture.hpp"
@@ -27,7 +28,7 @@ namespace {
 using learning::TrainSettings;
 
 struct TrainOptions {
-  std::string method, preset, range, ranges, protocol = "uniform", out;
+  std::string method, preset, range, ranges, protocol = to_string(kDefaultProtocol), out;
   std::vector<std::string> data, val, set;
   std::vector<int> milestones;
   std::string schedule, device, rgb_pretrained, init, config;

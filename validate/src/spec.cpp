@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "calibench/core/defaults.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/yaml_reader.hpp"
 #include "calibench/validate/generation.hpp"
@@ -350,11 +351,7 @@ bool MethodSpec::runs_at(std::size_t range_index) const {
   return ranges.empty() || std::find(ranges.begin(), ranges.end(), range_index) != ranges.end();
 }
 
-std::vector<DecalibRange> lccnet_ladder() {
-  return {DecalibRange::from_deg_m(20, 1.5), DecalibRange::from_deg_m(10, 1.0),
-          DecalibRange::from_deg_m(5, 0.5), DecalibRange::from_deg_m(2, 0.2),
-          DecalibRange::from_deg_m(1, 0.1)};
-}
+std::vector<DecalibRange> lccnet_ladder() { return lccnet_ladder_ranges(); }
 
 std::vector<DecalibRange> paper_ranges() {
   return {DecalibRange::from_deg_m(25, 1.5), DecalibRange::from_deg_m(10, 0.5)};

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "calibench/core/defaults.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/learning/architecture.hpp"
@@ -110,11 +111,7 @@ LadderManifest assemble_ladder(const std::vector<fs::path>& checkpoints,
   return manifest;
 }
 
-std::vector<DecalibRange> default_ladder_ranges() {
-  return {DecalibRange::from_deg_m(20, 1.5), DecalibRange::from_deg_m(10, 1.0),
-          DecalibRange::from_deg_m(5, 0.5), DecalibRange::from_deg_m(2, 0.2),
-          DecalibRange::from_deg_m(1, 0.1)};
-}
+std::vector<DecalibRange> default_ladder_ranges() { return lccnet_ladder_ranges(); }
 
 // ---- Estimator ----
 
