@@ -5,7 +5,7 @@
 # commands, seeds and held-out figures in its info object.
 #
 #   scripts/ship-reference.sh [WORK_DIR] [METHOD...]   (default: out/ref, as train-reference.sh;
-#                                                       the methods of the held-out spec)
+#                                                       lccnet and regnet, the ladders shipped)
 #
 # Figures: per method, the median final and initial errors on the pooled held-out sim sets
 # (canyon 5001, suburban 5002: scene presets no training used), on street 5003 (the training
@@ -18,7 +18,7 @@ work="${1:-$root/out/ref}"
 shift || true
 bin="${CALIBENCH:-$root/build/bin/calibench}"
 methods=("$@")
-[ ${#methods[@]} -eq 0 ] && methods=(lccnet)
+[ ${#methods[@]} -eq 0 ] && methods=(lccnet regnet)
 sweep="$work/sweeps/reference-heldout"
 
 # 1. Export into weights/ and register (first without figures: the sweep runs the registered

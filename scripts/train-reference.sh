@@ -8,11 +8,11 @@
 #
 # Every step is resumable: kill it at any point and run the same command again; finished
 # sequences and stages are kept and an interrupted stage continues exactly (train --resume).
-# Expected wall time on 2 idle cores, from the times measured on 2026-12-20 (each method's
+# Expected wall time on 2 idle cores, from the epochs measured on 2026-12-20/21 (each method's
 # README, "Reference weights"): data 10 min; lccnet about 90 min (stage 1 40 epochs of about
-# 100 s, stage 2 12 epochs); regnet and calibnet about 40 min each for the short schedules
-# below (8 + 2 epochs of about 200 s), which are not enough for their targets: only LCCNet's
-# ladder ships so far.
+# 100 s, stage 2 12 epochs); regnet about 100 min (46 epochs of about 130 s); calibnet about
+# 4.5 hours (52 epochs of about 310 s: 280 s of network and 30 s of Earth Mover's Sinkhorn).
+# Altogether about 8 hours; each stage resumes where a kill left it.
 #
 # Data (calibench generate, the `kitti` preset calibrated to KITTI's statistics, render/README.md):
 #   training   96 street sequences x 16 frames, seeds 1001-1096, domain-randomised per frame
@@ -63,11 +63,17 @@ for m in "${methods[@]}"; do
       stage lccnet 1 20,1.5 40 1e-3 7
       stage lccnet 2 10,1.0 12 3e-4 8 --init "$work/train/lccnet/stage1.pt" ;;
     regnet)
+      # Stage 1 as the shipped ladder was trained: 8 epochs, then resumed to 40 (a warm restart
+      # of the cosine schedule at epoch 9; resuming a finished stage is a no-op).
       stage regnet 1 20,1.5 8 1e-3 7 --set rotation_weight=100
-      stage regnet 2 10,1.0 2 3e-4 8 --set rotation_weight=100 --init "$work/train/regnet/stage1.pt" ;;
+      stage regnet 1 20,1.5 40 1e-3 7 --set rotation_weight=100
+      stage regnet 2 10,1.0 6 3e-4 8 --set rotation_weight=100 --init "$work/train/regnet/stage1.pt" ;;
     calibnet)
-      stage calibnet 1 20,1.5 8 1e-3 7
-      stage calibnet 2 10,1.0 2 3e-4 8 --init "$work/train/calibnet/stage1.pt" ;;
+      # The Earth Mover's cloud term (methods/calibnet/README.md): Chamfer's left translation
+      # unlearnt (0.93-1.02x after 8 + 2 epochs).
+      stage calibnet 1 20,1.5 40 1e-3 7 --set earth_movers=true
+      stage calibnet 2 10,1.0 12 3e-4 8 --set earth_movers=true \
+        --init "$work/train/calibnet/stage1.pt" ;;
     *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet)" >&2; exit 2 ;;
   esac
   "$bin" make-ladder "$work/train/$m/stage1.pt" "$work/train/$m/stage2.pt" \

@@ -31,8 +31,8 @@ namespace {
 
 const std::vector<std::string> kLearned = {"calibnet", "lccnet", "regnet"};
 
-/// The methods weights/manifest.json lists: LCCNet's ladder ships; RegNet's and CalibNet's join
-/// when they are trained (their READMEs, "Reference weights").
+/// The methods weights/manifest.json lists: LCCNet's and RegNet's ladders ship; CalibNet's joins
+/// when it is trained (its README, "Reference weights").
 std::vector<std::string> shipped() {
   std::vector<std::string> m = learning::reference_methods(learning::reference_weights_dir());
   std::sort(m.begin(), m.end());
@@ -53,6 +53,7 @@ TEST(ShippedWeights, EveryLadderLoadsMatchesItsSha256AndFitsTheBudget) {
   ASSERT_TRUE(fs::exists(dir / "manifest.json")) << dir;
   const std::vector<std::string> methods = shipped();
   EXPECT_NE(std::find(methods.begin(), methods.end(), "lccnet"), methods.end());
+  EXPECT_NE(std::find(methods.begin(), methods.end(), "regnet"), methods.end());
   for (const std::string& m : methods) {
     EXPECT_NE(std::find(kLearned.begin(), kLearned.end(), m), kLearned.end()) << m;
   }
