@@ -1,5 +1,6 @@
 #include "calibench/core/version.hpp"
 
+#include <ctime>
 #include <thread>
 
 #include <fmt/format.h>
@@ -27,6 +28,15 @@ std::string machine_description() {
                      "unknown"
 #endif
   );
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
 }
 
 }  // namespace calibench

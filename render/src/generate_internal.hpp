@@ -5,7 +5,6 @@
 // manifest, resume and generate_sequence.
 #include <chrono>
 #include <cstdint>
-#include <ctime>
 #include <string>
 
 #include <fmt/format.h>
@@ -43,14 +42,6 @@ inline double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-inline std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 /// FNV-1a 64 of a file's bytes, as hex: detects a scene file edited since generation.
 inline std::string digest(const std::string& bytes) {

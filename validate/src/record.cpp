@@ -351,13 +351,5 @@ void write_manifest(const fs::path& results_dir, const Manifest& manifest) {
   write_file_atomic(results_dir / "manifest.json", to_json(manifest).dump(2) + "\n");
 }
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 }  // namespace calibench::validate

@@ -121,7 +121,5 @@ Manifest manifest_from_json(const nlohmann::json& j, const std::string& where = 
 Manifest read_manifest(const fs::path& results_dir);
 void write_manifest(const fs::path& results_dir, const Manifest& manifest);
 
-/// Current UTC time as ISO 8601 ("2026-12-13T05:00:00Z").
-std::string utc_now();
 
 }  // namespace calibench::validate
