@@ -1,4 +1,7 @@
-calibench_test(test_validate SOURCES test_validate.cpp
+# The validator: metrics, statistics, summaries, the reference methods, specs, sweeps and the
+# robustness axes (helpers shared by these files: validate_fixtures.hpp).
+calibench_test(test_validate SOURCES test_metrics.cpp test_stats.cpp test_summary.cpp
+  test_reference_methods.cpp test_spec.cpp test_sweep.cpp test_robustness.cpp
   LIBS calibench::validate calibench::methods_all calibench::core)
 # The Slurm job writer (scripts, submit.sh against a stand-in sbatch); tests/cluster runs the
 # scripts on a real single-node Slurm.
