@@ -1,24 +1,21 @@
+// Reading a sweep spec: every field checked, with errors naming the file, line and field,
+// before any work starts. The spec's value types are in spec_values.cpp, its JSON form in
+// spec_json.cpp.
 #include "calibench/validate/spec.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <set>
-#include <sstream>
 
 #include <fmt/format.h>
 
-#include "calibench/core/defaults.hpp"
 #include "calibench/core/error.hpp"
 #include "calibench/core/yaml_reader.hpp"
 #include "calibench/validate/generation.hpp"
 
 namespace calibench::validate {
 
-using nlohmann::json;
-
 namespace {
-
-constexpr double kRadToDeg = 180.0 / M_PI;
 
 // Error context: core's YAML reader, whose errors read "spec.yaml:12: 'methods[1].name': ...".
 struct Where {
@@ -290,73 +287,6 @@ RobustnessSpec parse_robustness(const YAML::Node& node, const Where& w) {
 
 }  // namespace
 
-std::string SuccessThreshold::label() const {
-  return fmt::format("{:g}deg/{:g}cm", rotation_deg, translation_cm);
-}
-
-SuccessThreshold SuccessThreshold::parse(const std::string& text) {
-  std::string s = text;
-  for (const char* unit : {"deg", "cm"})
-    for (auto pos = s.find(unit); pos != std::string::npos; pos = s.find(unit))
-      s.erase(pos, std::string(unit).size());
-  for (char& c : s)
-    if (c == '/' || c == ',') c = ' ';
-  std::istringstream in(s);
-  SuccessThreshold t;
-  std::string rest;
-  if (!(in >> t.rotation_deg >> t.translation_cm) || (in >> rest) || t.rotation_deg < 0 ||
-      t.translation_cm < 0)
-    throw ConfigError(fmt::format(
-        "success threshold '{}': expected 'DEG/CMcm' such as '1deg/2.5cm' (non-negative)", text));
-  return t;
-}
-
-std::string to_string(RobustnessParam p) {
-  switch (p) {
-    case RobustnessParam::kIntrinsicsError:
-      return "intrinsics_error";
-    case RobustnessParam::kImageNoiseSigma:
-      return "image_noise_sigma";
-    case RobustnessParam::kImageBlurSigma:
-      return "image_blur_sigma";
-    case RobustnessParam::kRangeNoiseSigma:
-      return "range_noise_sigma";
-    case RobustnessParam::kRayDropRate:
-      return "ray_drop_rate";
-    case RobustnessParam::kTimeOffset:
-      return "time_offset_s";
-    case RobustnessParam::kSceneDensity:
-      return "scene_density";
-  }
-  return "unknown";
-}
-
-RobustnessParam parse_robustness_param(const std::string& name) {
-  for (RobustnessParam p : {RobustnessParam::kIntrinsicsError, RobustnessParam::kImageNoiseSigma,
-                            RobustnessParam::kImageBlurSigma, RobustnessParam::kRangeNoiseSigma,
-                            RobustnessParam::kRayDropRate, RobustnessParam::kTimeOffset,
-                            RobustnessParam::kSceneDensity})
-    if (to_string(p) == name) return p;
-  throw ConfigError(fmt::format(
-      "unknown robustness parameter '{}': expected intrinsics_error, image_noise_sigma, "
-      "image_blur_sigma, range_noise_sigma, ray_drop_rate, time_offset_s or scene_density",
-      name));
-}
-
-bool is_load_time(RobustnessParam p) {
-  return p != RobustnessParam::kTimeOffset && p != RobustnessParam::kSceneDensity;
-}
-
-bool MethodSpec::runs_at(std::size_t range_index) const {
-  return ranges.empty() || std::find(ranges.begin(), ranges.end(), range_index) != ranges.end();
-}
-
-std::vector<DecalibRange> lccnet_ladder() { return lccnet_ladder_ranges(); }
-
-std::vector<DecalibRange> paper_ranges() {
-  return {DecalibRange::from_deg_m(25, 1.5), DecalibRange::from_deg_m(10, 0.5)};
-}
-
 namespace {
 SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& source);
 }  // namespace
@@ -380,15 +310,8 @@ SweepSpec parse_sweep_spec(const YAML::Node& root, const fs::path& source) {
 }
 
 namespace {
-SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& source) {
-  const Where w(source.empty() ? std::string("sweep spec") : source.string());
-  if (!root.IsMap()) throw ConfigError(w.file + ": the spec must be a YAML mapping");
-  check_keys(root, w, "spec",
-             {"seed", "trials_per_frame", "protocols", "ranges", "datasets", "methods",
-              "success_thresholds", "robustness"});
-  SweepSpec spec;
-  spec.source = source;
-  const fs::path base = source.empty() ? fs::path() : source.parent_path();
+
+void parse_seed_and_trials(const YAML::Node& root, const Where& w, SweepSpec& spec) {
   if (root["seed"]) {
     const long long seed = scalar<long long>(root["seed"], w, "seed", "a non-negative integer");
     if (seed < 0) throw ConfigError(w.at(root["seed"], "seed") + " must be non-negative");
@@ -400,58 +323,76 @@ SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& sourc
     if (spec.trials_per_frame < 1)
       throw ConfigError(w.at(root["trials_per_frame"], "trials_per_frame") + " must be >= 1");
   }
-  if (const YAML::Node p = root["protocols"]) {
-    spec.protocols.clear();
-    const auto add = [&](const YAML::Node& item) {
-      try {
-        spec.protocols.push_back(
-            parse_protocol(scalar<std::string>(item, w, "protocols", "a protocol name")));
-      } catch (const ConfigError& e) {
-        throw ConfigError(fmt::format("{}: {}", w.at(item, "protocols"), e.what()));
-      }
-    };
-    if (p.IsSequence()) {
-      for (const auto& item : p) add(item);
-    } else {
-      add(p);
+}
+
+// `protocols:`, one name or a list of distinct names.
+std::vector<DecalibProtocol> parse_protocols(const YAML::Node& p, const Where& w) {
+  std::vector<DecalibProtocol> protocols;
+  const auto add = [&](const YAML::Node& item) {
+    try {
+      protocols.push_back(
+          parse_protocol(scalar<std::string>(item, w, "protocols", "a protocol name")));
+    } catch (const ConfigError& e) {
+      throw ConfigError(fmt::format("{}: {}", w.at(item, "protocols"), e.what()));
     }
-    if (spec.protocols.empty()) throw ConfigError(w.at(p, "protocols") + " is empty");
-    std::set<std::string> names;
-    for (auto pr : spec.protocols)
-      if (!names.insert(to_string(pr)).second)
-        throw ConfigError(
-            fmt::format("{}: protocol '{}' is listed twice", w.at(p, "protocols"), to_string(pr)));
+  };
+  if (p.IsSequence()) {
+    for (const auto& item : p) add(item);
+  } else {
+    add(p);
   }
-  // Ranges: the top-level list, then any range that only a method entry lists (`ranges:` on
-  // the entry), in order of first appearance.
-  std::vector<std::vector<DecalibRange>> method_ranges;
-  bool any_method_ranges = false;
+  if (protocols.empty()) throw ConfigError(w.at(p, "protocols") + " is empty");
+  std::set<std::string> names;
+  for (auto pr : protocols)
+    if (!names.insert(to_string(pr)).second)
+      throw ConfigError(
+          fmt::format("{}: protocol '{}' is listed twice", w.at(p, "protocols"), to_string(pr)));
+  return protocols;
+}
+
+// The index of range `r` in `ranges` (by label), appending it if it is new.
+std::size_t range_index(std::vector<DecalibRange>& ranges, const DecalibRange& r) {
+  for (std::size_t k = 0; k < ranges.size(); ++k)
+    if (ranges[k].label() == r.label()) return k;
+  ranges.push_back(r);
+  return ranges.size() - 1;
+}
+
+// What the method entries say about ranges, beside the spec's top-level list.
+struct MethodRanges {
+  std::vector<std::vector<DecalibRange>> per_method;  // each entry's own `ranges:` (or empty)
+  bool any = false;                                   // some entry has its own `ranges:`
+  std::size_t n_top = 0;                              // how many ranges the top-level list has
+};
+
+// Ranges: the top-level list, then any range that only a method entry lists (`ranges:` on
+// the entry), in order of first appearance.
+MethodRanges parse_spec_ranges(const YAML::Node& root, const Where& w, SweepSpec& spec) {
+  MethodRanges mr;
   if (root["methods"] && root["methods"].IsSequence())
     for (const auto& mnode : root["methods"]) {
-      method_ranges.emplace_back();
+      mr.per_method.emplace_back();
       if (mnode.IsMap() && mnode["ranges"]) {
-        method_ranges.back() = parse_ranges(mnode["ranges"], w);
-        any_method_ranges = true;
+        mr.per_method.back() = parse_ranges(mnode["ranges"], w);
+        mr.any = true;
       }
     }
   if (root["ranges"]) {
     spec.ranges = parse_ranges(root["ranges"], w);
-  } else if (!any_method_ranges ||
-             std::any_of(method_ranges.begin(), method_ranges.end(),
-                         [](const auto& r) { return r.empty(); })) {
+  } else if (!mr.any || std::any_of(mr.per_method.begin(), mr.per_method.end(),
+                                    [](const auto& r) { return r.empty(); })) {
     throw ConfigError(w.file +
                       ": the spec needs 'ranges' (or every method entry its own 'ranges')");
   }
-  const std::size_t n_top_ranges = spec.ranges.size();
-  const auto range_index = [&](const DecalibRange& r) {
-    for (std::size_t k = 0; k < spec.ranges.size(); ++k)
-      if (spec.ranges[k].label() == r.label()) return k;
-    spec.ranges.push_back(r);
-    return spec.ranges.size() - 1;
-  };
-  for (const auto& list : method_ranges)
-    for (const auto& r : list) range_index(r);
+  mr.n_top = spec.ranges.size();
+  for (const auto& list : mr.per_method)
+    for (const auto& r : list) range_index(spec.ranges, r);
+  return mr;
+}
 
+// `datasets:`, with distinct labels; returns the labels.
+std::set<std::string> parse_datasets(const YAML::Node& root, const Where& w, const fs::path& base,
+                                     SweepSpec& spec) {
   if (!root["datasets"] || !root["datasets"].IsSequence() || root["datasets"].size() == 0)
     throw ConfigError(w.file + ": the spec needs a non-empty list 'datasets'");
   std::set<std::string> labels;
@@ -462,6 +403,12 @@ SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& sourc
                                     w.at(root["datasets"][i], "datasets"), d.label));
     spec.datasets.push_back(std::move(d));
   }
+  return labels;
+}
+
+// `methods:`, with distinct labels, each given the indices of the ranges it runs at.
+void parse_methods(const YAML::Node& root, const Where& w, const fs::path& base,
+                   const fs::path& source, const MethodRanges& mr, SweepSpec& spec) {
   if (!root["methods"] || !root["methods"].IsSequence() || root["methods"].size() == 0)
     throw ConfigError(w.file + ": the spec needs a non-empty list 'methods'");
   std::set<std::string> method_labels;
@@ -469,11 +416,11 @@ SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& sourc
     MethodSpec m = parse_method(root["methods"][i], w, base,
                                 source.empty() ? fs::path() : fs::absolute(source).parent_path(),
                                 fmt::format("methods[{}]", i));
-    if (any_method_ranges) {
-      if (!method_ranges[i].empty()) {
-        for (const auto& r : method_ranges[i]) m.ranges.push_back(range_index(r));
+    if (mr.any) {
+      if (!mr.per_method[i].empty()) {
+        for (const auto& r : mr.per_method[i]) m.ranges.push_back(range_index(spec.ranges, r));
       } else {
-        for (std::size_t k = 0; k < n_top_ranges; ++k) m.ranges.push_back(k);
+        for (std::size_t k = 0; k < mr.n_top; ++k) m.ranges.push_back(k);
       }
     }
     if (!method_labels.insert(m.label).second)
@@ -481,19 +428,39 @@ SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& sourc
                                     w.at(root["methods"][i], "methods"), m.label));
     spec.methods.push_back(std::move(m));
   }
-  if (const YAML::Node t = root["success_thresholds"]) {
-    if (!t.IsSequence() || t.size() == 0)
-      throw ConfigError(w.at(t, "success_thresholds") + " must be a non-empty list");
-    spec.success_thresholds.clear();
-    for (const auto& item : t) {
-      try {
-        spec.success_thresholds.push_back(SuccessThreshold::parse(
-            scalar<std::string>(item, w, "success_thresholds", "a threshold such as 1deg/2.5cm")));
-      } catch (const ConfigError& e) {
-        throw ConfigError(fmt::format("{}: {}", w.at(item, "success_thresholds"), e.what()));
-      }
+}
+
+std::vector<SuccessThreshold> parse_success_thresholds(const YAML::Node& t, const Where& w) {
+  if (!t.IsSequence() || t.size() == 0)
+    throw ConfigError(w.at(t, "success_thresholds") + " must be a non-empty list");
+  std::vector<SuccessThreshold> thresholds;
+  for (const auto& item : t) {
+    try {
+      thresholds.push_back(SuccessThreshold::parse(
+          scalar<std::string>(item, w, "success_thresholds", "a threshold such as 1deg/2.5cm")));
+    } catch (const ConfigError& e) {
+      throw ConfigError(fmt::format("{}: {}", w.at(item, "success_thresholds"), e.what()));
     }
   }
+  return thresholds;
+}
+
+SweepSpec parse_sweep_spec_checked(const YAML::Node& root, const fs::path& source) {
+  const Where w(source.empty() ? std::string("sweep spec") : source.string());
+  if (!root.IsMap()) throw ConfigError(w.file + ": the spec must be a YAML mapping");
+  check_keys(root, w, "spec",
+             {"seed", "trials_per_frame", "protocols", "ranges", "datasets", "methods",
+              "success_thresholds", "robustness"});
+  SweepSpec spec;
+  spec.source = source;
+  const fs::path base = source.empty() ? fs::path() : source.parent_path();
+  parse_seed_and_trials(root, w, spec);
+  if (const YAML::Node p = root["protocols"]) spec.protocols = parse_protocols(p, w);
+  const MethodRanges method_ranges = parse_spec_ranges(root, w, spec);
+  const std::set<std::string> labels = parse_datasets(root, w, base, spec);
+  parse_methods(root, w, base, source, method_ranges, spec);
+  if (const YAML::Node t = root["success_thresholds"])
+    spec.success_thresholds = parse_success_thresholds(t, w);
   if (const YAML::Node r = root["robustness"]) {
     spec.robustness = parse_robustness(r, w);
     for (const auto& l : spec.robustness->datasets)
@@ -516,90 +483,6 @@ SweepSpec load_sweep_spec(const fs::path& path) {
         fmt::format("{}: line {}: not valid YAML: {}", path.string(), e.mark.line + 1, e.msg));
   }
   return parse_sweep_spec(root, path);
-}
-
-json yaml_to_json(const YAML::Node& node) {
-  switch (node.Type()) {
-    case YAML::NodeType::Null:
-    case YAML::NodeType::Undefined:
-      return nullptr;
-    case YAML::NodeType::Scalar: {
-      const std::string s = node.Scalar();
-      if (node.Tag() == "!") return s;  // quoted in the source: keep it a string
-      long long i = 0;
-      if (YAML::convert<long long>::decode(node, i)) return i;
-      double d = 0;
-      if (YAML::convert<double>::decode(node, d)) return d;
-      bool b = false;
-      if (YAML::convert<bool>::decode(node, b)) return b;
-      return s;
-    }
-    case YAML::NodeType::Sequence: {
-      json a = json::array();
-      for (const auto& item : node) a.push_back(yaml_to_json(item));
-      return a;
-    }
-    case YAML::NodeType::Map: {
-      json o = json::object();
-      for (const auto& kv : node) o[kv.first.as<std::string>()] = yaml_to_json(kv.second);
-      return o;
-    }
-  }
-  return nullptr;
-}
-
-json spec_to_json(const SweepSpec& spec) {
-  json j;
-  j["seed"] = spec.seed;
-  j["trials_per_frame"] = spec.trials_per_frame;
-  json protocols = json::array();
-  for (auto p : spec.protocols) protocols.push_back(to_string(p));
-  j["protocols"] = protocols;
-  json ranges = json::array();
-  for (const auto& r : spec.ranges)
-    ranges.push_back({{"label", r.label()},
-                      {"rot_deg", r.max_rotation_rad * kRadToDeg},
-                      {"trans_m", r.max_translation_m}});
-  j["ranges"] = ranges;
-  json datasets = json::array();
-  for (const auto& d : spec.datasets)
-    datasets.push_back({{"label", d.label},
-                        {"domain", d.domain},
-                        {"path", d.path.string()},
-                        {"frames", d.frames},
-                        {"generate", d.generate}});
-  j["datasets"] = datasets;
-  json methods = json::array();
-  for (const auto& m : spec.methods) {
-    json entry = {{"name", m.name},
-                  {"label", m.label},
-                  {"joint_frames", m.joint_frames},
-                  {"knows_range", m.knows_range},
-                  {"settings", yaml_to_json(m.config)}};
-    if (!m.refine.empty()) {
-      entry["refine"] = m.refine;
-      entry["refine_settings"] = yaml_to_json(m.refine_config);
-    }
-    if (!m.ranges.empty()) {
-      json labels = json::array();
-      for (std::size_t k : m.ranges) labels.push_back(spec.ranges.at(k).label());
-      entry["ranges"] = labels;
-    }
-    methods.push_back(std::move(entry));
-  }
-  j["methods"] = methods;
-  json thresholds = json::array();
-  for (const auto& t : spec.success_thresholds) thresholds.push_back(t.label());
-  j["success_thresholds"] = thresholds;
-  if (spec.robustness) {
-    j["robustness"] = {{"parameter", to_string(spec.robustness->parameter)},
-                       {"values", spec.robustness->values},
-                       {"datasets", spec.robustness->datasets},
-                       {"mode", spec.robustness->regenerate ? "regenerate" : "load"}};
-  } else {
-    j["robustness"] = nullptr;
-  }
-  return j;
 }
 
 }  // namespace calibench::validate

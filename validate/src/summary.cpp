@@ -101,101 +101,108 @@ json bins_json(const std::vector<InitBin>& bins) {
   return a;
 }
 
-}  // namespace
+// One group's samples, gathered from its records in key order.
+struct GroupSamples {
+  std::vector<double> rot, trans, trans_diff, init_rot, init_trans, secs, init_rot_ok,
+      init_trans_ok, rot_cons, trans_cons;
+  std::vector<double> axis[6];
+  std::vector<std::size_t> successes;  // per success threshold
+  std::size_t n_failed = 0;
+  // Stage errors by stage name, in the order of first appearance.
+  std::vector<std::string> stage_names;
+  std::map<std::string, std::array<std::vector<double>, 3>> stage_values;
+};
 
-Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings& settings) {
-  std::sort(records.begin(), records.end(),
-            [](const TrialRecord& a, const TrialRecord& b) { return a.key < b.key; });
-  std::map<GroupKey, std::vector<const TrialRecord*>> groups;
-  for (const auto& r : records) groups[group_key(r)].push_back(&r);
-
-  Summary summary;
-  for (const auto& [key, members] : groups) {
-    GroupSummary g;
-    const TrialRecord& first = *members.front();
-    g.dataset = first.dataset;
-    g.domain = first.domain;
-    g.method = first.method;
-    g.range = first.range;
-    g.protocol = first.protocol;
-    g.varied_param = first.varied_param;
-    g.varied_value = first.varied_value;
-    g.n = members.size();
-    std::vector<double> rot, trans, trans_diff, init_rot, init_trans, secs, init_rot_ok,
-        init_trans_ok, rot_cons, trans_cons;
-    std::vector<double> axis[6];
-    std::vector<std::size_t> successes(settings.success_thresholds.size(), 0);
-    // Stage errors by stage name, in the order of first appearance.
-    std::vector<std::string> stage_names;
-    std::map<std::string, std::array<std::vector<double>, 3>> stage_values;
-    for (const TrialRecord* r : members) {
-      init_rot.push_back(r->init_rot_err_deg);
-      init_trans.push_back(r->init_trans_err_cm);
-      secs.push_back(r->seconds);
-      // A failure has no estimate: it is counted, and left out of the error statistics; the
-      // conservative statistics count it with its initial error.
-      rot_cons.push_back(r->ok ? r->rot_err_deg : r->init_rot_err_deg);
-      trans_cons.push_back(r->ok ? r->trans_err_cm : r->init_trans_err_cm);
-      if (!r->ok) {
-        ++g.n_failed;
-        continue;
-      }
-      rot.push_back(r->rot_err_deg);
-      trans.push_back(r->trans_err_cm);
-      trans_diff.push_back(r->trans_diff_cm);
-      init_rot_ok.push_back(r->init_rot_err_deg);
-      init_trans_ok.push_back(r->init_trans_err_cm);
-      const AxisErrors& a = r->axis_err;
-      const double comps[6] = {a.x_cm, a.y_cm, a.z_cm, a.roll_deg, a.pitch_deg, a.yaw_deg};
-      for (int k = 0; k < 6; ++k) axis[k].push_back(std::abs(comps[k]));
-      for (const StageRecord& st : r->stages) {
-        auto [it, added] = stage_values.try_emplace(st.name);
-        if (added) stage_names.push_back(st.name);
-        it->second[0].push_back(st.rot_err_deg);
-        // Stages of records older than metrics v2 carry no pose: no |t(E)| (NaN), skipped.
-        if (std::isfinite(st.trans_err_cm)) it->second[1].push_back(st.trans_err_cm);
-        it->second[2].push_back(st.seconds);
-      }
-      for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
-        if (r->rot_err_deg <= settings.success_thresholds[t].rotation_deg &&
-            r->trans_err_cm <= settings.success_thresholds[t].translation_cm)
-          ++successes[t];
+GroupSamples collect_group_samples(const std::vector<const TrialRecord*>& members,
+                                   const SummarySettings& settings) {
+  GroupSamples s;
+  s.successes.assign(settings.success_thresholds.size(), 0);
+  for (const TrialRecord* r : members) {
+    s.init_rot.push_back(r->init_rot_err_deg);
+    s.init_trans.push_back(r->init_trans_err_cm);
+    s.secs.push_back(r->seconds);
+    // A failure has no estimate: it is counted, and left out of the error statistics; the
+    // conservative statistics count it with its initial error.
+    s.rot_cons.push_back(r->ok ? r->rot_err_deg : r->init_rot_err_deg);
+    s.trans_cons.push_back(r->ok ? r->trans_err_cm : r->init_trans_err_cm);
+    if (!r->ok) {
+      ++s.n_failed;
+      continue;
     }
-    g.rot_deg = compute_stats(rot, settings.stats);
-    g.trans_cm = compute_stats(trans, settings.stats);
-    g.trans_diff_cm = compute_stats(trans_diff, settings.stats);
-    g.rot_deg_conservative = compute_stats(rot_cons, settings.stats);
-    g.trans_cm_conservative = compute_stats(trans_cons, settings.stats);
-    g.init_rot_deg = compute_stats(init_rot, settings.stats);
-    g.init_trans_cm = compute_stats(init_trans, settings.stats);
-    g.init_rot_deg_ok = compute_stats(init_rot_ok, settings.stats);
-    g.init_trans_cm_ok = compute_stats(init_trans_ok, settings.stats);
-    g.seconds = compute_stats(secs, settings.stats);
-    for (int k = 0; k < 6; ++k) g.axis_abs[k] = compute_stats(axis[k], settings.stats);
+    s.rot.push_back(r->rot_err_deg);
+    s.trans.push_back(r->trans_err_cm);
+    s.trans_diff.push_back(r->trans_diff_cm);
+    s.init_rot_ok.push_back(r->init_rot_err_deg);
+    s.init_trans_ok.push_back(r->init_trans_err_cm);
+    const AxisErrors& a = r->axis_err;
+    const double comps[6] = {a.x_cm, a.y_cm, a.z_cm, a.roll_deg, a.pitch_deg, a.yaw_deg};
+    for (int k = 0; k < 6; ++k) s.axis[k].push_back(std::abs(comps[k]));
+    for (const StageRecord& st : r->stages) {
+      auto [it, added] = s.stage_values.try_emplace(st.name);
+      if (added) s.stage_names.push_back(st.name);
+      it->second[0].push_back(st.rot_err_deg);
+      // Stages of records older than metrics v2 carry no pose: no |t(E)| (NaN), skipped.
+      if (std::isfinite(st.trans_err_cm)) it->second[1].push_back(st.trans_err_cm);
+      it->second[2].push_back(st.seconds);
+    }
     for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
-      g.success.emplace_back(settings.success_thresholds[t].label(),
-                             static_cast<double>(successes[t]) / static_cast<double>(g.n));
-    const double rot_hi =
-        rot.empty() ? 1.0 : std::max(1e-9, *std::max_element(rot.begin(), rot.end()));
-    const double trans_hi =
-        trans.empty() ? 1.0 : std::max(1e-9, *std::max_element(trans.begin(), trans.end()));
-    g.rot_hist = histogram(rot, 0.0, rot_hi, settings.histogram_bins);
-    g.trans_hist = histogram(trans, 0.0, trans_hi, settings.histogram_bins);
-    g.rot_cdf = ecdf(rot, settings.ecdf_points);
-    g.trans_cdf = ecdf(trans, settings.ecdf_points);
-    g.rot_by_init = bin_by_init(init_rot_ok, rot, settings.init_bins);
-    g.trans_by_init = bin_by_init(init_trans_ok, trans, settings.init_bins);
-    for (const std::string& name : stage_names) {
-      const auto& v = stage_values.at(name);
-      g.stages.push_back({name, compute_stats(v[0], settings.stats),
-                          compute_stats(v[1], settings.stats),
-                          compute_stats(v[2], settings.stats)});
-    }
-    summary.groups.push_back(std::move(g));
+      if (r->rot_err_deg <= settings.success_thresholds[t].rotation_deg &&
+          r->trans_err_cm <= settings.success_thresholds[t].translation_cm)
+        ++s.successes[t];
   }
+  return s;
+}
 
-  // Gaps: pool all sim datasets against all real datasets, per (method, range, protocol,
-  // varied value), successful trials only.
+GroupSummary summarize_group(const std::vector<const TrialRecord*>& members,
+                             const SummarySettings& settings) {
+  GroupSummary g;
+  const TrialRecord& first = *members.front();
+  g.dataset = first.dataset;
+  g.domain = first.domain;
+  g.method = first.method;
+  g.range = first.range;
+  g.protocol = first.protocol;
+  g.varied_param = first.varied_param;
+  g.varied_value = first.varied_value;
+  g.n = members.size();
+  const GroupSamples s = collect_group_samples(members, settings);
+  g.n_failed = s.n_failed;
+  g.rot_deg = compute_stats(s.rot, settings.stats);
+  g.trans_cm = compute_stats(s.trans, settings.stats);
+  g.trans_diff_cm = compute_stats(s.trans_diff, settings.stats);
+  g.rot_deg_conservative = compute_stats(s.rot_cons, settings.stats);
+  g.trans_cm_conservative = compute_stats(s.trans_cons, settings.stats);
+  g.init_rot_deg = compute_stats(s.init_rot, settings.stats);
+  g.init_trans_cm = compute_stats(s.init_trans, settings.stats);
+  g.init_rot_deg_ok = compute_stats(s.init_rot_ok, settings.stats);
+  g.init_trans_cm_ok = compute_stats(s.init_trans_ok, settings.stats);
+  g.seconds = compute_stats(s.secs, settings.stats);
+  for (int k = 0; k < 6; ++k) g.axis_abs[k] = compute_stats(s.axis[k], settings.stats);
+  for (std::size_t t = 0; t < settings.success_thresholds.size(); ++t)
+    g.success.emplace_back(settings.success_thresholds[t].label(),
+                           static_cast<double>(s.successes[t]) / static_cast<double>(g.n));
+  const double rot_hi =
+      s.rot.empty() ? 1.0 : std::max(1e-9, *std::max_element(s.rot.begin(), s.rot.end()));
+  const double trans_hi =
+      s.trans.empty() ? 1.0 : std::max(1e-9, *std::max_element(s.trans.begin(), s.trans.end()));
+  g.rot_hist = histogram(s.rot, 0.0, rot_hi, settings.histogram_bins);
+  g.trans_hist = histogram(s.trans, 0.0, trans_hi, settings.histogram_bins);
+  g.rot_cdf = ecdf(s.rot, settings.ecdf_points);
+  g.trans_cdf = ecdf(s.trans, settings.ecdf_points);
+  g.rot_by_init = bin_by_init(s.init_rot_ok, s.rot, settings.init_bins);
+  g.trans_by_init = bin_by_init(s.init_trans_ok, s.trans, settings.init_bins);
+  for (const std::string& name : s.stage_names) {
+    const auto& v = s.stage_values.at(name);
+    g.stages.push_back({name, compute_stats(v[0], settings.stats),
+                        compute_stats(v[1], settings.stats), compute_stats(v[2], settings.stats)});
+  }
+  return g;
+}
+
+// Gaps: pool all sim datasets against all real datasets, per (method, range, protocol,
+// varied value), successful trials only.
+std::vector<GapSummary> sim_real_gaps(const std::vector<TrialRecord>& records,
+                                      const SummarySettings& settings) {
   struct Pool {
     std::vector<double> rot[2], trans[2];  // [0] sim, [1] real
     const TrialRecord* any = nullptr;
@@ -209,6 +216,7 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
     p.rot[side].push_back(r.rot_err_deg);
     p.trans[side].push_back(r.trans_err_cm);
   }
+  std::vector<GapSummary> gaps;
   for (const auto& [key, p] : pools) {
     for (int metric = 0; metric < 2; ++metric) {
       const auto& sim = metric == 0 ? p.rot[0] : p.trans[0];
@@ -235,19 +243,38 @@ Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings&
       // "significant" difference of a millionth of a degree.
       g.ks_p = ks_two_sample(rounded(sim), rounded(real)).p_value;
       g.mannwhitney_p = mann_whitney_u(rounded(sim), rounded(real)).p_value;
-      summary.gaps.push_back(std::move(g));
+      gaps.push_back(std::move(g));
     }
   }
+  return gaps;
+}
+
+json summary_provenance(const std::vector<TrialRecord>& records, const SummarySettings& settings) {
   std::size_t n_recomputed = 0;
   for (const auto& r : records) n_recomputed += r.recomputed ? 1 : 0;
-  summary.provenance = {{"calibench_version", version()},
-                        {"metrics_version", kMetricsVersion},
-                        {"metrics", metrics_definitions()},
-                        {"n_records", records.size()},
-                        {"n_records_recomputed", n_recomputed},
-                        {"bootstrap_resamples", settings.stats.bootstrap_resamples},
-                        {"bootstrap_seed", settings.stats.seed},
-                        {"confidence", settings.stats.confidence}};
+  return {{"calibench_version", version()},
+          {"metrics_version", kMetricsVersion},
+          {"metrics", metrics_definitions()},
+          {"n_records", records.size()},
+          {"n_records_recomputed", n_recomputed},
+          {"bootstrap_resamples", settings.stats.bootstrap_resamples},
+          {"bootstrap_seed", settings.stats.seed},
+          {"confidence", settings.stats.confidence}};
+}
+
+}  // namespace
+
+Summary compute_summary(std::vector<TrialRecord> records, const SummarySettings& settings) {
+  std::sort(records.begin(), records.end(),
+            [](const TrialRecord& a, const TrialRecord& b) { return a.key < b.key; });
+  std::map<GroupKey, std::vector<const TrialRecord*>> groups;
+  for (const auto& r : records) groups[group_key(r)].push_back(&r);
+
+  Summary summary;
+  for (const auto& [key, members] : groups)
+    summary.groups.push_back(summarize_group(members, settings));
+  summary.gaps = sim_real_gaps(records, settings);
+  summary.provenance = summary_provenance(records, settings);
   return summary;
 }
 
