@@ -34,7 +34,8 @@ CALIBENCH_COMMAND(
           ->required();
       sub.add_option("--out", o->out, "Output folder (stageK_*.pt, their .json, ladder.json)")
           ->required();
-      sub.add_option("--preset", o->preset, "The published network's size preset (default paper)");
+      sub.add_option("--preset", o->preset, "The published network's size preset")
+          ->capture_default_str();
       sub.add_option("--ranges", o->ranges,
                      "The range each file was trained for, DEG,M separated by ';' (default: the "
                      "ladder 20,1.5;10,1.0;5,0.5;2,0.2;1,0.1, as many as there are files)");

@@ -15,6 +15,7 @@
 #include "calibench/core/error.hpp"
 #include "calibench/core/progress.hpp"
 #include "calibench/learning/architecture.hpp"
+#include "calibench/learning/defaults.hpp"
 #include "calibench/learning/ladder.hpp"
 #include "calibench/learning/options.hpp"
 #include "calibench/learning/reference.hpp"
@@ -125,23 +126,36 @@ void add_common(CLI::App& sub, const std::shared_ptr<TrainOptions>& o) {
   sub.add_option("--data", o->data, "Training dataset folder (repeatable): synthetic or KITTI")
       ->required();
   sub.add_option("--val", o->val, "Validation dataset folder (repeatable)");
-  sub.add_option("--preset", o->preset, "Size preset: paper, small, lean (CPU-sized, as the reference weights), tiny (default small; with --init reference, the reference's)");
-  sub.add_option("--protocol", o->protocol, "Decalibration protocol: uniform, magnitude, fixed");
-  sub.add_option("--epochs", o->epochs, "Epochs per network");
-  sub.add_option("--batch", o->batch, "Batch size");
-  sub.add_option("--lr", o->lr, "Adam learning rate");
-  sub.add_option("--weight-decay", o->weight_decay, "Adam weight decay");
-  sub.add_option("--schedule", o->schedule, "LR schedule: constant, step, cosine");
+  sub.add_option("--preset", o->preset,
+                 fmt::format("Size preset: paper, small, lean (CPU-sized, as the reference "
+                             "weights), tiny (default {}; with --init reference, the reference's)",
+                             learning::kDefaultPreset));
+  sub.add_option("--protocol", o->protocol, "Decalibration protocol: uniform, magnitude, fixed")
+      ->capture_default_str();
+  sub.add_option("--epochs", o->epochs,
+                 fmt::format("Epochs per network (default {})", TrainSettings{}.epochs));
+  sub.add_option("--batch", o->batch,
+                 fmt::format("Batch size (default {})", learning::kDefaultBatchSize));
+  sub.add_option("--lr", o->lr,
+                 fmt::format("Adam learning rate (default {})", TrainSettings{}.learning_rate));
+  sub.add_option("--weight-decay", o->weight_decay,
+                 fmt::format("Adam weight decay (default {})", TrainSettings{}.weight_decay));
+  sub.add_option("--schedule", o->schedule,
+                 fmt::format("LR schedule: constant, step, cosine (default {})",
+                             learning::to_string(TrainSettings{}.schedule)));
   sub.add_option("--milestones", o->milestones,
                  "Step schedule: epochs where the LR is multiplied by 0.5 (e.g. 20,50,70)")
       ->delimiter(',');
-  sub.add_option("--grad-clip", o->grad_clip, "Max gradient norm (0 = off)");
+  sub.add_option("--grad-clip", o->grad_clip,
+                 fmt::format("Max gradient norm (0 = off; default {})",
+                             TrainSettings{}.grad_clip_norm));
   sub.add_option("--config", o->config,
                  "YAML map of the architecture's settings (e.g. lambda_T: 0.5; see the "
                  "method's README)");
   sub.add_option("--set", o->set,
                  "key=value: one architecture setting (repeatable, after --config)");
-  sub.add_option("--workers", o->workers, "Data loading threads");
+  sub.add_option("--workers", o->workers,
+                 fmt::format("Data loading threads (default {})", learning::kDefaultLoaderWorkers));
   sub.add_option("--threads", o->threads, "LibTorch threads (0 = default)");
   sub.add_option("--device", o->device, "cpu, cuda, cuda:N or auto");
   sub.add_option("--seed", o->seed, "Random seed")->each([o](const std::string&) {
@@ -158,6 +172,14 @@ void add_common(CLI::App& sub, const std::shared_ptr<TrainOptions>& o) {
                  "ladder's stage for --range, and its preset)");
   sub.add_flag("--resume", o->resume, "Continue an interrupted run exactly");
   sub.add_flag("--quiet", o->quiet, "No progress bar");
+}
+
+// The default ladder's ranges as --ranges takes them ("20deg/1.5m;10deg/1m;...").
+std::string default_ranges_text() {
+  std::string text;
+  for (const auto& range : lccnet_ladder_ranges())
+    text += (text.empty() ? "" : ";") + range.label();
+  return text;
 }
 
 }  // namespace
@@ -193,13 +215,12 @@ CALIBENCH_COMMAND(
 
 CALIBENCH_COMMAND(
     "train-ladder",
-    "Train a multi-range ladder (one network per range, default 20/1.5 10/1.0 5/0.5 2/0.2 1/0.1)",
+    "Train a multi-range ladder (one network per range, by default LCCNet's five)",
     [](CLI::App& sub) -> std::function<int()> {
       auto o = std::make_shared<TrainOptions>();
       add_common(sub, o);
-      sub.add_option(
-          "--ranges", o->ranges,
-          "Stage ranges DEG,M separated by ';' (default 20,1.5;10,1.0;5,0.5;2,0.2;1,0.1)");
+      sub.add_option("--ranges", o->ranges,
+                     "Stage ranges DEG,M separated by ';' (default " + default_ranges_text() + ")");
       sub.add_option("--out", o->out, "Output folder (stageK_*.pt and ladder.json)")->required();
       return [o] {
         if (o->init == "reference") {

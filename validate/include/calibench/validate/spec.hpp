@@ -31,6 +31,7 @@
 #include <nlohmann/json.hpp>
 
 #include "calibench/core/decalibration.hpp"
+#include "calibench/core/defaults.hpp"
 
 namespace calibench::validate {
 
@@ -116,7 +117,7 @@ struct SweepSpec {
   fs::path source;  ///< the spec file (empty when parsed from a string)
   std::uint64_t seed = 0;
   int trials_per_frame = 1;
-  std::vector<DecalibProtocol> protocols{DecalibProtocol::kUniformPerAxis};
+  std::vector<DecalibProtocol> protocols{kDefaultProtocol};
   std::vector<DecalibRange> ranges;
   std::vector<DatasetSpec> datasets;
   std::vector<MethodSpec> methods;

@@ -12,6 +12,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "calibench/learning/defaults.hpp"
 #include "calibench/learning/net.hpp"
 #include "calibench/learning/preprocess.hpp"
 
@@ -24,7 +25,7 @@ struct PretrainedReport;  // pretrained.hpp
 struct Architecture {
   std::string name;         ///< "lccnet"
   std::string description;  ///< one line, for `calibench methods`
-  std::vector<std::string> presets = {"paper", "small", "lean", "tiny"};
+  std::vector<std::string> presets{kPresetNames.begin(), kPresetNames.end()};
   /// Build an untrained network for a preset with default settings. Throws ConfigError for an
   /// unknown preset.
   std::function<std::shared_ptr<CalibrationNet>(const std::string& preset)> create;

@@ -12,6 +12,7 @@
 #include <torch/torch.h>
 
 #include "calibench/core/decalibration.hpp"
+#include "calibench/core/defaults.hpp"
 #include "calibench/learning/net.hpp"
 
 namespace calibench::learning {
@@ -32,7 +33,7 @@ struct CheckpointMeta {
   std::string preset;
   int input_width = 0, input_height = 0;
   DecalibRange range;
-  DecalibProtocol protocol = DecalibProtocol::kUniformPerAxis;
+  DecalibProtocol protocol = kDefaultProtocol;
   std::vector<std::string> training_data;
   std::vector<std::string> validation_data;
   std::uint64_t seed = 0;

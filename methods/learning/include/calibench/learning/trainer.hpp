@@ -18,6 +18,7 @@
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/progress.hpp"
 #include "calibench/learning/checkpoint.hpp"
+#include "calibench/learning/defaults.hpp"
 #include "calibench/learning/training_data.hpp"
 
 namespace calibench::learning {
@@ -30,7 +31,7 @@ LrSchedule parse_lr_schedule(const std::string& name);  ///< "constant", "step",
 
 struct TrainSettings {
   int epochs = 120;  ///< LCCNet trains 120 epochs per stage
-  std::size_t batch_size = 8;
+  std::size_t batch_size = kDefaultBatchSize;
   double learning_rate = 3e-4;  ///< Adam, LCCNet's value
   double weight_decay = 5e-6;   ///< Adam weight decay, LCCNet's value
   LrSchedule schedule = LrSchedule::kStep;
@@ -38,8 +39,8 @@ struct TrainSettings {
   double lr_gamma = 0.5;
   double min_learning_rate = 1e-6;    ///< kCosine floor
   double grad_clip_norm = 2.0;        ///< max global gradient L2 norm, 0 = off
-  int workers = 2;                    ///< data loading threads
-  std::size_t prefetch_batches = 4;   ///< bounded queue depth
+  int workers = kDefaultLoaderWorkers;                      ///< data loading threads
+  std::size_t prefetch_batches = kDefaultPrefetchBatches;  ///< bounded queue depth
   std::size_t max_train_samples = 0;  ///< per epoch, 0 = all
   std::size_t max_val_samples = 0;    ///< 0 = all
   std::uint64_t seed = 1;
@@ -66,11 +67,11 @@ struct EpochStats {
 
 struct TrainJob {
   std::string architecture;  ///< registry name, e.g. "lccnet"
-  std::string preset = "small";
+  std::string preset = kDefaultPreset;
   std::vector<std::shared_ptr<const Dataset>> train;
   std::vector<std::shared_ptr<const Dataset>> val;  ///< empty: no validation pass
   DecalibRange range;
-  DecalibProtocol protocol = DecalibProtocol::kUniformPerAxis;
+  DecalibProtocol protocol = kDefaultProtocol;
   TrainSettings settings;
   fs::path out;  ///< checkpoint file; FILE.json, FILE.optim (resume state), FILE.csv beside it
   bool resume = false;      ///< continue from `out` when it exists (exactly)

@@ -22,6 +22,7 @@
 
 #include "calibench/core/dataset.hpp"
 #include "calibench/core/decalibration.hpp"
+#include "calibench/learning/defaults.hpp"
 #include "calibench/learning/net.hpp"
 #include "calibench/learning/preprocess.hpp"
 
@@ -29,7 +30,7 @@ namespace calibench::learning {
 
 struct TrainingDataSettings {
   DecalibRange range;  ///< required: the decalibration range of this network
-  DecalibProtocol protocol = DecalibProtocol::kUniformPerAxis;
+  DecalibProtocol protocol = kDefaultProtocol;
   std::uint64_t seed = 1;
   bool augment = true;               ///< colour jitter (turned off for validation)
   std::size_t loss_points = 2048;    ///< scan points kept per sample for the point loss
@@ -103,9 +104,9 @@ class CalibrationDataset {
 };
 
 struct LoaderSettings {
-  std::size_t batch_size = 8;
-  int workers = 2;                ///< loading threads (at least 1)
-  std::size_t queue_batches = 4;  ///< bounded prefetch queue, in batches
+  std::size_t batch_size = kDefaultBatchSize;
+  int workers = kDefaultLoaderWorkers;                  ///< loading threads (at least 1)
+  std::size_t queue_batches = kDefaultPrefetchBatches;  ///< bounded prefetch queue, in batches
   bool shuffle = true;            ///< order seeded by mix_seed(seed, epoch)
   bool drop_last = false;         ///< drop a final partial batch
   std::size_t max_samples = 0;    ///< 0 = all; else the first max_samples of the order
