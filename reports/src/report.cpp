@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include <fmt/format.h>
 
@@ -135,10 +136,9 @@ std::string headline(const ReportModel& m, std::size_t n_records) {
       html_escape(domains.empty() ? "none" : domains));
 }
 
-}  // namespace
-
-ReportResult write_report(const ReportSettings& settings, const ProgressCallback& progress) {
-  if (settings.out_dir.empty()) throw ConfigError("report: no output folder given (--out)");
+// The results folders of the report (the first, then the ones to compare), each checked to be
+// a folder, their labels made distinct.
+std::vector<ResultsFolder> read_folders(const ReportSettings& settings) {
   std::vector<fs::path> dirs{settings.results_dir};
   dirs.insert(dirs.end(), settings.compare_dirs.begin(), settings.compare_dirs.end());
   for (const fs::path& d : dirs) {
@@ -157,38 +157,13 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
       if (folders[k].label == folders[i].label) folders[i].label += fmt::format("-{}", i + 1);
     }
   }
-  ReportResult result;
-  fs::create_directories(settings.out_dir);
-  result.html = settings.out_dir / "index.html";
-  result.markdown = settings.out_dir / "summary.md";
-  std::vector<const ResultsFolder*> runs;
-  for (const ResultsFolder& f : folders) {
-    runs.push_back(&f);
-    result.partial |= f.partial;
-    for (const std::string& p : f.problems) result.warnings.push_back(p);
-    for (const std::string& n : f.notes) result.notes.push_back(n);
-    result.n_records += f.records.size();
-  }
-  ReportContext ctx{settings,
-                    build_model(runs),
-                    {},
-                    settings.out_dir / "figures",
-                    settings.out_dir / "tables",
-                    settings.out_dir / "overlays",
-                    {},
-                    result,
-                    {}};
-  fs::create_directories(ctx.figures_dir);
-  fs::create_directories(ctx.tables_dir);
-  fs::create_directories(ctx.overlays_dir);
-  ctx.published = read_published(settings.published_path.empty() ? default_published_path()
-                                                                 : settings.published_path);
+  return folders;
+}
 
-  const std::size_t steps = 11;
-  std::size_t step = 0;
-  auto tick = [&](const std::string& what) {
-    if (progress) progress(step++, steps, what);
-  };
+using Tick = std::function<void(const std::string&)>;
+
+// The bodies of the page's sections in kSections order; the last one folds the details.
+std::vector<std::string> section_bodies(ReportContext& ctx, const Tick& tick) {
   std::vector<std::string> bodies;
   tick("headline");
   bodies.push_back(section_answer(ctx) + metric_definitions_html());
@@ -215,19 +190,23 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
       "<p>Everything behind the answer, folded: click a heading to open it. Every table is "
       "also a CSV file in <code>tables/</code>.</p>\n";
   for (std::size_t i = 0; i < details.size(); ++i)
-    folded += fmt::format(
-        "<details class=\"more\" id=\"{}\"><summary>{}</summary>\n{}</details>\n",
-        kDetails[i].id, kDetails[i].title, details[i]);
+    folded += fmt::format("<details class=\"more\" id=\"{}\"><summary>{}</summary>\n{}</details>\n",
+                          kDetails[i].id, kDetails[i].title, details[i]);
   bodies.push_back(folded);
+  return bodies;
+}
 
-  const std::string title = settings.title + (result.partial ? " (PARTIAL)" : "");
+// index.html: the header (runs, headline, partial and notes boxes, contents), the sections
+// (recorded in result.sections), the footer and the check script.
+std::string report_html(const ReportContext& ctx, const std::string& title,
+                        const std::string& runs_text, const std::vector<std::string>& bodies,
+                        ReportResult& result) {
+  const ReportSettings& settings = ctx.settings;
   std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" +
                      html_escape(title) + "</title>\n<style>\n" + report_css() +
                      "</style>\n</head>\n<body>\n<header><h1>" + html_escape(settings.title) +
                      (result.partial ? " <span class=\"partial-tag\">PARTIAL</span>" : "") +
                      "</h1>\n";
-  std::string runs_text;
-  for (const ResultsFolder& f : folders) runs_text += (runs_text.empty() ? "" : ", ") + f.label;
   html += "<p class=\"runs\">Results: " + html_escape(runs_text) + " · calibench " +
           html_escape(version()) + "</p>\n";
   html += headline(ctx.model, result.n_records);
@@ -259,13 +238,13 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
       "are files beside this page; nothing is fetched from the network.</footer>\n";
   html += kCheckScript;
   html += "</body></html>\n";
+  return html;
+}
 
-  tick("writing files");
-  for (const Table& t : ctx.tables) {
-    const fs::path p = ctx.tables_dir / (t.id + ".csv");
-    write_file_atomic(p, t.csv());
-    result.csv_files.push_back(p);
-  }
+// summary.md: the same order as the page: the answer, the comparison pictures, the grid, the
+// details, then the sources.
+std::string report_markdown(const ReportContext& ctx, const std::string& title,
+                            const std::string& runs_text, const ReportResult& result) {
   std::string md = "# " + title + "\n\n";
   md += fmt::format("Results: {} · {} trials · calibench {}\n\n", runs_text, result.n_records,
                     version());
@@ -276,7 +255,6 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
     for (const std::string& w : result.warnings) md += ">\n> - " + w + "\n";
     md += "\n";
   }
-  // The same order as the page: the answer, the comparison pictures, the grid, the details.
   const auto md_table = [&](const std::string& id, const char* level) {
     for (const Table& t : ctx.tables) {
       if (t.id != id) continue;
@@ -292,15 +270,68 @@ ReportResult write_report(const ReportSettings& settings, const ProgressCallback
         (stem == "success_heatmap" || stem == "gap_dots" || stem.rfind("robust_", 0) == 0))
       md += "![" + stem + "](figures/" + f.filename().string() + ")\n\n";
   }
-  md += "## Visual grid\n\nT_init, T_est and T_gt per method on the same frames, with zoomed "
-        "crops: `index.html`, section 3 (images in `overlays/`).\n\n## Details\n\n";
+  md +=
+      "## Visual grid\n\nT_init, T_est and T_gt per method on the same frames, with zoomed "
+      "crops: `index.html`, section 3 (images in `overlays/`).\n\n## Details\n\n";
   for (const std::string& id : ctx.markdown_tables)
     if (id != "headline") md_table(id, "###");
   md += "## Sources\n\n";
   for (const auto& [key, citation] : ctx.published.sources)
     md += "- `[" + key + "]` " + citation + "\n";
   md += "\nFull report with figures and the visual grid: `index.html`.\n";
-  write_file_atomic(result.markdown, md);
+  return md;
+}
+
+}  // namespace
+
+ReportResult write_report(const ReportSettings& settings, const ProgressCallback& progress) {
+  if (settings.out_dir.empty()) throw ConfigError("report: no output folder given (--out)");
+  const std::vector<ResultsFolder> folders = read_folders(settings);
+  ReportResult result;
+  fs::create_directories(settings.out_dir);
+  result.html = settings.out_dir / "index.html";
+  result.markdown = settings.out_dir / "summary.md";
+  std::vector<const ResultsFolder*> runs;
+  for (const ResultsFolder& f : folders) {
+    runs.push_back(&f);
+    result.partial |= f.partial;
+    for (const std::string& p : f.problems) result.warnings.push_back(p);
+    for (const std::string& n : f.notes) result.notes.push_back(n);
+    result.n_records += f.records.size();
+  }
+  ReportContext ctx{settings,
+                    build_model(runs),
+                    {},
+                    settings.out_dir / "figures",
+                    settings.out_dir / "tables",
+                    settings.out_dir / "overlays",
+                    {},
+                    result,
+                    {}};
+  fs::create_directories(ctx.figures_dir);
+  fs::create_directories(ctx.tables_dir);
+  fs::create_directories(ctx.overlays_dir);
+  ctx.published = read_published(settings.published_path.empty() ? default_published_path()
+                                                                 : settings.published_path);
+
+  const std::size_t steps = 11;
+  std::size_t step = 0;
+  const Tick tick = [&](const std::string& what) {
+    if (progress) progress(step++, steps, what);
+  };
+  const std::vector<std::string> bodies = section_bodies(ctx, tick);
+  const std::string title = settings.title + (result.partial ? " (PARTIAL)" : "");
+  std::string runs_text;
+  for (const ResultsFolder& f : folders) runs_text += (runs_text.empty() ? "" : ", ") + f.label;
+  const std::string html = report_html(ctx, title, runs_text, bodies, result);
+
+  tick("writing files");
+  for (const Table& t : ctx.tables) {
+    const fs::path p = ctx.tables_dir / (t.id + ".csv");
+    write_file_atomic(p, t.csv());
+    result.csv_files.push_back(p);
+  }
+  write_file_atomic(result.markdown, report_markdown(ctx, title, runs_text, result));
   write_file_atomic(result.html, html);
   if (progress) progress(steps, steps, "done");
   return result;

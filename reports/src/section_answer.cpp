@@ -24,7 +24,8 @@ std::string domain_name(const std::string& d) {
 std::string headline_protocol(const ReportModel& m) {
   std::vector<std::string> protocols;
   for (const GroupRef& g : m.pooled)
-    if (!g.varied() && std::find(protocols.begin(), protocols.end(), g.protocol()) == protocols.end())
+    if (!g.varied() &&
+        std::find(protocols.begin(), protocols.end(), g.protocol()) == protocols.end())
       protocols.push_back(g.protocol());
   if (std::find(protocols.begin(), protocols.end(), "uniform") != protocols.end()) return "uniform";
   return protocols.empty() ? std::string() : protocols.front();
@@ -35,7 +36,9 @@ std::string headline_protocol(const ReportModel& m) {
 std::string ratio_colour(double ratio) {
   if (!std::isfinite(ratio) || ratio <= 0) return "#ffffff";
   const double x = std::clamp(std::log10(ratio), -1.0, 0.5);
-  const auto mix = [](int a, int b, double t) { return static_cast<int>(std::lround(a + (b - a) * t)); };
+  const auto mix = [](int a, int b, double t) {
+    return static_cast<int>(std::lround(a + (b - a) * t));
+  };
   if (x < 0) {
     const double t = -x;  // 0..1
     return fmt::format("#{:02x}{:02x}{:02x}", mix(255, 116, t), mix(255, 198, t), mix(255, 157, t));
@@ -58,15 +61,16 @@ std::string literature_cell(const PublishedEntry* e) {
       e->rot_deg, e->trans_cm, html_escape(e->range));
 }
 
-}  // namespace
+struct AnswerColumn {
+  std::string range, domain;
+};
+struct AnswerRow {
+  std::string run, method;
+};
 
-std::string section_answer(ReportContext& ctx) {
-  const ReportModel& m = ctx.model;
-  const std::string protocol = headline_protocol(m);
-  struct Column {
-    std::string range, domain;
-  };
-  std::vector<Column> columns;
+// The (range, domain) columns that some method of some run has a result at.
+std::vector<AnswerColumn> answer_columns(const ReportModel& m, const std::string& protocol) {
+  std::vector<AnswerColumn> columns;
   for (const std::string& r : m.ranges)
     for (const std::string& d : m.domains) {
       bool any = false;
@@ -75,22 +79,25 @@ std::string section_answer(ReportContext& ctx) {
           any |= m.pooled_group(run->label, method, r, protocol, d) != nullptr;
       if (any) columns.push_back({r, d});
     }
-  struct Row {
-    std::string run, method;
-  };
-  std::vector<Row> rows;
+  return columns;
+}
+
+// The (run, method) rows with a result in some column.
+std::vector<AnswerRow> answer_rows(const ReportModel& m, const std::vector<AnswerColumn>& columns,
+                                   const std::string& protocol) {
+  std::vector<AnswerRow> rows;
   for (const ResultsFolder* run : m.runs)
     for (const std::string& method : m.methods) {
       bool any = false;
-      for (const Column& c : columns)
+      for (const AnswerColumn& c : columns)
         any |= m.pooled_group(run->label, method, c.range, protocol, c.domain) != nullptr;
       if (any) rows.push_back({run->label, method});
     }
-  if (rows.empty() || columns.empty())
-    return "<p class=\"note\">No results to show yet: the sweep has recorded no trial without a "
-           "robustness axis.</p>\n";
+  return rows;
+}
 
-  // The data behind the page, for CSV and Markdown: one row per method.
+// The data behind the page, for CSV and Markdown (one row per method): its columns.
+Table answer_table(const ReportModel& m, const std::vector<AnswerColumn>& columns) {
   Table t;
   t.id = "headline";
   t.title = "The answer: median errors per method, synthetic and real";
@@ -98,7 +105,7 @@ std::string section_answer(ReportContext& ctx) {
   if (m.multi_run()) t.columns.push_back({"Run", "run"});
   t.columns.push_back({"Published", "published"});
   t.columns.push_back({"Re-run (seed study)", "rerun"});
-  for (const Column& c : columns) {
+  for (const AnswerColumn& c : columns) {
     const std::string p = c.domain + "_" + c.range;
     const std::string grp = c.range + ", " + domain_name(c.domain);
     t.columns.push_back({"rot median (°)", p + "_rot_median_deg", 3, true, grp});
@@ -107,81 +114,130 @@ std::string section_answer(ReportContext& ctx) {
     t.columns.push_back({"trans / identity", p + "_trans_ratio", 3, false, grp});
     t.columns.push_back({"failed (%)", p + "_failed_pct", 3, false, grp});
   }
+  return t;
+}
 
+// Opens the HTML table of columns [start, end): the range groups over the domain headings.
+std::string table_head(const std::vector<AnswerColumn>& columns, std::size_t start,
+                       std::size_t end) {
+  std::string html =
+      "<div class=\"headwrap\"><table class=\"headline\" id=\"" +
+      std::string(start == 0 ? "headline" : fmt::format("headline-{}", start / kMaxColumns)) +
+      "\"><colgroup><col class=\"c-method\"><col class=\"c-lit\"><col class=\"c-lit\">"
+      "</colgroup><thead><tr><th rowspan=\"2\">Method</th><th rowspan=\"2\">Published</th>"
+      "<th rowspan=\"2\">Re-run<br><span class=\"s\">seed study</span></th>";
+  for (std::size_t k = start; k < end;) {
+    std::size_t span = 0;
+    while (k + span < end && columns[k + span].range == columns[k].range) ++span;
+    html +=
+        fmt::format("<th colspan=\"{}\" class=\"rg\">{}</th>", span, html_escape(columns[k].range));
+    k += span;
+  }
+  html += "</tr><tr>";
+  for (std::size_t k = start; k < end; ++k)
+    html += "<th class=\"dom\">" + html_escape(domain_name(columns[k].domain)) + "</th>";
+  html += "</tr></thead><tbody>\n";
+  return html;
+}
+
+// A literature entry as the CSV gives it.
+std::string literature_text(const PublishedEntry* e) {
+  return e ? fmt::format("{:g} deg / {:g} cm @ {}", e->rot_deg, e->trans_cm, e->range) : "–";
+}
+
+// One method's figures at one column: medians, their ratios to the identity's, failures.
+struct ColumnFigures {
+  double rot, trans, rot_ratio, trans_ratio, failed;
+};
+
+ColumnFigures column_figures(const GroupRef& g, const GroupRef* id) {
+  ColumnFigures f;
+  f.rot = g.stat("rot_deg", "median");
+  f.trans = g.stat("trans_cm", "median");
+  f.rot_ratio = id ? f.rot / id->stat("rot_deg", "median") : kNaN;
+  f.trans_ratio = id ? f.trans / id->stat("trans_cm", "median") : kNaN;
+  const double n = json_number(*g.g, "n");
+  f.failed = n > 0 ? 100.0 * json_number(*g.g, "n_failed") / n : kNaN;
+  return f;
+}
+
+// The page's cell of one method at one column, coloured by its ratio to the identity.
+std::string result_cell(const GroupRef& g, const ColumnFigures& f, bool baseline, bool outside) {
+  const std::string ratio_text =
+      baseline ? std::string("baseline")
+               : fmt::format("×{} · ×{}", num2(f.rot_ratio), num2(f.trans_ratio));
+  return fmt::format(
+      "<td class=\"cell\" style=\"background:{}\"><div class=\"v\">{}° · {} cm{}</div>"
+      "<div class=\"s\">[{}, {}] · [{}, {}]</div><div class=\"s\">{}{}</div>"
+      "<div class=\"s\">mean {}° · {} cm</div></td>",
+      baseline ? std::string("#f4f4f4") : ratio_colour(std::sqrt(f.rot_ratio * f.trans_ratio)),
+      num(f.rot), num(f.trans), outside ? " †" : "", num2(g.ci("rot_deg", "median_ci", 0)),
+      num2(g.ci("rot_deg", "median_ci", 1)), num2(g.ci("trans_cm", "median_ci", 0)),
+      num2(g.ci("trans_cm", "median_ci", 1)), ratio_text,
+      f.failed > 0 ? fmt::format(" · <b>{}% failed</b>", num(f.failed)) : std::string(),
+      num(g.stat("rot_deg", "mean")), num(g.stat("trans_cm", "mean")));
+}
+
+// One row of the HTML table of columns [start, end); `csv_row` gets the row's CSV cells at
+// every column. Sets `any_outside` where a start lies outside the trained range.
+std::string answer_row(const ReportContext& ctx, const AnswerRow& row,
+                       const std::vector<AnswerColumn>& columns, const std::string& protocol,
+                       std::size_t start, std::size_t end, std::vector<Cell>& csv_row,
+                       bool& any_outside) {
+  const ReportModel& m = ctx.model;
+  const PublishedEntry* pub = ctx.published.table2(row.method, "published");
+  const PublishedEntry* rerun = ctx.published.table2(row.method, "rerun");
+  std::string html = "<tr><th class=\"method\">" + html_escape(m.label(row.method, row.run)) +
+                     "</th>" + literature_cell(pub) + literature_cell(rerun);
+  csv_row = {Cell::str(row.method)};
+  if (m.multi_run()) csv_row.push_back(Cell::str(row.run));
+  csv_row.push_back(Cell::str(literature_text(pub)));
+  csv_row.push_back(Cell::str(literature_text(rerun)));
+  for (std::size_t k = 0; k < columns.size(); ++k) {
+    const AnswerColumn& c = columns[k];
+    const GroupRef* g = m.pooled_group(row.run, row.method, c.range, protocol, c.domain);
+    const GroupRef* id = m.pooled_group(row.run, "identity", c.range, protocol, c.domain);
+    if (!g) {
+      if (k >= start && k < end) html += "<td class=\"cell empty\">–</td>";
+      for (int i = 0; i < 5; ++i) csv_row.push_back(Cell::str("–"));
+      continue;
+    }
+    const ColumnFigures f = column_figures(*g, id);
+    csv_row.push_back(
+        Cell::num(f.rot, g->ci("rot_deg", "median_ci", 0), g->ci("rot_deg", "median_ci", 1)));
+    csv_row.push_back(
+        Cell::num(f.trans, g->ci("trans_cm", "median_ci", 0), g->ci("trans_cm", "median_ci", 1)));
+    csv_row.push_back(Cell::num(f.rot_ratio));
+    csv_row.push_back(Cell::num(f.trans_ratio));
+    csv_row.push_back(Cell::num(f.failed));
+    if (k < start || k >= end) continue;
+    const bool outside = m.starts_outside_trained_range(row.run, row.method, c.range);
+    any_outside |= outside;
+    html += result_cell(*g, f, row.method == "identity", outside);
+  }
+  return html + "</tr>\n";
+}
+
+}  // namespace
+
+std::string section_answer(ReportContext& ctx) {
+  const ReportModel& m = ctx.model;
+  const std::string protocol = headline_protocol(m);
+  const std::vector<AnswerColumn> columns = answer_columns(m, protocol);
+  const std::vector<AnswerRow> rows = answer_rows(m, columns, protocol);
+  if (rows.empty() || columns.empty())
+    return "<p class=\"note\">No results to show yet: the sweep has recorded no trial without a "
+           "robustness axis.</p>\n";
+
+  Table t = answer_table(m, columns);
   std::string html;
   bool any_outside = false;
   for (std::size_t start = 0; start < columns.size(); start += kMaxColumns) {
     const std::size_t end = std::min(columns.size(), start + kMaxColumns);
-    html += "<div class=\"headwrap\"><table class=\"headline\" id=\"" +
-            std::string(start == 0 ? "headline" : fmt::format("headline-{}", start / kMaxColumns)) +
-            "\"><colgroup><col class=\"c-method\"><col class=\"c-lit\"><col class=\"c-lit\">"
-            "</colgroup><thead><tr><th rowspan=\"2\">Method</th><th rowspan=\"2\">Published</th>"
-            "<th rowspan=\"2\">Re-run<br><span class=\"s\">seed study</span></th>";
-    for (std::size_t k = start; k < end;) {
-      std::size_t span = 0;
-      while (k + span < end && columns[k + span].range == columns[k].range) ++span;
-      html += fmt::format("<th colspan=\"{}\" class=\"rg\">{}</th>", span,
-                          html_escape(columns[k].range));
-      k += span;
-    }
-    html += "</tr><tr>";
-    for (std::size_t k = start; k < end; ++k)
-      html += "<th class=\"dom\">" + html_escape(domain_name(columns[k].domain)) + "</th>";
-    html += "</tr></thead><tbody>\n";
-    for (const Row& row : rows) {
-      const PublishedEntry* pub = ctx.published.table2(row.method, "published");
-      const PublishedEntry* rerun = ctx.published.table2(row.method, "rerun");
-      html += "<tr><th class=\"method\">" + html_escape(m.label(row.method, row.run)) + "</th>" +
-              literature_cell(pub) + literature_cell(rerun);
-      std::vector<Cell> csv_row{Cell::str(row.method)};
-      if (m.multi_run()) csv_row.push_back(Cell::str(row.run));
-      csv_row.push_back(Cell::str(pub ? fmt::format("{:g} deg / {:g} cm @ {}", pub->rot_deg,
-                                                    pub->trans_cm, pub->range)
-                                      : "–"));
-      csv_row.push_back(Cell::str(rerun ? fmt::format("{:g} deg / {:g} cm @ {}", rerun->rot_deg,
-                                                      rerun->trans_cm, rerun->range)
-                                        : "–"));
-      for (std::size_t k = 0; k < columns.size(); ++k) {
-        const Column& c = columns[k];
-        const GroupRef* g = m.pooled_group(row.run, row.method, c.range, protocol, c.domain);
-        const GroupRef* id = m.pooled_group(row.run, "identity", c.range, protocol, c.domain);
-        if (!g) {
-          if (k >= start && k < end) html += "<td class=\"cell empty\">–</td>";
-          for (int i = 0; i < 5; ++i) csv_row.push_back(Cell::str("–"));
-          continue;
-        }
-        const double rot = g->stat("rot_deg", "median"), trans = g->stat("trans_cm", "median");
-        const double rot_ratio = id ? rot / id->stat("rot_deg", "median") : kNaN;
-        const double trans_ratio = id ? trans / id->stat("trans_cm", "median") : kNaN;
-        const double n = json_number(*g->g, "n");
-        const double failed = n > 0 ? 100.0 * json_number(*g->g, "n_failed") / n : kNaN;
-        csv_row.push_back(Cell::num(rot, g->ci("rot_deg", "median_ci", 0),
-                                    g->ci("rot_deg", "median_ci", 1)));
-        csv_row.push_back(Cell::num(trans, g->ci("trans_cm", "median_ci", 0),
-                                    g->ci("trans_cm", "median_ci", 1)));
-        csv_row.push_back(Cell::num(rot_ratio));
-        csv_row.push_back(Cell::num(trans_ratio));
-        csv_row.push_back(Cell::num(failed));
-        if (k < start || k >= end) continue;
-        const bool outside = m.starts_outside_trained_range(row.run, row.method, c.range);
-        any_outside |= outside;
-        const bool baseline = row.method == "identity";
-        const std::string ratio_text =
-            baseline ? std::string("baseline")
-                     : fmt::format("×{} · ×{}", num2(rot_ratio), num2(trans_ratio));
-        html += fmt::format(
-            "<td class=\"cell\" style=\"background:{}\"><div class=\"v\">{}° · {} cm{}</div>"
-            "<div class=\"s\">[{}, {}] · [{}, {}]</div><div class=\"s\">{}{}</div>"
-            "<div class=\"s\">mean {}° · {} cm</div></td>",
-            baseline ? std::string("#f4f4f4")
-                     : ratio_colour(std::sqrt(rot_ratio * trans_ratio)),
-            num(rot), num(trans), outside ? " †" : "", num2(g->ci("rot_deg", "median_ci", 0)),
-            num2(g->ci("rot_deg", "median_ci", 1)), num2(g->ci("trans_cm", "median_ci", 0)),
-            num2(g->ci("trans_cm", "median_ci", 1)), ratio_text,
-            failed > 0 ? fmt::format(" · <b>{}% failed</b>", num(failed)) : std::string(),
-            num(g->stat("rot_deg", "mean")), num(g->stat("trans_cm", "mean")));
-      }
-      html += "</tr>\n";
+    html += table_head(columns, start, end);
+    for (const AnswerRow& row : rows) {
+      std::vector<Cell> csv_row;
+      html += answer_row(ctx, row, columns, protocol, start, end, csv_row, any_outside);
       if (start == 0) t.rows.push_back(std::move(csv_row));
     }
     html += "</tbody></table></div>\n";
@@ -196,9 +252,10 @@ std::string section_answer(ReportContext& ctx) {
     caption += " †: the start lies outside the range the method's first network was trained for.";
   t.caption = caption;
   html += "<p class=\"caption\">" + html_escape(caption) +
-          fmt::format(" <span class=\"files\">CSV: <a href=\"tables/{0}.csv\">tables/{0}.csv</a>"
-                      "</span></p>\n",
-                      t.id);
+          fmt::format(
+              " <span class=\"files\">CSV: <a href=\"tables/{0}.csv\">tables/{0}.csv</a>"
+              "</span></p>\n",
+              t.id);
   ctx.tables.push_back(std::move(t));
   ctx.markdown_tables.push_back("headline");
   return html;
