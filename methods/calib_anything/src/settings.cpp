@@ -126,111 +126,104 @@ void check(bool ok, const std::string& what) {
   if (!ok) throw ConfigError("calib-anything: " + what);
 }
 
-}  // namespace
+void read_segmenter(SegmenterSettings& seg, const YAML::Node& n) {
+  apply(n, "segmenter",
+        {{"algorithm", set_enum(seg.algorithm, kSegmenterAlgorithms)},
+         {"region_size", set(seg.region_size)},
+         {"hierarchy_k",
+          [&seg](const YAML::Node& v, const std::string& key) {
+            if (!v.IsSequence())
+              throw ConfigError(
+                  fmt::format("calib-anything setting '{}': expected a list of numbers", key));
+            seg.hierarchy_k.clear();
+            for (const auto& x : v) seg.hierarchy_k.push_back(read_scalar<double>(x, key));
+          }},
+         {"sigma", set(seg.sigma)},
+         {"k", set(seg.k)},
+         {"min_size", set(seg.min_size)},
+         {"min_area_fraction", set(seg.min_area_fraction)},
+         {"merge_color_distance", set(seg.merge_color_distance)},
+         {"max_masks", set(seg.max_masks)},
+         {"edge_band", set(seg.edge_band)}});
+}
 
-CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
-  CalibAnythingSettings s;
-  auto& seg = s.segmenter;
-  auto& pre = s.preprocess;
-  auto& sc = s.score;
-  auto& se = s.search;
-  apply(
-      node, "",
-      {{"masks", set_enum(s.masks, kMaskSources)},
-       {"sam_dir", set(s.sam_dir)},
-       {"sam_edge_band", set(s.sam_edge_band)}},
-      {{"segmenter",
-        [&](const YAML::Node& n) {
-          apply(n, "segmenter",
-                {{"algorithm", set_enum(seg.algorithm, kSegmenterAlgorithms)},
-                 {"region_size", set(seg.region_size)},
-                 {"hierarchy_k",
-                  [&seg](const YAML::Node& v, const std::string& key) {
-                    if (!v.IsSequence())
-                      throw ConfigError(fmt::format(
-                          "calib-anything setting '{}': expected a list of numbers", key));
-                    seg.hierarchy_k.clear();
-                    for (const auto& x : v) seg.hierarchy_k.push_back(read_scalar<double>(x, key));
-                  }},
-                 {"sigma", set(seg.sigma)},
-                 {"k", set(seg.k)},
-                 {"min_size", set(seg.min_size)},
-                 {"min_area_fraction", set(seg.min_area_fraction)},
-                 {"merge_color_distance", set(seg.merge_color_distance)},
-                 {"max_masks", set(seg.max_masks)},
-                 {"edge_band", set(seg.edge_band)}});
-        }},
-       {"preprocess",
-        [&](const YAML::Node& n) {
-          apply(n, "preprocess",
-                {{"voxel_leaf_m", set(pre.voxel_leaf_m)},
-                 {"normal_k", set(pre.normal_k)},
-                 {"crop_margin_px", set(pre.crop_margin_px)},
-                 {"min_depth_m", set(pre.min_depth_m)},
-                 {"plane_distance_m", set(pre.plane_distance_m)},
-                 {"plane_normal_weight", set(pre.plane_normal_weight)},
-                 {"plane_max_iterations", set(pre.plane_max_iterations)},
-                 {"min_plane_points", set(pre.min_plane_points)},
-                 {"max_planes", set(pre.max_planes)},
-                 {"cluster_tolerance_m", set(pre.cluster_tolerance_m)},
-                 {"min_cluster_points", set(pre.min_cluster_points)},
-                 {"max_cluster_points", set(pre.max_cluster_points)},
-                 {"min_points", set(pre.min_points)}});
-        }},
-       {"score",
-        [&](const YAML::Node& n) {
-          apply(
-              n, "score",
-              {{"form", set_enum(sc.form, kForms)},
-               {"normal_term", set_enum(sc.normal_term, kNormalTerms)},
-               {"mask_weight", set_enum(sc.mask_weight, kMaskWeights)},
-               {"min_mask_pixels_divisor", set(sc.min_mask_pixels_divisor)},
-               {"min_mask_pixels_cap", set(sc.min_mask_pixels_cap)},
-               {"min_points_per_mask", set(sc.min_points_per_mask)},
-               {"min_mask_fill", set(sc.min_mask_fill)},
-               {"point_range_top", set(sc.point_range_top)},
-               {"point_range_bottom", set(sc.point_range_bottom)},
-               {"bottom_band_min_ratio", set(sc.bottom_band_min_ratio)},
-               {"min_projected_ratio", set(sc.min_projected_ratio)},
-               {"min_scored_ratio", set(sc.min_scored_ratio)}},
-              {{"paper_weights",
-                [&](const YAML::Node& w) { weights(sc.paper_weights, w, "score.paper_weights"); }},
-               {"code_weights",
-                [&](const YAML::Node& w) { weights(sc.code_weights, w, "score.code_weights"); }},
-               {"balanced_weights", [&](const YAML::Node& w) {
-                  weights(sc.balanced_weights, w, "score.balanced_weights");
-                }}});
-        }},
-       {"search", [&](const YAML::Node& n) {
-          apply(n, "search",
-                {{"schedule", set_enum(se.schedule, kSchedules)},
-                 {"rotation_range_deg", set(se.rotation_range_deg)},
-                 {"translation_range_m", set(se.translation_range_m)},
-                 {"coarse_half_steps", set(se.coarse_half_steps)},
-                 {"fine_half_width", set(se.fine_half_width)},
-                 {"fine_step", set(se.fine_step)},
-                 {"random_samples", set(se.random_samples)},
-                 {"random_rotation", set(se.random_rotation)},
-                 {"random_translation_m", set(se.random_translation_m)},
-                 {"random_min_translation_m", set(se.random_min_translation_m)},
-                 {"final_rotation_grid", set(se.final_rotation_grid)},
-                 {"rounds_samples", set(se.rounds_samples)},
-                 {"rounds_rotation_shrink", set(se.rounds_rotation_shrink)},
-                 {"rounds_translation_shrink", set(se.rounds_translation_shrink)},
-                 {"rounds_stop_rotation_deg", set(se.rounds_stop_rotation_deg)},
-                 {"pyramid_stride", set(se.pyramid_stride)},
-                 {"pyramid_keep", set(se.pyramid_keep)},
-                 {"min_improvement", set(se.min_improvement)},
-                 {"c2f_rotation_range_deg", set(se.c2f_rotation_range_deg)},
-                 {"c2f_rotation_step_deg", set(se.c2f_rotation_step_deg)},
-                 {"c2f_stride", set(se.c2f_stride)},
-                 {"c2f_keep", set(se.c2f_keep)},
-                 {"c2f_min_separation_deg", set(se.c2f_min_separation_deg)},
-                 {"c2f_translation_step_m", set(se.c2f_translation_step_m)},
-                 {"c2f_rounds", set(se.c2f_rounds)},
-                 {"c2f_samples", set(se.c2f_samples)},
-                 {"threads", set(se.threads)}});
-        }}});
+void read_preprocess(PreprocessSettings& pre, const YAML::Node& n) {
+  apply(n, "preprocess",
+        {{"voxel_leaf_m", set(pre.voxel_leaf_m)},
+         {"normal_k", set(pre.normal_k)},
+         {"crop_margin_px", set(pre.crop_margin_px)},
+         {"min_depth_m", set(pre.min_depth_m)},
+         {"plane_distance_m", set(pre.plane_distance_m)},
+         {"plane_normal_weight", set(pre.plane_normal_weight)},
+         {"plane_max_iterations", set(pre.plane_max_iterations)},
+         {"min_plane_points", set(pre.min_plane_points)},
+         {"max_planes", set(pre.max_planes)},
+         {"cluster_tolerance_m", set(pre.cluster_tolerance_m)},
+         {"min_cluster_points", set(pre.min_cluster_points)},
+         {"max_cluster_points", set(pre.max_cluster_points)},
+         {"min_points", set(pre.min_points)}});
+}
+
+void read_score(ScoreSettings& sc, const YAML::Node& n) {
+  apply(n, "score",
+        {{"form", set_enum(sc.form, kForms)},
+         {"normal_term", set_enum(sc.normal_term, kNormalTerms)},
+         {"mask_weight", set_enum(sc.mask_weight, kMaskWeights)},
+         {"min_mask_pixels_divisor", set(sc.min_mask_pixels_divisor)},
+         {"min_mask_pixels_cap", set(sc.min_mask_pixels_cap)},
+         {"min_points_per_mask", set(sc.min_points_per_mask)},
+         {"min_mask_fill", set(sc.min_mask_fill)},
+         {"point_range_top", set(sc.point_range_top)},
+         {"point_range_bottom", set(sc.point_range_bottom)},
+         {"bottom_band_min_ratio", set(sc.bottom_band_min_ratio)},
+         {"min_projected_ratio", set(sc.min_projected_ratio)},
+         {"min_scored_ratio", set(sc.min_scored_ratio)}},
+        {{"paper_weights",
+          [&](const YAML::Node& w) { weights(sc.paper_weights, w, "score.paper_weights"); }},
+         {"code_weights",
+          [&](const YAML::Node& w) { weights(sc.code_weights, w, "score.code_weights"); }},
+         {"balanced_weights", [&](const YAML::Node& w) {
+            weights(sc.balanced_weights, w, "score.balanced_weights");
+          }}});
+}
+
+void read_search(SearchSettings& se, const YAML::Node& n) {
+  apply(n, "search",
+        {{"schedule", set_enum(se.schedule, kSchedules)},
+         {"rotation_range_deg", set(se.rotation_range_deg)},
+         {"translation_range_m", set(se.translation_range_m)},
+         {"coarse_half_steps", set(se.coarse_half_steps)},
+         {"fine_half_width", set(se.fine_half_width)},
+         {"fine_step", set(se.fine_step)},
+         {"random_samples", set(se.random_samples)},
+         {"random_rotation", set(se.random_rotation)},
+         {"random_translation_m", set(se.random_translation_m)},
+         {"random_min_translation_m", set(se.random_min_translation_m)},
+         {"final_rotation_grid", set(se.final_rotation_grid)},
+         {"rounds_samples", set(se.rounds_samples)},
+         {"rounds_rotation_shrink", set(se.rounds_rotation_shrink)},
+         {"rounds_translation_shrink", set(se.rounds_translation_shrink)},
+         {"rounds_stop_rotation_deg", set(se.rounds_stop_rotation_deg)},
+         {"pyramid_stride", set(se.pyramid_stride)},
+         {"pyramid_keep", set(se.pyramid_keep)},
+         {"min_improvement", set(se.min_improvement)},
+         {"c2f_rotation_range_deg", set(se.c2f_rotation_range_deg)},
+         {"c2f_rotation_step_deg", set(se.c2f_rotation_step_deg)},
+         {"c2f_stride", set(se.c2f_stride)},
+         {"c2f_keep", set(se.c2f_keep)},
+         {"c2f_min_separation_deg", set(se.c2f_min_separation_deg)},
+         {"c2f_translation_step_m", set(se.c2f_translation_step_m)},
+         {"c2f_rounds", set(se.c2f_rounds)},
+         {"c2f_samples", set(se.c2f_samples)},
+         {"threads", set(se.threads)}});
+}
+
+// Every setting's range, checked after the YAML is read (the errors name the setting).
+void check_settings(const CalibAnythingSettings& s) {
+  const auto& seg = s.segmenter;
+  const auto& pre = s.preprocess;
+  const auto& sc = s.score;
+  const auto& se = s.search;
   check(s.masks != MaskSource::kSam || !s.sam_dir.empty(), "masks: sam needs sam_dir: PATH");
   check(s.masks == MaskSource::kSam || s.sam_dir.empty(),
         "sam_dir is given but masks is not 'sam'");
@@ -268,6 +261,21 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
   check(se.c2f_stride >= 1 && se.c2f_keep >= 1 && se.c2f_rounds >= 0 && se.c2f_samples >= 1,
         "search: c2f_stride, c2f_keep, c2f_samples must be >= 1 and c2f_rounds >= 0");
   check(se.min_improvement >= 0.0, "search.min_improvement must be >= 0");
+}
+
+}  // namespace
+
+CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
+  CalibAnythingSettings s;
+  apply(node, "",
+        {{"masks", set_enum(s.masks, kMaskSources)},
+         {"sam_dir", set(s.sam_dir)},
+         {"sam_edge_band", set(s.sam_edge_band)}},
+        {{"segmenter", [&](const YAML::Node& n) { read_segmenter(s.segmenter, n); }},
+         {"preprocess", [&](const YAML::Node& n) { read_preprocess(s.preprocess, n); }},
+         {"score", [&](const YAML::Node& n) { read_score(s.score, n); }},
+         {"search", [&](const YAML::Node& n) { read_search(s.search, n); }}});
+  check_settings(s);
   return s;
 }
 
