@@ -209,6 +209,125 @@ Evaluation evaluate_network(CalibrationNet& net, const CalibrationDataset& data,
   return ev;
 }
 
+namespace {
+
+TrainingDataSettings training_data_settings(const TrainJob& job, const Architecture& arch,
+                                            const std::string& options) {
+  const TrainSettings& s = job.settings;
+  TrainingDataSettings d;
+  d.range = job.range;
+  d.protocol = job.protocol;
+  d.seed = s.seed;
+  d.augment = s.augment;
+  d.loss_points = s.loss_points;
+  d.gt_depth = arch.needs_gt_depth;
+  d.preprocess = preprocess_settings(arch, job.preset, options);
+  return d;
+}
+
+// --resume continues only the run it was: the same range, protocol, seed and settings.
+void check_resumable(const CheckpointMeta& old, const TrainJob& job, const std::string& options) {
+  const TrainSettings& s = job.settings;
+  std::string why;
+  if (old.range.label() != job.range.label()) why += " range " + old.range.label();
+  if (old.protocol != job.protocol) why += " protocol " + calibench::to_string(old.protocol);
+  if (old.seed != s.seed) why += fmt::format(" seed {}", old.seed);
+  if (nlohmann::json::parse(old.architecture_options) != nlohmann::json::parse(options)) {
+    why += " settings " + old.architecture_options;
+  }
+  if (!why.empty()) {
+    throw ConfigError(
+        fmt::format("--resume: {} was trained with{}; this run asks for range {}, "
+                    "protocol {}, seed {}, settings {}",
+                    job.out.string(), why, job.range.label(), calibench::to_string(job.protocol),
+                    s.seed, options));
+  }
+}
+
+// The metadata of a run that starts afresh (not resumed).
+CheckpointMeta fresh_meta(const TrainJob& job, const Architecture& arch, const std::string& options,
+                          int in_w, int in_h, const CalibrationDataset& train_data,
+                          const CalibrationDataset* val_data) {
+  CheckpointMeta meta;
+  meta.architecture = arch.name;
+  meta.preset = job.preset;
+  meta.input_width = in_w;
+  meta.input_height = in_h;
+  meta.range = job.range;
+  meta.protocol = job.protocol;
+  meta.seed = job.settings.seed;
+  meta.architecture_options = options;
+  meta.training_data = train_data.describe();
+  if (val_data) meta.validation_data = val_data->describe();
+  return meta;
+}
+
+LoaderSettings train_loader_settings(const TrainSettings& s, std::size_t train_size) {
+  LoaderSettings l;
+  l.batch_size = s.batch_size;
+  l.workers = s.workers;
+  l.queue_batches = s.prefetch_batches;
+  l.shuffle = true;
+  l.drop_last = train_size >= s.batch_size;
+  l.max_samples = s.max_train_samples;
+  return l;
+}
+
+// Where an epoch's batches stand in the whole run, for the progress callback.
+struct BatchProgress {
+  const TrainCallbacks& callbacks;
+  std::size_t batches_per_epoch, total_batches;
+  const std::string& last_val;  ///< the last validation's errors, shown beside the loss
+};
+
+// What one epoch's training pass saw.
+struct EpochPass {
+  double loss_sum = 0.0;  ///< the loss summed over samples
+  std::size_t samples = 0;
+  double wait_seconds = 0.0;  ///< spent waiting for the data loader
+};
+
+// One pass over the training data at the optimizer's current learning rate.
+EpochPass train_epoch(CalibrationNet& net, torch::optim::Adam& optimizer,
+                      const CalibrationDataset& train_data, const LoaderSettings& train_loader,
+                      const TrainSettings& s, int epoch, const torch::Device& device,
+                      const BatchProgress& progress) {
+  torch::manual_seed(mix_seed(s.seed, kTorchSeedStream, static_cast<std::uint64_t>(epoch) + 1));
+  net.train();
+  BatchLoader loader(train_data, train_loader, static_cast<std::uint64_t>(epoch));
+  EpochPass pass;
+  std::size_t batch_index = 0;
+  while (auto batch = loader.next()) {
+    const Batch b = batch->to(device);
+    const Prediction pred = net.forward(b.rgb, b.lidar);
+    const LossTerms loss = net.loss(pred, b.target);
+    optimizer.zero_grad();
+    loss.total.backward();
+    if (s.grad_clip_norm > 0.0)
+      torch::nn::utils::clip_grad_norm_(net.parameters(), s.grad_clip_norm);
+    optimizer.step();
+    const double l = loss.total.item<double>();
+    if (!std::isfinite(l)) {
+      throw Error(fmt::format("train: the loss became {} in epoch {} (lower the learning rate)", l,
+                              epoch + 1));
+    }
+    pass.loss_sum += l * static_cast<double>(b.size());
+    pass.samples += b.size();
+    ++batch_index;
+    if (progress.callbacks.progress) {
+      progress.callbacks.progress(
+          static_cast<std::size_t>(epoch) * progress.batches_per_epoch + batch_index,
+          progress.total_batches,
+          fmt::format("epoch {}/{} loss {:.4f} {}", epoch + 1, s.epochs,
+                      pass.loss_sum / static_cast<double>(pass.samples), progress.last_val));
+    }
+  }
+  pass.wait_seconds = loader.wait_seconds();
+  return pass;
+}
+
+}  // namespace
+
 TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) {
   check_job(job);
   const TrainSettings& s = job.settings;
@@ -218,14 +337,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
   const torch::Device device = select_device(s.device);
   set_torch_threads(s.threads);
 
-  TrainingDataSettings data_settings;
-  data_settings.range = job.range;
-  data_settings.protocol = job.protocol;
-  data_settings.seed = s.seed;
-  data_settings.augment = s.augment;
-  data_settings.loss_points = s.loss_points;
-  data_settings.gt_depth = arch.needs_gt_depth;
-  data_settings.preprocess = preprocess_settings(arch, job.preset, options);
+  const TrainingDataSettings data_settings = training_data_settings(job, arch, options);
   const CalibrationDataset train_data(job.train, data_settings);
   std::unique_ptr<CalibrationDataset> val_data;
   if (!job.val.empty()) {
@@ -250,21 +362,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
   const std::optional<CheckpointMeta> resume_meta =
       job.resume ? read_resume_meta(job.out) : std::nullopt;
   if (resume_meta) {
-    const CheckpointMeta& old = *resume_meta;
-    std::string why;
-    if (old.range.label() != job.range.label()) why += " range " + old.range.label();
-    if (old.protocol != job.protocol) why += " protocol " + calibench::to_string(old.protocol);
-    if (old.seed != s.seed) why += fmt::format(" seed {}", old.seed);
-    if (nlohmann::json::parse(old.architecture_options) != nlohmann::json::parse(options)) {
-      why += " settings " + old.architecture_options;
-    }
-    if (!why.empty()) {
-      throw ConfigError(
-          fmt::format("--resume: {} was trained with{}; this run asks for range {}, "
-                      "protocol {}, seed {}, settings {}",
-                      job.out.string(), why, job.range.label(), calibench::to_string(job.protocol),
-                      s.seed, options));
-    }
+    check_resumable(*resume_meta, job, options);
     meta = load_training_state(job.out, *net, in_w, in_h, optimizer);
     result.start_epoch = meta.epochs_done;
     resumed = true;
@@ -276,19 +374,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     }
     arch.load_rgb_pretrained(*net, job.rgb_pretrained);
   }
-  if (!resumed) {
-    meta = CheckpointMeta{};
-    meta.architecture = arch.name;
-    meta.preset = job.preset;
-    meta.input_width = in_w;
-    meta.input_height = in_h;
-    meta.range = job.range;
-    meta.protocol = job.protocol;
-    meta.seed = s.seed;
-    meta.architecture_options = options;
-    meta.training_data = train_data.describe();
-    if (val_data) meta.validation_data = val_data->describe();
-  }
+  if (!resumed) meta = fresh_meta(job, arch, options, in_w, in_h, train_data, val_data.get());
   meta.epochs_planned = s.epochs;
   meta.calibench_version = calibench::version();
   meta.torch_version = TORCH_VERSION;
@@ -299,13 +385,7 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     return result;
   }
 
-  LoaderSettings train_loader;
-  train_loader.batch_size = s.batch_size;
-  train_loader.workers = s.workers;
-  train_loader.queue_batches = s.prefetch_batches;
-  train_loader.shuffle = true;
-  train_loader.drop_last = train_data.size() >= s.batch_size;
-  train_loader.max_samples = s.max_train_samples;
+  const LoaderSettings train_loader = train_loader_settings(s, train_data.size());
   LoaderSettings val_loader = train_loader;
   val_loader.shuffle = false;
   val_loader.drop_last = false;
@@ -316,8 +396,9 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
                                   : train_data.size();
   const std::size_t batches_per_epoch =
       train_loader.drop_last ? n_train / s.batch_size : (n_train + s.batch_size - 1) / s.batch_size;
-  const std::size_t total_batches = batches_per_epoch * static_cast<std::size_t>(s.epochs);
   std::string last_val = "val -";
+  const BatchProgress progress{callbacks, batches_per_epoch,
+                               batches_per_epoch * static_cast<std::size_t>(s.epochs), last_val};
 
   if (val_data && !resumed) {
     const Evaluation ev = evaluate_network(*net, *val_data, val_loader, s.validation_epoch, device);
@@ -331,44 +412,17 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     for (auto& group : optimizer.param_groups()) {
       static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
     }
-    torch::manual_seed(mix_seed(s.seed, kTorchSeedStream, static_cast<std::uint64_t>(epoch) + 1));
-    net->train();
-    BatchLoader loader(train_data, train_loader, static_cast<std::uint64_t>(epoch));
-    double loss_sum = 0.0;
-    std::size_t samples = 0, batch_index = 0;
-    while (auto batch = loader.next()) {
-      const Batch b = batch->to(device);
-      const Prediction pred = net->forward(b.rgb, b.lidar);
-      const LossTerms loss = net->loss(pred, b.target);
-      optimizer.zero_grad();
-      loss.total.backward();
-      if (s.grad_clip_norm > 0.0)
-        torch::nn::utils::clip_grad_norm_(net->parameters(), s.grad_clip_norm);
-      optimizer.step();
-      const double l = loss.total.item<double>();
-      if (!std::isfinite(l)) {
-        throw Error(fmt::format("train: the loss became {} in epoch {} (lower the learning rate)",
-                                l, epoch + 1));
-      }
-      loss_sum += l * static_cast<double>(b.size());
-      samples += b.size();
-      ++batch_index;
-      if (callbacks.progress) {
-        callbacks.progress(static_cast<std::size_t>(epoch) * batches_per_epoch + batch_index,
-                           total_batches,
-                           fmt::format("epoch {}/{} loss {:.4f} {}", epoch + 1, s.epochs,
-                                       loss_sum / static_cast<double>(samples), last_val));
-      }
-    }
+    const EpochPass pass =
+        train_epoch(*net, optimizer, train_data, train_loader, s, epoch, device, progress);
     const double train_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     EpochStats stats;
     stats.epoch = epoch + 1;
     stats.learning_rate = lr;
-    stats.train_loss = samples == 0 ? 0.0 : loss_sum / static_cast<double>(samples);
-    stats.data_wait_fraction = train_seconds > 0.0 ? loader.wait_seconds() / train_seconds : 0.0;
+    stats.train_loss = pass.samples == 0 ? 0.0 : pass.loss_sum / static_cast<double>(pass.samples);
+    stats.data_wait_fraction = train_seconds > 0.0 ? pass.wait_seconds / train_seconds : 0.0;
     stats.samples_per_second =
-        train_seconds > 0.0 ? static_cast<double>(samples) / train_seconds : 0.0;
+        train_seconds > 0.0 ? static_cast<double>(pass.samples) / train_seconds : 0.0;
     if (val_data) {
       const Evaluation ev =
           evaluate_network(*net, *val_data, val_loader, s.validation_epoch, device);
