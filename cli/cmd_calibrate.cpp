@@ -29,7 +29,6 @@
 namespace calibench::cli {
 namespace {
 
-
 struct CalibrateOptions {
   std::string method;
   std::string config;   ///< YAML file of method settings
@@ -68,12 +67,8 @@ void print_matrix(const std::string& label, const SE3& T) {
   }
 }
 
-int run_calibrate(const CalibrateOptions& o) {
-  // Validate every option before reading data.
-  methods::register_builtin_methods();
-  if (!methods::MethodRegistry::instance().has(o.method)) {
-    methods::MethodRegistry::instance().create(o.method);  // throws, listing the known names
-  }
+// The method's settings: --config (an external method's `cwd` made absolute), --weights.
+YAML::Node method_config(const CalibrateOptions& o) {
   YAML::Node config;
   if (!o.config.empty()) {
     try {
@@ -95,9 +90,11 @@ int run_calibrate(const CalibrateOptions& o) {
     }
   }
   if (!o.weights.empty()) config["weights"] = o.weights;
-  std::optional<DecalibrationSampler> sampler;
-  if (!o.decalib.empty())
-    sampler.emplace(DecalibRange::parse(o.decalib), parse_protocol(o.protocol), o.seed);
+  return config;
+}
+
+// --frames-joint, --overlay and --out, checked before any work.
+void check_output_options(const CalibrateOptions& o) {
   if (o.frames_joint < 1) throw ConfigError("--frames-joint must be >= 1");
   if (!o.overlay.empty()) {
     const std::string ext = fs::path(o.overlay).extension().string();
@@ -106,27 +103,144 @@ int run_calibrate(const CalibrateOptions& o) {
   }
   if (!o.out.empty() && fs::path(o.out).extension() != ".json")
     throw ConfigError(fmt::format("--out {}: expected a .json file", o.out));
+}
 
-  YAML::Node refine_config;
+YAML::Node refine_config(const CalibrateOptions& o) {
+  YAML::Node config;
   if (!o.refine_config.empty()) {
     if (o.refine.empty()) throw ConfigError("--refine-config needs --refine");
     try {
-      refine_config = YAML::LoadFile(o.refine_config);
+      config = YAML::LoadFile(o.refine_config);
     } catch (const YAML::Exception& e) {
       throw ConfigError(fmt::format("--refine-config {}: {}", o.refine_config, e.what()));
     }
   }
-  // Reads the settings; with --refine, the method followed by the refinement stage.
-  auto method = methods::create_method(o.method, config, o.refine, refine_config);
-  const auto dataset = open_dataset(o.data);
-  if (o.frame >= dataset->size())
+  return config;
+}
+
+// --frame and --frames-joint against the dataset's frames.
+void check_frames(const CalibrateOptions& o, const Dataset& dataset) {
+  if (o.frame >= dataset.size())
     throw ConfigError(fmt::format("--frame {}: {} has frames 0..{}", o.frame,
-                                  dataset->root().string(),
-                                  static_cast<long long>(dataset->size()) - 1));
-  if (o.frame + o.frames_joint > dataset->size())
+                                  dataset.root().string(),
+                                  static_cast<long long>(dataset.size()) - 1));
+  if (o.frame + o.frames_joint > dataset.size())
     throw ConfigError(fmt::format("--frames-joint {} from frame {}: {} has only {} frames",
-                                  o.frames_joint, o.frame, dataset->root().string(),
-                                  dataset->size()));
+                                  o.frames_joint, o.frame, dataset.root().string(),
+                                  dataset.size()));
+}
+
+// One run: the start, the estimate and their errors against ground truth.
+struct CalibrateRun {
+  const CalibrateOptions& o;
+  const methods::Method& method;
+  const Dataset& dataset;
+  const Frame& frame;
+  const std::optional<DecalibrationSampler>& sampler;
+  SE3 T_init, T_gt;
+  methods::Estimate est;
+  Errors init, fin;
+};
+
+void print_run(const CalibrateRun& r) {
+  const CalibrateOptions& o = r.o;
+  const methods::Estimate& est = r.est;
+  fmt::print("method   {}\n", r.method.name());
+  fmt::print(
+      "frame    {} ({} of {}){}\n", r.frame.id, o.frame, r.dataset.size(),
+      o.frames_joint > 1 ? fmt::format(", jointly with the next {}", o.frames_joint - 1) : "");
+  if (r.sampler) {
+    fmt::print("start    {} {} seed {} trial {}\n", r.sampler->range().label(),
+               to_string(r.sampler->protocol()), o.seed, o.trial);
+  }
+  print_matrix("T_est", est.T_est);
+  fmt::print("init     {:.3f} deg, {:.2f} cm |t(E)| ({:.2f} cm |t_est - t_gt|) from ground truth\n",
+             r.init.rotation_deg, r.init.translation_cm, r.init.translation_diff_cm);
+  if (est.ok) {
+    fmt::print(
+        "result   {:.3f} deg, {:.2f} cm |t(E)| ({:.2f} cm |t_est - t_gt|) from ground truth "
+        "({:.2f} s)\n",
+        r.fin.rotation_deg, r.fin.translation_cm, r.fin.translation_diff_cm, est.seconds);
+  } else {
+    fmt::print("FAILED   {} ({:.2f} s)\n", est.failure_reason, est.seconds);
+  }
+  for (const auto& st : est.stages) {
+    const Errors e = errors(st.T_est, r.T_gt);
+    fmt::print("  stage  {:<16} {:7.2f} s  {:.3f} deg  {:.2f} cm\n", st.name, st.seconds,
+               e.rotation_deg, e.translation_cm);
+  }
+  for (const auto& [k, v] : est.diagnostics) fmt::print("  {:<22} {}\n", k, v);
+  for (const auto& [k, v] : est.provenance) fmt::print("  {:<22} {}\n", k, v);
+}
+
+// --out: the run with its provenance, settings, poses, errors and stages.
+nlohmann::json run_json(const CalibrateRun& r) {
+  const CalibrateOptions& o = r.o;
+  const methods::Estimate& est = r.est;
+  nlohmann::json j;
+  j["calibench_version"] = version();
+  j["machine"] = machine_description();
+  j["method"] = o.method;
+  YAML::Emitter emitter;
+  emitter << YAML::Flow << r.method.settings();
+  j["settings_yaml"] = emitter.c_str();
+  j["dataset"] = r.dataset.root().string();
+  j["frame"] = r.frame.id;
+  j["frame_index"] = o.frame;
+  j["frames_joint"] = o.frames_joint;
+  j["seed"] = o.seed;
+  j["trial"] = o.trial;
+  j["protocol"] = r.sampler ? to_string(r.sampler->protocol()) : "none";
+  j["range"] = r.sampler ? r.sampler->range().label() : "none";
+  j["T_init"] = to_json(r.T_init);
+  j["T_est"] = to_json(est.T_est);
+  j["T_gt"] = to_json(r.T_gt);
+  j["ok"] = est.ok;
+  j["failure_reason"] = est.failure_reason;
+  j["rot_err_deg"] = r.fin.rotation_deg;
+  j["metrics_version"] = validate::kMetricsVersion;
+  j["knows_range"] = o.knows_range;
+  j["trans_err_cm"] = r.fin.translation_cm;
+  j["trans_diff_cm"] = r.fin.translation_diff_cm;
+  j["init_rot_err_deg"] = r.init.rotation_deg;
+  j["init_trans_err_cm"] = r.init.translation_cm;
+  j["init_trans_diff_cm"] = r.init.translation_diff_cm;
+  j["seconds"] = est.seconds;
+  j["iterations"] = est.iterations;
+  j["converged"] = est.converged;
+  nlohmann::json stages = nlohmann::json::array();
+  for (const auto& st : est.stages) {
+    const Errors e = errors(st.T_est, r.T_gt);
+    stages.push_back({{"name", st.name},
+                      {"seconds", st.seconds},
+                      {"rot_err_deg", e.rotation_deg},
+                      {"trans_err_cm", e.translation_cm},
+                      {"trans_diff_cm", e.translation_diff_cm}});
+  }
+  j["stages"] = stages;
+  nlohmann::json diagnostics = nlohmann::json::object();
+  for (const auto& [k, v] : est.diagnostics)
+    diagnostics[k] = std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+  j["diagnostics"] = diagnostics;
+  if (!est.provenance.empty()) j["provenance"] = est.provenance;
+  return j;
+}
+
+int run_calibrate(const CalibrateOptions& o) {
+  // Validate every option before reading data.
+  methods::register_builtin_methods();
+  if (!methods::MethodRegistry::instance().has(o.method)) {
+    methods::MethodRegistry::instance().create(o.method);  // throws, listing the known names
+  }
+  const YAML::Node config = method_config(o);
+  std::optional<DecalibrationSampler> sampler;
+  if (!o.decalib.empty())
+    sampler.emplace(DecalibRange::parse(o.decalib), parse_protocol(o.protocol), o.seed);
+  check_output_options(o);
+  // Reads the settings; with --refine, the method followed by the refinement stage.
+  auto method = methods::create_method(o.method, config, o.refine, refine_config(o));
+  const auto dataset = open_dataset(o.data);
+  check_frames(o, *dataset);
   const Frame frame = dataset->load(o.frame);
   std::vector<Frame> extra;
   for (std::size_t k = 1; k < o.frames_joint; ++k) extra.push_back(dataset->load(o.frame + k));
@@ -142,83 +256,19 @@ int run_calibrate(const CalibrateOptions& o) {
   for (const Frame& f : extra) context.extra_frames.push_back(&f);
   const methods::Estimate est = methods::run_method(*method, frame, T_init, context);
 
-  const Errors init = errors(T_init, T_gt);
-  const Errors fin = errors(est.T_est, T_gt);
-  fmt::print("method   {}\n", method->name());
-  fmt::print(
-      "frame    {} ({} of {}){}\n", frame.id, o.frame, dataset->size(),
-      o.frames_joint > 1 ? fmt::format(", jointly with the next {}", o.frames_joint - 1) : "");
-  if (sampler) {
-    fmt::print("start    {} {} seed {} trial {}\n", sampler->range().label(),
-               to_string(sampler->protocol()), o.seed, o.trial);
-  }
-  print_matrix("T_est", est.T_est);
-  fmt::print("init     {:.3f} deg, {:.2f} cm |t(E)| ({:.2f} cm |t_est - t_gt|) from ground truth\n",
-             init.rotation_deg, init.translation_cm, init.translation_diff_cm);
-  if (est.ok) {
-    fmt::print(
-        "result   {:.3f} deg, {:.2f} cm |t(E)| ({:.2f} cm |t_est - t_gt|) from ground truth "
-        "({:.2f} s)\n",
-        fin.rotation_deg, fin.translation_cm, fin.translation_diff_cm, est.seconds);
-  } else {
-    fmt::print("FAILED   {} ({:.2f} s)\n", est.failure_reason, est.seconds);
-  }
-  for (const auto& st : est.stages) {
-    const Errors e = errors(st.T_est, T_gt);
-    fmt::print("  stage  {:<16} {:7.2f} s  {:.3f} deg  {:.2f} cm\n", st.name, st.seconds,
-               e.rotation_deg, e.translation_cm);
-  }
-  for (const auto& [k, v] : est.diagnostics) fmt::print("  {:<22} {}\n", k, v);
-  for (const auto& [k, v] : est.provenance) fmt::print("  {:<22} {}\n", k, v);
-
+  const CalibrateRun run{o,
+                         *method,
+                         *dataset,
+                         frame,
+                         sampler,
+                         T_init,
+                         T_gt,
+                         est,
+                         errors(T_init, T_gt),
+                         errors(est.T_est, T_gt)};
+  print_run(run);
   if (!o.out.empty()) {
-    nlohmann::json j;
-    j["calibench_version"] = version();
-    j["machine"] = machine_description();
-    j["method"] = o.method;
-    YAML::Emitter emitter;
-    emitter << YAML::Flow << method->settings();
-    j["settings_yaml"] = emitter.c_str();
-    j["dataset"] = dataset->root().string();
-    j["frame"] = frame.id;
-    j["frame_index"] = o.frame;
-    j["frames_joint"] = o.frames_joint;
-    j["seed"] = o.seed;
-    j["trial"] = o.trial;
-    j["protocol"] = sampler ? to_string(sampler->protocol()) : "none";
-    j["range"] = sampler ? sampler->range().label() : "none";
-    j["T_init"] = to_json(T_init);
-    j["T_est"] = to_json(est.T_est);
-    j["T_gt"] = to_json(T_gt);
-    j["ok"] = est.ok;
-    j["failure_reason"] = est.failure_reason;
-    j["rot_err_deg"] = fin.rotation_deg;
-    j["metrics_version"] = validate::kMetricsVersion;
-    j["knows_range"] = o.knows_range;
-    j["trans_err_cm"] = fin.translation_cm;
-    j["trans_diff_cm"] = fin.translation_diff_cm;
-    j["init_rot_err_deg"] = init.rotation_deg;
-    j["init_trans_err_cm"] = init.translation_cm;
-    j["init_trans_diff_cm"] = init.translation_diff_cm;
-    j["seconds"] = est.seconds;
-    j["iterations"] = est.iterations;
-    j["converged"] = est.converged;
-    nlohmann::json stages = nlohmann::json::array();
-    for (const auto& st : est.stages) {
-      const Errors e = errors(st.T_est, T_gt);
-      stages.push_back({{"name", st.name},
-                        {"seconds", st.seconds},
-                        {"rot_err_deg", e.rotation_deg},
-                        {"trans_err_cm", e.translation_cm},
-                        {"trans_diff_cm", e.translation_diff_cm}});
-    }
-    j["stages"] = stages;
-    nlohmann::json diagnostics = nlohmann::json::object();
-    for (const auto& [k, v] : est.diagnostics)
-      diagnostics[k] = std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-    j["diagnostics"] = diagnostics;
-    if (!est.provenance.empty()) j["provenance"] = est.provenance;
-    write_file_atomic(o.out, j.dump(2) + "\n");
+    write_file_atomic(o.out, run_json(run).dump(2) + "\n");
     fmt::print("wrote    {}\n", o.out);
   }
   if (!o.overlay.empty()) {
