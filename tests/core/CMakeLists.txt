@@ -1,1 +1,4 @@
-calibench_test(test_core SOURCES test_geometry.cpp test_camera.cpp test_kitti.cpp LIBS calibench::core)
+# Geometry, camera models, KITTI I/O, datasets and overlays (helpers of the KITTI and dataset
+# files: kitti_fixtures.hpp).
+calibench_test(test_core SOURCES test_geometry.cpp test_camera.cpp test_kitti.cpp test_datasets.cpp
+  test_overlay.cpp LIBS calibench::core)
