@@ -13,5 +13,6 @@ calibench_module(render
 # contraction, so that both versions give the same bits on every machine, and sqrt without
 # errno and selects without trap semantics, so that the lane loops vectorise (neither changes
 # any value).
-set_source_files_properties(src/renderer.cpp src/texture.cpp src/image_formation.cpp PROPERTIES
+set_source_files_properties(src/renderer.cpp src/texture.cpp src/texture_fbm_batch.cpp
+  src/image_formation.cpp PROPERTIES
   COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-ffp-contract=off")
