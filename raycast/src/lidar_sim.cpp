@@ -72,6 +72,98 @@ void validate(const LidarSimSettings& s) {
   if (s.sub_rays < 1 || s.sub_rays > 64) throw ConfigError("lidar: sub_rays must lie in [1, 64]");
   if (s.threads < 0) throw ConfigError("lidar: threads must be >= 0");
 }
+
+/// What every packet of one sweep shares: tables, settings, knots, Embree scene, per-laser
+/// keys, the sensor model's constants and the deskew pose (set once per sweep, before the
+/// OpenMP team).
+PacketContext packet_context(const SweepTables& tb, const LidarSimSettings& s, const World& world,
+                             const Knot* knots, const std::uint64_t* laser_keys,
+                             const SE3& T_world_lidar_reference) {
+  PacketContext ctx;
+  ctx.tb = &tb;
+  ctx.s = &s;
+  ctx.knots = knots;
+  ctx.rtc = world.rtc_scene();
+  ctx.packet_width = world.packet_width();
+  ctx.avx2 = use_avx2();
+  ctx.streams = use_streams();  // else packet by packet (CALIBENCH_PACKETS=1), to compare
+  ctx.laser_key = laser_keys;
+  ctx.inv_resolution = 1.0f / tb.resolution;
+  ctx.draws = draw_settings(s);
+  ctx.alpha = static_cast<float>(s.intensity_attenuation_per_m);
+  ctx.k_exp = static_cast<float>(s.intensity_cos_exponent);
+  ctx.retro_gain = static_cast<float>(s.retro_gain);
+  ctx.response = s.intensity_gain != 1.0 || s.intensity_offset != 0.0;
+  ctx.gain = static_cast<float>(s.intensity_gain);
+  ctx.offset = static_cast<float>(s.intensity_offset);
+  ctx.tfar = s.drop_beyond_max_range ? tb.max_range : std::numeric_limits<float>::infinity();
+  const Eigen::Matrix3f R_ref_T = T_world_lidar_reference.linear().transpose().cast<float>();
+  const Eigen::Vector3f t_ref = T_world_lidar_reference.translation().cast<float>();
+  for (int c = 0; c < 9; ++c) ctx.R_ref_T[c] = R_ref_T(c / 3, c % 3);
+  for (int c = 0; c < 3; ++c) ctx.t_ref[c] = t_ref(c);
+  return ctx;
+}
+
+/// Sizes the sweep's point channels for `n` points (the channels that are off stay empty).
+void resize_channels(SweepResult& result, std::size_t n, const LidarSimSettings& s) {
+  PointCloud& cloud = result.cloud;
+  cloud.points.resize(n);
+  result.laser.resize(n);
+  cloud.time.resize(s.timestamps ? n : 0);
+  cloud.label.resize(s.ground_truth ? n : 0);
+  cloud.instance.resize(s.ground_truth ? n : 0);
+  cloud.range_true.resize(s.ground_truth ? n : 0);
+}
+
+/// Where the points go: the sweep's channels, sized by resize_channels (null where one is off).
+Output channels(SweepResult& result, const LidarSimSettings& s) {
+  PointCloud& cloud = result.cloud;
+  return {cloud.points.data(),
+          result.laser.data(),
+          s.timestamps ? cloud.time.data() : nullptr,
+          s.ground_truth ? cloud.label.data() : nullptr,
+          s.ground_truth ? cloud.instance.data() : nullptr,
+          s.ground_truth ? cloud.range_true.data() : nullptr};
+}
+
+/// The knot of sensor pose T at `time` since the sweep start (rotation row by row).
+Knot knot_of(float time, const SE3& T) {
+  Knot knot{};
+  knot.time = time;
+  for (int c = 0; c < 9; ++c) knot.R[c] = static_cast<float>(T.linear()(c / 3, c % 3));
+  for (int c = 0; c < 3; ++c) knot.p[c] = static_cast<float>(T.translation()(c));
+  return knot;
+}
+
+/// A work item's state: traced (its points are in a buffer), placed (its offset is known).
+constexpr std::uint8_t kTraced = 1, kPlaced = 2;
+
+/// Fresh states of `tasks` work items: the first one placed (at offset 0), none traced.
+std::unique_ptr<std::atomic<std::uint8_t>[]> fresh_task_states(std::size_t tasks) {
+  std::unique_ptr<std::atomic<std::uint8_t>[]> state(new std::atomic<std::uint8_t>[tasks]);
+  for (std::size_t t = 0; t < tasks; ++t) state[t].store(0, std::memory_order_relaxed);
+  state[0].store(kPlaced, std::memory_order_relaxed);
+  return state;
+}
+
+/// A sweep's counters from the rays that returned no point, by reason.
+void set_counts(SweepResult& result, std::size_t rays, std::size_t miss, std::size_t grazing,
+                std::size_t random, std::size_t low) {
+  result.beyond_range = miss;
+  result.dropped_grazing = grazing;
+  result.dropped_random = random;
+  result.dropped_low_intensity = low;
+  result.rays = rays;
+  result.hits = rays - result.beyond_range;
+}
+
+/// Whether knot k's pose differs from the next knot's (else the packet's pose is constant).
+bool knot_moving(const Knot& k, const Knot& next) {
+  bool moving = false;
+  for (int c = 0; c < 9; ++c) moving |= k.R[c] != next.R[c];
+  for (int c = 0; c < 3; ++c) moving |= k.p[c] != next.p[c];
+  return moving;
+}
 }  // namespace
 
 LidarSimulator::LidarSimulator(const LidarSimulator& base, LidarSimSettings settings)
@@ -155,8 +247,7 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
                                    SweepResult& result) const {
   const Tables& tb = *tables_;
   const LidarSimSettings& s = settings_;
-  result.rays = result.hits = result.dropped_random = result.dropped_low_intensity = 0;
-  result.dropped_grazing = result.beyond_range = 0;
+  set_counts(result, 0, 0, 0, 0, 0);
   result.start_time_s = start_time_s;
   result.reference_time_s = start_time_s + tb.reference_offset_s;
   result.T_world_lidar_reference = trajectory_.pose_at(result.reference_time_s) * T_vehicle_lidar_;
@@ -170,45 +261,15 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   std::vector<Knot> knots(tb.blocks + 1);
   const auto make_knot = [&](std::size_t k) {
     const float time = k < tb.blocks ? tb.time[k * kPacket] : static_cast<float>(tb.period_s);
-    const SE3 T = s.motion_distortion ? trajectory_.pose_at(start_time_s + time) * T_vehicle_lidar_
-                                      : result.T_world_lidar_reference;
-    Knot& knot = knots[k];
-    knot.time = time;
-    for (int c = 0; c < 9; ++c) knot.R[c] = static_cast<float>(T.linear()(c / 3, c % 3));
-    for (int c = 0; c < 3; ++c) knot.p[c] = static_cast<float>(T.translation()(c));
+    knots[k] = knot_of(time, s.motion_distortion
+                                 ? trajectory_.pose_at(start_time_s + time) * T_vehicle_lidar_
+                                 : result.T_world_lidar_reference);
   };
-  const auto mark_moving = [&](std::size_t k) {
-    knots[k].moving = false;
-    for (int c = 0; c < 9; ++c) knots[k].moving |= knots[k].R[c] != knots[k + 1].R[c];
-    for (int c = 0; c < 3; ++c) knots[k].moving |= knots[k].p[c] != knots[k + 1].p[c];
-  };
-
-  PacketContext ctx;
-  ctx.tb = &tb;
-  ctx.s = &s;
-  ctx.knots = knots.data();
-  ctx.rtc = world_.rtc_scene();
-  ctx.packet_width = world_.packet_width();
-  ctx.avx2 = use_avx2();
-  ctx.streams = use_streams();  // else packet by packet (CALIBENCH_PACKETS=1), to compare
-  const GroupFn trace_group = group_tracer(ctx.packet_width);
   std::vector<std::uint64_t> laser_keys(tb.lasers);
-  for (std::size_t l = 0; l < tb.lasers; ++l)
-    laser_keys[l] = laser_key(seed, l);
-  ctx.laser_key = laser_keys.data();
-  ctx.inv_resolution = 1.0f / tb.resolution;
-  ctx.draws = draw_settings(s);
-  ctx.alpha = static_cast<float>(s.intensity_attenuation_per_m);
-  ctx.k_exp = static_cast<float>(s.intensity_cos_exponent);
-  ctx.retro_gain = static_cast<float>(s.retro_gain);
-  ctx.response = s.intensity_gain != 1.0 || s.intensity_offset != 0.0;
-  ctx.gain = static_cast<float>(s.intensity_gain);
-  ctx.offset = static_cast<float>(s.intensity_offset);
-  ctx.tfar = s.drop_beyond_max_range ? tb.max_range : std::numeric_limits<float>::infinity();
-  const Eigen::Matrix3f R_ref_T = result.T_world_lidar_reference.linear().transpose().cast<float>();
-  const Eigen::Vector3f t_ref = result.T_world_lidar_reference.translation().cast<float>();
-  for (int c = 0; c < 9; ++c) ctx.R_ref_T[c] = R_ref_T(c / 3, c % 3);
-  for (int c = 0; c < 3; ++c) ctx.t_ref[c] = t_ref(c);
+  for (std::size_t l = 0; l < tb.lasers; ++l) laser_keys[l] = laser_key(seed, l);
+  const PacketContext ctx = packet_context(tb, s, world_, knots.data(), laser_keys.data(),
+                                           result.T_world_lidar_reference);
+  const GroupFn trace_group = group_tracer(ctx.packet_width);
 
   // Work items: runs of up to kTaskPackets packets of one laser, in (laser, firing) order.
   // Each is traced into the staging buffer, compacted within its own range of ray indices.
@@ -226,28 +287,13 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   staging.reserve(rays);
   task_points.resize(tasks);
   task_offsets.resize(tasks);
-  const std::unique_ptr<std::atomic<std::uint8_t>[]> task_state(
-      new std::atomic<std::uint8_t>[tasks]);
-  for (std::size_t t = 0; t < tasks; ++t) task_state[t].store(0, std::memory_order_relaxed);
-  constexpr std::uint8_t kTraced = 1, kPlaced = 2;
+  const std::unique_ptr<std::atomic<std::uint8_t>[]> task_state = fresh_task_states(tasks);
   task_offsets[0] = 0;
-  task_state[0].store(kPlaced, std::memory_order_relaxed);
 
-  PointCloud& cloud = result.cloud;
   // Sized for every ray to return and cut to the real count at the end (the buffers are
   // reused from sweep to sweep, so this initialises only the margin).
-  cloud.points.resize(rays);
-  result.laser.resize(rays);
-  cloud.time.resize(s.timestamps ? rays : 0);
-  cloud.label.resize(s.ground_truth ? rays : 0);
-  cloud.instance.resize(s.ground_truth ? rays : 0);
-  cloud.range_true.resize(s.ground_truth ? rays : 0);
-  const Output output{cloud.points.data(),
-                      result.laser.data(),
-                      s.timestamps ? cloud.time.data() : nullptr,
-                      s.ground_truth ? cloud.label.data() : nullptr,
-                      s.ground_truth ? cloud.instance.data() : nullptr,
-                      s.ground_truth ? cloud.range_true.data() : nullptr};
+  resize_channels(result, rays, s);
+  const Output output = channels(result, s);
   const Staging& stage = staging;
   std::size_t* points_of = task_points.data();
   std::size_t* offset_of = task_offsets.data();
@@ -286,7 +332,10 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
 #pragma omp for schedule(static)
     for (std::ptrdiff_t k = 0; k <= blocks; ++k) make_knot(static_cast<std::size_t>(k));
 #pragma omp for schedule(static)
-    for (std::ptrdiff_t k = 0; k < blocks; ++k) mark_moving(static_cast<std::size_t>(k));
+    for (std::ptrdiff_t k = 0; k < blocks; ++k) {
+      const auto i = static_cast<std::size_t>(k);
+      knots[i].moving = knot_moving(knots[i], knots[i + 1]);
+    }
 #pragma omp for schedule(dynamic, 1)
     for (std::size_t task = 0; task < tasks; ++task) {
       const std::size_t laser = task / tasks_per_laser;
@@ -309,19 +358,8 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
     random += counts.status[kRandom];
     low += counts.status[kLowIntensity];
   }
-  const std::size_t total = offset_of[tasks - 1] + points_of[tasks - 1];
-  cloud.points.resize(total);
-  result.laser.resize(total);
-  cloud.time.resize(s.timestamps ? total : 0);
-  cloud.label.resize(s.ground_truth ? total : 0);
-  cloud.instance.resize(s.ground_truth ? total : 0);
-  cloud.range_true.resize(s.ground_truth ? total : 0);
-  result.beyond_range = miss;
-  result.dropped_grazing = grazing;
-  result.dropped_random = random;
-  result.dropped_low_intensity = low;
-  result.rays = rays;
-  result.hits = rays - result.beyond_range;
+  resize_channels(result, offset_of[tasks - 1] + points_of[tasks - 1], s);
+  set_counts(result, rays, miss, grazing, random, low);
 }
 
 }  // namespace calibench::raycast
