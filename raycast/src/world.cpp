@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
 #include <mutex>
 #include <string>
 
@@ -79,7 +80,12 @@ World::World(const scenes::Scene& scene, const WorldSettings& settings)
   const RTCBuildQuality quality = parse_quality(settings.build_quality);
   Impl& w = *impl_;
   w.scene = &scene;
-  w.device.reset(rtcNewDevice("verbose=0"));
+  // CALIBENCH_EMBREE_CONFIG adds to Embree's device configuration, e.g. "max_isa=avx2" (the
+  // golden-digest tests pin the kernels so that their bits do not depend on the host's ISA).
+  std::string config = "verbose=0";
+  if (const char* extra = std::getenv("CALIBENCH_EMBREE_CONFIG"); extra && *extra)
+    config += std::string(",") + extra;
+  w.device.reset(rtcNewDevice(config.c_str()));
   if (!w.device)
     throw Error(fmt::format("raycast: cannot create an Embree device (error {})",
                             static_cast<int>(rtcGetDeviceError(nullptr))));

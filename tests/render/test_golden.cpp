@@ -1,0 +1,159 @@
+// Golden digests of generated sequences (issue #25: "behaviour is unchanged; generated sequences
+// are byte-identical before and after, and a test shows that"). Two small sequences that cover
+// the generator's paths (the kitti preset at full size with domain randomisation; the fixture
+// with motion blur and 2x2 supersampling) are generated and every file but the manifest (which
+// holds times and the host) is hashed. A refactor must leave every digest as it is; a change
+// that means to change the output updates the table from the failure message and says why in
+// its commit.
+//
+// The bits are fixed per instruction set, not per host: Embree's kernels and calibench's
+// target clones round differently at different vector widths. The test therefore pins both to
+// AVX2 (Embree's max_isa through CALIBENCH_EMBREE_CONFIG, calibench's own kernels through
+// CALIBENCH_NO_AVX512), which every x86-64 host of this project has; on a CPU without AVX2 it
+// says so and skips.
+#include <cstdint>
+#include <cstdlib>
+#include <map>
+#include <string>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include "calibench/core/io_util.hpp"
+#include "calibench/core/simd.hpp"
+#include "calibench/render/generate.hpp"
+#include "render_fixtures.hpp"
+
+namespace calibench::render {
+namespace {
+
+using Digests = std::map<std::string, std::string>;  // file (relative) -> FNV-1a 64, hex
+
+/// FNV-1a, 64 bits: enough to notice any changed byte; not a security hash.
+std::string fnv1a64(const std::string& bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (const unsigned char c : bytes) {
+    h ^= c;
+    h *= 0x100000001b3ULL;
+  }
+  return fmt::format("{:016x}", h);
+}
+
+Digests digests_of(const fs::path& dir) {
+  Digests out;
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+    if (!entry.is_regular_file() || entry.path().filename() == "manifest.json") continue;
+    out[fs::relative(entry.path(), dir).generic_string()] = fnv1a64(read_file(entry.path()));
+  }
+  return out;
+}
+
+/// The table as C++ source, for updating kGolden* after an intended change.
+std::string as_source(const Digests& d) {
+  std::string s;
+  for (const auto& [file, hash] : d) s += fmt::format("    {{\"{}\", \"{}\"}},\n", file, hash);
+  return s;
+}
+
+/// Sets an environment variable for one scope and restores what was there.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    ::setenv(name, value, 1);
+  }
+  ~ScopedEnv() {
+    if (old_.empty())
+      ::unsetenv(name_);
+    else
+      ::setenv(name_, old_.c_str(), 1);
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::string old_;
+};
+
+void expect_golden(GenerateSettings settings, const std::string& name, const Digests& golden) {
+  if (!use_avx2()) GTEST_SKIP() << "the golden digests are AVX2's; this CPU has no AVX2";
+  const ScopedEnv embree("CALIBENCH_EMBREE_CONFIG", "max_isa=avx2");
+  const ScopedEnv kernels("CALIBENCH_NO_AVX512", "1");
+  const fs::path dir = temp_dir("golden_" + name);
+  settings.out_dir = dir;
+  settings.threads = 2;
+  generate_sequence(settings);
+  const Digests got = digests_of(dir);
+  EXPECT_EQ(got, golden) << name << ": generated files differ from the golden digests. If the "
+                         << "change means to change the output, the new table is:\n"
+                         << as_source(got);
+  fs::remove_all(dir);
+}
+
+// Recorded 2026-12-21 (Intel Xeon with AVX-512, pinned to AVX2 as above).
+const Digests kGoldenKittiRandomized = {
+    {"calib.txt", "fb2a2e4d3a460e58"},
+    {"depth_2/000000.exr", "fba838477277e37a"},
+    {"depth_2/000001.exr", "536ae99a5b976bcf"},
+    {"image_2/000000.png", "7b220f98261f2a5a"},
+    {"image_2/000001.png", "a488e7941d6fca8f"},
+    {"instance_2/000000.png", "224f1322857107a8"},
+    {"instance_2/000001.png", "0f0a43b7447bf8b4"},
+    {"normals_2/000000.exr", "c47ab124a6fb539a"},
+    {"normals_2/000001.exr", "aac19a220a0e8713"},
+    {"poses.txt", "23ec3a87a5208b3d"},
+    {"semantic_2/000000.png", "f6a8cad95c76a360"},
+    {"semantic_2/000001.png", "13cd50639c2237b3"},
+    {"times.txt", "8318ea0fa93b5c2f"},
+    {"velodyne/000000.bin", "8371fb6c071829cf"},
+    {"velodyne/000001.bin", "e2831ec27c0f75b5"},
+    {"velodyne_labels/000000.bin", "da6e0be22e4044ec"},
+    {"velodyne_labels/000001.bin", "988222f021e1be27"},
+};
+
+const Digests kGoldenFixtureBlur = {
+    {"calib.txt", "75aeb8c8aeb4e54c"},
+    {"depth_2/000000.exr", "e9e719c9697bfa10"},
+    {"depth_2/000001.exr", "979d977999b8a62e"},
+    {"depth_2/000002.exr", "126147ae422b9f2a"},
+    {"image_2/000000.png", "eb1abffa969e8bda"},
+    {"image_2/000001.png", "e912a6790d4ac415"},
+    {"image_2/000002.png", "253dacf90b1056da"},
+    {"instance_2/000000.png", "ce75e3dffa199009"},
+    {"instance_2/000001.png", "37c3afb11804911a"},
+    {"instance_2/000002.png", "e514639842f27601"},
+    {"normals_2/000000.exr", "b63dbd0d2d9f4d7f"},
+    {"normals_2/000001.exr", "c05b4b015dd46c6f"},
+    {"normals_2/000002.exr", "e3eb478c668448d6"},
+    {"poses.txt", "d7f685dbc601a62e"},
+    {"semantic_2/000000.png", "c0bef9fa7ceff50f"},
+    {"semantic_2/000001.png", "ea7b5d7d84ea8ab8"},
+    {"semantic_2/000002.png", "d871e83df86c55de"},
+    {"times.txt", "59389b84af68b677"},
+    {"velodyne/000000.bin", "9204603a99c72543"},
+    {"velodyne/000001.bin", "9c75781151630559"},
+    {"velodyne/000002.bin", "92a8a7ce0e6e258e"},
+    {"velodyne_labels/000000.bin", "191dfdb3f738a916"},
+    {"velodyne_labels/000001.bin", "d36cc6289b677f35"},
+    {"velodyne_labels/000002.bin", "531f5af62da0920c"},
+};
+
+TEST(Golden, KittiPresetWithDomainRandomizationIsByteIdentical) {
+  GenerateSettings s = generate_preset("kitti");
+  s.frames = 2;
+  s.seed = 7;
+  s.randomization.enabled = true;
+  expect_golden(s, "kitti", kGoldenKittiRandomized);
+}
+
+TEST(Golden, FixtureWithMotionBlurAndSupersamplingIsByteIdentical) {
+  GenerateSettings s = generate_preset("fixture");
+  s.seed = 42;
+  s.render.motion_blur = true;
+  s.render.supersampling = 2;
+  expect_golden(s, "fixture", kGoldenFixtureBlur);
+}
+
+}  // namespace
+}  // namespace calibench::render
