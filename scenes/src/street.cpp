@@ -12,6 +12,7 @@
 #include "calibench/core/error.hpp"
 #include "calibench/core/random.hpp"
 #include "calibench/scenes/primitives.hpp"
+#include "street_parts.hpp"
 
 namespace calibench::scenes {
 
@@ -30,112 +31,7 @@ enum Stream : std::uint64_t {
   kMarkings,
 };
 
-// ---- Procedural textures (128 x 128, BGR, one texture repeat per metre of UV) ---------------
-
-cv::Vec3b to_bgr(const Vec3f& rgb) {
-  auto c = [](float v) { return static_cast<unsigned char>(std::clamp(v, 0.0f, 1.0f) * 255.0f); };
-  return {c(rgb.z()), c(rgb.y()), c(rgb.x())};
-}
-
-cv::Mat noise_texture(Rng& rng, const Vec3f& base, float amplitude) {
-  cv::Mat image(128, 128, CV_8UC3);
-  for (int y = 0; y < image.rows; ++y)
-    for (int x = 0; x < image.cols; ++x) {
-      const auto n = static_cast<float>(rng.uniform(-amplitude, amplitude));
-      image.at<cv::Vec3b>(y, x) = to_bgr(base + Vec3f::Constant(n));
-    }
-  cv::GaussianBlur(image, image, cv::Size(3, 3), 0.0);
-  return image;
-}
-
-// Square tiles with dark joints; `tiles` per texture repeat.
-cv::Mat tile_texture(Rng& rng, const Vec3f& base, int tiles) {
-  cv::Mat image = noise_texture(rng, base, 0.05f);
-  const int step = image.cols / tiles;
-  const cv::Scalar joint(to_bgr(0.6f * base)[0], to_bgr(0.6f * base)[1], to_bgr(0.6f * base)[2]);
-  for (int k = 0; k <= tiles; ++k) {
-    cv::line(image, {k * step, 0}, {k * step, image.rows}, joint, 2);
-    cv::line(image, {0, k * step}, {image.cols, k * step}, joint, 2);
-  }
-  return image;
-}
-
-// Running-bond bricks: 8 courses per metre.
-cv::Mat brick_texture(Rng& rng, const Vec3f& base) {
-  cv::Mat image(128, 128, CV_8UC3, to_bgr(Vec3f(0.7f, 0.68f, 0.62f)));
-  const int course = 16, brick = 32;
-  for (int row = 0; row < 8; ++row) {
-    const int offset = (row % 2) * brick / 2;
-    for (int col = -1; col < 5; ++col) {
-      const auto shade = static_cast<float>(rng.uniform(0.85, 1.1));
-      const cv::Vec3b c = to_bgr(shade * base);
-      cv::rectangle(image, cv::Point(col * brick + offset + 1, row * course + 1),
-                    cv::Point(col * brick + offset + brick - 2, row * course + course - 2),
-                    cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
-    }
-  }
-  return image;
-}
-
-// ---- Mesh helpers ------------------------------------------------------------------------------
-
-// A planar quad p0..p3 wound so that its normal faces `facing`, split into cells of at most
-// `cell` metres (0 = one cell). UVs are in metres scaled by 1 / tile (texture repeats).
-void add_quad(Mesh& mesh, Vec3f p0, Vec3f p1, Vec3f p2, Vec3f p3, const Vec3f& facing,
-              float cell = 0.0f, float tile = 1.0f) {
-  if ((p1 - p0).cross(p3 - p0).dot(facing) < 0.0f) {
-    std::swap(p1, p3);
-  }
-  const Vec3f n = (p1 - p0).cross(p3 - p0).normalized();
-  const float w = (p1 - p0).norm(), h = (p3 - p0).norm();
-  const int nu = cell > 0.0f ? std::max(1, static_cast<int>(std::ceil(w / cell))) : 1;
-  const int nv = cell > 0.0f ? std::max(1, static_cast<int>(std::ceil(h / cell))) : 1;
-  const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
-  for (int j = 0; j <= nv; ++j)
-    for (int i = 0; i <= nu; ++i) {
-      const float a = static_cast<float>(i) / static_cast<float>(nu);
-      const float b = static_cast<float>(j) / static_cast<float>(nv);
-      // Bilinear (the quads are planar parallelograms or rectangles).
-      mesh.vertices.push_back((1 - a) * (1 - b) * p0 + a * (1 - b) * p1 + a * b * p2 +
-                              (1 - a) * b * p3);
-      mesh.normals.push_back(n);
-      mesh.uvs.emplace_back(a * w / tile, b * h / tile);
-    }
-  const auto row = static_cast<std::uint32_t>(nu + 1);
-  for (int j = 0; j < nv; ++j)
-    for (int i = 0; i < nu; ++i) {
-      const std::uint32_t a =
-          base + static_cast<std::uint32_t>(j) * row + static_cast<std::uint32_t>(i);
-      mesh.triangles.emplace_back(a, a + 1, a + row + 1);
-      mesh.triangles.emplace_back(a, a + row + 1, a + row);
-    }
-}
-
-// An axis-aligned box from lo to hi, faces tessellated and UV-tiled like add_quad.
-void add_box(Mesh& mesh, const Vec3f& lo, const Vec3f& hi, float cell = 0.0f, float tile = 1.0f,
-             bool bottom = false) {
-  const Vec3f c = 0.5f * (lo + hi);
-  auto corner = [&](int i) {
-    return Vec3f(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z());
-  };
-  const int faces[6][4] = {{0, 1, 5, 4}, {2, 3, 7, 6}, {0, 2, 6, 4},
-                           {1, 3, 7, 5}, {4, 5, 7, 6}, {0, 1, 3, 2}};
-  for (int f = 0; f < 6; ++f) {
-    if (f == 5 && !bottom) continue;
-    const Vec3f p0 = corner(faces[f][0]), p1 = corner(faces[f][1]);
-    const Vec3f p2 = corner(faces[f][2]), p3 = corner(faces[f][3]);
-    const Vec3f centre = 0.25f * (p0 + p1 + p2 + p3);
-    add_quad(mesh, p0, p1, p2, p3, centre - c, cell, tile);
-  }
-}
-
-Mesh placed(Mesh mesh, const Vec3f& position, float yaw) {
-  SE3 T = SE3::Identity();
-  T.linear() = Eigen::AngleAxisd(static_cast<double>(yaw), Vec3::UnitZ()).toRotationMatrix();
-  T.translation() = position.cast<double>();
-  mesh.transform(T);
-  return mesh;
-}
+using namespace street_parts;  // textures and mesh helpers (street_parts.hpp)
 
 // ---- The generator -----------------------------------------------------------------------------
 
