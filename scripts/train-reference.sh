@@ -11,8 +11,8 @@
 # Expected wall time on 2 idle cores, from the epochs measured on 2026-12-20/21 (each method's
 # README, "Reference weights"): data 10 min; lccnet about 90 min (stage 1 40 epochs of about
 # 100 s, stage 2 12 epochs); regnet about 100 min (46 epochs of about 130 s); calibnet about
-# 4.5 hours (52 epochs of about 310 s: 280 s of network and 30 s of Earth Mover's Sinkhorn).
-# Altogether about 8 hours; each stage resumes where a kill left it.
+# 2.5 hours (20 epochs of about 440 s: network, and the Earth Mover's Sinkhorn per sample).
+# Altogether about 5.5 hours; each stage resumes where a kill left it.
 #
 # Data (calibench generate, the `kitti` preset calibrated to KITTI's statistics, render/README.md):
 #   training   96 street sequences x 16 frames, seeds 1001-1096, domain-randomised per frame
@@ -71,8 +71,8 @@ for m in "${methods[@]}"; do
     calibnet)
       # The Earth Mover's cloud term (methods/calibnet/README.md): Chamfer's left translation
       # unlearnt (0.93-1.02x after 8 + 2 epochs).
-      stage calibnet 1 20,1.5 40 1e-3 7 --set earth_movers=true
-      stage calibnet 2 10,1.0 12 3e-4 8 --set earth_movers=true \
+      stage calibnet 1 20,1.5 14 1e-3 7 --set earth_movers=true
+      stage calibnet 2 10,1.0 6 3e-4 8 --set earth_movers=true \
         --init "$work/train/calibnet/stage1.pt" ;;
     *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet)" >&2; exit 2 ;;
   esac
