@@ -3,7 +3,6 @@
 // (keys, branches, output convention) and import-weights.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <filesystem>
 
 #include "../learning/synthetic_scene.hpp"
@@ -11,30 +10,17 @@
 #include "calibench/core/io_util.hpp"
 #include "calibench/lccnet/lccnet.hpp"
 #include "calibench/learning/learning.hpp"
+#include "lccnet_test_support.hpp"
 
 namespace fs = std::filesystem;
 using namespace calibench;
 using namespace calibench::learning;
 using calibench::lccnet::LCCNetConfig;
 using calibench::lccnet::LCCNetImpl;
+using calibench::test_support::register_lccnet_once;
+using calibench::test_support::temp_dir;
 
 namespace {
-
-fs::path temp_dir(const std::string& name) {
-  static std::atomic<int> counter{0};
-  const fs::path dir =
-      fs::temp_directory_path() / ("calibench_lccnet_" + name + "_" + std::to_string(::getpid()) +
-                                   "_" + std::to_string(counter++));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-void register_once() {
-  static bool done = false;
-  if (!done) lccnet::register_lccnet_method(methods::MethodRegistry::instance());
-  done = true;
-}
 
 std::vector<int64_t> shape(const torch::Tensor& t) {
   return t.sizes().vec();
@@ -144,21 +130,21 @@ TEST(LCCNet, LossIsZeroAtGroundTruthAndGrowsWithError) {
 }
 
 TEST(LCCNet, ShortTrainingRunLowersValidationError) {
-  register_once();
+  register_lccnet_once();
   torch::set_num_threads(1);
-  const fs::path dir = temp_dir("train");
+  const fs::path dir = temp_dir("lccnet", "train");
   TrainJob job;
   job.architecture = "lccnet";
   job.preset = "tiny";
-  // Four scenes, each seen many times with fresh decalibrations; validation uses the same
-  // scenes with other (fixed) decalibrations. The image never moves, so the network has to
-  // read the decalibration from the LiDAR image against it: labels with a wrong sign or frame
-  // would make T_corr * T_init worse than T_init.
-  std::vector<Frame> scenes = synthetic::make_frames(11, 4), train, val;
-  for (int copy = 0; copy < 12; ++copy) train.insert(train.end(), scenes.begin(), scenes.end());
-  for (int copy = 0; copy < 3; ++copy) val.insert(val.end(), scenes.begin(), scenes.end());
+  // Twelve scenes, each seen four times with fresh decalibrations; validation on 24 other
+  // scenes (another seed) that training never sees, so the test measures generalisation, not
+  // memory. The image never moves, so the network has to read the decalibration from the
+  // LiDAR image against it: labels with a wrong sign or frame would make T_corr * T_init worse
+  // than T_init.
+  std::vector<Frame> scenes = synthetic::make_frames(11, 12), train;
+  for (int copy = 0; copy < 4; ++copy) train.insert(train.end(), scenes.begin(), scenes.end());
   job.train = {std::make_shared<FrameListDataset>(train, "train")};
-  job.val = {std::make_shared<FrameListDataset>(val, "val")};
+  job.val = {std::make_shared<FrameListDataset>(synthetic::make_frames(500, 24), "val")};
   job.range = DecalibRange::from_deg_m(10, 0.2);
   job.settings.epochs = 20;
   job.settings.batch_size = 8;
@@ -168,17 +154,31 @@ TEST(LCCNet, ShortTrainingRunLowersValidationError) {
   job.settings.workers = 1;
   job.settings.loss_points = 256;
   job.settings.seed = 5;
+  // L_T's rotation term weighted 10 (default 1): at 0.2 m the translation and point terms
+  // otherwise dominate and rotation generalises less (0.71x / 0.79x with seeds 5 / 6).
+  job.options = YAML::Load("{rotation_weight: 10}");
   job.out = dir / "tiny.pt";
   const TrainResult r = train_network(job, {});
+  ASSERT_GE(r.epochs.size(), 5u);
   const auto& init = r.meta.initial;
-  const auto& fin = r.meta.final_errors;
-  std::cout << "initial " << init.rot_deg_median << " deg " << init.trans_cm_median << " cm; final "
-            << fin.rot_deg_median << " deg " << fin.trans_cm_median << " cm; "
+  // One epoch's validation median swings by 10-20% at a constant learning rate (more between
+  // CPUs, whose kernels round differently): the test judges the mean of the last 5 epochs.
+  double rot_recent = 0.0, trans_recent = 0.0;
+  for (std::size_t e = r.epochs.size() - 5; e < r.epochs.size(); ++e) {
+    rot_recent += r.epochs[e].val.rot_deg_median / 5.0;
+    trans_recent += r.epochs[e].val.trans_cm_median / 5.0;
+  }
+  std::cout << "initial " << init.rot_deg_median << " deg " << init.trans_cm_median
+            << " cm; mean of the last 5 epochs " << rot_recent << " deg " << trans_recent << " cm; "
             << r.epochs.back().samples_per_second << " samples/s\n";
-  // Rotation must improve clearly. Translation (0.2 m) is barely learned in so few steps; it
-  // must at least not diverge.
-  EXPECT_LT(fin.rot_deg_median, 0.7 * init.rot_deg_median);
-  EXPECT_LT(fin.trans_cm_median, 1.1 * init.trans_cm_median);
+  // Rotation must improve clearly on the held-out scenes. Measured (mean of the last 5 epochs
+  // over the initial median, AVX-512 Xeon) with seeds 5 / 6 / 7: 0.70x / 0.61x / 0.52x.
+  // Translation (0.2 m) is not learned in these 120 steps: 1.01x / 1.06x / 0.91x. No setting
+  // tried taught both in this budget: at 10 deg / 1 m with translation_weight 5-10 and Adam
+  // 1e-3-2e-3, translation reached 0.72-0.87x with seed 5 but rotation then only 0.92-1.02x,
+  // and seed 6 left translation at 1.05x; so translation is held to "does not diverge".
+  EXPECT_LT(rot_recent, 0.8 * init.rot_deg_median);
+  EXPECT_LT(trans_recent, 1.1 * init.trans_cm_median);
   fs::remove_all(dir);
 }
 
@@ -268,10 +268,10 @@ std::size_t count_prefix(const std::vector<std::string>& keys, const std::string
 }  // namespace
 
 TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
-  register_once();
+  register_lccnet_once();
   torch::manual_seed(3);
   const StateDict official = official_tiny_state();
-  const fs::path dir = temp_dir("official");
+  const fs::path dir = temp_dir("lccnet", "official");
   write_state_dict(dir / "kitti_iter1.tar", official, "state_dict");
 
   const Architecture& arch = ArchitectureRegistry::instance().get("lccnet");
@@ -326,7 +326,7 @@ TEST(LCCNet, OfficialCheckpointKeysMapOntoOurModules) {
 TEST(LCCNet, LoadsThePublishedLayoutFromFilesPythonWrote) {
   // tests/data/torch: CPython's pickle as torch.save drives it, legacy (torch 1.0, the
   // published files' format) and zip, the official keys at reduced widths.
-  register_once();
+  register_lccnet_once();
   LCCNetConfig c = LCCNetConfig::preset_config("tiny");
   c.resnet_width = 1;
   c.aggregation = {4, 4, 3, 2, 1};
@@ -399,9 +399,9 @@ TEST(LCCNet, OfficialOutputIsTheInverseOfTheCorrection) {
 }
 
 TEST(LCCNet, ImportWeightsWritesCheckpointsAndALadder) {
-  register_once();
+  register_lccnet_once();
   torch::manual_seed(5);
-  const fs::path dir = temp_dir("import");
+  const fs::path dir = temp_dir("lccnet", "import");
   const StateDict s1 = official_tiny_state();
   const StateDict s2 = official_tiny_state();
   write_state_dict(dir / "kitti_iter1.tar", s1, "state_dict");
@@ -445,8 +445,8 @@ TEST(LCCNet, ImportWeightsWritesCheckpointsAndALadder) {
 }
 
 TEST(LCCNet, RegisteredMethodEstimatesFromACheckpoint) {
-  register_once();
-  const fs::path dir = temp_dir("method");
+  register_lccnet_once();
+  const fs::path dir = temp_dir("lccnet", "method");
   auto net = ArchitectureRegistry::instance().get("lccnet").create("tiny");
   CheckpointMeta meta;
   meta.architecture = "lccnet";
@@ -471,7 +471,7 @@ TEST(LCCNet, RegisteredMethodEstimatesFromACheckpoint) {
 }
 
 TEST(LCCNet, ArchitectureSettingsAreStrictRecordedAndRebuilt) {
-  register_once();
+  register_lccnet_once();
   const Architecture& arch = ArchitectureRegistry::instance().get("lccnet");
   // Every key resolved, defaults filled in.
   const auto resolved =
@@ -493,7 +493,7 @@ TEST(LCCNet, ArchitectureSettingsAreStrictRecordedAndRebuilt) {
   EXPECT_THROW(resolve_architecture_options(arch, YAML::Load("[1, 2]")), ConfigError);
 
   // The file, then --set overrides in order, values typed by YAML.
-  const fs::path dir = temp_dir("options");
+  const fs::path dir = temp_dir("lccnet", "options");
   write_file_atomic(dir / "lccnet.yaml", "lambda_T: 1.0\nlambda_P: 0.25\n");
   const YAML::Node merged =
       merge_options((dir / "lccnet.yaml").string(), {"lambda_T=3", "lambda_T=2", "dropout=0.2"});

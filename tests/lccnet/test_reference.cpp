@@ -3,7 +3,6 @@
 // provenance, and the stage `train --init reference` starts from.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -13,28 +12,15 @@
 #include "calibench/core/io_util.hpp"
 #include "calibench/lccnet/lccnet.hpp"
 #include "calibench/learning/learning.hpp"
+#include "lccnet_test_support.hpp"
 
 namespace fs = std::filesystem;
 using namespace calibench;
 using namespace calibench::learning;
+using calibench::test_support::register_lccnet_once;
+using calibench::test_support::temp_dir;
 
 namespace {
-
-fs::path temp_dir(const std::string& name) {
-  static std::atomic<int> counter{0};
-  const fs::path dir = fs::temp_directory_path() /
-                       ("calibench_reference_" + name + "_" + std::to_string(::getpid()) + "_" +
-                        std::to_string(counter++));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-void register_once() {
-  static bool done = false;
-  if (!done) lccnet::register_lccnet_method(methods::MethodRegistry::instance());
-  done = true;
-}
 
 /// A tiny LCCNet checkpoint for `range` with random weights (seed) and off-default buffers.
 fs::path tiny_checkpoint(const fs::path& file, const DecalibRange& range, int seed) {
@@ -76,7 +62,7 @@ struct ScopedEnv {
 }  // namespace
 
 TEST(Reference, Sha256OfKnownBytes) {
-  const fs::path dir = temp_dir("sha");
+  const fs::path dir = temp_dir("reference", "sha");
   write_file_atomic(dir / "abc", "abc");
   EXPECT_EQ(sha256_file(dir / "abc"),
             "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");  // FIPS 180-2
@@ -88,8 +74,8 @@ TEST(Reference, Sha256OfKnownBytes) {
 }
 
 TEST(Reference, Fp16ExportLoadsIntoFp32AtHalfTheSize) {
-  register_once();
-  const fs::path dir = temp_dir("fp16");
+  register_lccnet_once();
+  const fs::path dir = temp_dir("reference", "fp16");
   const fs::path fp32 = tiny_checkpoint(dir / "w.pt", DecalibRange::from_deg_m(20, 1.5), 3);
   const LoadedNetwork original = load_network(fp32, torch::kCPU, "lccnet", "tiny");
   export_checkpoint(dir / "half.pt", *original.net, original.meta, "fp16");
@@ -133,16 +119,17 @@ TEST(Reference, Fp16ExportLoadsIntoFp32AtHalfTheSize) {
   const auto b = half.net->forward(rgb, lidar);
   EXPECT_LT((a.translation - b.translation).abs().max().item<double>(), 1e-2);
   EXPECT_LT((a.rotation - b.rotation).abs().max().item<double>(), 1e-2);
-  EXPECT_THROW(export_checkpoint(dir / "x.pt", *original.net, original.meta, "int8"),
-               ConfigError);
+  EXPECT_THROW(export_checkpoint(dir / "x.pt", *original.net, original.meta, "int8"), ConfigError);
   fs::remove_all(dir);
 }
 
 TEST(Reference, ManifestChecksEveryFileAndTheMethodUsesItByDefault) {
-  register_once();
-  const fs::path dir = temp_dir("manifest");
-  const fs::path s1 = tiny_checkpoint(dir / "train" / "s1.pt", DecalibRange::from_deg_m(20, 1.5), 4);
-  const fs::path s2 = tiny_checkpoint(dir / "train" / "s2.pt", DecalibRange::from_deg_m(10, 1.0), 5);
+  register_lccnet_once();
+  const fs::path dir = temp_dir("reference", "manifest");
+  const fs::path s1 =
+      tiny_checkpoint(dir / "train" / "s1.pt", DecalibRange::from_deg_m(20, 1.5), 4);
+  const fs::path s2 =
+      tiny_checkpoint(dir / "train" / "s2.pt", DecalibRange::from_deg_m(10, 1.0), 5);
   assemble_ladder({s1, s2}, dir / "train" / "ladder.json");
   const fs::path weights = dir / "weights";
   const fs::path ladder = export_ladder(dir / "train" / "ladder.json", "fp16", weights / "lccnet");

@@ -99,16 +99,16 @@ TEST(RegNetLoss, WeightedEuclideanOnTranslationAndQuaternion) {
 
 TEST(RegNetNet, TrainingLowersValidationErrorCheckpointsAndLadder) {
   register_regnet_method(methods::MethodRegistry::instance());
-  // Four scenes, each seen many times with fresh decalibrations; validation uses the same
-  // scenes with other, fixed decalibrations. The image never moves against the scene, so the
-  // network must read the decalibration from the LiDAR image against it; a label with a wrong
-  // sign or frame would make T_corr * T_init worse than T_init.
-  const auto scenes = synthetic::make_frames(100, 4, 1.0);
-  std::vector<Frame> train_frames, val_frames;
-  for (int copy = 0; copy < 12; ++copy)
+  // Twelve scenes, each seen four times with fresh decalibrations; validation on 24 other
+  // scenes (another seed) that training never sees, so the test measures generalisation, not
+  // memory. The image never moves against the scene, so the network must read the
+  // decalibration from the LiDAR image against it; a label with a wrong sign or frame would
+  // make T_corr * T_init worse than T_init.
+  const auto scenes = synthetic::make_frames(100, 12, 1.0);
+  const auto val_frames = synthetic::make_frames(500, 24, 1.0);
+  std::vector<Frame> train_frames;
+  for (int copy = 0; copy < 4; ++copy)
     train_frames.insert(train_frames.end(), scenes.begin(), scenes.end());
-  for (int copy = 0; copy < 12; ++copy)
-    val_frames.insert(val_frames.end(), scenes.begin(), scenes.end());
   auto train = std::make_shared<learning::FrameListDataset>(train_frames, "train");
   auto val = std::make_shared<learning::FrameListDataset>(val_frames, "val");
   const fs::path dir = temp_dir("train");
@@ -126,6 +126,9 @@ TEST(RegNetNet, TrainingLowersValidationErrorCheckpointsAndLadder) {
   job.settings.threads = 1;
   job.settings.workers = 1;
   job.settings.seed = 11;
+  // The reference ladder's weighting (scripts/train-reference.sh): at the default 1 the
+  // 0.2 m translation term outweighs the rotation term and rotation generalises less.
+  job.options = YAML::Load("{rotation_weight: 100}");
   job.out = dir / "regnet-tiny.pt";
   const auto result = learning::train_network(job);
   ASSERT_FALSE(result.epochs.empty());
@@ -146,10 +149,15 @@ TEST(RegNetNet, TrainingLowersValidationErrorCheckpointsAndLadder) {
   std::cout << "regnet tiny, initial (medians) " << initial.rot_deg_median << " deg / "
             << initial.trans_cm_median << " cm, mean of the last " << recent
             << " epochs: " << rot_recent << " deg / " << trans_recent << " cm\n";
-  // Rotation must improve clearly (on an AVX2 EPYC: 9.76 -> 7.15 deg, 0.73x). Translation
-  // (0.2 m) is barely learned in 180 steps; it must at least not diverge (1.02x there).
-  EXPECT_LT(rot_recent, 0.85 * initial.rot_deg_median);
-  EXPECT_LT(trans_recent, 1.2 * initial.trans_cm_median);
+  // Rotation must improve clearly on the held-out scenes. Measured (mean of the last 10 epochs
+  // over the initial median, AVX-512 Xeon) with seeds 11 / 12 / 13: 0.73x / 0.56x / 0.56x.
+  // Translation (0.2 m) is not learned in these 180 steps: 1.02x / 1.01x / 1.03x. No setting
+  // tried taught both in this budget (5 deg / 0.5 m, 10 deg / 1 m, 20 deg / 1.5 m,
+  // rotation_weight 1-100, Adam 1e-3-3e-3): the network learns translation (0.81-0.91x) only
+  // where it then leaves rotation unlearned (1.0-1.15x), so translation is held to "does not
+  // diverge" with a margin three times the largest rise measured.
+  EXPECT_LT(rot_recent, 0.8 * initial.rot_deg_median);
+  EXPECT_LT(trans_recent, 1.1 * initial.trans_cm_median);
 
   // Checkpoint round trip: metadata and identical predictions after loading.
   const auto a = learning::load_network(job.out, torch::Device(torch::kCPU), "regnet", "tiny");
