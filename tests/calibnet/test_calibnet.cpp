@@ -258,16 +258,16 @@ TEST(CalibNetNet, ShapesAtTinyPreset) {
 
 TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
   register_calibnet_method(methods::MethodRegistry::instance());
-  // Four scenes, each seen many times with fresh decalibrations; validation uses the same
-  // scenes with other, fixed decalibrations. The image never moves against the scene, so the
-  // network must read the decalibration from the LiDAR image against it; a label with a wrong
-  // sign or frame would make T_corr * T_init worse than T_init.
-  const auto scenes = synthetic::make_frames(100, 4, 1.0);
-  std::vector<Frame> train_frames, val_frames;
-  for (int copy = 0; copy < 12; ++copy)
+  // Twelve scenes, each seen four times with fresh decalibrations; validation on 24 other
+  // scenes (another seed) that training never sees, so the test measures generalisation, not
+  // memory. The image never moves against the scene, so the network must read the
+  // decalibration from the LiDAR image against it; a label with a wrong sign or frame would
+  // make T_corr * T_init worse than T_init.
+  const auto scenes = synthetic::make_frames(100, 12, 1.0);
+  const auto val_frames = synthetic::make_frames(500, 24, 1.0);
+  std::vector<Frame> train_frames;
+  for (int copy = 0; copy < 4; ++copy)
     train_frames.insert(train_frames.end(), scenes.begin(), scenes.end());
-  for (int copy = 0; copy < 12; ++copy)
-    val_frames.insert(val_frames.end(), scenes.begin(), scenes.end());
   auto train = std::make_shared<learning::FrameListDataset>(train_frames, "train");
   auto val = std::make_shared<learning::FrameListDataset>(val_frames, "val");
   const fs::path dir = temp_dir("train");
@@ -279,7 +279,7 @@ TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
   job.range = DecalibRange::from_deg_m(10.0, 0.2);
   job.settings.epochs = 30;
   job.settings.batch_size = 8;
-  job.settings.learning_rate = 3e-3;
+  job.settings.learning_rate = 1e-3;
   job.settings.schedule = learning::LrSchedule::kConstant;
   job.settings.device = "cpu";
   job.settings.threads = 1;
@@ -304,10 +304,14 @@ TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
             << final_errors.trans_cm_median << " cm\n";
   std::cout << "calibnet tiny, mean of the last " << recent << " epochs (medians): " << rot_recent
             << " deg / " << trans_recent << " cm\n";
-  // Rotation must improve clearly: CalibNet learns only through its geometric losses (no
-  // direct parameter supervision), so it needs a larger step than RegNet's regression (Adam
-  // 3e-3; at 1e-3 it gained only 16% in 120 steps). On an AVX2 EPYC: 9.76 -> 7.44 deg (0.76x).
-  // Translation (0.2 m) is barely learned; it must at least not diverge (1.10x there).
+  // Rotation must improve clearly on the held-out scenes. Measured (mean of the last 10 epochs
+  // over the initial median, AVX-512 Xeon) with seeds 11 / 12 / 13: 0.74x / 0.69x / 0.71x. Adam
+  // 1e-3: at 3e-3 seed 11 did not generalise (0.97x; 0.70x / 0.60x with seeds 12 / 13), nor with
+  // batch 4 (0.89x), with the Earth Mover's term (0.91x) or at 5 deg / 0.5 m (0.90x); with the
+  // four training scenes of before (at 3e-3) 0.90x / 0.75x / 0.83x. Translation (0.2 m) is
+  // not learned in these 180 steps: 1.03x / 1.05x / 1.10x; the Earth Mover's term, which sees
+  // translation (README), doubled it (2.1x) in this budget. So translation is held to "does
+  // not diverge".
   EXPECT_LT(rot_recent, 0.85 * initial.rot_deg_median);
   EXPECT_LT(trans_recent, 1.2 * initial.trans_cm_median);
 
