@@ -159,7 +159,8 @@ TEST(RegNetNet, TrainingLowersValidationErrorCheckpointsAndLadder) {
   EXPECT_LT(rot_recent, 0.8 * initial.rot_deg_median);
   EXPECT_LT(trans_recent, 1.1 * initial.trans_cm_median);
 
-  // Checkpoint round trip: metadata and identical predictions after loading.
+  // The preset is read from the file: loading with and without naming it gives the same
+  // network (the weights themselves round-trip in CheckpointRoundTripKeepsEveryWeightAndBuffer).
   const auto a = learning::load_network(job.out, torch::Device(torch::kCPU), "regnet", "tiny");
   const auto b = learning::load_network(job.out, torch::Device(torch::kCPU), "regnet");
   EXPECT_EQ(a.meta.range.label(), job.range.label());
