@@ -315,19 +315,15 @@ TEST(CalibNetNet, TrainingLowersValidationErrorAndCheckpointRoundTrips) {
   EXPECT_LT(rot_recent, 0.85 * initial.rot_deg_median);
   EXPECT_LT(trans_recent, 1.2 * initial.trans_cm_median);
 
-  // Checkpoint round trip: the loaded network gives the same prediction.
+  // The checkpoint is this run's last epoch: its metadata records every epoch and the final
+  // validation errors the trainer reported (the weights' own round trip, every weight and
+  // buffer, is CheckpointRoundTripKeepsEveryWeightAndBuffer).
   const auto loaded = learning::load_network(job.out, torch::Device(torch::kCPU), "calibnet");
   EXPECT_EQ(loaded.meta.architecture, "calibnet");
   EXPECT_EQ(loaded.meta.preset, "tiny");
-  auto again = learning::load_network(job.out, torch::Device(torch::kCPU), "calibnet");
-  const auto config = CalibNetConfig::preset_config("tiny");
-  torch::manual_seed(3);
-  const auto rgb = torch::randn({1, 3, config.input_height, config.input_width});
-  const auto lidar = torch::rand({1, 1, config.input_height, config.input_width});
-  torch::NoGradGuard no_grad;
-  const auto a = loaded.net->forward(rgb, lidar), b = again.net->forward(rgb, lidar);
-  EXPECT_TRUE(torch::equal(a.translation, b.translation));
-  EXPECT_TRUE(torch::equal(a.rotation, b.rotation));
+  EXPECT_EQ(loaded.meta.epochs_done, job.settings.epochs);
+  EXPECT_DOUBLE_EQ(loaded.meta.final_errors.rot_deg_median, final_errors.rot_deg_median);
+  EXPECT_DOUBLE_EQ(loaded.meta.final_errors.trans_cm_median, final_errors.trans_cm_median);
   EXPECT_THROW(learning::load_network(job.out, torch::Device(torch::kCPU), "regnet"), DataError);
 
   // The method through the registry, with two refinement passes, on a held-out frame.
