@@ -102,6 +102,11 @@ void print_epoch(const learning::EpochStats& e) {
   std::fflush(stdout);
 }
 
+void print_notice(const std::string& text) {
+  fmt::print("{}\n", text);
+  std::fflush(stdout);
+}
+
 void print_result(const learning::TrainResult& r) {
   const auto& m = r.meta;
   if (r.already_complete) {
@@ -206,6 +211,7 @@ CALIBENCH_COMMAND(
         learning::TrainCallbacks cb;
         cb.progress = bar.callback();
         cb.on_epoch = print_epoch;
+        cb.notice = print_notice;
         const learning::TrainResult r = learning::train_network(job, cb);
         bar.finish();
         print_result(r);
@@ -240,6 +246,7 @@ CALIBENCH_COMMAND(
           if (*bar) (*bar)->update(d, t, w);
         };
         cb.on_epoch = print_epoch;
+        cb.notice = print_notice;
         const auto r = learning::train_ladder(job, cb, [&](std::size_t k, std::size_t n) {
           if (*bar) (*bar)->finish();
           *bar = std::make_unique<ProgressBar>(

@@ -290,6 +290,53 @@ TEST(Trainer, ResumeContinuesExactly) {
   fs::remove_all(dir);
 }
 
+
+// A resume that plans another number of epochs says so, and what it does to the schedule.
+TEST(Trainer, ResumeUnderAnotherPlanSaysWhatTheScheduleDoes) {
+  register_test_architectures();
+  const fs::path dir = temp_dir("replan");
+  torch::set_num_threads(1);
+  TrainJob job;
+  job.architecture = "test-net";
+  job.preset = "tiny";
+  job.train = {memory_dataset(5, 6, "train")};
+  job.range = DecalibRange::from_deg_m(10, 0.5);
+  job.settings.batch_size = 3;
+  job.settings.device = "cpu";
+  job.settings.loss_points = 64;
+  job.settings.milestones = {1};
+  std::vector<std::string> notices;
+  TrainCallbacks tell;
+  tell.notice = [&](const std::string& text) { notices.push_back(text); };
+  const auto one_then_three = [&](LrSchedule schedule, const std::string& name) {
+    TrainJob part = job;
+    part.out = dir / (name + ".pt");
+    part.settings.schedule = schedule;
+    part.settings.epochs = 1;
+    train_network(part, tell);
+    part.settings.epochs = 3;
+    part.resume = true;
+    train_network(part, tell);
+  };
+  // The step schedule does not move.
+  one_then_three(LrSchedule::kStep, "step");
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_NE(notices[0].find("planned for 1 epochs, this run plans 3"), std::string::npos)
+      << notices[0];
+  EXPECT_NE(notices[0].find("step schedule does not depend"), std::string::npos) << notices[0];
+  // Under cosine the next epoch's learning rate moves with the plan (a warm restart when it
+  // grows), and the notice gives both values: epoch 2 of 3 runs at lr_min + (lr - lr_min) / 2
+  // = 1.505e-4, printed to 3 digits as 0.00015 (its double lies just below 1.505e-4).
+  notices.clear();
+  one_then_three(LrSchedule::kCosine, "cosine");
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_NE(notices[0].find("cosine schedule now spans 3 epochs, so epoch 2 runs at 0.00015 "
+                            "instead of 0.0003"),
+            std::string::npos)
+      << notices[0];
+  fs::remove_all(dir);
+}
+
 TEST(Trainer, ScheduleWeightDecayAndClippingReachTheOptimizer) {
   register_test_architectures();
   const fs::path dir = temp_dir("optim");

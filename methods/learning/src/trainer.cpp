@@ -58,6 +58,23 @@ double learning_rate_at(const TrainSettings& s, int epoch) {
   return s.learning_rate;
 }
 
+// What a resume under another epoch count does to the schedule, in words.
+std::string changed_plan_notice(const fs::path& out, const CheckpointMeta& meta,
+                                const TrainSettings& s) {
+  std::string text = fmt::format(
+      "resuming {} after epoch {}: it was planned for {} epochs, this run plans {}", out.string(),
+      meta.epochs_done, meta.epochs_planned, s.epochs);
+  if (s.schedule != LrSchedule::kCosine) return text + " (the " + to_string(s.schedule) +
+                                                " schedule does not depend on the total)";
+  TrainSettings before = s;
+  before.epochs = meta.epochs_planned;
+  return text + fmt::format(
+                    "; the cosine schedule now spans {} epochs, so epoch {} runs at {:.3g} "
+                    "instead of {:.3g} (a warm restart when the plan grows)",
+                    s.epochs, meta.epochs_done + 1, learning_rate_at(s, meta.epochs_done),
+                    learning_rate_at(before, meta.epochs_done));
+}
+
 void check_job(const TrainJob& job) {
   const auto& s = job.settings;
   if (job.out.empty()) throw ConfigError("train: no output checkpoint path given");
@@ -366,6 +383,8 @@ TrainResult train_network(const TrainJob& job, const TrainCallbacks& callbacks) 
     meta = load_training_state(job.out, *net, in_w, in_h, optimizer);
     result.start_epoch = meta.epochs_done;
     resumed = true;
+    if (callbacks.notice && meta.epochs_planned != s.epochs && meta.epochs_done < s.epochs)
+      callbacks.notice(changed_plan_notice(job.out, meta, s));
   } else if (!job.init_weights.empty()) {
     load_checkpoint(job.init_weights, *net, in_w, in_h);
   } else if (!job.rgb_pretrained.empty()) {

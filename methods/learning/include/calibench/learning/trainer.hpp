@@ -87,6 +87,9 @@ struct TrainJob {
 struct TrainCallbacks {
   ProgressCallback progress;
   std::function<void(const EpochStats&)> on_epoch;
+  /// A sentence the user should read before the run goes on, e.g. that a resume plans another
+  /// number of epochs than the interrupted run, which moves a cosine schedule.
+  std::function<void(const std::string&)> notice;
 };
 
 struct TrainResult {
