@@ -184,21 +184,32 @@ TEST(Checkpoint, SaveLoadRoundTripAndMismatchRefused) {
   fs::remove_all(dir);
 }
 
-TEST(Trainer, ResumeContinuesExactly) {
-  register_test_architectures();
-  const fs::path dir = temp_dir("resume");
-  torch::set_num_threads(1);
+namespace {
+
+// The trainer tests' job: the test architecture at its tiny preset on six in-memory samples,
+// batches of 3, on the CPU.
+TrainJob tiny_job() {
   TrainJob job;
   job.architecture = "test-net";
   job.preset = "tiny";
   job.train = {memory_dataset(5, 6, "train")};
-  job.val = {memory_dataset(6, 3, "val")};
   job.range = DecalibRange::from_deg_m(10, 0.5);
-  job.settings.epochs = 3;
   job.settings.batch_size = 3;
-  job.settings.workers = 2;
   job.settings.device = "cpu";
   job.settings.loss_points = 64;
+  return job;
+}
+
+}  // namespace
+
+TEST(Trainer, ResumeContinuesExactly) {
+  register_test_architectures();
+  const fs::path dir = temp_dir("resume");
+  torch::set_num_threads(1);
+  TrainJob job = tiny_job();
+  job.val = {memory_dataset(6, 3, "val")};
+  job.settings.epochs = 3;
+  job.settings.workers = 2;
   job.settings.milestones = {1};
   job.out = dir / "straight.pt";
   std::size_t progress_calls = 0;
@@ -290,20 +301,12 @@ TEST(Trainer, ResumeContinuesExactly) {
   fs::remove_all(dir);
 }
 
-
 // A resume that plans another number of epochs says so, and what it does to the schedule.
 TEST(Trainer, ResumeUnderAnotherPlanSaysWhatTheScheduleDoes) {
   register_test_architectures();
   const fs::path dir = temp_dir("replan");
   torch::set_num_threads(1);
-  TrainJob job;
-  job.architecture = "test-net";
-  job.preset = "tiny";
-  job.train = {memory_dataset(5, 6, "train")};
-  job.range = DecalibRange::from_deg_m(10, 0.5);
-  job.settings.batch_size = 3;
-  job.settings.device = "cpu";
-  job.settings.loss_points = 64;
+  TrainJob job = tiny_job();
   job.settings.milestones = {1};
   std::vector<std::string> notices;
   TrainCallbacks tell;
@@ -341,15 +344,8 @@ TEST(Trainer, ScheduleWeightDecayAndClippingReachTheOptimizer) {
   register_test_architectures();
   const fs::path dir = temp_dir("optim");
   torch::set_num_threads(1);
-  TrainJob job;
-  job.architecture = "test-net";
-  job.preset = "tiny";
-  job.train = {memory_dataset(5, 6, "train")};
-  job.range = DecalibRange::from_deg_m(10, 0.5);
-  job.settings.batch_size = 3;
+  TrainJob job = tiny_job();
   job.settings.workers = 1;
-  job.settings.device = "cpu";
-  job.settings.loss_points = 64;
   job.settings.augment = false;
   // Cosine: lr at epoch e of E is min + (lr - min) (1 + cos(pi e / (E - 1))) / 2.
   job.settings.epochs = 3;
