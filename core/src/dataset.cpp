@@ -9,6 +9,7 @@
 #include <cstring>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -42,6 +43,7 @@ struct FrameFiles {
   fs::path calib;      ///< object layout: per-frame calibration file
   fs::path side_root;  ///< odometry layout: folder holding the ground-truth side folders
   double timestamp = 0.0;
+  std::optional<Vec3> velocity_cam;  ///< odometry layout with poses.txt (Frame::velocity_cam)
 };
 
 /// Sorted stems of the files with `extension` in `dir`.
@@ -120,6 +122,7 @@ class KittiDataset : public Dataset {
     frame.id = f.id;
     frame.index = index;
     frame.timestamp = f.timestamp;
+    frame.velocity_cam = f.velocity_cam;
     frame.cloud = kitti::read_velodyne_bin(f.scan);
     cv::Size size;
     if (!has_images()) {
@@ -287,11 +290,39 @@ class OdometryDataset : public KittiDataset {
       if (i < times.size()) f.timestamp = times[i];
       frames_.push_back(std::move(f));
     }
+    read_velocities(dir / "poses.txt", times);
   }
 
   bool has_images() const override { return has_images_; }
 
  protected:
+  // Frame::velocity_cam from poses.txt (camera poses, one line per scan) and the times: the
+  // central difference of the camera positions (one-sided at the ends), in the frame's own
+  // camera frame. A poses file that does not match the scans is warned about and not used.
+  void read_velocities(const fs::path& poses_path, const std::vector<double>& times) {
+    if (!is_file(poses_path) || frames_.size() < 2) return;
+    const std::vector<SE3> poses = kitti::read_poses(poses_path);
+    if (poses.size() != frames_.size() || times.size() != frames_.size()) {
+      warn(poses_path.string(),
+           fmt::format("has {} poses and times.txt {} times for {} scans: no ego velocity",
+                       poses.size(), times.size(), frames_.size()));
+      return;
+    }
+    for (std::size_t i = 0; i < frames_.size(); ++i) {
+      const std::size_t a = i == 0 ? 0 : i - 1, b = std::min(i + 1, frames_.size() - 1);
+      const double dt = times[b] - times[a];
+      if (!(dt > 0)) {
+        warn(poses_path.string(), fmt::format("times.txt does not increase at scan {} ({} to "
+                                              "{} s): no ego velocity",
+                                              frames_[i].id, times[a], times[b]));
+        for (FrameFiles& f : frames_) f.velocity_cam.reset();
+        return;
+      }
+      const Vec3 v_world = (poses[b].translation() - poses[a].translation()) / dt;
+      frames_[i].velocity_cam = poses[i].linear().transpose() * v_world;
+    }
+  }
+
   kitti::Calibration calibration(const FrameFiles&) const override { return calib_; }
   std::string calibration_source(const FrameFiles&) const override { return calib_path_.string(); }
   cv::Size lidar_only_image_size(const FrameFiles&) const override {

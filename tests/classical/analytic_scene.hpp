@@ -95,7 +95,12 @@ struct AnalyticScene {
 
   /// One frame with the rig at `x_offset` metres along the street (the LiDAR frame moves; the
   /// scene stays). 48 rings from -15 to +15 degrees, 0.2 degree azimuth steps over +-70 deg.
-  Frame frame(double x_offset, const SE3& T_cam_lidar, const CameraModel& camera) const {
+  /// With a `speed_mps`, the rig drives along x during a clockwise sweep of `sweep_period_s`
+  /// and the scan is raw: the ray at azimuth a leaves from where the LiDAR was when the head
+  /// pointed there, -a / (2 pi) * sweep_period_s after the image (taken facing forward at
+  /// x_offset), and its point is stored in the LiDAR frame of that moment.
+  Frame frame(double x_offset, const SE3& T_cam_lidar, const CameraModel& camera,
+              double speed_mps = 0.0, double sweep_period_s = 0.1) const {
     Frame f;
     f.camera = camera;
     f.T_cam_lidar = T_cam_lidar;
@@ -107,7 +112,8 @@ struct AnalyticScene {
       for (int k = 0; k <= 700; ++k) {
         const double az = (-70.0 + 0.2 * k) * kDeg;
         const Vec3 d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-        const auto hit = trace(origin, d);
+        const double dt = -az / (2 * M_PI) * sweep_period_s;
+        const auto hit = trace(origin + Vec3(speed_mps * dt, 0, 0), d);
         if (!hit) continue;
         const Vec3 p = hit->first * d;  // LiDAR frame
         f.cloud.points.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()),

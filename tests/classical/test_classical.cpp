@@ -185,6 +185,93 @@ TEST(EdgesMethod, JointFitBeatsSingleFrameFits) {
   EXPECT_LT(joint, single);
 }
 
+TEST(EdgesFeatures, EdgePointsCarryTheirFiringTimeFromTheAzimuth) {
+  // A clockwise head facing forward at the image time: points to the left (positive azimuth)
+  // were fired before it, points to the right after, a quarter turn being a quarter period.
+  edges::EdgeSettings settings;
+  settings.sweep_period_s = 0.1;
+  const auto points = edges::lidar_edge_points(shared_scene().frames[0].cloud, settings);
+  ASSERT_GT(points.size(), 100u);
+  for (const edges::EdgePoint& e : points) {
+    const double az = std::atan2(e.p_lidar.y(), e.p_lidar.x());
+    EXPECT_NEAR(e.dt, -az / (2 * M_PI) * 0.1, 1e-9);
+  }
+}
+
+// Raw scans of the analytic street from a rig driving at 12 m/s (a point at the image's side
+// was fired 12 ms from the image, 15 cm from where the head faced forward), with the dataset's
+// ego velocity as an odometry sequence with poses gives it.
+struct DrivingScene {
+  static constexpr double kSpeed = 12.0;
+  testing::AnalyticScene scene = testing::AnalyticScene::street();
+  SE3 T_gt = testing::kitti_like_extrinsic();
+  std::vector<Frame> frames;
+  DrivingScene() {
+    for (int k = 0; k < 3; ++k) {
+      frames.push_back(scene.frame(-1.5 * k, T_gt, testing::analytic_camera(), kSpeed));
+      frames.back().velocity_cam = T_gt.linear() * Vec3(kSpeed, 0, 0);
+    }
+  }
+  methods::Context joint() const {
+    methods::Context c;
+    for (std::size_t k = 1; k < frames.size(); ++k) c.extra_frames.push_back(&frames[k]);
+    return c;
+  }
+};
+
+TEST(EdgesMethod, TheKnownEgoVelocityUndoesTheRollingSweep) {
+  const DrivingScene s;
+  edges::EdgeSettings none;
+  none.ego_motion = "none";
+  double known_cm = 0, none_cm = 0;
+  for (int v = 0; v < 4; ++v) {
+    const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2, v);
+    edges::EdgeMethod with{edges::EdgeSettings{}}, without{none};
+    const methods::Estimate a = methods::run_method(with, s.frames[0], T_init, s.joint());
+    const methods::Estimate b = methods::run_method(without, s.frames[0], T_init, s.joint());
+    ASSERT_TRUE(a.ok && b.ok) << a.failure_reason << " / " << b.failure_reason;
+    EXPECT_NEAR(a.diagnostics.at("ego_speed_mps_2"), DrivingScene::kSpeed, 1e-9);
+    EXPECT_EQ(b.diagnostics.count("ego_speed_mps_0"), 0u);
+    known_cm += errors(a.T_est, s.T_gt).trans_cm;
+    none_cm += errors(b.T_est, s.T_gt).trans_cm;
+  }
+  EXPECT_LT(known_cm, none_cm);
+  EXPECT_LT(known_cm / 4, 7.0);  // as the standing rig's bound (RecoversTheAnalyticOptimumJointly)
+}
+
+TEST(EdgesMethod, FittedEgoSpeedIsReportedPerFrame) {
+  // "fit" with no ego velocity in the frames: one speed per frame, within its bound.
+  const Scene& s = shared_scene();
+  edges::EdgeSettings fit;
+  fit.ego_motion = "fit";
+  fit.max_ego_speed_mps = 5.0;
+  edges::EdgeMethod method{fit};
+  const methods::Estimate est =
+      methods::run_method(method, s.frames[0], disturbed(s.T_gt, 1.0, 0.05), s.joint());
+  ASSERT_TRUE(est.ok) << est.failure_reason;
+  for (int k = 0; k < 3; ++k) {
+    const double v = est.diagnostics.at("ego_speed_mps_" + std::to_string(k));
+    EXPECT_LE(std::abs(v), 5.0 + 1e-9) << k;
+  }
+}
+
+TEST(MutualInfoMethod, TheKnownEgoVelocityUndoesTheRollingSweep) {
+  const DrivingScene s;
+  mutual_info::MutualInfoSettings none;
+  none.ego_motion = "none";
+  double known_cm = 0, none_cm = 0;
+  for (int v = 0; v < 2; ++v) {
+    const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2, v);
+    mutual_info::MutualInfoMethod with{mutual_info::MutualInfoSettings{}}, without{none};
+    const methods::Estimate a = methods::run_method(with, s.frames[0], T_init, s.joint());
+    const methods::Estimate b = methods::run_method(without, s.frames[0], T_init, s.joint());
+    ASSERT_TRUE(a.ok && b.ok) << a.failure_reason << " / " << b.failure_reason;
+    known_cm += errors(a.T_est, s.T_gt).trans_cm;
+    none_cm += errors(b.T_est, s.T_gt).trans_cm;
+  }
+  EXPECT_LT(known_cm, none_cm);
+}
+
 // ---------------------------------------------------------------- edges: failures
 
 TEST(EdgesMethod, TooFewEdgePointsIsARecordedFailure) {
@@ -387,20 +474,33 @@ TEST(MutualInfoMethod, UnconvergedSolveIsARecordedFailure) {
 // ---------------------------------------------------------------- a generated frame
 
 TEST(ClassicalOnGeneratedFrame, CostsAreLowestAtGroundTruth) {
-  // Three frames of the generator's default street (KITTI-like camera and HDL-64E), 0.3 s
-  // apart: the joint costs are lower at the ground truth than at starts 2 deg (/ 20 cm) away.
+  // Three frames of the generator's default street (KITTI-like camera and HDL-64E, raw scans
+  // from a rig driving at 8 m/s), 0.3 s apart, with their ego velocity: the joint costs are
+  // lower at the ground truth than at starts 2 deg / 20 cm and 2 deg away. (Without the
+  // velocity, ego_motion "none", one 2 deg / 20 cm start had the lower edge cost: 404.3
+  // against 406.0, the sweep's shear; methods/edges/README.md.)
   render::GenerateSettings gs = render::generate_preset("default");
   gs.frame_interval_s = 0.3;
   const render::SequenceGenerator generator(gs);
   std::vector<Frame> frames(3);
+  std::vector<render::GeneratedFrame> generated;
   std::vector<const Frame*> all;
   for (std::size_t k = 0; k < frames.size(); ++k) {
-    const render::GeneratedFrame g = generator.frame(k, 2);
-    frames[k].image = g.image;
-    frames[k].cloud = g.cloud;
+    generated.push_back(generator.frame(k, 2));
+    frames[k].image = generated[k].image;
+    frames[k].cloud = generated[k].cloud;
     frames[k].camera = generator.camera();
     frames[k].T_cam_lidar = generator.T_cam_lidar();
     all.push_back(&frames[k]);
+  }
+  // The ego velocity as the written sequence's poses.txt gives it (central differences).
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    const render::GeneratedFrame& a = generated[k == 0 ? 0 : k - 1];
+    const render::GeneratedFrame& b = generated[std::min(k + 1, frames.size() - 1)];
+    const Vec3 v_world = (b.T_world_cam.translation() - a.T_world_cam.translation()) /
+                         (b.image_time_s - a.image_time_s);
+    frames[k].velocity_cam = generated[k].T_world_cam.linear().transpose() * v_world;
+    EXPECT_NEAR(frames[k].velocity_cam->norm(), 8.0, 0.5);  // the street preset's 8 m/s
   }
   const Frame& f = frames[0];
   const SE3& T_gt = f.T_cam_lidar;
@@ -412,9 +512,7 @@ TEST(ClassicalOnGeneratedFrame, CostsAreLowestAtGroundTruth) {
   const double e_gt = eo.cost(T_gt, ef), m_gt = mo.cost(T_gt, mf);
   for (int v = 0; v < 4; ++v) {
     EXPECT_LT(m_gt, mo.cost(disturbed(T_gt, 2.0, 0.2, v), mf)) << v;
-    // The edge cost is lower at the truth than 2 deg away; it is not lower than every start
-    // 2 deg / 20 cm away (one of these four is lower: 404.3 against 406.0), the bias in translation
-    // that methods/edges/README.md reports.
+    EXPECT_LT(e_gt, eo.cost(disturbed(T_gt, 2.0, 0.2, v), ef)) << v;
     EXPECT_LT(e_gt, eo.cost(disturbed(T_gt, 2.0, 0.0, v), ef)) << v;
   }
 }

@@ -167,6 +167,22 @@ TEST(OdometryWriter, RoundTripIsBitExact) {
   const std::vector<SE3> poses2 = kitti::read_poses(seq / "poses.txt");
   ASSERT_EQ(poses2.size(), 2u);
   EXPECT_LT((poses2[1].matrix() - poses[1].matrix()).cwiseAbs().maxCoeff(), 1e-12);
+  // The ego velocity from the poses and times, in each frame's camera frame; none for the
+  // object layout, which has no poses.
+  EXPECT_FALSE(a.velocity_cam.has_value());
+  const Vec3 v_world = poses[1].translation() / 0.103781867;
+  ASSERT_TRUE(a2.velocity_cam.has_value() && b2.velocity_cam.has_value());
+  EXPECT_LT((*a2.velocity_cam - v_world).norm(), 1e-9);
+  EXPECT_LT((*b2.velocity_cam - poses[1].linear().transpose() * v_world).norm(), 1e-9);
+  // A poses.txt that does not match the scans gives no velocity, and a warning naming it.
+  kitti::write_poses(seq / "poses.txt", {SE3::Identity()});
+  const auto short_poses = open_dataset(seq);
+  EXPECT_FALSE(short_poses->load(1).velocity_cam.has_value());
+  bool warned = false;
+  for (const DatasetWarning& w : short_poses->warnings())
+    warned = warned || w.file.find("poses.txt") != std::string::npos;
+  EXPECT_TRUE(warned);
+  writer.write_metadata(times, poses);
 
   // KITTI's number format: "P0: 7.215377000000e+02 0.000000000000e+00 ...".
   const std::string text = read_file(seq / "calib.txt");

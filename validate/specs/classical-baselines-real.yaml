@@ -26,7 +26,8 @@ methods:
     label: oracle+edges
     settings: *oracle
     refine: edges
-    # Rotation only, near the start: the full 6-DoF edge fit drifts in translation (README).
+    # Rotation only: on these single frames (no ego velocity) a free translation on the
+    # second level drifts (7 of 15 diverged, the rest 10.7 cm; methods/edges/README.md).
     refine_settings: {levels: 2, coarse_blur_px: 3, rotation_only_levels: 2}
   - name: perturbed-oracle
     label: oracle+mi

@@ -35,8 +35,8 @@ methods:
     settings: *oracle
     joint_frames: 5
     refine: edges
-    # Rotation only, near the start: the full 6-DoF edge fit drifts in translation (README).
-    refine_settings: {levels: 2, coarse_blur_px: 3, rotation_only_levels: 2}
+    # Near the start: two levels, the first rotation only (methods/edges/README.md).
+    refine_settings: {levels: 2, coarse_blur_px: 3, rotation_only_levels: 1}
   - name: perturbed-oracle
     label: oracle+mi
     settings: *oracle

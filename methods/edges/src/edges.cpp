@@ -29,6 +29,15 @@ methods::SettingsReader reader(EdgeSettings& s) {
       .field("coarse_blur_px", s.coarse_blur_px, non_negative())
       .field("fine_blur_px", s.fine_blur_px, non_negative())
       .field("rotation_only_levels", s.rotation_only_levels, at_least(0))
+      .field<std::string>("ego_motion", s.ego_motion,
+                          [](const std::string& v) {
+                            return v == "known" || v == "fit" || v == "none"
+                                       ? ""
+                                       : "one of known, fit or none";
+                          })
+      .field("ego_speed_levels", s.ego_speed_levels, at_least(1))
+      .field("sweep_period_s", s.sweep_period_s, positive())
+      .field("max_ego_speed_mps", s.max_ego_speed_mps, positive())
       .field("loss_scale", s.loss_scale, positive())
       .field("max_iterations", s.max_iterations, at_least(1))
       .field("flat_tolerance", s.flat_tolerance, non_negative())
@@ -67,6 +76,10 @@ YAML::Node to_yaml(const EdgeSettings& s) {
   n["coarse_blur_px"] = s.coarse_blur_px;
   n["fine_blur_px"] = s.fine_blur_px;
   n["rotation_only_levels"] = s.rotation_only_levels;
+  n["ego_motion"] = s.ego_motion;
+  n["ego_speed_levels"] = s.ego_speed_levels;
+  n["sweep_period_s"] = s.sweep_period_s;
+  n["max_ego_speed_mps"] = s.max_ego_speed_mps;
   n["loss_scale"] = s.loss_scale;
   n["max_iterations"] = s.max_iterations;
   n["flat_tolerance"] = s.flat_tolerance;

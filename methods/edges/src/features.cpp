@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibench/edges/edges.hpp"
+#include "calibench/methods/rolling_sweep.hpp"
 
 namespace calibench::edges {
 
@@ -48,7 +49,7 @@ std::vector<EdgePoint> lidar_edge_points(const PointCloud& cloud, const EdgeSett
     if (!s.edge_between_rays) {
       const double step = std::max(before, after);
       if (step >= s.min_discontinuity_m)
-        out.push_back({xyz, std::pow(step, s.discontinuity_gamma)});
+        out.push_back({xyz, std::pow(step, s.discontinuity_gamma), methods::sweep_time_offset(xyz, s.sweep_period_s)});
       continue;
     }
     // The outline lies between this ray and the further neighbour's: the edge point goes
@@ -57,8 +58,9 @@ std::vector<EdgePoint> lidar_edge_points(const PointCloud& cloud, const EdgeSett
     for (const auto& [step, j] : {std::pair{before, i - 1}, std::pair{after, i + 1}}) {
       if (step < s.min_discontinuity_m) continue;
       const LidarPoint& q = cloud.points[j];
-      const Vec3 mid = xyz / range[i] + Vec3(q.x, q.y, q.z) / range[j];
-      out.push_back({mid.normalized() * range[i], std::pow(step, s.discontinuity_gamma)});
+      const Vec3 mid = (xyz / range[i] + Vec3(q.x, q.y, q.z) / range[j]).normalized();
+      out.push_back({mid * range[i], std::pow(step, s.discontinuity_gamma),
+                     methods::sweep_time_offset(mid, s.sweep_period_s)});
     }
   }
   return out;

@@ -28,15 +28,23 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 }
 
 // One residual per edge point, templated so that Ceres's Jets run through the camera model
-// and the bicubic interpolation (automatic derivatives).
+// and the bicubic interpolation (automatic derivatives). The point is first moved by s times
+// its displacement per unit of its frame's s (EdgeSettings: the rolling sweep), then by the
+// twist x. "known": s = 1 (held) and the displacement is dt * velocity_cam; "fit": s is the
+// forward speed and the displacement dt times the LiDAR's x axis at T_init; "none": s = 0.
 struct EdgeResidual {
   const CameraModel* camera;
   const Interpolator* idt;
   Vec3 p0;  // the point in the camera frame at T_init
+  Vec3 forward_dt;  // the point's displacement per unit of s (above)
   double sqrt_w;
   template <typename T>
-  bool operator()(const T* x, T* residual) const {
-    const Eigen::Matrix<T, 3, 1> p = methods::apply_twist(x, p0);
+  bool operator()(const T* x, const T* v, T* residual) const {
+    const T q[3] = {T(p0.x()) + v[0] * forward_dt.x(), T(p0.y()) + v[0] * forward_dt.y(),
+                    T(p0.z()) + v[0] * forward_dt.z()};
+    T r[3];
+    ceres::AngleAxisRotatePoint(x + 3, q, r);
+    const Eigen::Matrix<T, 3, 1> p(r[0] + x[0], r[1] + x[1], r[2] + x[2]);
     Eigen::Matrix<T, 2, 1> uv;
     if (!camera->project(p, uv, 0.1)) {
       residual[0] = T(sqrt_w);  // behind the camera: as far from any edge as can be
@@ -73,7 +81,10 @@ struct EdgeObjective::FrameData {
   };
   CameraModel camera;
   std::vector<Vec3> p0;
+  std::vector<Vec3> forward_dt;
   std::vector<double> sqrt_w;
+  double speed = 0.0;        // s at the start of a solve (EdgeResidual)
+  double known_speed = 0.0;  // |velocity_cam| (m/s), 0 where the dataset has none
   std::vector<std::unique_ptr<Level>> levels;
 };
 
@@ -90,6 +101,12 @@ EdgeObjective::EdgeObjective(const std::vector<const Frame*>& frames, const SE3&
     // 360-degree scan then rotates the camera towards its densest edges.)
     double weight_sum = 0.0;
     std::vector<double> weights;
+    // The sweep's correction (EdgeResidual): the displacement per unit of s at dt = 1 s.
+    Vec3 per_second = Vec3::Zero();
+    if (settings_.ego_motion == "fit") per_second = T_init.rotation() * Vec3::UnitX();
+    if (settings_.ego_motion == "known" && frame->velocity_cam) per_second = *frame->velocity_cam;
+    data->speed = settings_.ego_motion == "known" && frame->velocity_cam ? 1.0 : 0.0;
+    data->known_speed = frame->velocity_cam ? frame->velocity_cam->norm() : 0.0;
     for (const EdgePoint& e : points) {
       const Vec3 p0 = T_init * e.p_lidar;
       Eigen::Vector2d uv;
@@ -97,6 +114,7 @@ EdgeObjective::EdgeObjective(const std::vector<const Frame*>& frames, const SE3&
       if (!frame->camera.in_image(uv.x(), uv.y())) continue;
       ++n_in_view_;
       data->p0.push_back(p0);
+      data->forward_dt.push_back(per_second * e.dt);
       weights.push_back(e.weight);
       weight_sum += e.weight;
     }
@@ -149,15 +167,25 @@ int EdgeObjective::levels() const {
   return settings_.levels;
 }
 
-// Adds every edge point of every frame at `level` as one residual block on x.
-void EdgeObjective::add_residuals(ceres::Problem& problem, double* x, int level,
-                                  ceres::LossFunction* loss) const {
-  for (const auto& f : frames_) {
-    const Interpolator* idt = f->levels[static_cast<std::size_t>(level)]->interpolator.get();
-    for (std::size_t i = 0; i < f->p0.size(); ++i)
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<EdgeResidual, 1, 6>(
-                                   new EdgeResidual{&f->camera, idt, f->p0[i], f->sqrt_w[i]}),
-                               loss, x);
+// Adds every edge point of every frame at `level` as one residual block on x and on its
+// frame's forward speed speeds[k], which stays constant unless fit_speeds.
+void EdgeObjective::add_residuals(ceres::Problem& problem, double* x, double* speeds, int level,
+                                  ceres::LossFunction* loss, bool fit_speeds) const {
+  for (std::size_t k = 0; k < frames_.size(); ++k) {
+    const FrameData& f = *frames_[k];
+    const Interpolator* idt = f.levels[static_cast<std::size_t>(level)]->interpolator.get();
+    for (std::size_t i = 0; i < f.p0.size(); ++i)
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<EdgeResidual, 1, 6, 1>(new EdgeResidual{
+              &f.camera, idt, f.p0[i], f.forward_dt[i], f.sqrt_w[i]}),
+          loss, x, &speeds[k]);
+    if (f.p0.empty()) continue;
+    if (fit_speeds) {
+      problem.SetParameterLowerBound(&speeds[k], 0, -settings_.max_ego_speed_mps);
+      problem.SetParameterUpperBound(&speeds[k], 0, settings_.max_ego_speed_mps);
+    } else {
+      problem.SetParameterBlockConstant(&speeds[k]);
+    }
   }
 }
 
@@ -168,12 +196,15 @@ double EdgeObjective::cost(const double x_in[6], int level, double gradient[6]) 
   po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(po);
   ceres::CauchyLoss loss(settings_.loss_scale);
-  add_residuals(problem, x, level, &loss);
+  std::vector<double> speeds;  // as at the start of a solve
+  for (const auto& f : frames_) speeds.push_back(f->speed);
+  add_residuals(problem, x, speeds.data(), level, &loss, false);
   if (problem.NumResidualBlocks() == 0) return 0.0;
   double c = 0.0;
   std::vector<double> g;
-  problem.Evaluate(ceres::Problem::EvaluateOptions(), &c, nullptr, gradient ? &g : nullptr,
-                   nullptr);
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = {x};  // the gradient with respect to the twist alone
+  problem.Evaluate(eo, &c, nullptr, gradient ? &g : nullptr, nullptr);
   if (gradient)
     for (int k = 0; k < 6; ++k) gradient[k] = g[static_cast<std::size_t>(k)];
   return c;
@@ -224,6 +255,8 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
 
   int iterations = 0;
   double final_cost = c0;
+  std::vector<double> speeds;  // s per frame (EdgeResidual); the forward speed under "fit"
+  for (const auto& frame : frames_) speeds.push_back(frame->speed);
   for (int l = 0; l < settings_.levels; ++l) {
     if (context.cancelled()) return failed(T_init_, "cancelled");
     const auto start = std::chrono::steady_clock::now();
@@ -231,11 +264,15 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
     po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     ceres::Problem problem(po);
     ceres::CauchyLoss loss(settings_.loss_scale);
-    add_residuals(problem, x, l, &loss);
     // Rotation first: on the blurred levels the translation (which moves distant points by
-    // little) is held, and freed for the last rotation_only_levels.
-    if (l < settings_.rotation_only_levels)
-      problem.SetManifold(x, new ceres::SubsetManifold(6, {0, 1, 2}));
+    // little) is held, and freed for the last rotation_only_levels; the speeds, which move
+    // points much as a translation does, are fitted on the last ego_speed_levels levels
+    // where the translation is.
+    const bool rotation_only = l < settings_.rotation_only_levels;
+    const bool fit_speeds = settings_.ego_motion == "fit" && !rotation_only &&
+                            l >= settings_.levels - settings_.ego_speed_levels;
+    add_residuals(problem, x, speeds.data(), l, &loss, fit_speeds);
+    if (rotation_only) problem.SetManifold(x, new ceres::SubsetManifold(6, {0, 1, 2}));
     ceres::Solver::Options options;
     options.linear_solver_type = ceres::DENSE_QR;
     options.max_num_iterations = settings_.max_iterations;
@@ -271,6 +308,14 @@ methods::Estimate EdgeObjective::solve(const methods::Context& context) const {
   }
   est.T_est = methods::pose_from_twist(x, T_init_);
   est.iterations = iterations;
+  // Each frame's speed: fitted, or the dataset's where "known" used it.
+  for (std::size_t k = 0; k < frames_.size(); ++k) {
+    const bool known = settings_.ego_motion == "known" && frames_[k]->speed > 0;
+    if (settings_.ego_motion != "fit" && !known) continue;
+    est.diagnostics[frames_.size() == 1 ? std::string("ego_speed_mps")
+                                        : fmt::format("ego_speed_mps_{}", k)] =
+        known ? frames_[k]->known_speed : speeds[k];
+  }
   return est;
 }
 

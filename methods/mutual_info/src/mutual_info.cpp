@@ -24,7 +24,12 @@ MutualInfoSettings mutual_info_settings_from_yaml(const YAML::Node& config) {
       .field("flat_tolerance", s.flat_tolerance, non_negative())
       .field("max_correction_factor", s.max_correction_factor, positive())
       .field("max_correction_deg", s.max_correction_deg, positive())
-      .field("max_correction_m", s.max_correction_m, positive());
+      .field("max_correction_m", s.max_correction_m, positive())
+      .field<std::string>("ego_motion", s.ego_motion,
+                          [](const std::string& v) {
+                            return v == "known" || v == "none" ? "" : "known or none";
+                          })
+      .field("sweep_period_s", s.sweep_period_s, positive());
   r.read(config);
   s.objective = objective == "nid" ? Objective::kNormalisedDistance : Objective::kMutualInformation;
   if (s.max_range_m <= s.min_range_m)
@@ -47,6 +52,8 @@ YAML::Node to_yaml(const MutualInfoSettings& s) {
   n["max_correction_factor"] = s.max_correction_factor;
   n["max_correction_deg"] = s.max_correction_deg;
   n["max_correction_m"] = s.max_correction_m;
+  n["ego_motion"] = s.ego_motion;
+  n["sweep_period_s"] = s.sweep_period_s;
   return n;
 }
 

@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibench/methods/ceres_pose.hpp"
+#include "calibench/methods/rolling_sweep.hpp"
 #include "calibench/mutual_info/mutual_info.hpp"
 
 namespace calibench::mutual_info {
@@ -68,11 +69,14 @@ MutualInfoObjective::MutualInfoObjective(const std::vector<const Frame*>& frames
     data->camera = frame->camera;
     std::vector<Vec3> p0s;
     std::vector<double> refl;
+    const bool deskew = settings_.ego_motion == "known" && frame->velocity_cam.has_value();
     for (const LidarPoint& p : frame->cloud.points) {
       const Vec3 pl(p.x, p.y, p.z);
       const double r = pl.norm();
       if (r < settings_.min_range_m || r > settings_.max_range_m) continue;
-      const Vec3 p0 = T_init * pl;
+      Vec3 p0 = T_init * pl;
+      if (deskew)
+        p0 += methods::sweep_correction(pl, *frame->velocity_cam, settings_.sweep_period_s);
       Eigen::Vector2d uv;
       if (!frame->camera.project(p0, uv, 0.5) || !frame->camera.in_image(uv.x(), uv.y()))
         continue;

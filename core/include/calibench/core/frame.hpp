@@ -20,6 +20,11 @@ struct Frame {
   CameraModel camera;
   SE3 T_cam_lidar = SE3::Identity();  ///< ground truth (rectified camera-0 frame, KITTI's Tr)
   double timestamp = 0.0;             ///< seconds
+  /// The rig's linear velocity at the image time in the camera frame (m/s), where the dataset
+  /// knows its ego-motion: an odometry sequence with poses.txt and times.txt (central
+  /// differences of the camera positions). Empty where it does not. It needs no extrinsic,
+  /// so methods may use it (the rolling sweep: methods/edges/README.md).
+  std::optional<Vec3> velocity_cam;
   // Optional ground truth from the simulator.
   cv::Mat depth;          ///< CV_32F metres along the optical axis, 0 where none
   cv::Mat normals;        ///< CV_32FC3 camera-frame unit normals

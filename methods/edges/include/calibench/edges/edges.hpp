@@ -57,7 +57,23 @@ struct EdgeSettings {
   int levels = 4;
   double coarse_blur_px = 12.0;
   double fine_blur_px = 1.0;
-  int rotation_only_levels = 0;  ///< the first levels solve for the rotation alone
+  /// The first levels solve for the rotation alone: on the most blurred level a free
+  /// translation ran away in 2 of 16 sim fits (to 35-59 cm, ending in a wrong basin).
+  int rotation_only_levels = 1;
+  // The rolling sweep (methods/rolling_sweep.hpp): a raw scan's points were fired up to half
+  // a turn from the image time while the rig moved; uncorrected, the shear this makes (up to
+  // |v| T / 2 at the image's sides) pulls the fitted translation sideways by a few
+  // centimetres at street speeds (methods/edges/README.md). `ego_motion` says what v is:
+  //  - "known": the frame's Frame::velocity_cam where the dataset gives one (an odometry
+  //    sequence with poses.txt), no correction where it does not;
+  //  - "fit": one forward speed per frame along the LiDAR's x axis, from 0, fitted with the
+  //    pose on the last ego_speed_levels levels (no ego-motion needed, but the speed trades
+  //    off against the lateral translation and roll: some fits end in a wrong basin);
+  //  - "none": no correction (L&T's model of a motion-compensated scan).
+  std::string ego_motion = "known";
+  int ego_speed_levels = 2;
+  double sweep_period_s = 0.1;  ///< one revolution of the head (s): HDL-64E at 10 Hz
+  double max_ego_speed_mps = 40.0;  ///< "fit": bound on the fitted speed's magnitude
   double loss_scale = 0.5;    ///< Cauchy loss scale on the residual sqrt(w) (1 - D)
   int max_iterations = 50;    ///< Levenberg-Marquardt iterations per level
   double flat_tolerance = 1e-9;  ///< relative cost change under a probe that counts as flat
@@ -78,6 +94,7 @@ YAML::Node to_yaml(const EdgeSettings& s);
 struct EdgePoint {
   Vec3 p_lidar = Vec3::Zero();
   double weight = 0.0;
+  double dt = 0.0;  ///< firing time minus the image time (s): methods::sweep_time_offset
 };
 
 /// Depth discontinuities along each ring. Rings are runs of consecutive points in storage
@@ -116,13 +133,14 @@ class EdgeObjective {
   double cost(const SE3& T_cam_lidar, int level) const;
   double cost(const double x[6], int level, double gradient[6] = nullptr) const;
 
-  /// Runs the coarse-to-fine solve from T_init; fills est (stages per level, diagnostics).
+  /// Runs the coarse-to-fine solve from T_init; fills est (stages per level, diagnostics,
+  /// with each frame's speed where ego_motion corrects the sweep).
   methods::Estimate solve(const methods::Context& context) const;
 
  private:
   struct FrameData;
-  void add_residuals(ceres::Problem& problem, double* x, int level,
-                     ceres::LossFunction* loss) const;
+  void add_residuals(ceres::Problem& problem, double* x, double* speeds, int level,
+                     ceres::LossFunction* loss, bool fit_speeds) const;
   std::vector<std::unique_ptr<FrameData>> frames_;
   SE3 T_init_;
   EdgeSettings settings_;

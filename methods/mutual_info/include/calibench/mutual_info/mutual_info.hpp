@@ -41,6 +41,11 @@ struct MutualInfoSettings {
   double max_correction_factor = 3.0;  ///< see EdgeSettings::max_correction_factor
   double max_correction_deg = 6.0;     ///< see EdgeSettings::max_correction_deg
   double max_correction_m = 0.6;
+  /// The rolling sweep (methods/rolling_sweep.hpp): "known" moves each point by its firing
+  /// time times the frame's Frame::velocity_cam where the dataset gives one (an odometry
+  /// sequence with poses.txt); "none" uses the scan as it is.
+  std::string ego_motion = "known";
+  double sweep_period_s = 0.1;  ///< one revolution of the head (s): HDL-64E at 10 Hz
 };
 
 MutualInfoSettings mutual_info_settings_from_yaml(const YAML::Node& config);
