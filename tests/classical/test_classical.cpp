@@ -219,24 +219,36 @@ struct DrivingScene {
   }
 };
 
+// Mean translation errors (cm) of `with` and `without` over `starts` starts 2 deg / 20 cm
+// away on the driving scene; every fit must succeed. `check` sees each pair of estimates.
+template <typename Check>
+std::pair<double, double> mean_trans_cm(const DrivingScene& s, methods::Method& with,
+                                        methods::Method& without, int starts, Check check) {
+  double a_cm = 0, b_cm = 0;
+  for (int v = 0; v < starts; ++v) {
+    const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2, v);
+    const methods::Estimate a = methods::run_method(with, s.frames[0], T_init, s.joint());
+    const methods::Estimate b = methods::run_method(without, s.frames[0], T_init, s.joint());
+    EXPECT_TRUE(a.ok && b.ok) << a.failure_reason << " / " << b.failure_reason;
+    check(a, b);
+    a_cm += errors(a.T_est, s.T_gt).trans_cm / starts;
+    b_cm += errors(b.T_est, s.T_gt).trans_cm / starts;
+  }
+  return {a_cm, b_cm};
+}
+
 TEST(EdgesMethod, TheKnownEgoVelocityUndoesTheRollingSweep) {
   const DrivingScene s;
   edges::EdgeSettings none;
   none.ego_motion = "none";
-  double known_cm = 0, none_cm = 0;
-  for (int v = 0; v < 4; ++v) {
-    const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2, v);
-    edges::EdgeMethod with{edges::EdgeSettings{}}, without{none};
-    const methods::Estimate a = methods::run_method(with, s.frames[0], T_init, s.joint());
-    const methods::Estimate b = methods::run_method(without, s.frames[0], T_init, s.joint());
-    ASSERT_TRUE(a.ok && b.ok) << a.failure_reason << " / " << b.failure_reason;
-    EXPECT_NEAR(a.diagnostics.at("ego_speed_mps_2"), DrivingScene::kSpeed, 1e-9);
-    EXPECT_EQ(b.diagnostics.count("ego_speed_mps_0"), 0u);
-    known_cm += errors(a.T_est, s.T_gt).trans_cm;
-    none_cm += errors(b.T_est, s.T_gt).trans_cm;
-  }
+  edges::EdgeMethod with{edges::EdgeSettings{}}, without{none};
+  const auto [known_cm, none_cm] =
+      mean_trans_cm(s, with, without, 4, [](const methods::Estimate& a, const methods::Estimate& b) {
+        EXPECT_NEAR(a.diagnostics.at("ego_speed_mps_2"), DrivingScene::kSpeed, 1e-9);
+        EXPECT_EQ(b.diagnostics.count("ego_speed_mps_0"), 0u);
+      });
   EXPECT_LT(known_cm, none_cm);
-  EXPECT_LT(known_cm / 4, 7.0);  // as the standing rig's bound (RecoversTheAnalyticOptimumJointly)
+  EXPECT_LT(known_cm, 7.0);  // as the standing rig's bound (RecoversTheAnalyticOptimumJointly)
 }
 
 TEST(EdgesMethod, FittedEgoSpeedIsReportedPerFrame) {
@@ -259,16 +271,9 @@ TEST(MutualInfoMethod, TheKnownEgoVelocityUndoesTheRollingSweep) {
   const DrivingScene s;
   mutual_info::MutualInfoSettings none;
   none.ego_motion = "none";
-  double known_cm = 0, none_cm = 0;
-  for (int v = 0; v < 2; ++v) {
-    const SE3 T_init = disturbed(s.T_gt, 2.0, 0.2, v);
-    mutual_info::MutualInfoMethod with{mutual_info::MutualInfoSettings{}}, without{none};
-    const methods::Estimate a = methods::run_method(with, s.frames[0], T_init, s.joint());
-    const methods::Estimate b = methods::run_method(without, s.frames[0], T_init, s.joint());
-    ASSERT_TRUE(a.ok && b.ok) << a.failure_reason << " / " << b.failure_reason;
-    known_cm += errors(a.T_est, s.T_gt).trans_cm;
-    none_cm += errors(b.T_est, s.T_gt).trans_cm;
-  }
+  mutual_info::MutualInfoMethod with{mutual_info::MutualInfoSettings{}}, without{none};
+  const auto [known_cm, none_cm] =
+      mean_trans_cm(s, with, without, 2, [](const methods::Estimate&, const methods::Estimate&) {});
   EXPECT_LT(known_cm, none_cm);
 }
 
