@@ -2,10 +2,12 @@
 # One entry point for the README's two commands:
 #   scripts/run.sh demo   install what is missing, build, run `calibench demo`
 #   scripts/run.sh test   install what is missing, build, run the test suite (ctest)
-#   scripts/run.sh sanitize [address|thread]
-#                         the fast tests under ASan + UBSan (build-asan/, default) or the
-#                         thread-pool tests under TSan (build-tsan/), halting at the first
-#                         report (tests/fuzz/README.md "Sanitizers")
+#   scripts/run.sh sanitize [address|core|thread]
+#                         the fast tests under ASan + UBSan (build-asan/, default), only
+#                         calibench_core's tests and reader replays under ASan + UBSan (core:
+#                         what CI runs after the suite), or the thread-pool tests under TSan
+#                         (build-tsan/), halting at the first report (tests/fuzz/README.md
+#                         "Sanitizers")
 # Extra arguments after the verb go to `calibench demo` or to ctest.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -39,7 +41,7 @@ case "$verb" in
     kind="${1:-address}"
     shift || true
     case "$kind" in
-      address)
+      address|core)
         SAN_DIR="${CALIBENCH_ASAN_BUILD_DIR:-$here/build-asan}"
         flags=address,undefined
         ;;
@@ -48,7 +50,7 @@ case "$verb" in
         flags=thread
         ;;
       *)
-        echo "usage: scripts/run.sh sanitize [address|thread] [ctest args...]" >&2
+        echo "usage: scripts/run.sh sanitize [address|core|thread] [ctest args...]" >&2
         exit 2
         ;;
     esac
@@ -59,11 +61,17 @@ case "$verb" in
         -DCALIBENCH_SANITIZE="$flags" -DCALIBENCH_WERROR=OFF -DCALIBENCH_BUILD_BENCH=OFF
     fi
     export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
-    if [ "$kind" = address ]; then
+    # detect_leaks=0: LibTorch, OpenCV and Embree keep process-lifetime allocations that
+    # LeakSanitizer reports at exit; every other ASan check stays on.
+    export ASAN_OPTIONS="halt_on_error=1:detect_leaks=0:detect_stack_use_after_return=0${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
+    if [ "$kind" = core ]; then
+      # The readers users hand files to first (KITTI calibration, scans, side files) and the
+      # rest of calibench_core: a few minutes, so CI runs it (the whole suite does not fit).
+      cmake --build "$SAN_DIR" -j "$JOBS" --target test_core replay_kitti_calib replay_scan_bin \
+        replay_side_files
+      exec ctest --test-dir "$SAN_DIR" -L '^core$' --output-on-failure -j "$JOBS" "$@"
+    elif [ "$kind" = address ]; then
       cmake --build "$SAN_DIR" -j "$JOBS"
-      # detect_leaks=0: LibTorch, OpenCV and Embree keep process-lifetime allocations that
-      # LeakSanitizer reports at exit; every other ASan check stays on.
-      export ASAN_OPTIONS="halt_on_error=1:detect_leaks=0:detect_stack_use_after_return=0${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
       # Not under ASan: the Python tests (the interpreter would need libasan preloaded) and
       # the configure-only learning-stack check.
       exec ctest --test-dir "$SAN_DIR" -LE long -E '^(python\.|Build\.)' \

@@ -30,6 +30,11 @@ function(calibench_test name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 600)
   endif()
+  if(CALIBENCH_SANITIZE)
+    # Instrumented code runs several times slower (the Jets of Ceres and LibTorch's CPU
+    # kernels most): a sweep of mutual_info fits took over 600 s under ASan on 2 cores.
+    math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * 5")
+  endif()
   set(props TIMEOUT ${ARG_TIMEOUT})
   if(ARG_LABELS)
     list(APPEND props LABELS "${ARG_LABELS}")

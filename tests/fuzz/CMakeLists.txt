@@ -40,7 +40,12 @@ foreach(h ${fuzz_harnesses})
   target_link_libraries(replay_${h} PRIVATE calibench_warnings ${libs})
   set_target_properties(replay_${h} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME fuzz.${h} COMMAND replay_${h} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${h} ${fuzz_extra_${h}})
-  set_tests_properties(fuzz.${h} PROPERTIES LABELS fuzz TIMEOUT 120)
+  # Readers of calibench_core alone also carry `core` (CI's ASan + UBSan batch).
+  set(labels fuzz)
+  if("${fuzz_libs_${h}}" STREQUAL "calibench::core")
+    list(APPEND labels core)
+  endif()
+  set_tests_properties(fuzz.${h} PROPERTIES LABELS "${labels}" TIMEOUT 120)
   if(CALIBENCH_FUZZ)
     # The fuzz build compiles only the reader of methods/learning it needs (torch_file.cpp,
     # options.cpp), not the whole learning library with its LibTorch-heavy sources, so the
