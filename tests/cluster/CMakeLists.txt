@@ -5,4 +5,11 @@ if(TARGET calibench AND TARGET calibench_validate)
   calibench_test(test_slurm_cluster SOURCES test_slurm_cluster.cpp
     LIBS calibench::validate calibench::core TIMEOUT 600)
   add_dependencies(test_slurm_cluster calibench)
+  # The test's own waits for Slurm jobs, scaled under sanitizers like every test's timeout
+  # (tests/CMakeLists.txt).
+  if(CALIBENCH_SANITIZE)
+    target_compile_definitions(test_slurm_cluster PRIVATE CALIBENCH_TIMEOUT_SCALE=5)
+  else()
+    target_compile_definitions(test_slurm_cluster PRIVATE CALIBENCH_TIMEOUT_SCALE=1)
+  endif()
 endif()

@@ -163,7 +163,10 @@ std::string job_id(const std::string& printed, const std::string& which) {
 }
 
 // Waits until none of the jobs is pending or running; false after `timeout_s`.
+// Sanitizer builds scale the waits as they scale ctest's timeouts (tests/cluster/CMakeLists.txt):
+// under ASan one task of a mutual_info sweep took about 4 min.
 bool wait_for_jobs(const std::vector<std::string>& ids, double timeout_s) {
+  timeout_s *= CALIBENCH_TIMEOUT_SCALE;
   std::string list;
   for (const auto& id : ids) list += (list.empty() ? "" : ",") + id;
   const auto t0 = Clock::now();
