@@ -342,8 +342,12 @@ TEST(EdgesSettings, UnknownKeysAndBadValuesAreRejected) {
   auto& reg = methods::MethodRegistry::instance();
   EXPECT_THROW(reg.create("edges", YAML::Load("{levles: 3}")), ConfigError);
   EXPECT_THROW(reg.create("edges", YAML::Load("{idt_gamma: 1.5}")), ConfigError);
-  const auto m = reg.create("edges", YAML::Load("{levels: 2}"));
+  EXPECT_THROW(reg.create("edges", YAML::Load("{ego_motion: sometimes}")), ConfigError);
+  EXPECT_THROW(reg.create("edges", YAML::Load("{sweep_period_s: 0}")), ConfigError);
+  EXPECT_THROW(reg.create("mutual_info", YAML::Load("{ego_motion: fit}")), ConfigError);
+  const auto m = reg.create("edges", YAML::Load("{levels: 2, ego_motion: fit}"));
   EXPECT_EQ(m->settings()["levels"].as<int>(), 2);
+  EXPECT_EQ(m->settings()["ego_motion"].as<std::string>(), "fit");
 }
 
 // ---------------------------------------------------------------- mutual information
