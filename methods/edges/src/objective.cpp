@@ -40,11 +40,8 @@ struct EdgeResidual {
   double sqrt_w;
   template <typename T>
   bool operator()(const T* x, const T* v, T* residual) const {
-    const T q[3] = {T(p0.x()) + v[0] * forward_dt.x(), T(p0.y()) + v[0] * forward_dt.y(),
-                    T(p0.z()) + v[0] * forward_dt.z()};
-    T r[3];
-    ceres::AngleAxisRotatePoint(x + 3, q, r);
-    const Eigen::Matrix<T, 3, 1> p(r[0] + x[0], r[1] + x[1], r[2] + x[2]);
+    const Eigen::Matrix<T, 3, 1> p =
+        methods::apply_twist(x, p0.cast<T>() + forward_dt.cast<T>() * v[0]);
     Eigen::Matrix<T, 2, 1> uv;
     if (!camera->project(p, uv, 0.1)) {
       residual[0] = T(sqrt_w);  // behind the camera: as far from any edge as can be

@@ -11,9 +11,10 @@
 
 namespace calibench::methods {
 
-/// R(phi) p0 + rho for x = (rho, phi).
-template <typename T>
-Eigen::Matrix<T, 3, 1> apply_twist(const T* x, const Vec3& p0) {
+/// R(phi) p0 + rho for x = (rho, phi); p0 of doubles or of the Jet type (a point that depends
+/// on other parameters, such as the edge fit's sweep correction).
+template <typename T, typename Derived>
+Eigen::Matrix<T, 3, 1> apply_twist(const T* x, const Eigen::MatrixBase<Derived>& p0) {
   const T p[3] = {T(p0.x()), T(p0.y()), T(p0.z())};
   T q[3];
   ceres::AngleAxisRotatePoint(x + 3, p, q);
