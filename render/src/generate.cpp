@@ -128,6 +128,9 @@ DomainDraw draw_domain(const GenerateSettings& s, std::size_t k) {
   d.texture_scale = rng.uniform(r.texture_scale_min, r.texture_scale_max);
   d.density = rng.uniform(r.density_min, r.density_max);
   d.material_seed = rng.next() | 1u;
+  d.texture_contrast_scale =
+      rng.uniform(r.texture_contrast_scale_min, r.texture_contrast_scale_max);
+  d.texture_detail_scale = rng.uniform(r.texture_detail_scale_min, r.texture_detail_scale_max);
   return d;
 }
 
@@ -139,6 +142,8 @@ RenderSettings render_for(const GenerateSettings& s, std::size_t k) {
   r.shot_noise *= d.noise_scale;
   r.read_noise *= d.noise_scale;
   r.texture_scale *= d.texture_scale;
+  r.texture_contrast *= d.texture_contrast_scale;
+  r.texture_detail *= d.texture_detail_scale;
   if (s.randomization.defocus_sigma_px_max > 0) {
     // Below a tenth of a pixel the PSF changes nothing that 8 bits can show: blur off.
     r.defocus_blur = d.defocus_sigma_px >= 0.1;

@@ -85,6 +85,10 @@ void visit_randomization_fields(S& s, F&& f) {
   f("reflectivity_scale_max", s.reflectivity_scale_max);
   f("texture_scale_min", s.texture_scale_min);
   f("texture_scale_max", s.texture_scale_max);
+  f("texture_contrast_scale_min", s.texture_contrast_scale_min);
+  f("texture_contrast_scale_max", s.texture_contrast_scale_max);
+  f("texture_detail_scale_min", s.texture_detail_scale_min);
+  f("texture_detail_scale_max", s.texture_detail_scale_max);
   f("density_min", s.density_min);
   f("density_max", s.density_max);
   f("mount_height_delta_m", s.mount_height_delta_m);
@@ -170,6 +174,8 @@ void DomainRandomization::validate() const {
   range("albedo_scale", albedo_scale_min, albedo_scale_max, 0.0, 4.0);
   range("reflectivity_scale", reflectivity_scale_min, reflectivity_scale_max, 0.0, 4.0);
   range("texture_scale", texture_scale_min, texture_scale_max, 0.1, 10.0);
+  range("texture_contrast_scale", texture_contrast_scale_min, texture_contrast_scale_max, 0.0, 3.0);
+  range("texture_detail_scale", texture_detail_scale_min, texture_detail_scale_max, 0.0, 2.5);
   range("density", density_min, density_max, 0.0, 3.0);
   if (!(mount_height_delta_m >= 0 && mount_height_delta_m <= 1))
     throw ConfigError("generate settings: randomization 'mount_height_delta_m' must be in [0, 1]");
@@ -185,7 +191,9 @@ nlohmann::json to_json(const DomainDraw& d) {
           {"defocus_sigma_px", d.defocus_sigma_px},
           {"texture_scale", d.texture_scale},
           {"density", d.density},
-          {"material_seed", d.material_seed}};
+          {"material_seed", d.material_seed},
+          {"texture_contrast_scale", d.texture_contrast_scale},
+          {"texture_detail_scale", d.texture_detail_scale}};
 }
 
 GenerateSettings generate_preset(const std::string& name) {
@@ -214,8 +222,14 @@ GenerateSettings generate_preset(const std::string& name) {
     s.render.shot_noise = 0.008;
     s.render.read_noise = 0.003;
     s.render.defocus_blur = true;
-    s.render.defocus_sigma_px = 0.5;
+    s.render.defocus_sigma_px = 0.55;
     s.render.vignetting_strength = 0.15;
+    // Surfaces with KITTI's high-contrast fine structure (Canny edge density 0.058 against
+    // 0.091-0.170 before): three times the designed albedo variation, and the worn chippings,
+    // crack lines and single leaves of texture detail; the blur that keeps the Laplacian
+    // variance inside KITTI's spread grew from 0.5 to 0.55 px with it.
+    s.render.texture_contrast = 3.0;
+    s.render.texture_detail = 1.5;
     s.lidar_sim.intensity_gain = 2.6;
     s.lidar_sim.intensity_offset = 0.07;
     return s;

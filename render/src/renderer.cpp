@@ -374,6 +374,8 @@ Renderer::Renderer(const raycast::World& world, RenderSettings settings)
     look.texture = resolve_texture(scene, i);
     if (look.texture.pattern != Pattern::kImage)
       look.texture.scale_m *= static_cast<float>(settings_.texture_scale);
+    look.texture.contrast = static_cast<float>(settings_.texture_contrast);
+    look.texture.detail = static_cast<float>(settings_.texture_detail);
     prepare(look.texture);
     look.fbm = fbm_rule(look.texture);
     if (look.texture.pattern == Pattern::kImage) {

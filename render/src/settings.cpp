@@ -18,6 +18,8 @@ void visit_fields(S& s, F&& f) {
   f("supersampling", s.supersampling);
   f("textures", s.textures);
   f("texture_scale", s.texture_scale);
+  f("texture_contrast", s.texture_contrast);
+  f("texture_detail", s.texture_detail);
   f("shading", s.shading);
   f("shadows", s.shadows);
   f("sky", s.sky);
@@ -52,6 +54,10 @@ void require(bool ok, const char* field, const std::string& expected) {
 void RenderSettings::validate() const {
   require(supersampling >= 1 && supersampling <= 16, "supersampling", "in [1, 16]");
   require(texture_scale > 0 && texture_scale <= 100, "texture_scale", "in (0, 100]");
+  require(std::isfinite(texture_contrast) && texture_contrast >= 0 && texture_contrast <= 10,
+          "texture_contrast", "in [0, 10]");
+  require(std::isfinite(texture_detail) && texture_detail >= 0 && texture_detail <= 4,
+          "texture_detail", "in [0, 4]");
   require(sun_irradiance >= 0, "sun_irradiance", ">= 0");
   require(sky_irradiance >= 0, "sky_irradiance", ">= 0");
   require(ground_bounce >= 0 && ground_bounce <= 1, "ground_bounce", "in [0, 1]");

@@ -53,6 +53,12 @@ inline Vector3f mix(const Vector3f& a, const Vector3f& b, float t) {
   return a + (b - a) * t;
 }
 
+/// A modulation factor whose neutral value is `mean`, its deviation from it scaled by the
+/// texture's contrast and kept non-negative (contrast 1: the factor itself, bit for bit).
+inline float vary(float factor, float mean, float contrast) {
+  return contrast == 1.f ? factor : std::max(0.f, mean + contrast * (factor - mean));
+}
+
 /// 1 when features of `size` metres are resolved, fading to 0 when the pixel is larger.
 inline float detail(float size, float footprint) {
   return footprint <= 0.f ? 1.f : saturate(2.f - 2.f * footprint / size);
@@ -98,15 +104,16 @@ Texture::FacadeLayout facade_layout(const Texture& t) {
   f.floor_h = 3.1f * scale * (0.92f + 0.16f * unit(f.style));
   f.bay_w = (2.2f + 1.2f * unit(hash(f.style + 1u))) * scale;
   f.offset = f.bay_w * unit(hash(f.style + 2u));
-  f.wall = jitter_colour(t.albedo, t.seed, 0.15f);  // plaster or brick
+  f.wall = jitter_colour(t.albedo, t.seed, 0.15f * t.contrast);  // plaster or brick
   return f;
 }
 
 CALIBENCH_CLONES
 Vector3f facade(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
+  const float c = t.contrast;
   if (is_roof(sp))  // roof or floor slab: tar paper / gravel
-    return Vector3f(0.11f, 0.105f, 0.10f) * (0.8f + 0.4f * noise);
+    return Vector3f(0.11f, 0.105f, 0.10f) * vary(0.8f + 0.4f * noise, 1.f, c);
   const Eigen::Vector2f q = surface_coords(sp);
   const float s = q.x(), h = q.y();
   const float scale = std::max(0.2f, t.scale_m);
@@ -116,7 +123,7 @@ Vector3f facade(const Texture& t, const SurfacePoint& sp, float noise) {
 
   // Wall with large-scale stains.
   Vector3f wall = layout.wall;
-  wall *= 0.86f + 0.26f * noise;
+  wall *= vary(0.86f + 0.26f * noise, 1.f, c);
   if (style & 1u) {  // brick courses: 0.075 m rows, 0.24 m bricks with running bond
     const float k = detail(0.075f, fp);
     if (k > 0.f) {
@@ -126,8 +133,8 @@ Vector3f facade(const Texture& t, const SurfacePoint& sp, float noise) {
                                     1.f - smoothstep(0.0f, 0.05f, fract(col)));
       const float brick = unit(hash(static_cast<std::int32_t>(std::floor(col)),
                                     static_cast<std::int32_t>(std::floor(row)), t.seed));
-      wall =
-          mix(wall * (0.85f + 0.3f * brick * k), Vector3f(0.55f, 0.53f, 0.5f), 0.6f * mortar * k);
+      wall = mix(wall * vary(0.85f + 0.3f * brick * k, 1.f, c), Vector3f(0.55f, 0.53f, 0.5f),
+                 0.6f * mortar * k);
     }
   }
 
@@ -173,7 +180,8 @@ CALIBENCH_CLONES
 Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
-  float v = 0.78f + 0.44f * noise;
+  const float c = t.contrast;
+  float v = vary(0.78f + 0.44f * noise, 1.f, c);
   // Repaired patches: large dark blotches.
   const float patch = value_noise(q.x() * 0.08f, q.y() * 0.08f, t.seed + 5u);
   if (patch > 0.72f) v *= 0.78f;
@@ -183,7 +191,23 @@ Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
     const float stone =
         unit(hash(static_cast<std::int32_t>(std::floor(q.x() * 50.f)),
                   static_cast<std::int32_t>(std::floor(q.y() * 50.f)), t.seed + 9u));
-    v *= 1.f + k * 0.5f * (stone - 0.5f);
+    v *= vary(1.f + k * 0.5f * (stone - 0.5f), 1.f, c);
+  }
+  if (t.detail > 0.f) {
+    // Wear (texture detail): coarse chippings, light stones of ~8 cm where the binder has worn
+    // off, and the dark lines of sealed cracks, at the scales that stay visible along the road.
+    const float kc = detail(1.f / 6.f, fp);
+    if (kc > 0.f) {
+      const float speck =
+          smoothstep(0.55f, 0.68f, value_noise(q.x() * 12.f, q.y() * 12.f, t.seed + 21u));
+      v *= std::max(0.f, 1.f + kc * 1.5f * t.detail * (speck - 0.25f));
+    }
+    const float kr = detail(0.05f, fp);
+    if (kr > 0.f) {
+      const float crack = value_noise(q.x() * 1.2f, q.y() * 1.2f, t.seed + 23u) - 0.5f;
+      const float line = 1.f - smoothstep(0.f, 0.025f, std::abs(crack));
+      v *= std::max(0.f, 1.f - kr * 0.6f * t.detail * line);
+    }
   }
   return t.albedo * v;
 }
@@ -193,15 +217,17 @@ Vector3f concrete(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
   const float slab = std::max(0.3f, t.scale_m);
-  Vector3f c = t.albedo * (0.84f + 0.3f * noise);
+  const float ct = t.contrast;
+  Vector3f c = t.albedo * vary(0.84f + 0.3f * noise, 1.f, ct);
   // Slab joints, 2 cm wide.
   const float k = detail(0.02f, fp);
   const float jx = fract(q.x() / slab), jy = fract(q.y() / slab);
   const float joint = 0.02f / slab;
-  if (k > 0.f && (jx < joint || jy < joint)) c *= 1.f - 0.45f * k;
+  if (k > 0.f && (jx < joint || jy < joint)) c *= vary(1.f - 0.45f * k, 1.f, ct);
   // Per-slab tone.
-  c *= 0.93f + 0.14f * unit(hash(static_cast<std::int32_t>(std::floor(q.x() / slab)),
-                                 static_cast<std::int32_t>(std::floor(q.y() / slab)), t.seed));
+  const float tone = unit(hash(static_cast<std::int32_t>(std::floor(q.x() / slab)),
+                               static_cast<std::int32_t>(std::floor(q.y() / slab)), t.seed));
+  c *= vary(0.93f + 0.14f * tone, 1.f, ct);
   return c;
 }
 
@@ -213,9 +239,18 @@ Vector3f foliage(const Texture& t, const SurfacePoint& sp) {
   const float clump = value_noise(p.x() * 2.2f, p.y() * 2.2f, p.z() * 2.2f, t.seed);
   const float fine =
       detail(0.12f, fp) * (value_noise(p.x() * 9.f, p.y() * 9.f, p.z() * 9.f, t.seed + 3u) - 0.5f);
-  const float v = saturate(clump + 0.35f * fine);
+  // Texture detail adds single leaves (5.5 cm) between lit leaves and the gaps.
+  const float leaf =
+      t.detail > 0.f
+          ? t.detail * detail(0.06f, fp) *
+                (value_noise(p.x() * 18.f, p.y() * 18.f, p.z() * 18.f, t.seed + 4u) - 0.5f)
+          : 0.f;
+  // Contrast weights the leaf-scale noise and steepens the step from gap to lit leaf (the
+  // clump value stretched about the step's middle, 0.55).
+  const float v = saturate(clump + 0.35f * t.contrast * fine + leaf);
+  const float vc = t.contrast == 1.f ? v : 0.55f + t.contrast * (v - 0.55f);
   const Vector3f dark(0.018f, 0.035f, 0.012f), light(0.11f, 0.19f, 0.045f);
-  Vector3f c = mix(dark, light, smoothstep(0.25f, 0.85f, v));
+  Vector3f c = mix(dark, light, smoothstep(0.25f, 0.85f, vc));
   // Tint by the material colour (relative to a neutral green) for species variety.
   const Vector3f tint = t.albedo.cwiseQuotient(Vector3f(0.1f, 0.2f, 0.05f)).cwiseMin(3.f);
   return c.cwiseProduct(tint).cwiseMin(1.f);
@@ -228,14 +263,14 @@ Vector3f bark(const Texture& t, const SurfacePoint& sp) {
   const float stripes = value_noise(ang * 6.f, p.z() * 1.5f, t.seed);
   const float fine =
       detail(0.05f, sp.footprint_m) * (value_noise(ang * 30.f, p.z() * 12.f, t.seed + 1u) - 0.5f);
-  return t.albedo * (0.6f + 0.6f * stripes + 0.3f * fine);
+  return t.albedo * vary(0.6f + 0.6f * stripes + 0.3f * fine, 0.9f, t.contrast);
 }
 
 CALIBENCH_CLONES
 Vector3f lane_marking(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
-  Vector3f paint = t.albedo * (0.88f + 0.12f * noise);
+  Vector3f paint = t.albedo * vary(0.88f + 0.12f * noise, 1.f, t.contrast);
   // Worn spots where tyres cross the paint show the asphalt below.
   const float wear = value_noise(q.x() * 3.f, q.y() * 3.f, t.seed + 11u);
   const float k = detail(0.1f, fp);
@@ -446,8 +481,10 @@ void fbm_query(const Texture& t, const SurfacePoint& sp, FbmQuery& query) {
   query.seed = side.seed;
 }
 
+namespace {
+
 CALIBENCH_CLONES
-Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp, float noise) {
+Eigen::Vector3f evaluate_pattern(const Texture& t, const SurfacePoint& sp, float noise) {
   switch (t.pattern) {
     case Pattern::kPlain:
       return t.albedo;
@@ -469,6 +506,16 @@ Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp, float noise) 
       return image(t, sp);
   }
   return t.albedo;
+}
+
+}  // namespace
+
+CALIBENCH_CLONES
+Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp, float noise) {
+  const Vector3f albedo = evaluate_pattern(t, sp, noise);
+  // Raised contrast and wear can push a factor's product past what a surface reflects.
+  if (t.contrast == 1.f && t.detail == 0.f) return albedo;
+  return albedo.cwiseMax(0.f).cwiseMin(1.f);
 }
 
 Eigen::Vector3f evaluate(const Texture& t, const SurfacePoint& sp) {

@@ -71,7 +71,12 @@ TEST(DomainRandomization, DeterministicUnderItsSeedAndRecordedInTheManifest) {
     EXPECT_LE(d.at("density").get<double>(), r.density_max);
     EXPECT_GE(d.at("sun_intensity_scale").get<double>(), r.sun_intensity_scale_min);
     EXPECT_LE(d.at("sun_intensity_scale").get<double>(), r.sun_intensity_scale_max);
+    EXPECT_GE(d.at("texture_contrast_scale").get<double>(), r.texture_contrast_scale_min);
+    EXPECT_LE(d.at("texture_contrast_scale").get<double>(), r.texture_contrast_scale_max);
+    EXPECT_GE(d.at("texture_detail_scale").get<double>(), r.texture_detail_scale_min);
+    EXPECT_LE(d.at("texture_detail_scale").get<double>(), r.texture_detail_scale_max);
   }
+  EXPECT_NE(draws[0].at("texture_contrast_scale"), draws[1].at("texture_contrast_scale"));
   // The mounting moved within its range (height and tilt of the rig on the vehicle).
   const double z = m.at("T_vehicle_lidar")[11].get<double>();
   EXPECT_NE(z, 1.73);
@@ -148,6 +153,67 @@ TEST(DomainRandomization, SettingsPatchAndTheKittiPreset) {
   EXPECT_NE(k.lidar_sim.intensity_gain, 1.0);
   EXPECT_NE(k.render.gamma, d.render.gamma);
   EXPECT_THROW(generate_preset("kitty"), ConfigError);
+}
+
+TEST(DomainRandomization, TextureContrastAndDetailRoundTripAndAreDrawnAsStated) {
+  // The kitti preset raises them; the default keeps the patterns as designed (1 and 0).
+  const GenerateSettings d = generate_preset("default");
+  EXPECT_EQ(d.render.texture_contrast, 1.0);
+  EXPECT_EQ(d.render.texture_detail, 0.0);
+  const GenerateSettings k = generate_preset("kitti");
+  EXPECT_GT(k.render.texture_contrast, 1.0);
+  EXPECT_GT(k.render.texture_detail, 0.0);
+  // Through the manifest's settings JSON and the settings patch.
+  const nlohmann::json j = settings_to_json(k);
+  EXPECT_EQ(j.at("render").at("texture_contrast").get<double>(), k.render.texture_contrast);
+  EXPECT_EQ(j.at("render").at("texture_detail").get<double>(), k.render.texture_detail);
+  const GenerateSettings back = settings_from_json(j, "manifest");
+  EXPECT_EQ(back.render.texture_contrast, k.render.texture_contrast);
+  EXPECT_EQ(back.render.texture_detail, k.render.texture_detail);
+  const GenerateSettings p = apply_settings_patch(
+      d, nlohmann::json::parse(R"({"render": {"texture_contrast": 2.5, "texture_detail": 0.5}})"),
+      "patch");
+  EXPECT_EQ(p.render.texture_contrast, 2.5);
+  EXPECT_EQ(p.render.texture_detail, 0.5);
+  // Bad values: a clear ConfigError naming the field.
+  for (const char* bad :
+       {R"({"render": {"texture_contrast": -1}})", R"({"render": {"texture_contrast": 11}})",
+        R"({"render": {"texture_contrast": "high"}})", R"({"render": {"texture_detail": 5}})",
+        R"({"randomization": {"enabled": true, "texture_contrast_scale_min": 2,
+                                                "texture_contrast_scale_max": 1}})",
+        R"({"randomization": {"enabled": true,
+                                                "texture_detail_scale_max": 9}})"}) {
+    try {
+      GenerateSettings s = apply_settings_patch(d, nlohmann::json::parse(bad), "patch.json");
+      s.validate();
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const ConfigError& e) {
+      const std::string what = e.what();
+      EXPECT_TRUE(what.find("texture_contrast") != std::string::npos ||
+                  what.find("texture_detail") != std::string::npos)
+          << bad << ": " << what;
+    }
+  }
+  // Randomised per frame: each frame's factors within the stated ranges, applied to the preset.
+  GenerateSettings r = k;
+  r.randomization.enabled = true;
+  r.randomization.per_frame = true;
+  const SequenceGenerator gen(r);
+  for (std::size_t f = 0; f < 4; ++f) {
+    const DomainDraw draw = gen.domain_draw(f);
+    EXPECT_GE(draw.texture_contrast_scale, r.randomization.texture_contrast_scale_min);
+    EXPECT_LE(draw.texture_contrast_scale, r.randomization.texture_contrast_scale_max);
+    EXPECT_GE(draw.texture_detail_scale, r.randomization.texture_detail_scale_min);
+    EXPECT_LE(draw.texture_detail_scale, r.randomization.texture_detail_scale_max);
+  }
+  EXPECT_NE(gen.domain_draw(0).texture_contrast_scale, gen.domain_draw(1).texture_contrast_scale);
+  // A fixed range still draws, so fixing it leaves the other draws as they were.
+  GenerateSettings fixed = r;
+  fixed.randomization.texture_contrast_scale_min = fixed.randomization.texture_contrast_scale_max;
+  const SequenceGenerator gen_fixed(fixed);
+  EXPECT_EQ(gen_fixed.domain_draw(2).exposure_ev_delta, gen.domain_draw(2).exposure_ev_delta);
+  EXPECT_EQ(gen_fixed.domain_draw(2).texture_contrast_scale,
+            fixed.randomization.texture_contrast_scale_max);
 }
 
 }  // namespace

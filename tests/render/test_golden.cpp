@@ -91,13 +91,15 @@ void expect_golden(GenerateSettings settings, const std::string& name, const Dig
   fs::remove_all(dir);
 }
 
-// Recorded 2026-12-21 (Intel Xeon with AVX-512, pinned to AVX2 as above).
+// Recorded 2026-12-21 (Intel Xeon with AVX-512, pinned to AVX2 as above). The two images were
+// re-recorded the same day when the kitti preset gained texture contrast 3 and texture detail
+// 1.5 and the randomisation their factors (issue #27); every other file kept its digest.
 const Digests kGoldenKittiRandomized = {
     {"calib.txt", "fb2a2e4d3a460e58"},
     {"depth_2/000000.exr", "fba838477277e37a"},
     {"depth_2/000001.exr", "536ae99a5b976bcf"},
-    {"image_2/000000.png", "7b220f98261f2a5a"},
-    {"image_2/000001.png", "a488e7941d6fca8f"},
+    {"image_2/000000.png", "e1c206abd8a3df6a"},
+    {"image_2/000001.png", "560ee9584772665f"},
     {"instance_2/000000.png", "224f1322857107a8"},
     {"instance_2/000001.png", "0f0a43b7447bf8b4"},
     {"normals_2/000000.exr", "c47ab124a6fb539a"},

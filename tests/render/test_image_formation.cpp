@@ -63,32 +63,37 @@ TEST(Textures, BatchedNoiseAndPreparedTexturesGiveTheSameBits) {
   }
   for (Pattern p : {Pattern::kFacade, Pattern::kAsphalt, Pattern::kConcrete, Pattern::kFoliage,
                     Pattern::kBark, Pattern::kLaneMarking, Pattern::kChecker, Pattern::kPlain}) {
-    Texture t;
-    t.pattern = p;
-    t.seed = 12345u;
-    t.albedo = Eigen::Vector3f(0.4f, 0.3f, 0.2f);
-    Texture prepared = t;
-    prepare(prepared);
-    EXPECT_EQ(prepared.facade.has_value(), p == Pattern::kFacade);
-    std::vector<SurfacePoint> points(500);
-    std::vector<FbmQuery> q(points.size());
-    for (std::size_t i = 0; i < points.size(); ++i) {
-      SurfacePoint& sp = points[i];
-      sp.position = Eigen::Vector3f(coord(gen) * 0.01f, coord(gen) * 0.01f, small(gen) * 5.f);
-      sp.normal = i % 3 == 0 ? Eigen::Vector3f(0.f, 0.f, 1.f)
-                             : Eigen::Vector3f(small(gen), small(gen), 0.1f).normalized();
-      sp.footprint_m = i % 5 == 0 ? 0.f : 0.05f * fp(gen);
-      q[i] = fbm_query(prepared, sp);
-    }
-    std::vector<float> noise(points.size(), 0.f);
-    fbm_batch(q.data(), q.size(), noise.data());
-    std::size_t differ = 0;
-    for (std::size_t i = 0; i < points.size(); ++i) {
-      const Eigen::Vector3f a = evaluate(t, points[i]);
-      const Eigen::Vector3f b = evaluate(prepared, points[i], noise[i]);
-      differ += !(same(a.x(), b.x()) && same(a.y(), b.y()) && same(a.z(), b.z()));
-    }
+    for (const float contrast : {1.f, 3.f}) {
+      Texture t;
+      t.pattern = p;
+      t.seed = 12345u;
+      t.albedo = Eigen::Vector3f(0.4f, 0.3f, 0.2f);
+      t.contrast = contrast;  // and texture detail with it: the kitti preset's textures
+      t.detail = contrast == 1.f ? 0.f : 1.5f;
+      Texture prepared = t;
+      prepare(prepared);
+      EXPECT_EQ(prepared.facade.has_value(), p == Pattern::kFacade);
+      std::vector<SurfacePoint> points(500);
+      std::vector<FbmQuery> q(points.size());
+      for (std::size_t i = 0; i < points.size(); ++i) {
+        SurfacePoint& sp = points[i];
+        sp.position = Eigen::Vector3f(coord(gen) * 0.01f, coord(gen) * 0.01f, small(gen) * 5.f);
+        sp.normal = i % 3 == 0 ? Eigen::Vector3f(0.f, 0.f, 1.f)
+                               : Eigen::Vector3f(small(gen), small(gen), 0.1f).normalized();
+        sp.footprint_m = i % 5 == 0 ? 0.f : 0.05f * fp(gen);
+        q[i] = fbm_query(prepared, sp);
+      }
+      std::vector<float> noise(points.size(), 0.f);
+      fbm_batch(q.data(), q.size(), noise.data());
+      std::size_t differ = 0;
+      for (std::size_t i = 0; i < points.size(); ++i) {
+        const Eigen::Vector3f a = evaluate(t, points[i]);
     EXPECT_EQ(differ, 0u) << to_string(p);
+        const Eigen::Vector3f b = evaluate(prepared, points[i], noise[i]);
+        differ += !(same(a.x(), b.x()) && same(a.y(), b.y()) && same(a.z(), b.z()));
+      }
+      EXPECT_EQ(differ, 0u) << to_string(p) << " at contrast " << contrast;
+    }
   }
 }
 
@@ -103,19 +108,23 @@ TEST(Textures, NoiseIsBoundedAndDeterministic) {
     EXPECT_GE(f, 0.f);
     EXPECT_LE(f, 1.f);
   }
-  // Every pattern returns albedo in [0, 1].
+  // Every pattern returns albedo in [0, 1], also at the largest texture contrast and detail.
   for (Pattern p : {Pattern::kFacade, Pattern::kAsphalt, Pattern::kConcrete, Pattern::kFoliage,
-                    Pattern::kBark, Pattern::kLaneMarking, Pattern::kChecker}) {
-    Texture t;
-    t.pattern = p;
-    for (int i = 0; i < 200; ++i) {
-      SurfacePoint sp;
-      sp.position = Eigen::Vector3f(0.13f * i, -0.07f * i, 0.05f * i);
-      sp.normal = i % 2 ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f(0.f, -1.f, 0.f);
-      const Eigen::Vector3f c = evaluate(t, sp);
-      EXPECT_TRUE((c.array() >= 0.f).all() && (c.array() <= 1.f).all()) << to_string(p);
+                    Pattern::kBark, Pattern::kLaneMarking, Pattern::kChecker})
+    for (const float contrast : {1.f, 10.f}) {
+      Texture t;
+      t.pattern = p;
+      t.contrast = contrast;
+      t.detail = contrast == 1.f ? 0.f : 4.f;
+      for (int i = 0; i < 200; ++i) {
+        SurfacePoint sp;
+        sp.position = Eigen::Vector3f(0.13f * i, -0.07f * i, 0.05f * i);
+        sp.normal = i % 2 ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f(0.f, -1.f, 0.f);
+        const Eigen::Vector3f c = evaluate(t, sp);
+        EXPECT_TRUE((c.array() >= 0.f).all() && (c.array() <= 1.f).all())
+            << to_string(p) << " at contrast " << contrast;
+      }
     }
-  }
   EXPECT_EQ(parse_pattern("facade"), Pattern::kFacade);
   EXPECT_THROW(parse_pattern("marble"), ConfigError);
 }
@@ -164,6 +173,7 @@ TEST(ImageFormation, Avx512Avx2AndScalarPathsGiveTheSameBytes) {
       ASSERT_EQ(setenv("CALIBENCH_NO_AVX512", "1", 1), 0);
       const cv::Mat avx2 = develop(radiance, cam, s, 7, 2);
       ASSERT_EQ(unsetenv("CALIBENCH_NO_AVX512"), 0);
+
       ASSERT_EQ(setenv("CALIBENCH_NO_AVX2", "1", 1), 0);
       const cv::Mat scalar = develop(radiance, cam, s, 7, 2);
       ASSERT_EQ(unsetenv("CALIBENCH_NO_AVX2"), 0);
@@ -173,4 +183,3 @@ TEST(ImageFormation, Avx512Avx2AndScalarPathsGiveTheSameBytes) {
           << "noise " << noise << " filmic " << filmic;
     }
 }
-

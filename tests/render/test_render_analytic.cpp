@@ -386,3 +386,47 @@ TEST(RenderAnalytic, ShadowsAndShadingDarkenAndLight) {
   EXPECT_GT(lit.shadow_rays, 0u);
 }
 
+TEST(RenderAnalytic, TextureContrastAndDetailRaiseEdgesAroundTheSameMeanAlbedo) {
+  // Asphalt and foliage walls under albedo-only settings (pixel = albedo): texture contrast c
+  // multiplies every grain factor's deviation from neutral, so asphalt's grey spread grows
+  // about c times (to first order) around the same mean; foliage lies between two fixed
+  // colours (gap and lit leaf), so there contrast steepens the steps between them. Gradient
+  // energy grows with both; texture detail adds worn chippings and single leaves, the fine
+  // structure that Canny finds.
+  const CameraModel cam = camera_preset("half");
+  const SE3 pose = camera_looking_along_x(Vec3::Zero());
+  for (const std::string material : {"asphalt", "foliage"}) {
+    scenes::Scene scene = wall_scene(6.0, material);
+    scene.materials[0].albedo = {0.3f, 0.3f, 0.3f};  // no clipping at 255 at any contrast
+    const raycast::World world(scene);
+    struct Measured {
+      double mean, std, gradient_energy, edge_density;
+    };
+    const auto measure = [&](double contrast, double detail) {
+      RenderSettings s = flat_settings(1);
+      s.texture_contrast = contrast;
+      s.texture_detail = detail;
+      const RenderOutput out = Renderer(world, s).render(cam, pose, 1, 1);
+      cv::Mat grey, gx, gy, edges;
+      cv::cvtColor(out.image, grey, cv::COLOR_BGR2GRAY);
+      cv::Scalar mean, stddev;
+      cv::meanStdDev(grey, mean, stddev);
+      cv::Sobel(grey, gx, CV_64F, 1, 0, 3, 1.0 / 8.0);
+      cv::Sobel(grey, gy, CV_64F, 0, 1, 3, 1.0 / 8.0);
+      cv::Canny(grey, edges, 50, 150);
+      return Measured{mean[0], stddev[0], cv::mean(gx.mul(gx) + gy.mul(gy))[0],
+                      cv::countNonZero(edges) / static_cast<double>(grey.total())};
+    };
+    const Measured base = measure(1.0, 0.0), doubled = measure(2.0, 0.0);
+    const Measured kitti = measure(3.0, 1.5), flat = measure(0.0, 0.0);
+    EXPECT_GT(base.std, 0.5) << material;
+    if (material == "asphalt")
+      EXPECT_NEAR(doubled.std / base.std, 2.0, 0.5);
+    else
+      EXPECT_GT(doubled.std, 1.1 * base.std);
+    EXPECT_NEAR(doubled.mean, base.mean, 0.1 * base.mean) << material;
+    EXPECT_GT(doubled.gradient_energy, 2.0 * base.gradient_energy) << material;
+    EXPECT_GT(kitti.edge_density, base.edge_density + 0.01) << material;
+    EXPECT_LT(flat.std, 0.5 * base.std) << material;  // contrast 0: the grain is gone
+  }
+}

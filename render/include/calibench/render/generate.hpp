@@ -70,6 +70,10 @@ struct DomainRandomization {
   double albedo_scale_min = 0.75, albedo_scale_max = 1.25;
   double reflectivity_scale_min = 0.7, reflectivity_scale_max = 1.4;
   double texture_scale_min = 0.8, texture_scale_max = 1.25;  ///< RenderSettings::texture_scale
+  /// Factors on RenderSettings::texture_contrast and texture_detail (drawn after the others, so
+  /// that adding them left the other draws of a seed as they were).
+  double texture_contrast_scale_min = 0.7, texture_contrast_scale_max = 1.4;
+  double texture_detail_scale_min = 0.5, texture_detail_scale_max = 1.5;
   // Scene.
   double density_min = 0.5, density_max = 2.5;  ///< street density (0..3)
   // Sensor mounting, per sequence: the rig (LiDAR and camera together) on the vehicle.
@@ -85,6 +89,7 @@ struct DomainDraw {
   double sun_intensity_scale = 1, sky_intensity_scale = 1, exposure_ev_delta = 0;
   double noise_scale = 1, defocus_sigma_px = 0, texture_scale = 1, density = -1;
   std::uint64_t material_seed = 0;  ///< seeds the per-material albedo and reflectivity factors
+  double texture_contrast_scale = 1, texture_detail_scale = 1;
 };
 nlohmann::json to_json(const DomainDraw& d);
 

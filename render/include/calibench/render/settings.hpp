@@ -18,6 +18,13 @@ struct RenderSettings {
   /// Multiplies the period of the procedural patterns that have one (facade floors and bays,
   /// concrete slabs, checker squares); the fbm grain of asphalt, foliage and bark is fixed.
   double texture_scale = 1.0;
+  /// Albedo variation of the procedural patterns (Texture::contrast): the deviation of every
+  /// grain, stain, stone, slab and brick factor from neutral is multiplied by it, and foliage's
+  /// leaf-scale noise and gap-to-leaf step with it (1: the patterns as designed; 0: flat).
+  double texture_contrast = 1.0;
+  /// Weight of the fine wear structure of asphalt (worn chippings, crack lines) and foliage
+  /// (single leaves) (Texture::detail; 0: none, the patterns as designed).
+  double texture_detail = 0.0;
   bool shading = true;  ///< Lambertian sun + sky shading (off: albedo only, unlit)
   bool shadows = true;  ///< hard shadow rays toward the sun
   bool sky = true;      ///< sky gradient and sun disc for rays that miss (off: black)

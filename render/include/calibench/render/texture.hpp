@@ -58,6 +58,15 @@ struct Texture {
   float scale_m = 1.0f;    ///< size of one period (checker square, image tile, facade scale)
   std::uint32_t seed = 0;  ///< per-object variation (window layout, colour jitter)
   bool windows = true;     ///< facade: paint windows (off when the mesh has real ones)
+  /// Albedo variation of the procedural patterns around their local mean: every grain, stain,
+  /// stone, slab and brick factor is 1 + contrast * (factor - 1), and foliage's leaf-scale
+  /// noise grows and its lit-leaf / gap transition sharpens by the same factor (1: the patterns
+  /// as designed, bit for bit; 0: flat). Image textures and the checkerboard ignore it.
+  float contrast = 1.0f;
+  /// Weight of the fine wear structure the patterns add (0: none, the patterns as designed):
+  /// on asphalt, worn-out chippings (light stones of ~8 cm) and sealed crack lines; on
+  /// foliage, single leaves (5.5 cm) between the leaf clumps and their gaps.
+  float detail = 0.0f;
   std::shared_ptr<const ImageTexture> image;  ///< for Pattern::kImage
 
   /// The facade pattern's per-object constants (wall colour, floor height, bay width and
