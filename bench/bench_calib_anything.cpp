@@ -3,7 +3,7 @@
 // frame 000001 (built-in segmenter), against the direct, unoptimised evaluation of the same
 // score over the same candidate poses, in the same run. BM_CalibAnythingKittiFrame: one whole
 // calibration per KITTI object frame with the default settings (the 10 s per frame target) and
-// the coarse-to-fine schedule in the same run.
+// the paper's profile in the same run.
 //
 // The direct evaluation builds each mask's point lists and sums its N x N normal Gram matrix
 // as the public code does (O(N^2) per mask), one pose at a time per thread. The baseline
@@ -54,7 +54,7 @@ int env_int(const char* name, int fallback) {
 }
 
 void run(benchmark::State& state, const Frame& frame, ca::MaskSource masks) {
-  ca::CalibAnythingSettings s;
+  ca::CalibAnythingSettings s = ca::paper_settings();  // the paper's score and schedule
   s.masks = masks;
   s.search.threads = static_cast<int>(state.range(0));
   const calibench::DecalibrationSampler sampler(calibench::DecalibRange::from_deg_m(10, 0.5),
@@ -180,9 +180,10 @@ void BM_CalibAnythingKitti000001(benchmark::State& state) {
 
 // One whole calibration (masks, preprocessing, search: CalibAnythingMethod::estimate) per real
 // KITTI object frame from a 10 deg / 0.5 m uniform start, the range not told (as a sweep
-// without knows_range), with the default settings (the paper's score and schedule, the
-// baseline) and, in the same run, with the coarse-to-fine schedule (c2f_seconds, ratio
-// c2f_ratio). Target: seconds <= 10 on every frame on 2 cores.
+// without knows_range), with the default settings (profile calibench: the coarse-to-fine
+// schedule) and, in the same run, with the paper's score and schedule (profile paper, the
+// baseline: paper_seconds, ratio = seconds / paper_seconds). Target: seconds <= 10 on every
+// frame on 2 cores.
 void BM_CalibAnythingKittiFrame(benchmark::State& state) {
   static std::unique_ptr<calibench::Dataset> dataset;
   const std::size_t index = static_cast<std::size_t>(state.range(0));
@@ -203,18 +204,18 @@ void BM_CalibAnythingKittiFrame(benchmark::State& state) {
   const SE3 T_init = sampler.perturb(frame.T_cam_lidar, index);
   ca::CalibAnythingSettings fresh;
   fresh.search.threads = static_cast<int>(state.range(1));
-  ca::CalibAnythingSettings c2f = fresh;
-  c2f.search.schedule = ca::Schedule::kCoarseToFine;
+  ca::CalibAnythingSettings paper = ca::paper_settings();
+  paper.search.threads = fresh.search.threads;
   calibench::methods::Context context;
   context.seed = 1;
   for (auto _ : state) {
-    ca::CalibAnythingMethod method(fresh), other(c2f);
+    ca::CalibAnythingMethod method(fresh), other(paper);
     const double t0 = now_s(), c0 = cpu_s();
     const auto est = method.estimate(frame, T_init, context);
     const double t_default = now_s() - t0, c_default = cpu_s() - c0;
     const double t1 = now_s(), c1 = cpu_s();
     const auto base = other.estimate(frame, T_init, context);
-    const double t_c2f = now_s() - t1, c_c2f = cpu_s() - c1;
+    const double t_paper = now_s() - t1, c_paper = cpu_s() - c1;
     if (!est.ok || !base.ok) {
       state.SkipWithError((est.failure_reason + base.failure_reason).c_str());
       return;
@@ -222,11 +223,11 @@ void BM_CalibAnythingKittiFrame(benchmark::State& state) {
     state.SetIterationTime(t_default);
     state.counters["seconds"] = t_default;
     state.counters["cpu_s"] = c_default;
-    state.counters["c2f_seconds"] = t_c2f;
-    state.counters["c2f_cpu_s"] = c_c2f;
-    state.counters["c2f_ratio"] = t_c2f / t_default;
+    state.counters["paper_seconds"] = t_paper;
+    state.counters["paper_cpu_s"] = c_paper;
+    state.counters["ratio"] = t_default / t_paper;
     state.counters["evaluations"] = static_cast<double>(est.iterations);
-    state.counters["c2f_evaluations"] = static_cast<double>(base.iterations);
+    state.counters["paper_evaluations"] = static_cast<double>(base.iterations);
     const SE3& T_gt = frame.T_cam_lidar;
     state.counters["rot_err_deg"] =
         calibench::rotation_distance(est.T_est.linear(), T_gt.linear()) / kDeg;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -36,9 +37,11 @@ ca::CalibAnythingSettings gt_settings() {
   return s;
 }
 
-// A small schedule: 1 deg coarse grid over +-5 deg, a 7^3 fine grid, short random rounds.
+// The paper's score and a small version of its schedule: 1 deg coarse grid over +-5 deg, a 7^3
+// fine grid, short random rounds.
 ca::CalibAnythingSettings small_schedule() {
-  ca::CalibAnythingSettings s = gt_settings();
+  ca::CalibAnythingSettings s = ca::paper_settings();
+  s.masks = ca::MaskSource::kGroundTruth;
   s.search.coarse_half_steps = 5;
   s.search.fine_half_width = 1.2;
   s.search.fine_step = 0.4;
@@ -147,9 +150,13 @@ TEST(CalibAnythingScore, FallsOffWithRotationAndTranslationError) {
 
 TEST(CalibAnythingScore, FastEvaluationEqualsDirectEvaluation) {
   const Frame& f = scene();
-  for (ca::ScoreForm form : {ca::ScoreForm::kPaper, ca::ScoreForm::kCode, ca::ScoreForm::kBalanced}) {
-    ca::CalibAnythingSettings s = gt_settings();
-    s.score.form = form;
+  for (int variant = 0; variant < 4; ++variant) {
+    // The three forms with the defaults (segment term nmi, coverage on), and the paper's score.
+    ca::CalibAnythingSettings s = variant == 3 ? ca::paper_settings() : gt_settings();
+    s.masks = ca::MaskSource::kGroundTruth;
+    s.score.form = variant == 1 ? ca::ScoreForm::kCode
+                   : variant == 2 ? ca::ScoreForm::kBalanced
+                                  : ca::ScoreForm::kPaper;
     Prepared p = prepare(f, f.T_cam_lidar, 5 * kDeg, 0.5, s);
     const calibench::DecalibrationSampler sampler(calibench::DecalibRange::from_deg_m(5, 0.5),
                                                   calibench::DecalibProtocol::kUniformPerAxis, 7);
@@ -170,6 +177,106 @@ TEST(CalibAnythingScore, FastEvaluationEqualsDirectEvaluation) {
     }
     EXPECT_GE(valid, 6);
   }
+}
+
+// score.coverage_exponent (issue 26): a frame's weighted score is scaled by
+// min(1, scored / (tolerance * scored at T_init))^exponent. At T_init the factor is 1; a pose
+// that loses points from the scored masks pays exactly that factor; the paper's score (exponent
+// 0) is unchanged, and the two evaluators still agree.
+TEST(CalibAnythingScore, CoverageFactorChargesThePointsAPoseLoses) {
+  const Frame& f = scene();
+  ca::CalibAnythingSettings paper = gt_settings();
+  paper.score.coverage_exponent = 0.0;
+  paper.score.min_scored_ratio = 1e-9;  // makes the paper scorer record scored_init too
+  ca::CalibAnythingSettings cov = paper;
+  cov.score.coverage_exponent = 2.0;
+  cov.score.coverage_tolerance = 0.97;
+  Prepared pp = prepare(f, f.T_cam_lidar, 15 * kDeg, 0.5, paper);
+  Prepared pc = prepare(f, f.T_cam_lidar, 15 * kDeg, 0.5, cov);
+  const std::size_t scored_init = pc.scorer->frames().front().scored_init;
+  ASSERT_GT(scored_init, 0u);
+  EXPECT_EQ(pp.scorer->frames().front().scored_init, scored_init);
+  const ca::Score at_init = pc.scorer->evaluate(f.T_cam_lidar);
+  EXPECT_DOUBLE_EQ(at_init.coverage, 1.0);
+  EXPECT_DOUBLE_EQ(at_init.objective, pp.scorer->evaluate(f.T_cam_lidar).objective);
+  int charged = 0;
+  for (double deg : {4.0, 8.0, 15.0}) {
+    for (int axis = 0; axis < 3; ++axis) {
+      const SE3 T = rotate_about(f.T_cam_lidar, axis, deg * kDeg);
+      const ca::Score a = pp.scorer->evaluate(T), b = pc.scorer->evaluate(T);
+      ASSERT_EQ(a.valid, b.valid);
+      if (!a.valid) continue;
+      ASSERT_EQ(a.points_scored, b.points_scored);
+      const double share = std::min(1.0, static_cast<double>(b.points_scored) /
+                                             (0.97 * static_cast<double>(scored_init)));
+      EXPECT_NEAR(b.coverage, share * share, 1e-12) << axis << " " << deg;
+      EXPECT_NEAR(b.objective, a.objective * share * share, 1e-12) << axis << " " << deg;
+      if (share < 1.0) ++charged;
+      EXPECT_NEAR(pc.scorer->evaluate_direct(T).value, b.value, 1e-9);
+    }
+  }
+  EXPECT_GE(charged, 2);  // 15 deg about x or z loses 4-17% of the scored points here
+}
+
+// segment_term: nmi on a hand-made frame: a 200 x 100 image split into two masks (left and
+// right half), a grid of points on a wall 10 m ahead filling it. The paper's segment term is 1
+// whenever every mask holds one 3D segment, also when one segment fills both; the normalised
+// mutual information is 1 when the masks and segments determine each other, 0 when one
+// segment fills both masks or when each mask holds both segments half and half (then the
+// paper's term is 0.75).
+TEST(CalibAnythingScore, MutualInformationSegmentTermTellsOneSegmentEverywhereFromAMatch) {
+  calibench::CameraModel camera;
+  camera.width = 200;
+  camera.height = 100;
+  camera.fx = camera.fy = 100.0;
+  camera.cx = 99.5;
+  camera.cy = 49.5;
+  cv::Mat regions(100, 200, CV_32S, cv::Scalar(1));
+  regions.colRange(100, 200).setTo(2);
+  const ca::MaskSet masks = ca::masks_from_regions(regions);
+  ASSERT_EQ(masks.size(), 2u);
+  // segment_of(u, v): the 3D segment of the point that lands on pixel (u, v).
+  auto frame_with = [&](const std::function<int(int, int)>& segment_of) {
+    ca::PreparedCloud cloud;
+    cloud.n_planes = 2;
+    for (int v = 2; v < 96; v += 4)  // 24 rows, 50 columns
+      for (int u = 2; u < 200; u += 4) {
+        ca::LabelledPoint p;
+        p.x = static_cast<float>((u - camera.cx) / camera.fx * 10.0);
+        p.y = static_cast<float>((v - camera.cy) / camera.fy * 10.0);
+        p.z = 10.0f;
+        p.nz = 1.0f;
+        p.intensity = 0.5f;
+        p.segment = segment_of(u, v);
+        cloud.points.push_back(p);
+      }
+    return cloud;
+  };
+  ca::ScoreSettings paper;
+  paper.segment_term = ca::SegmentTerm::kPaper;
+  paper.coverage_exponent = 0.0;
+  paper.min_mask_pixels_cap = 100;
+  ca::ScoreSettings nmi = paper;
+  nmi.segment_term = ca::SegmentTerm::kNmi;
+  const SE3 I = SE3::Identity();
+  auto segment_terms = [&](const ca::PreparedCloud& cloud) {
+    const ca::Scorer a({ca::make_score_frame(camera, masks, cloud, I, paper)}, paper, 1);
+    const ca::Scorer b({ca::make_score_frame(camera, masks, cloud, I, nmi)}, nmi, 1);
+    const ca::Score pa = a.evaluate(I), nb = b.evaluate(I), nd = b.evaluate_direct(I);
+    EXPECT_TRUE(pa.valid && nb.valid && nd.valid);
+    EXPECT_EQ(pa.masks_scored, 2);
+    EXPECT_NEAR(nb.segment, nd.segment, 1e-12);  // the two evaluators agree
+    return std::make_pair(pa.segment, nb.segment);
+  };
+  const auto match = segment_terms(frame_with([](int u, int) { return u < 100 ? 0 : 1; }));
+  EXPECT_NEAR(match.first, 1.0, 1e-12);
+  EXPECT_NEAR(match.second, 1.0, 1e-12);
+  const auto flooded = segment_terms(frame_with([](int, int) { return 0; }));
+  EXPECT_NEAR(flooded.first, 1.0, 1e-12);
+  EXPECT_NEAR(flooded.second, 0.0, 1e-12);
+  const auto mixed = segment_terms(frame_with([](int, int v) { return (v / 4) % 2; }));
+  EXPECT_NEAR(mixed.first, 0.75, 1e-12);
+  EXPECT_NEAR(mixed.second, 0.0, 1e-12);
 }
 
 TEST(CalibAnythingEndToEnd, GroundTruthMasksFromFiveDegreesThirtyCentimetres) {
@@ -400,6 +507,42 @@ TEST(CalibAnythingSettings, UnknownKeysAreRejectedAndSettingsRoundTrip) {
   EXPECT_EQ(c2.segmenter.hierarchy_k, (std::vector<double>{400, 900}));
   EXPECT_THROW(ca::settings_from_yaml(YAML::Load("{segmenter: {hierarchy_k: 3}}")),
                calibench::ConfigError);
+  const ca::CalibAnythingSettings cv = ca::settings_from_yaml(
+      YAML::Load("{score: {coverage_exponent: 1.5, coverage_tolerance: 0.8}}"));
+  const ca::CalibAnythingSettings cv2 = ca::settings_from_yaml(ca::settings_to_yaml(cv));
+  EXPECT_EQ(cv2.score.coverage_exponent, 1.5);
+  EXPECT_EQ(cv2.score.coverage_tolerance, 0.8);
+  EXPECT_EQ(ca::settings_from_yaml(ca::settings_to_yaml(ca::settings_from_yaml(
+                YAML::Load("{score: {segment_term: nmi}}"))))
+                .score.segment_term,
+            ca::SegmentTerm::kNmi);
+  EXPECT_THROW(ca::settings_from_yaml(YAML::Load("{score: {segment_term: mutual}}")),
+               calibench::ConfigError);
+  // Profiles: calibench by default; paper restores the paper's score and schedule, and a key
+  // given explicitly wins over the profile wherever it stands.
+  const ca::CalibAnythingSettings d = ca::settings_from_yaml(YAML::Node());
+  EXPECT_EQ(d.profile, ca::Profile::kCalibench);
+  EXPECT_EQ(d.score.segment_term, ca::SegmentTerm::kNmi);
+  EXPECT_EQ(d.score.coverage_exponent, 1.0);
+  EXPECT_EQ(d.search.schedule, ca::Schedule::kCoarseToFine);
+  const ca::CalibAnythingSettings pp = ca::settings_from_yaml(YAML::Load("{profile: paper}"));
+  EXPECT_EQ(pp.profile, ca::Profile::kPaper);
+  EXPECT_EQ(pp.score.segment_term, ca::SegmentTerm::kPaper);
+  EXPECT_EQ(pp.score.coverage_exponent, 0.0);
+  EXPECT_EQ(pp.search.schedule, ca::Schedule::kPaper);
+  const ca::CalibAnythingSettings mixed = ca::settings_from_yaml(
+      YAML::Load("{search: {schedule: coarse-to-fine}, profile: paper, score: {form: code}}"));
+  EXPECT_EQ(mixed.search.schedule, ca::Schedule::kCoarseToFine);
+  EXPECT_EQ(mixed.score.segment_term, ca::SegmentTerm::kPaper);
+  EXPECT_EQ(mixed.score.form, ca::ScoreForm::kCode);
+  const ca::CalibAnythingSettings back = ca::settings_from_yaml(ca::settings_to_yaml(mixed));
+  EXPECT_EQ(back.profile, ca::Profile::kPaper);
+  EXPECT_EQ(back.search.schedule, ca::Schedule::kCoarseToFine);
+  EXPECT_THROW(ca::settings_from_yaml(YAML::Load("{profile: sam}")), calibench::ConfigError);
+  EXPECT_THROW(ca::settings_from_yaml(YAML::Load("{score: {coverage_tolerance: 0}}")),
+               calibench::ConfigError);
+  EXPECT_THROW(ca::settings_from_yaml(YAML::Load("{score: {coverage_exponent: -1}}")),
+               calibench::ConfigError);
 }
 
 // Real KITTI object frames (same calibration): scored jointly with the built-in segmenter, no
@@ -417,9 +560,8 @@ TEST(CalibAnythingRealKitti, JointScoreIsMaximalAtTheCalibration) {
   std::vector<const Frame*> all;
   for (const Frame& f : frames) all.push_back(&f);
   const SE3& T_gt = frames[0].T_cam_lidar;
-  // The built-in graph segmenter (the default before issue 26, when this was measured) and the
-  // paper score.
-  ca::CalibAnythingSettings s;
+  // The built-in graph segmenter and the paper score (profile paper), as measured.
+  ca::CalibAnythingSettings s = ca::paper_settings();
   s.segmenter.algorithm = ca::SegmenterAlgorithm::kGraph;
   const auto provider = ca::make_mask_provider(s);
   ca::Problem problem = ca::prepare_problem(all, T_gt, 5 * kDeg, 0.2, s, *provider);

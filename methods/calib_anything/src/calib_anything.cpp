@@ -137,9 +137,14 @@ methods::Estimate CalibAnythingMethod::estimate(const Frame& frame, const SE3& T
   d["intensity"] = result.best.intensity;
   d["segment"] = result.best.segment;
   d["cluster"] = result.best.cluster;
+  d["coverage"] = result.best.coverage;
   // Which objective and schedule ran (enum values, see settings.hpp: form 0 paper, 1 code,
-  // 2 balanced; schedule 0 paper, 1 random-rounds, 2 coarse-to-fine).
+  // 2 balanced; segment_term 0 paper, 1 nmi; schedule 0 paper, 1 random-rounds,
+  // 2 coarse-to-fine), and the coverage exponent (0: the paper's score).
+  d["profile"] = static_cast<double>(settings_.profile);  // 0 calibench, 1 paper
   d["score_form"] = static_cast<double>(settings_.score.form);
+  d["segment_term"] = static_cast<double>(settings_.score.segment_term);
+  d["coverage_exponent"] = settings_.score.coverage_exponent;
   d["schedule"] = static_cast<double>(settings_.search.schedule);
   d["masks_scored"] = result.best.masks_scored;
   d["frames"] = static_cast<double>(frames.size());

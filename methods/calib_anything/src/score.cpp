@@ -47,6 +47,7 @@ class PixelProjector {
 struct FrameScore {
   bool valid = false;
   double normal = 0, intensity = 0, segment = 0, cluster = 0;
+  double coverage = 1.0;  ///< the factor of ScoreSettings::coverage_exponent (1: off)
   int masks_scored = 0;
   std::size_t points_in_image = 0;
   std::size_t points_scored = 0;
@@ -70,6 +71,54 @@ double segment_consistency(std::vector<int>& counts, double& total) {
   }
   return total > 0 ? sum / total : 0.0;
 }
+
+double xlogx(double x) { return x > 0 ? x * std::log(x) : 0.0; }
+
+// segment_term: nmi. The normalised mutual information of (mask, 3D segment) over the points
+// in scored masks, I(M; S) / sqrt(H(M) H(S)) with I = H(M) + H(S) - H(M, S), from the joint
+// counts, added one scored mask at a time (add per segment, then end_mask). With N points and
+// sum x log x over the joint counts (A), the mask totals (B) and the segment totals (C):
+// H(M, S) = log N - A / N, H(M) = log N - B / N, H(S) = log N - C / N.
+class MaskSegmentInformation {
+ public:
+  void add(int segment, double count) {
+    if (static_cast<std::size_t>(segment) >= segment_total_.size())
+      segment_total_.resize(static_cast<std::size_t>(segment) + 1, 0.0);
+    if (segment_total_[segment] == 0.0) touched_.push_back(segment);
+    segment_total_[segment] += count;
+    joint_ += xlogx(count);
+    mask_ += count;
+  }
+  void end_mask() {
+    masks_ += xlogx(mask_);
+    n_ += mask_;
+    mask_ = 0.0;
+  }
+  /// The NMI of what was added (0 when either entropy is 0); clears the accumulators.
+  double take() {
+    double segments = 0.0;
+    for (int sg : touched_) {
+      segments += xlogx(segment_total_[sg]);
+      segment_total_[sg] = 0.0;
+    }
+    touched_.clear();
+    double nmi = 0.0;
+    if (n_ > 0) {
+      const double log_n = std::log(n_);
+      const double h_joint = log_n - joint_ / n_, h_mask = log_n - masks_ / n_,
+                   h_segment = log_n - segments / n_;
+      if (h_mask > 1e-12 && h_segment > 1e-12)
+        nmi = std::clamp((h_mask + h_segment - h_joint) / std::sqrt(h_mask * h_segment), 0.0, 1.0);
+    }
+    joint_ = masks_ = n_ = mask_ = 0.0;
+    return nmi;
+  }
+
+ private:
+  std::vector<double> segment_total_;
+  std::vector<int> touched_;
+  double joint_ = 0, masks_ = 0, n_ = 0, mask_ = 0;
+};
 
 // The weight of a mask (or cluster) of n points in a mean: its point count for the paper's and
 // the code's forms; for the balanced form as `mask_weight` says.
@@ -107,7 +156,8 @@ double cluster_consistency(std::vector<std::pair<int, int>>& pairs, std::vector<
 
 // Weighted means of the masks that passed the filters (public code: Util::WeightMean).
 FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_image,
-                  const ScoreFrame& frame, const ScoreSettings& s, int stride, double cluster) {
+                  const ScoreFrame& frame, const ScoreSettings& s, int stride, double cluster,
+                  double nmi) {
   FrameScore f;
   f.points_in_image = points_in_image;
   f.cluster = cluster < 0 ? 0.0 : cluster;
@@ -128,10 +178,14 @@ FrameScore reduce(const std::vector<MaskScore>& masks, std::size_t points_in_ima
   if (masks.empty() || w <= 0 || ws <= 0) return f;  // the public code adds its worst loss
   f.normal /= w;
   f.intensity /= w;
-  f.segment /= ws;
+  f.segment = s.segment_term == SegmentTerm::kNmi ? nmi : f.segment / ws;
   // Too few points left in scored masks, against T_init (scored_init is 0 while it is taken).
-  f.valid = !(static_cast<double>(f.points_scored) <
-              s.min_scored_ratio * static_cast<double>(frame.scored_init) / stride);
+  const double scored_init = static_cast<double>(frame.scored_init) / stride;
+  f.valid = !(static_cast<double>(f.points_scored) < s.min_scored_ratio * scored_init);
+  if (s.coverage_exponent > 0 && scored_init > 0) {
+    const double share = static_cast<double>(f.points_scored) / (s.coverage_tolerance * scored_init);
+    f.coverage = std::pow(std::min(1.0, share), s.coverage_exponent);
+  }
   return f;
 }
 
@@ -142,20 +196,23 @@ Score combine(const std::vector<FrameScore>& frames, const ScoreSettings& s) {
                           : s.form == ScoreForm::kPaper ? s.paper_weights
                                                         : s.code_weights;
   Score out;
+  out.coverage = 0.0;  // summed over valid frames below
   double value = 0;
   for (const FrameScore& f : frames) {
     if (!f.valid) {
       value += paper ? 0.0 : 2.0;  // a rejected frame scores worst
       continue;
     }
-    const double weighted = w.normal * f.normal + w.intensity * f.intensity +
-                            w.segment * f.segment + (balanced ? w.cluster * f.cluster : 0.0);
+    const double weighted = f.coverage * (w.normal * f.normal + w.intensity * f.intensity +
+                                          w.segment * f.segment +
+                                          (balanced ? w.cluster * f.cluster : 0.0));
     value += paper ? weighted + w.mask_count * f.masks_scored
                    : 2.0 - weighted - w.mask_count * f.masks_scored;
     out.normal += f.normal;
     out.intensity += f.intensity;
     out.segment += f.segment;
     out.cluster += f.cluster;
+    out.coverage += f.coverage;
     out.masks_scored += f.masks_scored;
     ++out.frames_valid;
   }
@@ -163,11 +220,15 @@ Score combine(const std::vector<FrameScore>& frames, const ScoreSettings& s) {
     out.points_in_image += f.points_in_image;
     out.points_scored += f.points_scored;
   }
-  if (out.frames_valid == 0) return out;
+  if (out.frames_valid == 0) {
+    out.coverage = 1.0;
+    return out;
+  }
   out.normal /= out.frames_valid;
   out.intensity /= out.frames_valid;
   out.segment /= out.frames_valid;
   out.cluster /= out.frames_valid;
+  out.coverage /= out.frames_valid;
   out.value = value / static_cast<double>(frames.size());
   out.objective = paper ? out.value : -out.value;
   out.valid = true;
@@ -209,6 +270,7 @@ struct Workspace {
   std::vector<int> counts;
   std::vector<MaskScore> scored;
   std::vector<std::pair<int, int>> cluster_pairs;  // (cluster segment, count) per scored mask
+  MaskSegmentInformation information;              // segment_term: nmi
 };
 
 constexpr int kSums = 9;
@@ -260,6 +322,7 @@ FrameScore evaluate_frame_fast(const ScoreFrame& f, const ScoreSettings& s, cons
   ws.scored.clear();
   ws.cluster_pairs.clear();
   const bool clusters = s.form == ScoreForm::kBalanced && s.balanced_weights.cluster != 0.0;
+  const bool nmi = s.segment_term == SegmentTerm::kNmi;
   for (int m = 0; m < n_masks; ++m) {
     const double* a = &ws.sums[static_cast<std::size_t>(m) * kSums];
     const std::size_t n = static_cast<std::size_t>(a[0]);
@@ -281,6 +344,11 @@ FrameScore evaluate_frame_fast(const ScoreFrame& f, const ScoreSettings& s, cons
           ws.counts.push_back(ws.hist[static_cast<std::size_t>(m) * n_seg + sg]);
         ms.segment = segment_consistency(ws.counts, ms.segment_weight);
         ms.has_segment = true;
+        if (nmi) {
+          for (int sg : touched)
+            ws.information.add(sg, ws.hist[static_cast<std::size_t>(m) * n_seg + sg]);
+          ws.information.end_mask();
+        }
         if (clusters) {
           for (int sg : touched)
             if (sg >= f.n_planes)
@@ -294,7 +362,7 @@ FrameScore evaluate_frame_fast(const ScoreFrame& f, const ScoreSettings& s, cons
   }
   const double cluster =
       clusters ? cluster_consistency(ws.cluster_pairs, ws.counts, s, stride) : -1.0;
-  return reduce(ws.scored, in_image, f, s, stride, cluster);
+  return reduce(ws.scored, in_image, f, s, stride, cluster, nmi ? ws.information.take() : -1.0);
 }
 
 FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, const Mat3& R,
@@ -323,6 +391,8 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
   std::vector<MaskScore> scored;
   std::vector<std::pair<int, int>> cluster_pairs;
   const bool clusters = s.form == ScoreForm::kBalanced && s.balanced_weights.cluster != 0.0;
+  const bool nmi = s.segment_term == SegmentTerm::kNmi;
+  MaskSegmentInformation information;
   for (int m = 0; m < n_masks; ++m) {
     const std::size_t n = intensity[m].size();
     if (n == 0 || !mask_scorable(f, s, m, n, 1)) continue;
@@ -353,6 +423,10 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
       for (const auto& [sg, c] : segments[m]) counts.push_back(c);
       ms.segment = segment_consistency(counts, ms.segment_weight);
       ms.has_segment = true;
+      if (nmi) {
+        for (const auto& [sg, c] : segments[m]) information.add(sg, c);
+        information.end_mask();
+      }
       if (clusters) {
         for (const auto& [sg, c] : segments[m])
           if (sg >= f.n_planes) cluster_pairs.push_back({sg, c});
@@ -362,7 +436,7 @@ FrameScore evaluate_frame_direct(const ScoreFrame& f, const ScoreSettings& s, co
   }
   std::vector<int> counts;
   const double cluster = clusters ? cluster_consistency(cluster_pairs, counts, s, 1) : -1.0;
-  return reduce(scored, in_image, f, s, 1, cluster);
+  return reduce(scored, in_image, f, s, 1, cluster, nmi ? information.take() : -1.0);
 }
 
 }  // namespace
@@ -402,7 +476,7 @@ ScoreFrame make_score_frame(const CameraModel& camera, MaskSet masks, const Prep
                   p.intensity,
                   p.intensity * p.intensity};
   }
-  if (s.min_scored_ratio > 0) {
+  if (s.min_scored_ratio > 0 || s.coverage_exponent > 0) {
     Workspace ws;
     f.scored_init = evaluate_frame_fast(f, s, R, t, 1, ws).points_scored;
   }

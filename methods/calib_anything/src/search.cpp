@@ -171,6 +171,21 @@ void coarse_to_fine(Searcher& search, double rotation_range_rad, double translat
   }
   search.current = best_pose;
   search.current_score = best_score;
+  if (s.c2f_polish_step_m <= 0 || search.result.cancelled) return;
+  // Polish the winner: a fine translation grid at its rotation, a fine rotation grid, two
+  // random rounds.
+  search.stage("c2f-polish-translation",
+               translation_grid(s.c2f_polish_half_steps, s.c2f_polish_step_m), false);
+  const double fine = step / 9.0;
+  search.stage("c2f-polish-rotation", rotation_grid(3, fine), false);
+  double rot = fine, trans = s.c2f_polish_step_m / 2.0;
+  for (int r = 0; r < 2 && !search.result.cancelled; ++r) {
+    Rng rng(mix_seed(seed, 6, static_cast<std::uint64_t>(r)));
+    search.stage(fmt::format("c2f-polish-random-{}", r), random_vars(s.c2f_samples, rot, trans, rng),
+                 false);
+    rot /= 2.0;
+    trans /= 2.0;
+  }
 }
 
 }  // namespace

@@ -79,6 +79,8 @@ void apply(const YAML::Node& node, const std::string& prefix,
   }
 }
 
+const std::map<std::string, Profile> kProfiles{{"calibench", Profile::kCalibench},
+                                               {"paper", Profile::kPaper}};
 const std::map<std::string, MaskSource> kMaskSources{
     {"builtin", MaskSource::kBuiltin}, {"sam", MaskSource::kSam}, {"gt", MaskSource::kGroundTruth}};
 const std::map<std::string, ScoreForm> kForms{
@@ -90,6 +92,8 @@ const std::map<std::string, SegmenterAlgorithm> kSegmenterAlgorithms{
     {"lsc", SegmenterAlgorithm::kLsc}};
 const std::map<std::string, MaskWeight> kMaskWeights{
     {"points", MaskWeight::kPoints}, {"sqrt", MaskWeight::kSqrt}, {"equal", MaskWeight::kEqual}};
+const std::map<std::string, SegmentTerm> kSegmentTerms{{"paper", SegmentTerm::kPaper},
+                                                       {"nmi", SegmentTerm::kNmi}};
 const std::map<std::string, NormalTerm> kNormalTerms{{"squared", NormalTerm::kSquared},
                                                      {"absolute", NormalTerm::kAbsolute}};
 const std::map<std::string, Schedule> kSchedules{{"paper", Schedule::kPaper},
@@ -169,6 +173,7 @@ void read_score(ScoreSettings& sc, const YAML::Node& n) {
         {{"form", set_enum(sc.form, kForms)},
          {"normal_term", set_enum(sc.normal_term, kNormalTerms)},
          {"mask_weight", set_enum(sc.mask_weight, kMaskWeights)},
+         {"segment_term", set_enum(sc.segment_term, kSegmentTerms)},
          {"min_mask_pixels_divisor", set(sc.min_mask_pixels_divisor)},
          {"min_mask_pixels_cap", set(sc.min_mask_pixels_cap)},
          {"min_points_per_mask", set(sc.min_points_per_mask)},
@@ -177,7 +182,9 @@ void read_score(ScoreSettings& sc, const YAML::Node& n) {
          {"point_range_bottom", set(sc.point_range_bottom)},
          {"bottom_band_min_ratio", set(sc.bottom_band_min_ratio)},
          {"min_projected_ratio", set(sc.min_projected_ratio)},
-         {"min_scored_ratio", set(sc.min_scored_ratio)}},
+         {"min_scored_ratio", set(sc.min_scored_ratio)},
+         {"coverage_exponent", set(sc.coverage_exponent)},
+         {"coverage_tolerance", set(sc.coverage_tolerance)}},
         {{"paper_weights",
           [&](const YAML::Node& w) { weights(sc.paper_weights, w, "score.paper_weights"); }},
          {"code_weights",
@@ -215,6 +222,8 @@ void read_search(SearchSettings& se, const YAML::Node& n) {
          {"c2f_translation_step_m", set(se.c2f_translation_step_m)},
          {"c2f_rounds", set(se.c2f_rounds)},
          {"c2f_samples", set(se.c2f_samples)},
+         {"c2f_polish_step_m", set(se.c2f_polish_step_m)},
+         {"c2f_polish_half_steps", set(se.c2f_polish_half_steps)},
          {"threads", set(se.threads)}});
 }
 
@@ -241,6 +250,8 @@ void check_settings(const CalibAnythingSettings& s) {
   check(sc.point_range_top >= 0.0 && sc.point_range_top < sc.point_range_bottom &&
             sc.point_range_bottom <= 1.0,
         "score: need 0 <= point_range_top < point_range_bottom <= 1");
+  check(sc.coverage_exponent >= 0.0 && sc.coverage_tolerance > 0.0 && sc.coverage_tolerance <= 1.0,
+        "score: coverage_exponent must be >= 0 and coverage_tolerance in (0, 1]");
   check(se.coarse_half_steps >= 1, "search.coarse_half_steps must be >= 1");
   check(se.fine_step > 0.0 && se.fine_half_width >= 0.0, "search: fine_step must be > 0");
   check(se.random_samples >= 0 && se.rounds_samples >= 1, "search: sample counts must be >= 0");
@@ -258,6 +269,8 @@ void check_settings(const CalibAnythingSettings& s) {
   check(se.c2f_rotation_range_deg > 0.0 && se.c2f_rotation_step_deg > 0.0 &&
             se.c2f_translation_step_m > 0.0,
         "search: c2f ranges and steps must be > 0");
+  check(se.c2f_polish_step_m >= 0.0 && se.c2f_polish_half_steps >= 1,
+        "search: c2f_polish_step_m must be >= 0 and c2f_polish_half_steps >= 1");
   check(se.c2f_stride >= 1 && se.c2f_keep >= 1 && se.c2f_rounds >= 0 && se.c2f_samples >= 1,
         "search: c2f_stride, c2f_keep, c2f_samples must be >= 1 and c2f_rounds >= 0");
   check(se.min_improvement >= 0.0, "search.min_improvement must be >= 0");
@@ -265,10 +278,25 @@ void check_settings(const CalibAnythingSettings& s) {
 
 }  // namespace
 
+CalibAnythingSettings paper_settings() {
+  CalibAnythingSettings s;
+  s.profile = Profile::kPaper;
+  s.score.segment_term = SegmentTerm::kPaper;
+  s.score.coverage_exponent = 0.0;
+  s.search.schedule = Schedule::kPaper;
+  return s;
+}
+
 CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
   CalibAnythingSettings s;
+  // The profile first: it sets the defaults that the other keys override, in any key order.
+  if (node && node.IsMap() && node["profile"]) {
+    set_enum(s.profile, kProfiles)(node["profile"], "profile");
+    if (s.profile == Profile::kPaper) s = paper_settings();
+  }
   apply(node, "",
-        {{"masks", set_enum(s.masks, kMaskSources)},
+        {{"profile", set_enum(s.profile, kProfiles)},
+         {"masks", set_enum(s.masks, kMaskSources)},
          {"sam_dir", set(s.sam_dir)},
          {"sam_edge_band", set(s.sam_edge_band)}},
         {{"segmenter", [&](const YAML::Node& n) { read_segmenter(s.segmenter, n); }},
@@ -281,6 +309,7 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
 
 YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   YAML::Node n;
+  n["profile"] = to_string(s.profile);
   n["masks"] = to_string(s.masks);
   if (!s.sam_dir.empty()) n["sam_dir"] = s.sam_dir;
   n["sam_edge_band"] = s.sam_edge_band;
@@ -321,6 +350,7 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   sc["code_weights"] = weights_yaml(c.code_weights);
   sc["balanced_weights"] = weights_yaml(c.balanced_weights);
   sc["mask_weight"] = to_string(c.mask_weight);
+  sc["segment_term"] = to_string(c.segment_term);
   sc["min_mask_pixels_divisor"] = c.min_mask_pixels_divisor;
   sc["min_mask_pixels_cap"] = c.min_mask_pixels_cap;
   sc["min_points_per_mask"] = c.min_points_per_mask;
@@ -330,6 +360,8 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   sc["bottom_band_min_ratio"] = c.bottom_band_min_ratio;
   sc["min_projected_ratio"] = c.min_projected_ratio;
   sc["min_scored_ratio"] = c.min_scored_ratio;
+  sc["coverage_exponent"] = c.coverage_exponent;
+  sc["coverage_tolerance"] = c.coverage_tolerance;
   n["score"] = sc;
   const auto& e = s.search;
   YAML::Node se;
@@ -359,6 +391,8 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   se["c2f_translation_step_m"] = e.c2f_translation_step_m;
   se["c2f_rounds"] = e.c2f_rounds;
   se["c2f_samples"] = e.c2f_samples;
+  se["c2f_polish_step_m"] = e.c2f_polish_step_m;
+  se["c2f_polish_half_steps"] = e.c2f_polish_half_steps;
   se["threads"] = e.threads;
   n["search"] = se;
   return n;
@@ -375,6 +409,12 @@ std::string to_string(SegmenterAlgorithm algorithm) {
 }
 std::string to_string(MaskWeight weight) {
   return name_of(kMaskWeights, weight);
+}
+std::string to_string(Profile profile) {
+  return name_of(kProfiles, profile);
+}
+std::string to_string(SegmentTerm term) {
+  return name_of(kSegmentTerms, term);
 }
 std::string to_string(NormalTerm term) {
   return name_of(kNormalTerms, term);

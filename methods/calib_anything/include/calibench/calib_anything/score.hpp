@@ -58,6 +58,7 @@ struct Score {
   double value = 0.0;       ///< the paper score (maximised) or the code loss (minimised)
   double normal = 0.0, intensity = 0.0, segment = 0.0;  ///< mean over valid frames
   double cluster = 0.0;  ///< cluster-to-mask consistency (form: balanced), mean over frames
+  double coverage = 1.0;  ///< the coverage factor (score.coverage_exponent), mean over frames
   int masks_scored = 0;
   std::size_t points_in_image = 0;
   std::size_t points_scored = 0;  ///< points in scored masks (a point in two masks counts twice)

@@ -79,6 +79,18 @@ enum class MaskWeight {
   kEqual,   ///< every scored mask the same
 };
 
+/// How the segment term S is measured (issue 26).
+enum class SegmentTerm {
+  /// The paper's: per mask, sum_k c_k 0.5^k / sum_k c_k over its sorted 3D-segment counts,
+  /// averaged over masks. It is 1 whenever each mask holds one segment, also when one plane
+  /// fills every mask.
+  kPaper,
+  /// Normalised mutual information between the mask and the 3D segment of the points in scored
+  /// masks, I(M; S) / sqrt(H(M) H(S)): 1 when masks and segments determine each other, 0 when
+  /// one segment fills all the masks.
+  kNmi,
+};
+
 /// How the normal consistency of a mask is measured.
 enum class NormalTerm {
   /// mean over all point pairs of (n_i . n_j)^2 = ||sum n n^T||_F^2 / N^2: exact in O(N) from
@@ -102,6 +114,7 @@ struct ScoreWeights {
 struct ScoreSettings {
   ScoreForm form = ScoreForm::kPaper;
   NormalTerm normal_term = NormalTerm::kSquared;
+  SegmentTerm segment_term = SegmentTerm::kNmi;  ///< profile paper: kPaper
   ScoreWeights paper_weights{0.3, 0.3, 0.4, 0.0};    ///< paper: 0.3 N + 0.3 I + 0.4 S
   ScoreWeights code_weights{0.3, 0.2, 0.5, 0.0001};  ///< public code's CalScore
   ScoreWeights balanced_weights{0.3, 0.3, 0.4, 0.0, 0.3};  ///< form: balanced
@@ -124,6 +137,13 @@ struct ScoreSettings {
   /// scored masks hold is rejected (0: off). Without it a pose far off can win by letting
   /// most masks fail the fill test, the few left being consistent (see README).
   double min_scored_ratio = 0.0;
+  /// Coverage (issue 26; 0: off, the paper's score): a frame's weighted score is multiplied by
+  /// min(1, scored / (coverage_tolerance * scored at T_init))^coverage_exponent, where
+  /// "scored" counts the points in scored masks. A pose that keeps its masks consistent by
+  /// losing points from them (out of the image, or masks that fail the fill test) pays for
+  /// the points it lost instead of passing or failing a hard cut.
+  double coverage_exponent = 1.0;  ///< profile paper: 0
+  double coverage_tolerance = 0.85;
 };
 
 enum class Schedule {
@@ -136,7 +156,7 @@ enum class Schedule {
 };
 
 struct SearchSettings {
-  Schedule schedule = Schedule::kPaper;
+  Schedule schedule = Schedule::kCoarseToFine;  ///< profile paper: kPaper
   /// Search half-ranges when the context does not give the decalibration range.
   double rotation_range_deg = 5.0;
   double translation_range_m = 0.5;
@@ -187,10 +207,27 @@ struct SearchSettings {
   double c2f_translation_step_m = 0.25;
   int c2f_rounds = 5;
   int c2f_samples = 400;
+  /// Polish of the winning hypothesis (0: off): a translation grid of +-c2f_polish_half_steps
+  /// steps of c2f_polish_step_m, a rotation grid +-3 steps of c2f_rotation_step_deg / 9, and
+  /// two random rounds. Without it the winner's translation rests where the 0.25 m grid and
+  /// the halving rounds left it, 10-30 cm off along the optical axis on sim (issue 26).
+  double c2f_polish_step_m = 0.05;
+  int c2f_polish_half_steps = 5;
   int threads = 0;  ///< OpenMP threads (0: all cores)
 };
 
+/// Which defaults the settings start from (issue 26). `calibench` (the default): the segment
+/// term as mutual information, the coverage factor and the coarse-to-fine schedule, which beat
+/// the paper's score and schedule on sim and on real frames from 10 deg / 0.5 m (README,
+/// "Issue 26"). `paper`: the paper's score (segment term, no coverage factor) and its schedule.
+/// Any setting given explicitly overrides the profile's.
+enum class Profile {
+  kCalibench,
+  kPaper,
+};
+
 struct CalibAnythingSettings {
+  Profile profile = Profile::kCalibench;
   MaskSource masks = MaskSource::kBuiltin;
   std::string sam_dir;         ///< folder of SAM masks (masks: sam), one sub-folder per frame id
   bool sam_edge_band = false;  ///< apply processed_mask.py's edge band to raw SAM masks
@@ -200,7 +237,10 @@ struct CalibAnythingSettings {
   SearchSettings search;
 };
 
-/// Overrides the defaults from a YAML map. Unknown keys and bad values throw ConfigError
+/// The paper's score and schedule (profile: paper), other settings at their defaults.
+CalibAnythingSettings paper_settings();
+
+/// Overrides the defaults (those of `profile:`, when given) from a YAML map. Unknown keys and bad values throw ConfigError
 /// naming the key.
 CalibAnythingSettings settings_from_yaml(const YAML::Node& node);
 /// Every setting, for provenance (round-trips through settings_from_yaml).
@@ -211,6 +251,8 @@ std::string to_string(SegmenterAlgorithm algorithm);
 std::string to_string(ScoreForm form);
 std::string to_string(NormalTerm term);
 std::string to_string(MaskWeight weight);
+std::string to_string(SegmentTerm term);
+std::string to_string(Profile profile);
 std::string to_string(Schedule schedule);
 
 }  // namespace calibench::calib_anything
