@@ -78,13 +78,14 @@ case "$verb" in
         --output-on-failure -j "$JOBS" "$@"
     else
       cmake --build "$SAN_DIR" -j "$JOBS" --target test_render test_learning test_validate
-      export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
-      # The thread pools: the sweep's trial pool, the generator's frame pool, the trainer's
-      # batch loader (and the renderer's row pool).
-      tsan_tests='^(Generate\.SameSeedSameFilesAndRegenerateFrameK|RenderAnalytic\.ImagesDoNotDependOnTheThreadCount'
-      tsan_tests+='|Sweep\.(PerturbedOracleGivesBackTheInjectedDistribution|InterruptAndResumeEqualsUninterrupted'
-      tsan_tests+='|ShardsMergeIntoTheUnshardedResult)|TrainingData\.Loader.*|Trainer\.ResumeContinuesExactly)$'
-      exec ctest --test-dir "$SAN_DIR" -R "$tsan_tests" --output-on-failure -j "$JOBS" "$@"
+      # tests/tsan.supp: third-party code only (OpenCV, Embree, GDAL), not built with TSan. Embree builds its
+      # BVHs on TBB's threads, neither instrumented, so TSan cannot see their synchronisation:
+      # one Embree thread here (calibench's own threads still trace rays in parallel).
+      export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$here/tests/tsan.supp${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+      export CALIBENCH_EMBREE_CONFIG="threads=1${CALIBENCH_EMBREE_CONFIG:+,$CALIBENCH_EMBREE_CONFIG}"
+      # The binaries labelled `threads` (the sweep's trial pool, the generator's frame pool and
+      # the renderer's rows and bands, the trainer's batch loader), every fast test of each.
+      exec ctest --test-dir "$SAN_DIR" -L '^threads$' -LE long --output-on-failure -j "$JOBS" "$@"
     fi
     ;;
   *)

@@ -6,6 +6,8 @@
 #include <atomic>
 #include <exception>
 #include <mutex>
+#include <thread>
+#include <vector>
 
 namespace calibench {
 
@@ -35,6 +37,32 @@ int parallel_workers(std::size_t count, int threads) {
   return std::max(1, static_cast<int>(n));
 }
 
+namespace {
+
+// What the workers of one parallel_for share: the next item, whether one failed, and the
+// first exception.
+struct Team {
+  std::atomic<std::size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::mutex mutex;
+  std::exception_ptr error;
+};
+
+// One worker's loop. No exception may leave it (an OpenMP region must not throw): the first is
+// kept and rethrown by parallel_for.
+void work(Team& team, std::size_t count, int worker,
+          const std::function<void(std::size_t, int)>& body) {
+  try {
+    for (std::size_t i = team.next++; i < count && !team.failed; i = team.next++) body(i, worker);
+  } catch (...) {
+    const std::lock_guard<std::mutex> lock(team.mutex);
+    if (!team.error) team.error = std::current_exception();
+    team.failed = true;
+  }
+}
+
+}  // namespace
+
 void parallel_for(std::size_t count, int threads,
                   const std::function<void(std::size_t item, int worker)>& body) {
   if (count == 0) return;
@@ -43,24 +71,21 @@ void parallel_for(std::size_t count, int threads,
     for (std::size_t i = 0; i < count; ++i) body(i, 0);
     return;
   }
+  Team team;
+#if defined(__SANITIZE_THREAD__)
+  // ThreadSanitizer builds: GCC's libgomp is not instrumented, so TSan does not see an OpenMP
+  // team's barriers and reports its joins as races. Plain threads, whose joins it sees, run the
+  // same workers (tests/fuzz/README.md, "Sanitizers").
+  std::vector<std::thread> pool;
+  for (int w = 1; w < workers; ++w) pool.emplace_back([&, w] { work(team, count, w, body); });
+  work(team, count, 0, body);
+  for (std::thread& t : pool) t.join();
+#else
   allow_nesting();
-  std::atomic<std::size_t> next{0};
-  std::atomic<bool> failed{false};
-  std::mutex mutex;
-  std::exception_ptr error;
 #pragma omp parallel num_threads(workers)
-  {
-    const int worker = omp_get_thread_num();
-    // No exception may leave an OpenMP region: the first is kept and rethrown below.
-    try {
-      for (std::size_t i = next++; i < count && !failed; i = next++) body(i, worker);
-    } catch (...) {
-      const std::lock_guard<std::mutex> lock(mutex);
-      if (!error) error = std::current_exception();
-      failed = true;
-    }
-  }
-  if (error) std::rethrow_exception(error);
+  work(team, count, omp_get_thread_num(), body);
+#endif
+  if (team.error) std::rethrow_exception(team.error);
 }
 
 }  // namespace calibench

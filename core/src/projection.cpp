@@ -42,9 +42,12 @@ Projection project_points(const PointCloud& cloud, const CameraModel& camera,
 SparseImages rasterize(const Projection& projection, const PointCloud& cloud, int width,
                        int height) {
   SparseImages img;
-  img.depth = cv::Mat::zeros(height, width, CV_32F);
-  img.inverse_depth = cv::Mat::zeros(height, width, CV_32F);
-  img.intensity = cv::Mat::zeros(height, width, CV_32F);
+  // Constructed, not assigned from cv::Mat::zeros: a MatExpr goes through an OpenCV singleton
+  // that OpenCV creates lazily without synchronisation, and the trainer's loader threads
+  // rasterize at the same time (ThreadSanitizer reported it, tests/fuzz/README.md).
+  img.depth = cv::Mat(height, width, CV_32F, cv::Scalar(0));
+  img.inverse_depth = cv::Mat(height, width, CV_32F, cv::Scalar(0));
+  img.intensity = cv::Mat(height, width, CV_32F, cv::Scalar(0));
   for (std::size_t k = 0; k < projection.uv.size(); ++k) {
     const int u = static_cast<int>(std::lround(projection.uv[k].x()));
     const int v = static_cast<int>(std::lround(projection.uv[k].y()));

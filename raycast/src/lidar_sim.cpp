@@ -317,7 +317,13 @@ void LidarSimulator::simulate_into(double start_time_s, std::uint64_t seed,
   };
 
   std::size_t miss = 0, grazing = 0, random = 0, low = 0;
+#if defined(__SANITIZE_THREAD__)
+  // ThreadSanitizer cannot see the barriers of GCC's (uninstrumented) OpenMP runtime between
+  // this team's loops and would report every hand-over as a race: one thread under TSan.
+  const int threads = 1;
+#else
   const int threads = s.threads > 0 ? s.threads : omp_get_max_threads();
+#endif
   Staging& trace_stage = staging;
 #pragma omp parallel num_threads(threads) reduction(+ : miss, grazing, random, low)
   {

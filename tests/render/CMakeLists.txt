@@ -6,7 +6,7 @@ if(TARGET calibench_render)
   # these files: render_fixtures.hpp).
   calibench_test(test_render SOURCES test_render_analytic.cpp test_generate.cpp
                  test_image_formation.cpp test_encoders.cpp test_golden.cpp LIBS calibench::render calibench::scenes
-                 calibench::raycast calibench::core ZLIB::ZLIB)
+                 calibench::raycast calibench::core ZLIB::ZLIB LABELS threads)
   # Domain randomisation, the settings patch and the kitti preset (issue #27).
   calibench_test(test_domain_randomization SOURCES test_domain_randomization.cpp
                  LIBS calibench::render calibench::scenes calibench::core)

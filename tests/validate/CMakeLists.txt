@@ -2,7 +2,8 @@
 # robustness axes (helpers shared by these files: validate_fixtures.hpp).
 calibench_test(test_validate SOURCES test_metrics.cpp test_stats.cpp test_summary.cpp
   test_reference_methods.cpp test_spec.cpp test_sweep.cpp test_robustness.cpp
-  LIBS calibench::validate calibench::methods_all calibench::core)
+  LIBS calibench::validate calibench::methods_all calibench::core
+  LABELS threads)  # threads: also run under ThreadSanitizer (scripts/run.sh sanitize thread)
 # The Slurm job writer (scripts, submit.sh against a stand-in sbatch); tests/cluster runs the
 # scripts on a real single-node Slurm.
 calibench_test(test_slurm SOURCES test_slurm.cpp LIBS calibench::validate calibench::core)

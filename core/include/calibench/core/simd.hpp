@@ -16,7 +16,14 @@
 #include <cstdlib>
 
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(CALIBENCH_NO_TARGET_CLONES)
+// ThreadSanitizer builds (CMakeLists.txt): an ifunc resolver runs while the dynamic loader
+// relocates the program, before the TSan runtime is set up, and its instrumented code crashes
+// there. They compile the baseline version only.
+#define CALIBENCH_CLONES
+#else
 #define CALIBENCH_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#endif
 #define CALIBENCH_AVX2_DISPATCH 1
 #include <immintrin.h>
 namespace calibench {
