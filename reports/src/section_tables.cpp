@@ -60,17 +60,33 @@ std::string literature_text(const ReportContext& ctx, const std::string& method,
   return out.empty() ? "–" : out;
 }
 
-// Whether the manifest's spec lets a method label see the decalibration range.
-bool knows_range(const ReportModel& m, const std::string& run, const std::string& method) {
+// The spec entry of a method label in a run's manifest, or null.
+const json* spec_entry(const ReportModel& m, const std::string& run, const std::string& method) {
   for (const ResultsFolder* f : m.runs) {
     if (f->label != run || !f->manifest.is_object() || !f->manifest.contains("spec")) continue;
     const json& spec = f->manifest["spec"];
     if (!spec.is_object() || !spec.contains("methods") || !spec["methods"].is_array()) continue;
     for (const json& e : spec["methods"])
-      if (e.is_object() && e.value("label", std::string()) == method)
-        return e.value("knows_range", false);
+      if (e.is_object() && e.value("label", std::string()) == method) return &e;
   }
-  return false;
+  return nullptr;
+}
+
+// Whether the manifest's spec lets a method label see the decalibration range.
+bool knows_range(const ReportModel& m, const std::string& run, const std::string& method) {
+  const json* e = spec_entry(m, run, method);
+  return e != nullptr && e->value("knows_range", false);
+}
+
+// The `profile` a method label's spec entry sets in its settings (Calib-Anything: calibench or
+// paper), or "" when it sets none and the method ran its default.
+std::string spec_profile(const ReportModel& m, const std::string& run, const std::string& method) {
+  const json* e = spec_entry(m, run, method);
+  if (e == nullptr || !e->contains("settings") || !(*e)["settings"].is_object()) return "";
+  const json& settings = (*e)["settings"];
+  return settings.contains("profile") && settings["profile"].is_string()
+             ? settings["profile"].get<std::string>()
+             : "";
 }
 
 std::string table2_html(ReportContext& ctx) {
@@ -146,6 +162,8 @@ std::string table2_html(ReportContext& ctx) {
     const PublishedEntry* rerun = ctx.published.table2(key.method, "rerun");
     if (rerun && rerun->range != key.range)
       notes.push_back("not the re-run's range (" + rerun->range + ")");
+    if (const std::string profile = spec_profile(m, key.run, key.method); !profile.empty())
+      notes.push_back("settings profile: " + profile);
     if (knows_range(m, key.run, key.method)) {
       notes.push_back("was told the range (knows_range)");
       if (std::find(seeing.begin(), seeing.end(), key.method) == seeing.end())
@@ -160,7 +178,8 @@ std::string table2_html(ReportContext& ctx) {
   for (const std::string& s : seeing) seen += (seen.empty() ? "" : ", ") + s;
   t.caption += seeing.empty()
                    ? " No method was told the decalibration range: each searched or regressed "
-                     "over its own configured range (the papers' configurations by default)."
+                     "over its own configured range (each method's default configuration, "
+                     "with its profile where the spec names one; method READMEs)."
                    : " Told the decalibration range of each trial (knows_range: true): " + seen +
                          "; every other method searched its own configured range.";
   return ctx.table(std::move(t), true);

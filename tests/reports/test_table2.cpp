@@ -1,6 +1,6 @@
 // Tests of the report's first table, the seed study's Table 2 with calibench's numbers beside it:
 // its figures against the summary, records of an older metric recomputed, and a start outside
-// the trained range said on the row.
+// the trained range and the settings profile said on the row.
 #include <fstream>
 #include <string>
 #include <vector>
@@ -203,3 +203,31 @@ TEST(Report, AStartOutsideTheTrainedRangeIsSaidOnTheRow) {
   EXPECT_NE(html.find("†: the start lies outside the range"), std::string::npos);
 }
 
+
+TEST(Report, TheSettingsProfileAMethodRanIsSaidOnTheRow) {
+  // Calib-Anything's `profile:` (calibench by default, or paper) is named on the row when the
+  // spec sets one. The stand-in takes no such key, so the manifest's spec is given one.
+  const fs::path root = fresh_dir("profile");
+  const fs::path sweep = make_table2_sweep(root);
+  json manifest = json::parse(slurp(sweep / "manifest.json"));
+  bool set = false;
+  for (json& e : manifest["spec"]["methods"])
+    if (e.value("label", std::string()) == "calib-anything") {
+      e["settings"]["profile"] = "paper";
+      set = true;
+    }
+  ASSERT_TRUE(set);
+  std::ofstream(sweep / "manifest.json", std::ios::trunc) << manifest.dump(2);
+  reports::ReportSettings settings;
+  settings.results_dir = sweep;
+  settings.out_dir = root / "report";
+  reports::write_report(settings);
+  const auto csv = read_csv(settings.out_dir / "tables" / "table2.csv");
+  const auto* ca = find_row(csv, "calib-anything", "10deg/0.5m");
+  const auto* lcc = find_row(csv, "lccnet", "25deg/1.5m");
+  ASSERT_NE(ca, nullptr);
+  ASSERT_NE(lcc, nullptr);
+  EXPECT_NE(column(csv[0], *ca, "note").find("settings profile: paper"), std::string::npos)
+      << column(csv[0], *ca, "note");
+  EXPECT_EQ(column(csv[0], *lcc, "note").find("profile"), std::string::npos);
+}
