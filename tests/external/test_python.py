@@ -105,6 +105,16 @@ def test_sampler_protocols_and_both_translation_errors():
         e = calibench.pose_errors(uniform.perturb(T_gt, k), T_gt)
         assert max(abs(e["x_cm"]), abs(e["y_cm"]), abs(e["z_cm"])) <= 10.0 + 1e-9
         assert max(abs(e["roll_deg"]), abs(e["pitch_deg"]), abs(e["yaw_deg"])) <= 2.0 + 1e-9
+    # Magnitude first, then direction: |rotation| and |translation| within the range, and
+    # spread over it (not the fixed magnitudes).
+    magnitude = calibench.DecalibrationSampler("2deg/0.1m", "magnitude", seed=3)
+    assert magnitude.protocol == "magnitude"
+    rotations = []
+    for k in range(50):
+        e = calibench.pose_errors(magnitude.perturb(T_gt, k), T_gt)
+        assert e["rotation_deg"] <= 2.0 + 1e-9 and e["translation_cm"] <= 10.0 + 1e-9
+        rotations.append(e["rotation_deg"])
+    assert min(rotations) < 1.0 < max(rotations)
     # Same seed, same draws; pose_errors of the truth is zero.
     np.testing.assert_array_equal(uniform.sample(4),
                                   calibench.DecalibrationSampler("2,0.1", "uniform", 3).sample(4))
