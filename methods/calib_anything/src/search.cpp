@@ -93,16 +93,39 @@ std::vector<Vec6> random_vars(int n, double rot, double trans, Rng& rng) {
   return vars;
 }
 
-std::vector<Vec6> translation_grid(int half_steps, double step_m) {
+// A (2 half_steps + 1)^3 grid over three of the six parameters, from `first` (0: rotation,
+// 3: translation), the others zero.
+std::vector<Vec6> axis_grid(int first, int half_steps, double step) {
   std::vector<Vec6> vars;
+  vars.reserve(static_cast<std::size_t>(std::pow(2 * half_steps + 1, 3)));
   for (int i = -half_steps; i <= half_steps; ++i)
     for (int j = -half_steps; j <= half_steps; ++j)
       for (int k = -half_steps; k <= half_steps; ++k) {
         Vec6 v = Vec6::Zero();
-        v << 0, 0, 0, i * step_m, j * step_m, k * step_m;
+        v[first] = i * step;
+        v[first + 1] = j * step;
+        v[first + 2] = k * step;
         vars.push_back(v);
       }
   return vars;
+}
+
+std::vector<Vec6> translation_grid(int half_steps, double step_m) {
+  return axis_grid(3, half_steps, step_m);
+}
+
+// `rounds` random rounds named PREFIX-random-R around the searcher's current pose, their ranges
+// halving from rot / trans; round r draws from mix_seed(seed, stream, base + r).
+void halving_rounds(Searcher& search, const std::string& prefix, int rounds, int samples,
+                    double rot, double trans, std::uint64_t seed, std::uint64_t stream,
+                    std::uint64_t base) {
+  for (int r = 0; r < rounds && !search.result.cancelled; ++r) {
+    Rng rng(mix_seed(seed, stream, base + static_cast<std::uint64_t>(r)));
+    search.stage(fmt::format("{}-random-{}", prefix, r), random_vars(samples, rot, trans, rng),
+                 false);
+    rot /= 2.0;
+    trans /= 2.0;
+  }
 }
 
 // schedule: coarse-to-fine (see SearchSettings and README, "Search").
@@ -153,14 +176,8 @@ void coarse_to_fine(Searcher& search, double rotation_range_rad, double translat
               translation_grid(half_t, s.c2f_translation_step_m), false);
     const double fine = step / 3.0;
     sub.stage(fmt::format("c2f-{}-rotation", h), rotation_grid(3, fine), false);
-    double rot = fine, trans = s.c2f_translation_step_m / 2.0;
-    for (int r = 0; r < s.c2f_rounds && !sub.result.cancelled; ++r) {
-      Rng rng(mix_seed(seed, 5, static_cast<std::uint64_t>(h * 1000 + r)));
-      sub.stage(fmt::format("c2f-{}-random-{}", h, r), random_vars(s.c2f_samples, rot, trans, rng),
-                false);
-      rot /= 2.0;
-      trans /= 2.0;
-    }
+    halving_rounds(sub, fmt::format("c2f-{}", h), s.c2f_rounds, s.c2f_samples, fine,
+                   s.c2f_translation_step_m / 2.0, seed, 5, h * 1000);
     search.result.evaluations += sub.result.evaluations + 1;
     for (const SearchStage& x : sub.result.stages) search.result.stages.push_back(x);
     if (sub.result.cancelled) search.result.cancelled = true;
@@ -178,14 +195,8 @@ void coarse_to_fine(Searcher& search, double rotation_range_rad, double translat
                translation_grid(s.c2f_polish_half_steps, s.c2f_polish_step_m), false);
   const double fine = step / 9.0;
   search.stage("c2f-polish-rotation", rotation_grid(3, fine), false);
-  double rot = fine, trans = s.c2f_polish_step_m / 2.0;
-  for (int r = 0; r < 2 && !search.result.cancelled; ++r) {
-    Rng rng(mix_seed(seed, 6, static_cast<std::uint64_t>(r)));
-    search.stage(fmt::format("c2f-polish-random-{}", r), random_vars(s.c2f_samples, rot, trans, rng),
-                 false);
-    rot /= 2.0;
-    trans /= 2.0;
-  }
+  halving_rounds(search, "c2f-polish", 2, s.c2f_samples, fine, s.c2f_polish_step_m / 2.0, seed,
+                 6, 0);
 }
 
 }  // namespace
@@ -195,16 +206,7 @@ SE3 delta_transform(const Vec6& var) {
 }
 
 std::vector<Vec6> rotation_grid(int half_steps, double step_rad) {
-  std::vector<Vec6> vars;
-  vars.reserve(static_cast<std::size_t>(std::pow(2 * half_steps + 1, 3)));
-  for (int i = -half_steps; i <= half_steps; ++i)
-    for (int j = -half_steps; j <= half_steps; ++j)
-      for (int k = -half_steps; k <= half_steps; ++k) {
-        Vec6 v = Vec6::Zero();
-        v << i * step_rad, j * step_rad, k * step_rad, 0, 0, 0;
-        vars.push_back(v);
-      }
-  return vars;
+  return axis_grid(0, half_steps, step_rad);
 }
 
 SearchResult search_extrinsic(const SE3& T_init, double rotation_range_rad,
