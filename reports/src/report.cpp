@@ -106,6 +106,10 @@ window.addEventListener('load', function () {
   document.querySelectorAll('table.data').forEach(function (t) {
     tables[t.id] = t.querySelectorAll('tbody tr').length;
   });
+  // Headline cells' lines that their column cuts off (ellipsis): text a reader cannot see.
+  var clipped = Array.prototype.slice.call(
+      document.querySelectorAll('table.headline td .s, table.headline td .v'))
+      .filter(function (e) { return e.scrollWidth > e.clientWidth + 1; });
   document.body.setAttribute('data-check', JSON.stringify({
     images: imgs.length, loaded: imgs.length - failed.length, failed: failed.length,
     failed_src: failed.map(function (i) { return i.getAttribute('src'); }),
@@ -114,7 +118,9 @@ window.addEventListener('load', function () {
     client_width: document.documentElement.clientWidth,
     headline_bottom: head ? head.getBoundingClientRect().bottom + window.scrollY : -1,
     headline_rows: head ? head.querySelectorAll('tbody tr').length : 0,
-    open_details: document.querySelectorAll('details[open]').length
+    open_details: document.querySelectorAll('details[open]').length,
+    clipped: clipped.length,
+    clipped_text: clipped.map(function (e) { return e.textContent; })
   }));
 });
 </script>

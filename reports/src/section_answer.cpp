@@ -168,13 +168,15 @@ std::string result_cell(const GroupRef& g, const ColumnFigures& f, bool baseline
                : fmt::format("×{} · ×{}", num2(f.rot_ratio), num2(f.trans_ratio));
   return fmt::format(
       "<td class=\"cell\" style=\"background:{}\"><div class=\"v\">{}° · {} cm{}</div>"
-      "<div class=\"s\">[{}, {}] · [{}, {}]</div><div class=\"s\">{}{}</div>"
+      "<div class=\"s\">[{}, {}] · [{}, {}]</div><div class=\"s\">{}</div>{}"
       "<div class=\"s\">mean {}° · {} cm</div></td>",
       baseline ? std::string("#f4f4f4") : ratio_colour(std::sqrt(f.rot_ratio * f.trans_ratio)),
       num(f.rot), num(f.trans), outside ? " †" : "", num2(g.ci("rot_deg", "median_ci", 0)),
       num2(g.ci("rot_deg", "median_ci", 1)), num2(g.ci("trans_cm", "median_ci", 0)),
       num2(g.ci("trans_cm", "median_ci", 1)), ratio_text,
-      f.failed > 0 ? fmt::format(" · <b>{}% failed</b>", num(f.failed)) : std::string(),
+      // A line of its own: appended to the ratios it was cut off in a narrow column.
+      f.failed > 0 ? fmt::format("<div class=\"s\"><b>{}% failed</b></div>", num(f.failed))
+                   : std::string(),
       num(g.stat("rot_deg", "mean")), num(g.stat("trans_cm", "mean")));
 }
 

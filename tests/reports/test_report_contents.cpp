@@ -398,6 +398,8 @@ TEST(Report, TheAnswerFitsOneScreenAndTheComparisonsArePictures) {
   EXPECT_EQ(check["headline_rows"].get<int>(), 2);
   EXPECT_EQ(check["failed"].get<int>(), 0) << check["failed_src"].dump();
   EXPECT_EQ(check["loaded"], check["images"]);
+  // No line of a headline cell is cut off by its column (the failed share once was).
+  EXPECT_EQ(check["clipped"].get<int>(), 0) << check["clipped_text"].dump();
 }
 
 TEST(Report, TheZoomedCropFindsThePoleInFrontOfTheWall) {
