@@ -133,7 +133,8 @@ void add_common(CLI::App& sub, const std::shared_ptr<TrainOptions>& o) {
   sub.add_option("--val", o->val, "Validation dataset folder (repeatable)");
   sub.add_option("--preset", o->preset,
                  fmt::format("Size preset: paper, small, lean (CPU-sized, as the reference "
-                             "weights), tiny (default {}; with --init reference, the reference's)",
+                             "weights), tiny; LCCNet also lean-unpooled (default {}; with "
+                             "--init reference, the reference's)",
                              learning::kDefaultPreset));
   sub.add_option("--protocol", o->protocol, "Decalibration protocol: uniform, magnitude, fixed")
       ->capture_default_str();

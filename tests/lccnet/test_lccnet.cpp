@@ -69,6 +69,11 @@ TEST(LCCNet, ShapesThroughEveryLayerAtTiny) {
   // Paper and small presets: the 1/32 feature map and the FC input size.
   EXPECT_EQ(LCCNetImpl(LCCNetConfig::preset_config("small")).fc1->weight.size(1),
             (81 + 64 + 64 + 48 + 32 + 16) * 4 * 8);
+  // lean pools the 4 x 8 cost volume to 2 x 4 before fc1; lean-unpooled keeps the grid.
+  EXPECT_EQ(LCCNetImpl(LCCNetConfig::preset_config("lean")).fc1->weight.size(1),
+            (81 + 64 + 64 + 48 + 32 + 16) * 2 * 4);
+  EXPECT_EQ(LCCNetImpl(LCCNetConfig::preset_config("lean-unpooled")).fc1->weight.size(1),
+            (81 + 64 + 64 + 48 + 32 + 16) * 4 * 8);
   EXPECT_THROW(LCCNetConfig::preset_config("huge"), ConfigError);
 }
 

@@ -24,19 +24,22 @@ LCCNetConfig LCCNetConfig::preset_config(const std::string& preset) {
     c.head_width = 128;
     return c;
   }
-  if (preset == "lean") {
+  if (preset == "lean" || preset == "lean-unpooled") {
     // For CPU training and inference, and small enough to ship (methods/lccnet/README.md,
-    // "Reference weights"): small's input, a quarter of its ResNet width, and the cost volume
-    // average-pooled from 4 x 8 to 2 x 4 before fc1, which at `small` holds 30% of the
-    // parameters.
+    // "Reference weights"): small's input, a quarter of its ResNet width, and (`lean`) the
+    // cost volume average-pooled from 4 x 8 to 2 x 4 before fc1, which at `small` holds 30% of
+    // the parameters. `lean-unpooled` keeps the 4 x 8 grid: fc1 then sees where in the image
+    // the misalignment is, which the translation needs (README), for 3.7 MB more in fp16.
     c.input_width = 256;
     c.input_height = 128;
     c.resnet_width = 16;
     c.aggregation = {64, 64, 48, 32, 16};
     c.fc_width = 256;
     c.head_width = 128;
-    c.fc_pool_height = 2;
-    c.fc_pool_width = 4;
+    if (preset == "lean") {
+      c.fc_pool_height = 2;
+      c.fc_pool_width = 4;
+    }
     return c;
   }
   if (preset == "tiny") {
@@ -48,7 +51,8 @@ LCCNetConfig LCCNetConfig::preset_config(const std::string& preset) {
     c.head_width = 16;
     return c;
   }
-  throw ConfigError("lccnet: unknown preset '" + preset + "': presets are paper, small, lean, tiny");
+  throw ConfigError("lccnet: unknown preset '" + preset +
+                    "': presets are paper, small, lean, lean-unpooled, tiny");
 }
 
 torch::Tensor correlation(const torch::Tensor& f1, const torch::Tensor& f2, int md) {

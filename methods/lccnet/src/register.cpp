@@ -93,6 +93,7 @@ void register_lccnet_method(methods::MethodRegistry& registry) {
   learning::Architecture arch;
   arch.name = "lccnet";
   arch.description = "LCCNet (Lv et al. 2021): ResNet-18 branches, cost volume, quaternion head";
+  arch.presets = {"paper", "small", "lean", "lean-unpooled", "tiny"};
   arch.create = [](const std::string& preset) -> std::shared_ptr<learning::CalibrationNet> {
     return std::make_shared<LCCNetImpl>(LCCNetConfig::preset_config(preset));
   };

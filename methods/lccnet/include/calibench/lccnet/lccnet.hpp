@@ -38,7 +38,8 @@ struct LCCNetConfig {
   /// and heads that give M = [R(q) | t] with T_corr = M^-1.
   bool official_io = false;
   /// "paper", "small" (128 x 256 input, half widths), "lean" (small's input, quarter widths,
-  /// pooled before fc1) or "tiny" (64 x 128, 1/8 widths).
+  /// pooled before fc1), "lean-unpooled" (lean without that pooling) or "tiny" (64 x 128, 1/8
+  /// widths).
   /// Throws ConfigError for another name.
   static LCCNetConfig preset_config(const std::string& preset);
 };
