@@ -376,6 +376,7 @@ Renderer::Renderer(const raycast::World& world, RenderSettings settings)
       look.texture.scale_m *= static_cast<float>(settings_.texture_scale);
     look.texture.contrast = static_cast<float>(settings_.texture_contrast);
     look.texture.detail = static_cast<float>(settings_.texture_detail);
+    look.texture.wear = static_cast<float>(settings_.road_wear);
     prepare(look.texture);
     look.fbm = fbm_rule(look.texture);
     if (look.texture.pattern == Pattern::kImage) {

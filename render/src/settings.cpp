@@ -20,6 +20,7 @@ void visit_fields(S& s, F&& f) {
   f("texture_scale", s.texture_scale);
   f("texture_contrast", s.texture_contrast);
   f("texture_detail", s.texture_detail);
+  f("road_wear", s.road_wear);
   f("shading", s.shading);
   f("shadows", s.shadows);
   f("sky", s.sky);
@@ -58,6 +59,7 @@ void RenderSettings::validate() const {
           "texture_contrast", "in [0, 10]");
   require(std::isfinite(texture_detail) && texture_detail >= 0 && texture_detail <= 4,
           "texture_detail", "in [0, 4]");
+  require(std::isfinite(road_wear) && road_wear >= 0 && road_wear <= 4, "road_wear", "in [0, 4]");
   require(sun_irradiance >= 0, "sun_irradiance", ">= 0");
   require(sky_irradiance >= 0, "sky_irradiance", ">= 0");
   require(ground_bounce >= 0 && ground_bounce <= 1, "ground_bounce", "in [0, 1]");

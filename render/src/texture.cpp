@@ -180,7 +180,7 @@ CALIBENCH_CLONES
 Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
   const float fp = sp.footprint_m;
   const Eigen::Vector2f q = surface_coords(sp);
-  const float c = t.contrast;
+  const float c = t.contrast * t.wear;  // x 1 is the contrast itself, bit for bit
   float v = vary(0.78f + 0.44f * noise, 1.f, c);
   // Repaired patches: large dark blotches.
   const float patch = value_noise(q.x() * 0.08f, q.y() * 0.08f, t.seed + 5u);
@@ -195,12 +195,13 @@ Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
   }
   if (t.detail > 0.f) {
     // Wear (texture detail): coarse chippings, light stones of ~8 cm where the binder has worn
-    // off, and the dark lines of sealed cracks, at the scales that stay visible along the road.
+    // off (weighted by the road's wear too), and the dark lines of sealed cracks, at the scales
+    // that stay visible along the road.
     const float kc = detail(1.f / 6.f, fp);
     if (kc > 0.f) {
       const float speck =
           smoothstep(0.55f, 0.68f, value_noise(q.x() * 12.f, q.y() * 12.f, t.seed + 21u));
-      v *= std::max(0.f, 1.f + kc * 1.5f * t.detail * (speck - 0.25f));
+      v *= std::max(0.f, 1.f + kc * 1.5f * t.detail * t.wear * (speck - 0.25f));
     }
     const float kr = detail(0.05f, fp);
     if (kr > 0.f) {

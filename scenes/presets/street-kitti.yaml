@@ -19,6 +19,13 @@ street:
   facade_detail: 2
   curve_segments: 16
   crown_segments: 16
+  # Edge content in geometry (issue #27): KITTI's Canny edges lie in foliage with gaps against
+  # the sky, hedges, railings, bollards and wires, which the LiDAR sees too.
+  crown_clusters: 24
+  hedge_coverage: 0.6
+  railing_coverage: 0.3
+  bollard_spacing_m: 8
+  overhead_wires: true
 
 objects:
   - name: bollard

@@ -143,7 +143,12 @@ StreetSettings read_street(const Reader& r, const YAML::Node& n) {
                 "crown_segments",
                 "tessellation_m",
                 "parking_lane_width_m",
-                "crosswalk"});
+                "crosswalk",
+                "crown_clusters",
+                "hedge_coverage",
+                "railing_coverage",
+                "bollard_spacing_m",
+                "overhead_wires"});
   StreetSettings s;
   s.length_m = r.positive(n, "length_m", s.length_m);
   s.road_width_m = r.positive(n, "road_width_m", s.road_width_m);
@@ -166,6 +171,16 @@ StreetSettings read_street(const Reader& r, const YAML::Node& n) {
   s.tessellation_m = r.in_range(n, "tessellation_m", s.tessellation_m, 0.0, 100.0);
   s.parking_lane_width_m = r.in_range(n, "parking_lane_width_m", s.parking_lane_width_m, 0.0, 5.0);
   s.crosswalk = r.boolean(n, "crosswalk", s.crosswalk);
+  s.crown_clusters = r.integer(n, "crown_clusters", s.crown_clusters);
+  if (s.crown_clusters < 0 || s.crown_clusters > 64)
+    r.fail(n["crown_clusters"], "crown_clusters",
+           "expected an integer in [0, 64] (0: solid crowns)");
+  s.hedge_coverage = r.in_range(n, "hedge_coverage", s.hedge_coverage, 0.0, 1.0);
+  s.railing_coverage = r.in_range(n, "railing_coverage", s.railing_coverage, 0.0, 1.0);
+  s.bollard_spacing_m = r.in_range(n, "bollard_spacing_m", s.bollard_spacing_m, 0.0, 1000.0);
+  if (s.bollard_spacing_m > 0.0 && s.bollard_spacing_m < 1.0)
+    r.fail(n["bollard_spacing_m"], "bollard_spacing_m", "expected 0 (no bollards) or >= 1 m");
+  s.overhead_wires = r.boolean(n, "overhead_wires", s.overhead_wires);
   return s;
 }
 

@@ -20,18 +20,7 @@ namespace {
 
 constexpr float kPi = 3.14159265358979323846f;
 
-enum Stream : std::uint64_t {
-  kTextures = 1,
-  kBuildings,
-  kCars,
-  kPoles,
-  kSigns,
-  kTrees,
-  kFences,
-  kMarkings,
-};
-
-using namespace street_parts;  // textures and mesh helpers (street_parts.hpp)
+using namespace street_parts;  // streams, textures, mesh helpers and clutter (street_parts.hpp)
 
 // ---- The generator -----------------------------------------------------------------------------
 
@@ -60,6 +49,16 @@ class StreetBuilder {
       build_signs(side);
       build_trees(side);
     }
+    StreetLayout layout;
+    layout.half_length = half_length_;
+    layout.half_road = half_road_;
+    layout.kerb_w = kerb_w_;
+    layout.kerb_h = kerb_h_;
+    layout.sidewalk_w = static_cast<float>(s_.sidewalk_width_m);
+    layout.facade_y = facade_y_;
+    layout.occupied = occupied_;
+    layout.pole_tops = pole_tops_;
+    build_street_clutter(scene_, s_, layout, seed_);
   }
 
  private:
@@ -79,18 +78,10 @@ class StreetBuilder {
   }
   int material(const std::string& name, const Vec3f& albedo, float reflectivity, bool retro = false,
                int tex = -1, float roughness = 0.8f) {
-    Material m;
-    m.name = name;
-    m.albedo = albedo;
-    m.reflectivity = reflectivity;
-    m.retro_reflective = retro;
-    m.texture = tex;
-    m.roughness = roughness;
-    return scene_.add_material(m);
+    return add_street_material(scene_, name, albedo, reflectivity, retro, tex, roughness);
   }
   void add(const std::string& name, Mesh mesh, int mat, SemanticClass cls, std::uint32_t inst) {
-    if (mesh.empty()) return;
-    scene_.objects.push_back({name, std::move(mesh), mat, cls, inst});
+    add_street_object(scene_, name, std::move(mesh), mat, cls, inst);
   }
   std::uint32_t new_instance() { return next_instance_++; }
 
@@ -410,6 +401,7 @@ class StreetBuilder {
       const float fx = static_cast<float>(x) + vary(rng, 0.0f, 2.0f);
       occupied_.emplace_back(side, fx);
       const float h = vary(rng, 7.0f, 1.5f);
+      pole_tops_.emplace_back(side, Vec3f(fx, y, kerb_h_ + h));
       Mesh pole = make_frustum(0.1f, 0.06f, h, s_.curve_segments);
       pole.transform(make_transform(Mat3(Mat3::Identity()), Vec3(fx, y, kerb_h_)));
       Mesh arm, head;
@@ -479,6 +471,7 @@ class StreetBuilder {
     const float sg = static_cast<float>(side);
     const float y = sg * (half_road_ + kerb_w_ + 1.3f);
     const double step = spacing(s_.tree_spacing_m);
+    Rng crowns(mix_seed(seed_, kCrowns, static_cast<std::uint64_t>(side + 1)));
     for (double x = -half_length_ + 3.0 + rng.uniform(0.0, step); x < half_length_ - 3.0;
          x += step * (0.6 + 0.8 * rng.uniform())) {
       const float fx = static_cast<float>(x);
@@ -493,12 +486,18 @@ class StreetBuilder {
           1 + static_cast<int>(rng.below(1 + static_cast<std::uint64_t>(2 * variety())));
       for (int b = 0; b < blobs; ++b) {
         const float cr = vary(rng, 1.9f, 0.7f);
-        Mesh blob = make_ellipsoid({cr, cr * vary(rng, 1.0f, 0.15f), cr * vary(rng, 0.9f, 0.2f)},
-                                   s_.crown_segments, std::max(4, s_.crown_segments / 2));
+        const Vec3f axes{cr, cr * vary(rng, 1.0f, 0.15f), cr * vary(rng, 0.9f, 0.2f)};
         const Vec3 centre(fx + (b == 0 ? 0.0 : rng.uniform(-0.9, 0.9)),
                           y + (b == 0 ? 0.0 : rng.uniform(-0.6, 0.6)),
                           kerb_h_ + trunk_h + 0.8 * cr + (b == 0 ? 0.0 : rng.uniform(0.0, 0.8)));
-        blob.transform(make_transform(Vec3(0, 0, rng.uniform(0.0, 3.0)), centre));
+        const double spin = rng.uniform(0.0, 3.0);  // drawn either way: later trees keep theirs
+        if (s_.crown_clusters > 0) {
+          crown.append(leaf_clusters(crowns, centre.cast<float>(), axes, s_.crown_clusters,
+                                     s_.crown_segments));
+          continue;
+        }
+        Mesh blob = make_ellipsoid(axes, s_.crown_segments, std::max(4, s_.crown_segments / 2));
+        blob.transform(make_transform(Vec3(0, 0, spin), centre));
         crown.append(blob);
       }
       const std::uint32_t id = new_instance();
@@ -513,7 +512,8 @@ class StreetBuilder {
   std::uint32_t next_instance_ = 1;
   float half_length_, half_road_, kerb_h_, kerb_w_, facade_y_, cell_;
   float crosswalk_x_ = 0.0f;
-  std::vector<std::pair<int, float>> occupied_;  // (side, x) of poles, signs and trees
+  std::vector<std::pair<int, float>> occupied_;   // (side, x) of poles, signs and trees
+  std::vector<std::pair<int, Vec3f>> pole_tops_;  // (side, top) of the street lights
   int asphalt_ = 0, paint_ = 0, kerb_ = 0, sidewalk_ = 0, terrain_ = 0, glass_ = 0, frame_ = 0;
   int tyre_ = 0, lamp_ = 0, metal_ = 0, bark_ = 0, leaves_ = 0, wood_ = 0;
   int sign_red_ = 0, sign_blue_ = 0, sign_white_ = 0, sign_yellow_ = 0;
@@ -536,6 +536,15 @@ void generate_street(Scene& scene, const StreetSettings& settings, std::uint64_t
   if (settings.tessellation_m < 0.0) throw ConfigError("street: tessellation_m must be >= 0");
   if (settings.curve_segments < 3 || settings.crown_segments < 4)
     throw ConfigError("street: curve_segments must be >= 3 and crown_segments >= 4");
+  if (settings.crown_clusters < 0 || settings.crown_clusters > 64)
+    throw ConfigError("street: crown_clusters must lie in [0, 64] (0: solid crowns)");
+  if (!(settings.hedge_coverage >= 0.0 && settings.hedge_coverage <= 1.0))
+    throw ConfigError("street: hedge_coverage must lie in [0, 1]");
+  if (!(settings.railing_coverage >= 0.0 && settings.railing_coverage <= 1.0))
+    throw ConfigError("street: railing_coverage must lie in [0, 1]");
+  if (!(settings.bollard_spacing_m == 0.0 ||
+        (settings.bollard_spacing_m >= 1.0 && std::isfinite(settings.bollard_spacing_m))))
+    throw ConfigError("street: bollard_spacing_m must be 0 (no bollards) or >= 1 m");
   StreetBuilder(scene, settings, seed).build();
 }
 

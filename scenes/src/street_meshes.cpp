@@ -1,7 +1,10 @@
-// The procedural street's mesh helpers (street_parts.hpp).
+// The procedural street's mesh helpers and the helpers that add its materials and objects
+// (street_parts.hpp).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <string>
+#include <utility>
 
 #include "street_parts.hpp"
 
@@ -62,6 +65,24 @@ Mesh placed(Mesh mesh, const Vec3f& position, float yaw) {
   T.translation() = position.cast<double>();
   mesh.transform(T);
   return mesh;
+}
+
+int add_street_material(Scene& scene, const std::string& name, const Vec3f& albedo,
+                        float reflectivity, bool retro, int texture, float roughness) {
+  Material m;
+  m.name = name;
+  m.albedo = albedo;
+  m.reflectivity = reflectivity;
+  m.retro_reflective = retro;
+  m.texture = texture;
+  m.roughness = roughness;
+  return scene.add_material(m);
+}
+
+void add_street_object(Scene& scene, const std::string& name, Mesh mesh, int material,
+                       SemanticClass cls, std::uint32_t instance) {
+  if (mesh.empty()) return;
+  scene.objects.push_back({name, std::move(mesh), material, cls, instance});
 }
 
 }  // namespace calibench::scenes::street_parts

@@ -2,9 +2,12 @@
 // manifest, draws inside their stated ranges; the settings patch and the `kitti` preset.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -39,6 +42,22 @@ GenerateSettings randomized(const fs::path& dir, std::uint64_t seed, bool per_fr
   s.randomization.enabled = true;
   s.randomization.per_frame = per_frame;
   return s;
+}
+
+/// `patch` on `base` is refused with a ConfigError that names one of `keys`.
+void expect_patch_refused(const GenerateSettings& base, const char* patch,
+                          const std::vector<std::string>& keys) {
+  try {
+    GenerateSettings s = apply_settings_patch(base, nlohmann::json::parse(patch), "patch.json");
+    s.validate();
+    ADD_FAILURE() << "accepted " << patch;
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_TRUE(
+        std::any_of(keys.begin(), keys.end(),
+                    [&](const std::string& k) { return what.find(k) != std::string::npos; }))
+        << patch << ": " << what;
+  }
 }
 
 TEST(DomainRandomization, DeterministicUnderItsSeedAndRecordedInTheManifest) {
@@ -182,18 +201,8 @@ TEST(DomainRandomization, TextureContrastAndDetailRoundTripAndAreDrawnAsStated) 
         R"({"randomization": {"enabled": true, "texture_contrast_scale_min": 2,
                                                 "texture_contrast_scale_max": 1}})",
         R"({"randomization": {"enabled": true,
-                                                "texture_detail_scale_max": 9}})"}) {
-    try {
-      GenerateSettings s = apply_settings_patch(d, nlohmann::json::parse(bad), "patch.json");
-      s.validate();
-      ADD_FAILURE() << "accepted " << bad;
-    } catch (const ConfigError& e) {
-      const std::string what = e.what();
-      EXPECT_TRUE(what.find("texture_contrast") != std::string::npos ||
-                  what.find("texture_detail") != std::string::npos)
-          << bad << ": " << what;
-    }
-  }
+                                                "texture_detail_scale_max": 9}})"})
+    expect_patch_refused(d, bad, {"texture_contrast", "texture_detail"});
   // Randomised per frame: each frame's factors within the stated ranges, applied to the preset.
   GenerateSettings r = k;
   r.randomization.enabled = true;
@@ -214,6 +223,25 @@ TEST(DomainRandomization, TextureContrastAndDetailRoundTripAndAreDrawnAsStated) 
   EXPECT_EQ(gen_fixed.domain_draw(2).exposure_ev_delta, gen.domain_draw(2).exposure_ev_delta);
   EXPECT_EQ(gen_fixed.domain_draw(2).texture_contrast_scale,
             fixed.randomization.texture_contrast_scale_max);
+}
+
+TEST(DomainRandomization, RoadWearIsTheKittiPresetsOwnAndRoundTrips) {
+  // The default keeps the road with the other patterns (1); kitti tones it down (issue #27).
+  const GenerateSettings d = generate_preset("default");
+  EXPECT_EQ(d.render.road_wear, 1.0);
+  const GenerateSettings k = generate_preset("kitti");
+  EXPECT_GT(k.render.road_wear, 0.0);
+  EXPECT_LT(k.render.road_wear, 1.0);
+  const nlohmann::json j = settings_to_json(k);
+  EXPECT_EQ(j.at("render").at("road_wear").get<double>(), k.render.road_wear);
+  EXPECT_EQ(settings_from_json(j, "manifest").render.road_wear, k.render.road_wear);
+  // A manifest written before the key existed reads as the road as it was.
+  nlohmann::json old = settings_to_json(d);
+  old.at("render").erase("road_wear");
+  EXPECT_EQ(settings_from_json(old, "manifest").render.road_wear, 1.0);
+  for (const char* bad : {R"({"render": {"road_wear": -0.1}})", R"({"render": {"road_wear": 5}})",
+                          R"({"render": {"road_wear": "smooth"}})"})
+    expect_patch_refused(d, bad, {"road_wear"});
 }
 
 }  // namespace

@@ -93,25 +93,29 @@ void expect_golden(GenerateSettings settings, const std::string& name, const Dig
 
 // Recorded 2026-12-21 (Intel Xeon with AVX-512, pinned to AVX2 as above). The two images were
 // re-recorded the same day when the kitti preset gained texture contrast 3 and texture detail
-// 1.5 and the randomisation their factors (issue #27); every other file kept its digest.
+// 1.5 and the randomisation their factors (issue #27); every other file kept its digest. All
+// but calib.txt, poses.txt and times.txt re-recorded again the same day when the kitti street
+// gained its edge content in geometry (leaf clusters, hedges, railings, bollards, wires: new
+// meshes, so depth, normals, masks and scans change too) and the road wear 0.5 (issue #27);
+// the fixture's digests below kept theirs.
 const Digests kGoldenKittiRandomized = {
     {"calib.txt", "fb2a2e4d3a460e58"},
-    {"depth_2/000000.exr", "fba838477277e37a"},
-    {"depth_2/000001.exr", "536ae99a5b976bcf"},
-    {"image_2/000000.png", "e1c206abd8a3df6a"},
-    {"image_2/000001.png", "560ee9584772665f"},
-    {"instance_2/000000.png", "224f1322857107a8"},
-    {"instance_2/000001.png", "0f0a43b7447bf8b4"},
-    {"normals_2/000000.exr", "c47ab124a6fb539a"},
-    {"normals_2/000001.exr", "aac19a220a0e8713"},
+    {"depth_2/000000.exr", "4e06f3b8d844a8ee"},
+    {"depth_2/000001.exr", "a3f921f77a217df7"},
+    {"image_2/000000.png", "3571e5ff3c7994ee"},
+    {"image_2/000001.png", "526a3519457e7330"},
+    {"instance_2/000000.png", "33f81339e87ec0b5"},
+    {"instance_2/000001.png", "df862e74ee71db82"},
+    {"normals_2/000000.exr", "20df5c92ffbbefbd"},
+    {"normals_2/000001.exr", "bd8c02547da10f17"},
     {"poses.txt", "23ec3a87a5208b3d"},
-    {"semantic_2/000000.png", "f6a8cad95c76a360"},
-    {"semantic_2/000001.png", "13cd50639c2237b3"},
+    {"semantic_2/000000.png", "023478101519c059"},
+    {"semantic_2/000001.png", "bdd0bbdfcabae6ac"},
     {"times.txt", "8318ea0fa93b5c2f"},
-    {"velodyne/000000.bin", "8371fb6c071829cf"},
-    {"velodyne/000001.bin", "e2831ec27c0f75b5"},
-    {"velodyne_labels/000000.bin", "da6e0be22e4044ec"},
-    {"velodyne_labels/000001.bin", "988222f021e1be27"},
+    {"velodyne/000000.bin", "9eab2e0480eece7d"},
+    {"velodyne/000001.bin", "4fbcc0df1e52ba1e"},
+    {"velodyne_labels/000000.bin", "677b7b22d9889ca2"},
+    {"velodyne_labels/000001.bin", "ca2c8da6f52458bc"},
 };
 
 const Digests kGoldenFixtureBlur = {

@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "calibench/core/error.hpp"
 #include "calibench/core/io_util.hpp"
 #include "calibench/core/projection.hpp"
 #include "calibench/raycast/world.hpp"
@@ -428,5 +429,59 @@ TEST(RenderAnalytic, TextureContrastAndDetailRaiseEdgesAroundTheSameMeanAlbedo) 
     EXPECT_GT(doubled.gradient_energy, 2.0 * base.gradient_energy) << material;
     EXPECT_GT(kitti.edge_density, base.edge_density + 0.01) << material;
     EXPECT_LT(flat.std, 0.5 * base.std) << material;  // contrast 0: the grain is gone
+  }
+}
+
+TEST(RenderAnalytic, RoadWearTonesTheAsphaltDownAndNothingElse) {
+  // road_wear multiplies texture contrast and detail on asphalt only (issue #27): at the kitti
+  // preset's contrast 3 and detail 1.5, a road wear of 0.5 gives the asphalt wall less grey
+  // spread and much less gradient energy (the fine speckle that read as gravel) around about
+  // the same mean; 1 is the image without it, bit for bit; foliage ignores it.
+  const CameraModel cam = camera_preset("half");
+  const SE3 pose = camera_looking_along_x(Vec3::Zero());
+  for (const std::string material : {"asphalt", "foliage"}) {
+    scenes::Scene scene = wall_scene(6.0, material);
+    scene.materials[0].albedo = {0.3f, 0.3f, 0.3f};
+    const raycast::World world(scene);
+    const auto render = [&](double road_wear) {
+      RenderSettings s = flat_settings(1);
+      s.texture_contrast = 3.0;
+      s.texture_detail = 1.5;
+      s.road_wear = road_wear;
+      cv::Mat grey;
+      cv::cvtColor(Renderer(world, s).render(cam, pose, 1, 1).image, grey, cv::COLOR_BGR2GRAY);
+      return grey;
+    };
+    const auto gradient_energy = [](const cv::Mat& grey) {
+      cv::Mat gx, gy;
+      cv::Sobel(grey, gx, CV_64F, 1, 0, 3, 1.0 / 8.0);
+      cv::Sobel(grey, gy, CV_64F, 0, 1, 3, 1.0 / 8.0);
+      return cv::mean(gx.mul(gx) + gy.mul(gy))[0];
+    };
+    RenderSettings unset = flat_settings(1);
+    unset.texture_contrast = 3.0;
+    unset.texture_detail = 1.5;
+    cv::Mat without;
+    cv::cvtColor(Renderer(world, unset).render(cam, pose, 1, 1).image, without, cv::COLOR_BGR2GRAY);
+    const cv::Mat full = render(1.0), half = render(0.5);
+    EXPECT_EQ(cv::norm(full, without, cv::NORM_INF), 0.0) << material;
+    if (material == "foliage") {
+      EXPECT_EQ(cv::norm(half, full, cv::NORM_INF), 0.0);
+      continue;
+    }
+    cv::Scalar mean_full, std_full, mean_half, std_half;
+    cv::meanStdDev(full, mean_full, std_full);
+    cv::meanStdDev(half, mean_half, std_half);
+    EXPECT_LT(std_half[0], 0.75 * std_full[0]);
+    EXPECT_NEAR(mean_half[0], mean_full[0], 0.15 * mean_full[0]);
+    EXPECT_LT(gradient_energy(half), 0.6 * gradient_energy(full));
+  }
+  RenderSettings bad;
+  bad.road_wear = 4.5;
+  try {
+    bad.validate();
+    ADD_FAILURE() << "accepted road_wear 4.5";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("'road_wear'"), std::string::npos) << e.what();
   }
 }

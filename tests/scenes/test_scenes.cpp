@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <set>
 
 #include "calibench/core/error.hpp"
@@ -280,6 +281,150 @@ TEST(Street, HasEveryFeature) {
     EXPECT_NE(o.semantic, SemanticClass::kCar);
     EXPECT_NE(o.semantic, SemanticClass::kVegetation);
   }
+}
+
+// The edge content in geometry (issue #27): street settings with every feature on.
+StreetSettings with_clutter() {
+  StreetSettings s;
+  s.building_setback_m = 4.0;  // hedges need a front garden
+  s.crown_clusters = 12;
+  s.hedge_coverage = 0.8;
+  s.railing_coverage = 0.5;
+  s.bollard_spacing_m = 6.0;
+  s.overhead_wires = true;
+  return s;
+}
+
+bool starts_with(const std::string& s, const std::string& prefix) {
+  return s.rfind(prefix, 0) == 0;
+}
+
+TEST(Street, EdgeClutterAppearsWhenAskedWithItsClassesAndNewInstances) {
+  Scene plain, rich;
+  StreetSettings base;
+  base.building_setback_m = 4.0;
+  generate_street(plain, base, 7);
+  generate_street(rich, with_clutter(), 7);
+  // By default none of it: no such objects, no such materials.
+  for (const Object& o : plain.objects)
+    for (const char* kind : {"hedge-", "railing-", "bollard-", "wire-"})
+      EXPECT_FALSE(starts_with(o.name, kind)) << o.name;
+  for (const char* m :
+       {"street/leaves-hedge", "street/railing-metal", "street/bollard", "street/wire"})
+    EXPECT_LT(plain.find_material(m), 0) << m;
+  // The street's other objects keep their draws: the same objects, in the same order, with
+  // the same meshes, except the tree crowns, which are now leaf clusters.
+  std::size_t k = 0;
+  for (; k < plain.objects.size(); ++k) {
+    const Object &a = plain.objects[k], &b = rich.objects[k];
+    ASSERT_EQ(a.name, b.name);
+    EXPECT_EQ(a.instance, b.instance);
+    const bool crown = starts_with(a.name, "tree-") && a.semantic == SemanticClass::kVegetation;
+    if (crown) {
+      // 12 clusters per blob in place of the blob: more triangles, about the same place.
+      EXPECT_GT(b.mesh.triangles.size(), a.mesh.triangles.size()) << a.name;
+      Vec3f lo_a = a.mesh.vertices[0], hi_a = lo_a, lo_b = b.mesh.vertices[0], hi_b = lo_b;
+      for (const Vec3f& v : a.mesh.vertices) {
+        lo_a = lo_a.cwiseMin(v);
+        hi_a = hi_a.cwiseMax(v);
+      }
+      for (const Vec3f& v : b.mesh.vertices) {
+        lo_b = lo_b.cwiseMin(v);
+        hi_b = hi_b.cwiseMax(v);
+      }
+      EXPECT_LT((0.5f * (lo_a + hi_a) - 0.5f * (lo_b + hi_b)).norm(), 1.5f) << a.name;
+      EXPECT_LT((hi_b - lo_b).maxCoeff(), 1.5f * (hi_a - lo_a).maxCoeff()) << a.name;
+    } else {
+      EXPECT_EQ(a.mesh.vertices, b.mesh.vertices) << a.name;
+    }
+  }
+  // The new objects come after, each kind with its class; instance ids new and one per thing
+  // (a bollard and its band share one).
+  std::set<std::uint32_t> old_ids;
+  for (const Object& o : plain.objects) old_ids.insert(o.instance);
+  std::map<std::string, std::size_t> count;
+  std::map<std::uint32_t, std::string> owner;
+  const float half_road = static_cast<float>(0.5 * base.road_width_m);
+  for (; k < rich.objects.size(); ++k) {
+    const Object& o = rich.objects[k];
+    const std::string kind = o.name.substr(0, o.name.find('-'));
+    ++count[kind];
+    EXPECT_EQ(old_ids.count(o.instance), 0u) << o.name;
+    const std::string thing = o.name.substr(0, o.name.find('/'));
+    const auto [it, fresh] = owner.emplace(o.instance, thing);
+    EXPECT_TRUE(fresh || it->second == thing) << o.name << " shares " << o.instance;
+    const SemanticClass want = kind == "hedge"     ? SemanticClass::kVegetation
+                               : kind == "railing" ? SemanticClass::kFence
+                                                   : SemanticClass::kPole;
+    EXPECT_EQ(o.semantic, want) << o.name;
+    float lo_z = 1e9f, lo_y = 1e9f, hi_y = -1e9f;
+    for (const Vec3f& v : o.mesh.vertices) {
+      lo_z = std::min(lo_z, v.z());
+      lo_y = std::min(lo_y, std::abs(v.y()));
+      hi_y = std::max(hi_y, std::abs(v.y()));
+    }
+    if (kind == "wire") {
+      EXPECT_GT(lo_z, 4.0f) << o.name;  // overhead, above any truck
+    }
+    if (kind == "bollard" || kind == "railing") {  // on the sidewalk, just behind the kerb
+      EXPECT_GT(lo_y, half_road + 0.15f - 1e-3f) << o.name;
+      EXPECT_LT(hi_y, half_road + 0.15f + 0.5f) << o.name;
+    }
+    if (kind == "hedge") {  // in the front garden, behind the sidewalk
+      EXPECT_GT(lo_y, half_road + 0.15f + static_cast<float>(base.sidewalk_width_m) - 0.3f);
+    }
+  }
+  for (const char* kind : {"hedge", "railing", "bollard", "wire"})
+    EXPECT_GT(count[kind], 3u) << kind;
+  // Seeded: the same street again.
+  Scene again;
+  generate_street(again, with_clutter(), 7);
+  ASSERT_EQ(again.objects.size(), rich.objects.size());
+  for (std::size_t i = 0; i < rich.objects.size(); ++i)
+    ASSERT_EQ(again.objects[i].mesh.vertices, rich.objects[i].mesh.vertices);
+}
+
+TEST(Street, BadEdgeClutterSettingsNameTheKey) {
+  struct Bad {
+    const char* key;
+    void (*set)(StreetSettings&);
+  };
+  const Bad bad[] = {
+      {"crown_clusters", [](StreetSettings& s) { s.crown_clusters = -1; }},
+      {"crown_clusters", [](StreetSettings& s) { s.crown_clusters = 65; }},
+      {"hedge_coverage", [](StreetSettings& s) { s.hedge_coverage = 1.5; }},
+      {"railing_coverage", [](StreetSettings& s) { s.railing_coverage = -0.1; }},
+      {"bollard_spacing_m", [](StreetSettings& s) { s.bollard_spacing_m = 0.5; }},
+      {"bollard_spacing_m", [](StreetSettings& s) { s.bollard_spacing_m = -2.0; }},
+  };
+  for (const Bad& b : bad) {
+    StreetSettings s;
+    b.set(s);
+    Scene scene;
+    try {
+      generate_street(scene, s, 1);
+      ADD_FAILURE() << "accepted a bad " << b.key;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(b.key), std::string::npos) << e.what();
+    }
+  }
+  // In a scene file: the file, the line and the key.
+  for (const char* text :
+       {"street:\n  hedge_coverage: 2\n", "street:\n  crown_clusters: 2.5\n",
+        "street:\n  bollard_spacing_m: 0.5\n", "street:\n  overhead_wires: maybe\n"}) {
+    const std::string msg = scene_error(text, "clutter.yaml");
+    const std::string line = text;
+    const std::string key = line.substr(10, line.find(':', 10) - 10);
+    EXPECT_NE(msg.find("clutter.yaml:2: '" + key + "'"), std::string::npos) << msg;
+  }
+  // Read from a scene file: the keys reach the street.
+  const Scene scene = parse_scene(
+      "street:\n  crown_clusters: 8\n  railing_coverage: 1\n  bollard_spacing_m: 5\n"
+      "  overhead_wires: true\n  hedge_coverage: 1\n  building_setback_m: 3\n",
+      "clutter.yaml");
+  std::set<std::string> kinds;
+  for (const Object& o : scene.objects) kinds.insert(o.name.substr(0, o.name.find('-')));
+  for (const char* kind : {"hedge", "railing", "bollard", "wire"}) EXPECT_TRUE(kinds.count(kind));
 }
 
 TEST(Street, PresetsLoad) {

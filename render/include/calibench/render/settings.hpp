@@ -25,6 +25,12 @@ struct RenderSettings {
   /// Weight of the fine wear structure of asphalt (worn chippings, crack lines) and foliage
   /// (single leaves) (Texture::detail; 0: none, the patterns as designed).
   double texture_detail = 0.0;
+  /// How worn the road's surface reads against the other surfaces (Texture::wear): multiplies
+  /// texture_contrast and texture_detail for the asphalt's grain, stones and worn chippings;
+  /// its sealed cracks and repair patches keep theirs. 1: the road follows them like every
+  /// pattern; below 1: smoother, evenly weathered asphalt, as on KITTI's streets, while
+  /// foliage and facades keep theirs; 0: a flat road with its cracks and patches. [0, 4]
+  double road_wear = 1.0;
   bool shading = true;  ///< Lambertian sun + sky shading (off: albedo only, unlit)
   bool shadows = true;  ///< hard shadow rays toward the sun
   bool sky = true;      ///< sky gradient and sun disc for rays that miss (off: black)

@@ -67,6 +67,11 @@ struct Texture {
   /// on asphalt, worn-out chippings (light stones of ~8 cm) and sealed crack lines; on
   /// foliage, single leaves (5.5 cm) between the leaf clumps and their gaps.
   float detail = 0.0f;
+  /// How worn asphalt reads (RenderSettings::road_wear; other patterns ignore it): multiplies
+  /// contrast and detail for its grain, stones and worn chippings, the fine speckle that reads
+  /// as gravel near the camera; its sealed cracks and repair patches keep theirs (1: as the
+  /// other patterns).
+  float wear = 1.0f;
   std::shared_ptr<const ImageTexture> image;  ///< for Pattern::kImage
 
   /// The facade pattern's per-object constants (wall colour, floor height, bay width and

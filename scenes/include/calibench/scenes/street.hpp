@@ -31,6 +31,21 @@ struct StreetSettings {
   double tessellation_m = 0.0;
   double parking_lane_width_m = 2.0;  ///< inside road_width_m, each side; 0 = none
   bool crosswalk = true;
+
+  // Edge content in geometry (issue #27), each off by default so that a street without these
+  // keys is the street as before. Each draws from its own random stream.
+  /// Each tree crown made of this many smaller leaf clusters with gaps between them, the sky
+  /// showing through (0: one to three solid blobs). [0, 64]
+  int crown_clusters = 0;
+  /// Share of the frontage with hedges (kVegetation) in the front gardens, behind the
+  /// sidewalks; needs building_setback_m >= 0.8. [0, 1]
+  double hedge_coverage = 0.0;
+  /// Share of the kerbs with low metal railings (kFence) along the sidewalk. [0, 1]
+  double railing_coverage = 0.0;
+  /// Mean spacing of bollards (kPole) along the kerbs, each side (m); 0: none, else >= 1.
+  double bollard_spacing_m = 0.0;
+  /// Overhead wires (kPole, 1.2 cm thick) between consecutive street lights on each side.
+  bool overhead_wires = false;
 };
 
 /// Append the street to `scene` (materials, textures and objects), seeded by `seed`. Objects
