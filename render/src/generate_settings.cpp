@@ -230,13 +230,13 @@ GenerateSettings generate_preset(const std::string& name) {
     // variance inside KITTI's spread grew from 0.5 to 0.55 px with it.
     s.render.texture_contrast = 3.0;
     s.render.texture_detail = 1.5;
-    // The road's grain, stones and chippings at half of that (contrast 1.5, detail 0.75; its
-    // cracks and patches keep theirs): at the full factors the near asphalt read as coarse
-    // gravel, where KITTI's is smooth weathered grey. The street's geometry (street-kitti.yaml:
-    // leaf clusters, hedges, railings, bollards, wires) puts edges where KITTI has them. Below
-    // 0.45 the share of LiDAR points on image edges leaves KITTI's spread: its roads are not
-    // edge-free either (render/README.md).
-    s.render.road_wear = 0.5;
+    // The road's grain, stones and chippings at 0.4 of that (contrast 1.2, detail 0.6; its
+    // sealed cracks and patches keep theirs): at the full factors the near asphalt read as
+    // coarse gravel, where KITTI's is smooth weathered grey. The street's geometry
+    // (street-kitti.yaml: leaf clusters, hedges, railings, bollards, wires) puts edges where
+    // KITTI has them. Much lower, the share of LiDAR points on image edges and then the edge
+    // density leave KITTI's spread: its roads are not edge-free either (render/README.md).
+    s.render.road_wear = 0.4;
     s.lidar_sim.intensity_gain = 2.6;
     s.lidar_sim.intensity_offset = 0.07;
     return s;

@@ -203,10 +203,13 @@ Vector3f asphalt(const Texture& t, const SurfacePoint& sp, float noise) {
           smoothstep(0.55f, 0.68f, value_noise(q.x() * 12.f, q.y() * 12.f, t.seed + 21u));
       v *= std::max(0.f, 1.f + kc * 1.5f * t.detail * t.wear * (speck - 0.25f));
     }
-    const float kr = detail(0.05f, fp);
+    // The sealed cracks are bands of bitumen a few centimetres wide, fading out between pixels
+    // of 7.5 and 15 cm on the road (issue #27: half as wide and gone at 5 cm pixels, they were
+    // seen only in the first metres; KITTI's roads show them far along).
+    const float kr = detail(0.15f, fp);
     if (kr > 0.f) {
       const float crack = value_noise(q.x() * 1.2f, q.y() * 1.2f, t.seed + 23u) - 0.5f;
-      const float line = 1.f - smoothstep(0.f, 0.025f, std::abs(crack));
+      const float line = 1.f - smoothstep(0.f, 0.05f, std::abs(crack));
       v *= std::max(0.f, 1.f - kr * 0.6f * t.detail * line);
     }
   }
