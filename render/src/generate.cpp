@@ -138,7 +138,9 @@ RenderSettings render_for(const GenerateSettings& s, std::size_t k) {
   RenderSettings r = s.render;
   if (!s.randomization.enabled) return r;
   const DomainDraw d = draw_domain(s, k);
-  r.exposure_ev += d.exposure_ev_delta;
+  // With auto-exposure the drawn stops are a compensation after metering (metering would undo
+  // a shift of its range's centre); without it they move the fixed exposure, as before.
+  (r.auto_exposure ? r.exposure_compensation_ev : r.exposure_ev) += d.exposure_ev_delta;
   r.shot_noise *= d.noise_scale;
   r.read_noise *= d.noise_scale;
   r.texture_scale *= d.texture_scale;
@@ -252,6 +254,10 @@ std::shared_ptr<const SequenceGenerator::World> SequenceGenerator::world_for(std
 
 DomainDraw SequenceGenerator::domain_draw(std::size_t k) const {
   return draw_domain(settings_, k);
+}
+
+RenderSettings SequenceGenerator::render_settings(std::size_t k) const {
+  return render_for(settings_, k);
 }
 
 std::size_t SequenceGenerator::scene_triangles() const {

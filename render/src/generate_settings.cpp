@@ -217,6 +217,12 @@ GenerateSettings generate_preset(const std::string& name) {
     // weak detected returns read 0 as in KITTI.
     s.scene = "street-kitti";
     s.render.exposure_ev = -1.75;
+    // Metered per frame as KITTI's cameras do, for the mean grey level in the middle of the
+    // real frames' 85-104 (render/README.md): at the fixed -1.75 a street whose sun leaves the
+    // road and the near facades in shade came out at grey 70-77. -1.75 +- 2 stops is the range.
+    s.render.auto_exposure = true;
+    s.render.auto_exposure_target = 94.0;
+    s.render.auto_exposure_range_ev = 2.0;
     s.render.gamma = 1.4;
     s.render.filmic = false;
     s.render.shot_noise = 0.008;

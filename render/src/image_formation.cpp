@@ -291,7 +291,52 @@ void develop_rows(const DevelopParams& p, int y_begin, int y_end) {
   }
 }
 
+// The stops an auto-exposing camera picks (RenderSettings::auto_exposure): in exposure_ev +-
+// auto_exposure_range_ev, those whose noise-free image (vignetting and tone curve included) has
+// the mean grey level auto_exposure_target, by bisection on every 4th pixel of every 4th row
+// (the mean grey level does not fall as the exposure grows).
+double metered_exposure_ev(const cv::Mat& radiance, const CameraModel& camera,
+                           const RenderSettings& s, const ToneTable& tone) {
+  const double far_x = std::max(camera.cx + 0.5, radiance.cols - 0.5 - camera.cx);
+  const double far_y = std::max(camera.cy + 0.5, radiance.rows - 0.5 - camera.cy);
+  const double inv_r2 = 1.0 / (far_x * far_x + far_y * far_y);
+  const double vig = s.vignetting ? s.vignetting_strength : 0.0;
+  std::vector<float> samples;  // radiance x vignetting, RGB
+  for (int y = 2; y < radiance.rows; y += 4) {
+    const auto* row = radiance.ptr<cv::Vec3f>(y);
+    for (int x = 2; x < radiance.cols; x += 4) {
+      const double dx = x - camera.cx, dy = y - camera.cy;
+      const auto v = static_cast<float>(1.0 - vig * (dx * dx + dy * dy) * inv_r2);
+      for (int c = 0; c < 3; ++c) samples.push_back(row[x][c] * v);
+    }
+  }
+  if (samples.empty()) return s.exposure_ev;
+  const auto mean_grey = [&](double ev) {
+    const auto g = static_cast<float>(std::exp2(ev));
+    double sum = 0;
+    for (std::size_t i = 0; i < samples.size(); i += 3)  // Rec. 601 luma of the 8-bit RGB
+      sum += 0.299 * tone(g * samples[i]) + 0.587 * tone(g * samples[i + 1]) +
+             0.114 * tone(g * samples[i + 2]);
+    return sum / static_cast<double>(samples.size() / 3);
+  };
+  double lo = s.exposure_ev - s.auto_exposure_range_ev, hi = s.exposure_ev + s.auto_exposure_range_ev;
+  if (mean_grey(lo) >= s.auto_exposure_target) return lo;
+  if (mean_grey(hi) <= s.auto_exposure_target) return hi;
+  for (int i = 0; i < 24; ++i) {  // 4 stops / 2^24: far below what 8 bits can show
+    const double mid = 0.5 * (lo + hi);
+    (mean_grey(mid) < s.auto_exposure_target ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
 }  // namespace
+
+double metered_exposure_ev(const cv::Mat& radiance, const CameraModel& camera,
+                           const RenderSettings& settings) {
+  if (radiance.type() != CV_32FC3) throw Error("metered_exposure_ev: expected CV_32FC3 radiance");
+  const ToneTable tone(settings.filmic, settings.gamma);
+  return metered_exposure_ev(radiance, camera, settings, tone);
+}
 
 cv::Mat develop(const cv::Mat& radiance_in, const CameraModel& camera, const RenderSettings& s,
                 std::uint64_t noise_seed, int threads) {
@@ -313,8 +358,10 @@ void develop(const cv::Mat& radiance_in, const CameraModel& camera, const Render
   }
   const int W = radiance.cols, H = radiance.rows;
   out.create(H, W, CV_8UC3);
-  const float gain = static_cast<float>(std::exp2(s.exposure_ev));
   const ToneTable tone(s.filmic, s.gamma);
+  // Metered on the blurred radiance, which is what reaches the sensor.
+  const double ev = s.auto_exposure ? metered_exposure_ev(radiance, camera, s, tone) : s.exposure_ev;
+  const float gain = static_cast<float>(std::exp2(ev + s.exposure_compensation_ev));
   const std::vector<float>& gauss = gaussian_table();
   // Vignetting: brightness falls with the squared distance from the principal point, by
   // `vignetting_strength` at the farthest image corner (a smooth stand-in for cos^4).

@@ -30,6 +30,10 @@ void visit_fields(S& s, F&& f) {
   f("ground_bounce", s.ground_bounce);
   f("haze_distance_m", s.haze_distance_m);
   f("exposure_ev", s.exposure_ev);
+  f("auto_exposure", s.auto_exposure);
+  f("auto_exposure_target", s.auto_exposure_target);
+  f("auto_exposure_range_ev", s.auto_exposure_range_ev);
+  f("exposure_compensation_ev", s.exposure_compensation_ev);
   f("gamma", s.gamma);
   f("filmic", s.filmic);
   f("sensor_noise", s.sensor_noise);
@@ -64,6 +68,16 @@ void RenderSettings::validate() const {
   require(sky_irradiance >= 0, "sky_irradiance", ">= 0");
   require(ground_bounce >= 0 && ground_bounce <= 1, "ground_bounce", "in [0, 1]");
   require(haze_distance_m > 0, "haze_distance_m", "> 0");
+  require(std::isfinite(exposure_ev) && std::abs(exposure_ev) <= 20, "exposure_ev",
+          "in [-20, 20] stops");
+  require(std::isfinite(auto_exposure_target) && auto_exposure_target > 0 &&
+              auto_exposure_target < 255,
+          "auto_exposure_target", "a grey level in (0, 255)");
+  require(std::isfinite(auto_exposure_range_ev) && auto_exposure_range_ev >= 0 &&
+              auto_exposure_range_ev <= 10,
+          "auto_exposure_range_ev", "in [0, 10] stops");
+  require(std::isfinite(exposure_compensation_ev) && std::abs(exposure_compensation_ev) <= 10,
+          "exposure_compensation_ev", "in [-10, 10] stops");
   require(gamma > 0 && gamma < 10, "gamma", "in (0, 10)");
   require(shot_noise >= 0, "shot_noise", ">= 0");
   require(read_noise >= 0, "read_noise", ">= 0");

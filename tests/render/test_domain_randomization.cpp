@@ -113,6 +113,29 @@ TEST(DomainRandomization, DeterministicUnderItsSeedAndRecordedInTheManifest) {
   for (const auto& d : {a, b, c}) fs::remove_all(d);
 }
 
+TEST(DomainRandomization, TheDrawnExposureIsACompensationUnderAutoExposure) {
+  // Without auto-exposure (fixture) the drawn stops move the fixed exposure; with it (kitti)
+  // they are added after metering, which would otherwise undo a shift of its range's centre.
+  for (const char* preset : {"fixture", "kitti"}) {
+    GenerateSettings s = randomized(temp_dir("ae"), 5, true);
+    const GenerateSettings p = generate_preset(preset);
+    s.render = p.render;
+    const SequenceGenerator gen(s);
+    for (std::size_t k = 0; k < 2; ++k) {
+      const double delta = gen.domain_draw(k).exposure_ev_delta;
+      const RenderSettings r = gen.render_settings(k);
+      EXPECT_EQ(r.auto_exposure, std::string(preset) == "kitti");
+      if (r.auto_exposure) {
+        EXPECT_EQ(r.exposure_ev, p.render.exposure_ev) << preset;
+        EXPECT_EQ(r.exposure_compensation_ev, delta) << preset;
+      } else {
+        EXPECT_EQ(r.exposure_ev, p.render.exposure_ev + delta) << preset;
+        EXPECT_EQ(r.exposure_compensation_ev, 0.0) << preset;
+      }
+    }
+  }
+}
+
 TEST(DomainRandomization, PerSequenceDrawsOnceAndOffLeavesTheManifestAsItWas) {
   GenerateSettings s = randomized(temp_dir("seq"), 3, false);
   const SequenceGenerator gen(s);

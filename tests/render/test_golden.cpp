@@ -97,14 +97,15 @@ void expect_golden(GenerateSettings settings, const std::string& name, const Dig
 // but calib.txt, poses.txt and times.txt re-recorded again the same day when the kitti street
 // gained its edge content in geometry (leaf clusters, hedges, railings, bollards, wires: new
 // meshes, so depth, normals, masks and scans change too) and the road wear (issue #27); the
-// two images once more with the road's wider sealed cracks and road wear 0.4. The fixture's
-// digests below kept theirs.
+// two images once more with the road's wider sealed cracks and road wear 0.4, and once more
+// when the kitti preset turned on auto-exposure (the randomised exposure is then a
+// compensation after metering). The fixture's digests below kept theirs.
 const Digests kGoldenKittiRandomized = {
     {"calib.txt", "fb2a2e4d3a460e58"},
     {"depth_2/000000.exr", "4e06f3b8d844a8ee"},
     {"depth_2/000001.exr", "a3f921f77a217df7"},
-    {"image_2/000000.png", "1a869b2c3558864d"},
-    {"image_2/000001.png", "512cb2f233a00fe8"},
+    {"image_2/000000.png", "691f5d22153ea64f"},
+    {"image_2/000001.png", "f2fbbf060301ced1"},
     {"instance_2/000000.png", "33f81339e87ec0b5"},
     {"instance_2/000001.png", "df862e74ee71db82"},
     {"normals_2/000000.exr", "20df5c92ffbbefbd"},

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "calibench/core/error.hpp"
 #include "calibench/core/simd.hpp"
@@ -150,6 +151,63 @@ TEST(ImageFormation, SensorNoiseHasTheConfiguredSigma) {
   // Same seed, same image; another seed, another image.
   EXPECT_EQ(cv::norm(out, develop(radiance, cam, s, 99, 1), cv::NORM_INF), 0.0);
   EXPECT_GT(cv::norm(out, develop(radiance, cam, s, 98, 1), cv::NORM_INF), 0.0);
+}
+
+TEST(ImageFormation, AutoExposureMetersTheTargetGreyLevel) {
+  // A linear-clip camera with display gamma 1.4, no vignetting: constant radiance L develops to
+  // 255 (2^ev L)^(1 / 1.4), so the target grey T needs ev = log2((T / 255)^1.4 / L).
+  RenderSettings s = flat_settings(1);
+  s.gamma = 1.4;
+  s.auto_exposure = true;
+  s.auto_exposure_target = 94.0;
+  s.exposure_ev = -1.0;
+  s.auto_exposure_range_ev = 3.0;
+  const CameraModel cam = parse_camera_spec("300,200,200,200,149.5,99.5");
+  const float L = 0.2f;
+  const cv::Mat flat(200, 300, CV_32FC3, cv::Scalar(L, L, L));
+  const double expected = std::log2(std::pow(94.0 / 255.0, 1.4) / L);
+  // Within what 8 bits resolve: half a grey level is 0.011 stops here.
+  EXPECT_NEAR(metered_exposure_ev(flat, cam, s), expected, 0.02);
+  // A scene of dark and bright halves, vignetting and noise on: the developed image's mean grey
+  // level is the target (the noise is zero-mean; clipping at 255 is part of the metering).
+  s.vignetting = true;
+  s.vignetting_strength = 0.3;
+  s.sensor_noise = true;
+  cv::Mat scene(200, 300, CV_32FC3, cv::Scalar(0.05, 0.04, 0.03));
+  scene(cv::Rect(150, 0, 150, 200)).setTo(cv::Scalar(1.5, 1.6, 1.8));
+  const cv::Mat out = develop(scene, cam, s, 7, 2);
+  cv::Mat grey;
+  cv::cvtColor(out, grey, cv::COLOR_BGR2GRAY);
+  EXPECT_NEAR(cv::mean(grey)[0], 94.0, 1.5);
+  // Compensation shifts the metered exposure: +1 stop brightens the dark half by 2^(1/1.4).
+  s.sensor_noise = false;
+  s.vignetting = false;
+  s.exposure_compensation_ev = 1.0;
+  const cv::Mat brighter = develop(flat, cam, s, 7, 1);
+  EXPECT_NEAR(cv::mean(brighter)[0], 94.0 * std::pow(2.0, 1.0 / 1.4), 1.5);
+  // Out of reach within the range: the range's end (the shutter and gain limits).
+  s.exposure_compensation_ev = 0.0;
+  s.auto_exposure_range_ev = 0.5;
+  EXPECT_DOUBLE_EQ(metered_exposure_ev(cv::Mat(200, 300, CV_32FC3, cv::Scalar(0.001, 0.001, 0.001)),
+                                       cam, s),
+                   -0.5);
+  EXPECT_DOUBLE_EQ(metered_exposure_ev(cv::Mat(200, 300, CV_32FC3, cv::Scalar(50, 50, 50)), cam, s),
+                   -1.5);
+  // Off: the fixed exposure, as before.
+  s.auto_exposure = false;
+  EXPECT_LE(cv::norm(develop(flat, cam, s, 7, 1),
+                     cv::Mat(200, 300, CV_8UC3,
+                             cv::Scalar::all(std::lround(255.0 * std::pow(L * 0.5, 1.0 / 1.4)))),
+                     cv::NORM_INF),
+            1.0);  // the tone table's quantisation
+  // Bad values name the field.
+  s.auto_exposure_target = 300;
+  try {
+    s.validate();
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("auto_exposure_target"), std::string::npos) << e.what();
+  }
 }
 
 TEST(ImageFormation, Avx512Avx2AndScalarPathsGiveTheSameBytes) {

@@ -211,6 +211,8 @@ class SequenceGenerator {
   /// The randomisation drawn for frame k (the sequence's draw unless per_frame); default
   /// values when randomisation is off.
   DomainDraw domain_draw(std::size_t k) const;
+  /// The render settings frame k is developed with: the preset's, with the draw applied.
+  RenderSettings render_settings(std::size_t k) const;
 
  private:
   struct World;

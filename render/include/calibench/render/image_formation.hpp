@@ -55,6 +55,12 @@ inline float filmic_curve(float x) {
   return (x * (2.51f * x + 0.03f)) / (x * (2.43f * x + 0.59f) + 0.14f);
 }
 
+/// The exposure (stops) that RenderSettings::auto_exposure meters for this radiance image:
+/// within exposure_ev +- auto_exposure_range_ev, the one whose noise-free 8-bit image has the
+/// mean grey level auto_exposure_target (the range's end when the target lies outside it).
+double metered_exposure_ev(const cv::Mat& radiance_rgb, const CameraModel& camera,
+                           const RenderSettings& settings);
+
 /// Develops a CV_32FC3 linear-RGB radiance image into an 8-bit BGR image (CV_8UC3).
 /// Noise is a pure function of (noise_seed, pixel), so results do not depend on threads.
 cv::Mat develop(const cv::Mat& radiance_rgb, const CameraModel& camera,

@@ -44,6 +44,16 @@ struct RenderSettings {
 
   // Camera response.
   double exposure_ev = -0.6;  ///< exposure compensation, stops (2^ev multiplies radiance)
+  /// Auto-exposure, as KITTI's cameras run it (issue #27): each frame's exposure is metered
+  /// from its own radiance, the stops in [exposure_ev - auto_exposure_range_ev, exposure_ev +
+  /// auto_exposure_range_ev] (the shutter and gain limits) whose noise-free image has the mean
+  /// grey level auto_exposure_target; then exposure_compensation_ev is added. Off: exposure_ev.
+  bool auto_exposure = false;
+  double auto_exposure_target = 100.0;  ///< mean grey level (0-255, Rec. 601 luma) metered for
+  double auto_exposure_range_ev = 2.0;
+  /// Stops added after metering (domain randomisation draws its exposure here when
+  /// auto-exposure is on); with auto-exposure off, exposure_ev + exposure_compensation_ev.
+  double exposure_compensation_ev = 0.0;
   double gamma = 2.2;         ///< display gamma (1: linear output)
   bool filmic = true;         ///< filmic (ACES-like) tone curve; off: clamp
 
