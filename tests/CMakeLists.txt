@@ -19,7 +19,7 @@ if(NOT EXISTS "${CALIBENCH_SHARED_DATA}/kitti-object" OR
     "CALIBENCH_SHARED to the folder that holds data/ and configure a new build folder.")
 endif()
 function(calibench_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS;PROPERTIES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE calibench_warnings GTest::gtest GTest::gtest_main ${ARG_LIBS})
   target_compile_definitions(${name} PRIVATE
@@ -39,6 +39,7 @@ function(calibench_test name)
   if(ARG_LABELS)
     list(APPEND props LABELS "${ARG_LABELS}")
   endif()
+  list(APPEND props ${ARG_PROPERTIES})  # more ctest properties, e.g. FIXTURES_REQUIRED x
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
 endfunction()
 
