@@ -5,6 +5,10 @@
 # and puts it into weights/.
 #
 #   scripts/train-reference.sh [WORK_DIR] [METHOD...]        (default: out/ref, all three)
+#   scripts/train-reference.sh WORK_DIR data                  (the data only)
+#   TRAINING_DATA=default scripts/train-reference.sh WORK_DIR lccnet-stage1
+#       the same stage on the default preset's data, unrandomised (issue #27's comparison,
+#       scripts/compare-training-data.sh); held-out and validation sets follow the flavour.
 #
 # Every step is resumable: kill it at any point and run the same command again; finished
 # sequences and stages are kept and an interrupted stage continues exactly (train --resume).
@@ -29,20 +33,27 @@ methods=("$@")
 [ ${#methods[@]} -eq 0 ] && methods=(lccnet regnet calibnet)
 bin="${CALIBENCH:-$root/build/bin/calibench}"
 data="$work/data"
+flavour="${TRAINING_DATA:-kitti-randomized}"
+case "$flavour" in
+  kitti-randomized) preset=kitti; randomize=(--randomize-per-frame) ;;
+  default) preset=default; randomize=() ;;
+  *) echo "$0: TRAINING_DATA must be kitti-randomized or default, not '$flavour'" >&2; exit 2 ;;
+esac
 
 gen() {  # OUT ARGS...: one sequence, skipped when complete
   local out="$1"; shift
   if [ -f "$out/manifest.json" ] && grep -q '"complete": true' "$out/manifest.json"; then return; fi
   local resume=(); [ -d "$out" ] && resume=(--resume)
-  "$bin" generate --preset kitti --vary-extrinsic 5,0.2 --quiet "$@" --out "$out" "${resume[@]}"
+  "$bin" generate --preset "$preset" --vary-extrinsic 5,0.2 --quiet "$@" --out "$out" "${resume[@]}"
 }
-echo "[data] $data"
-gen "$data/val-street-3001" --scene street --seed 3001 --frames 24 --vary-scene frame --randomize-per-frame
-CALIBENCH="$bin" "$root/scripts/make-training-data.sh" "$data/train" kitti-randomized 96 16 1001 >/dev/null
+echo "[data] $data ($flavour)"
+gen "$data/val-street-3001" --scene street --seed 3001 --frames 24 --vary-scene frame "${randomize[@]}"
+CALIBENCH="$bin" "$root/scripts/make-training-data.sh" "$data/train" "$flavour" 96 16 1001 >/dev/null
 gen "$data/heldout-canyon-5001" --scene canyon --seed 5001 --frames 16 --vary-scene frame
 gen "$data/heldout-suburban-5002" --scene suburban --seed 5002 --frames 16 --vary-scene frame
 # Street with a seed no training used: the training scene preset, for the scene gap.
 gen "$data/heldout-street-5003" --scene street --seed 5003 --frames 16 --vary-scene frame
+[ "${methods[*]}" = data ] && { echo "[done] data in $data"; exit 0; }
 train_args=()
 for d in "$data"/train/*/; do train_args+=(--data "${d%/}"); done
 
@@ -59,6 +70,9 @@ stage() {  # METHOD K RANGE EPOCHS LR SEED [EXTRA...]
 }
 for m in "${methods[@]}"; do
   case "$m" in
+    lccnet-stage1)  # stage 1 alone, not exported (issue #27's comparison)
+      stage lccnet 1 20,1.5 40 1e-3 7
+      continue ;;
     lccnet)
       stage lccnet 1 20,1.5 40 1e-3 7
       stage lccnet 2 10,1.0 12 3e-4 8 --init "$work/train/lccnet/stage1.pt" ;;
@@ -74,7 +88,7 @@ for m in "${methods[@]}"; do
       stage calibnet 1 20,1.5 14 1e-3 7 --set earth_movers=true
       stage calibnet 2 10,1.0 6 3e-4 8 --set earth_movers=true \
         --init "$work/train/calibnet/stage1.pt" ;;
-    *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet)" >&2; exit 2 ;;
+    *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet, lccnet-stage1, data)" >&2; exit 2 ;;
   esac
   "$bin" make-ladder "$work/train/$m/stage1.pt" "$work/train/$m/stage2.pt" \
     --out "$work/train/$m/ladder.json"
