@@ -89,6 +89,33 @@ std::string spec_profile(const ReportModel& m, const std::string& run, const std
              : "";
 }
 
+// A JSON value as the YAML flow text a spec would hold it in: {search: {schedule: x}}.
+std::string flow_text(const json& v) {
+  std::string out;
+  if (v.is_object()) {
+    for (const auto& [key, item] : v.items())
+      out += (out.empty() ? "" : ", ") + key + ": " + flow_text(item);
+    return "{" + out + "}";
+  }
+  if (v.is_array()) {
+    for (const json& item : v) out += (out.empty() ? "" : ", ") + flow_text(item);
+    return "[" + out + "]";
+  }
+  return v.is_string() ? v.get<std::string>() : v.dump();
+}
+
+// The settings a spec entry gives besides its profile and where it runs (weights, device,
+// threads: provenance has those), e.g. the demo's faster Calib-Anything schedule
+// {search: {rounds_samples: 800, schedule: random-rounds}}; "" when none.
+std::string spec_other_settings(const ReportModel& m, const std::string& run,
+                                const std::string& method) {
+  const json* e = spec_entry(m, run, method);
+  if (e == nullptr || !e->contains("settings") || !(*e)["settings"].is_object()) return "";
+  json rest = (*e)["settings"];
+  for (const char* key : {"profile", "weights", "device", "threads"}) rest.erase(key);
+  return rest.empty() ? "" : flow_text(rest);
+}
+
 std::string table2_html(ReportContext& ctx) {
   const ReportModel& m = ctx.model;
   Table t;
@@ -164,6 +191,8 @@ std::string table2_html(ReportContext& ctx) {
       notes.push_back("not the re-run's range (" + rerun->range + ")");
     if (const std::string profile = spec_profile(m, key.run, key.method); !profile.empty())
       notes.push_back("settings profile: " + profile);
+    if (const std::string other = spec_other_settings(m, key.run, key.method); !other.empty())
+      notes.push_back("settings: " + other);
     if (knows_range(m, key.run, key.method)) {
       notes.push_back("was told the range (knows_range)");
       if (std::find(seeing.begin(), seeing.end(), key.method) == seeing.end())

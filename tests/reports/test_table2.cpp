@@ -206,7 +206,8 @@ TEST(Report, AStartOutsideTheTrainedRangeIsSaidOnTheRow) {
 
 TEST(Report, TheSettingsProfileAMethodRanIsSaidOnTheRow) {
   // Calib-Anything's `profile:` (calibench by default, or paper) is named on the row when the
-  // spec sets one. The stand-in takes no such key, so the manifest's spec is given one.
+  // spec sets one, and so are its other settings. The stand-in takes no such keys, so the
+  // manifest's spec is given them.
   const fs::path root = fresh_dir("profile");
   const fs::path sweep = make_table2_sweep(root);
   json manifest = json::parse(slurp(sweep / "manifest.json"));
@@ -214,6 +215,8 @@ TEST(Report, TheSettingsProfileAMethodRanIsSaidOnTheRow) {
   for (json& e : manifest["spec"]["methods"])
     if (e.value("label", std::string()) == "calib-anything") {
       e["settings"]["profile"] = "paper";
+      e["settings"]["search"] = {{"schedule", "random-rounds"}};
+      e["settings"]["threads"] = 2;  // where it ran, not what it computed: not said
       set = true;
     }
   ASSERT_TRUE(set);
@@ -229,5 +232,10 @@ TEST(Report, TheSettingsProfileAMethodRanIsSaidOnTheRow) {
   ASSERT_NE(lcc, nullptr);
   EXPECT_NE(column(csv[0], *ca, "note").find("settings profile: paper"), std::string::npos)
       << column(csv[0], *ca, "note");
+  // Its other settings too, as the spec gave them, but not where it ran.
+  EXPECT_NE(column(csv[0], *ca, "note").find("settings: {search: {schedule: random-rounds}}"),
+            std::string::npos)
+      << column(csv[0], *ca, "note");
+  EXPECT_EQ(column(csv[0], *ca, "note").find("threads"), std::string::npos);
   EXPECT_EQ(column(csv[0], *lcc, "note").find("profile"), std::string::npos);
 }
