@@ -291,22 +291,31 @@ void develop_rows(const DevelopParams& p, int y_begin, int y_end) {
   }
 }
 
+// Vignetting: brightness falls with the squared distance from the principal point, by
+// `vignetting_strength` at the farthest image corner (a smooth stand-in for cos^4): the factor
+// is 1 - strength * r^2 * inv_r2.
+struct Vignetting {
+  double strength, inv_r2;
+};
+Vignetting vignetting_of(const CameraModel& camera, int W, int H, const RenderSettings& s) {
+  const double far_x = std::max(camera.cx + 0.5, W - 0.5 - camera.cx);
+  const double far_y = std::max(camera.cy + 0.5, H - 0.5 - camera.cy);
+  return {s.vignetting ? s.vignetting_strength : 0.0, 1.0 / (far_x * far_x + far_y * far_y)};
+}
+
 // The stops an auto-exposing camera picks (RenderSettings::auto_exposure): in exposure_ev +-
 // auto_exposure_range_ev, those whose noise-free image (vignetting and tone curve included) has
 // the mean grey level auto_exposure_target, by bisection on every 4th pixel of every 4th row
 // (the mean grey level does not fall as the exposure grows).
 double metered_exposure_ev(const cv::Mat& radiance, const CameraModel& camera,
                            const RenderSettings& s, const ToneTable& tone) {
-  const double far_x = std::max(camera.cx + 0.5, radiance.cols - 0.5 - camera.cx);
-  const double far_y = std::max(camera.cy + 0.5, radiance.rows - 0.5 - camera.cy);
-  const double inv_r2 = 1.0 / (far_x * far_x + far_y * far_y);
-  const double vig = s.vignetting ? s.vignetting_strength : 0.0;
+  const Vignetting vig = vignetting_of(camera, radiance.cols, radiance.rows, s);
   std::vector<float> samples;  // radiance x vignetting, RGB
   for (int y = 2; y < radiance.rows; y += 4) {
     const auto* row = radiance.ptr<cv::Vec3f>(y);
     for (int x = 2; x < radiance.cols; x += 4) {
       const double dx = x - camera.cx, dy = y - camera.cy;
-      const auto v = static_cast<float>(1.0 - vig * (dx * dx + dy * dy) * inv_r2);
+      const auto v = static_cast<float>(1.0 - vig.strength * (dx * dx + dy * dy) * vig.inv_r2);
       for (int c = 0; c < 3; ++c) samples.push_back(row[x][c] * v);
     }
   }
@@ -363,12 +372,9 @@ void develop(const cv::Mat& radiance_in, const CameraModel& camera, const Render
   const double ev = s.auto_exposure ? metered_exposure_ev(radiance, camera, s, tone) : s.exposure_ev;
   const float gain = static_cast<float>(std::exp2(ev + s.exposure_compensation_ev));
   const std::vector<float>& gauss = gaussian_table();
-  // Vignetting: brightness falls with the squared distance from the principal point, by
-  // `vignetting_strength` at the farthest image corner (a smooth stand-in for cos^4).
-  const double far_x = std::max(camera.cx + 0.5, W - 0.5 - camera.cx);
-  const double far_y = std::max(camera.cy + 0.5, H - 0.5 - camera.cy);
-  const float inv_r2 = static_cast<float>(1.0 / (far_x * far_x + far_y * far_y));
-  const float vig = s.vignetting ? static_cast<float>(s.vignetting_strength) : 0.f;
+  const Vignetting vignetting = vignetting_of(camera, W, H, s);
+  const auto vig = static_cast<float>(vignetting.strength);
+  const auto inv_r2 = static_cast<float>(vignetting.inv_r2);
   const float shot = static_cast<float>(s.shot_noise), read = static_cast<float>(s.read_noise);
   // (x - cx)^2 of each column as develop_rows computes it, for the 16-pixel blocks.
   std::vector<float> dx2(static_cast<std::size_t>(W));
