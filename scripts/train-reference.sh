@@ -9,6 +9,7 @@
 #   TRAINING_DATA=default scripts/train-reference.sh WORK_DIR lccnet-stage1
 #       the same stage on the default preset's data, unrandomised (issue #27's comparison,
 #       scripts/compare-training-data.sh); held-out and validation sets follow the flavour.
+#       STAGE1_EPOCHS=N sets that stage's budget (40, the reference's, by default).
 #
 # Every step is resumable: kill it at any point and run the same command again; finished
 # sequences and stages are kept and an interrupted stage continues exactly (train --resume).
@@ -71,7 +72,7 @@ stage() {  # METHOD K RANGE EPOCHS LR SEED [EXTRA...]
 for m in "${methods[@]}"; do
   case "$m" in
     lccnet-stage1)  # stage 1 alone, not exported (issue #27's comparison)
-      stage lccnet 1 20,1.5 40 1e-3 7
+      stage lccnet 1 20,1.5 "${STAGE1_EPOCHS:-40}" 1e-3 7
       continue ;;
     lccnet)
       stage lccnet 1 20,1.5 40 1e-3 7
