@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "calibench/calib_anything/calib_anything.hpp"
+#include "calibench/calib_anything/edge_refine.hpp"
 #include "calibench/calib_anything/preprocess.hpp"
 #include "test_scene.hpp"
 #include "calibench/core/dataset.hpp"
@@ -443,10 +444,12 @@ TEST(CalibAnythingFailures, EachGivesARecordedFailure) {
   no_mask.instance_mask = cv::Mat();
   expect_failure(no_mask, "no masks");
   Frame blank_mask = good;
-  blank_mask.instance_mask = cv::Mat::zeros(good.instance_mask.size(), CV_16U);
+  // A new buffer: assigning cv::Mat::zeros (an expression) would write into the mask this
+  // copy shares with scene() and blank it for every later test.
+  blank_mask.instance_mask = cv::Mat(good.instance_mask.size(), CV_16U, cv::Scalar(0));
   expect_failure(blank_mask, "gave no masks");
   Frame tiny_masks = good;  // masks too small to be scored
-  tiny_masks.instance_mask = cv::Mat::zeros(good.instance_mask.size(), CV_16U);
+  tiny_masks.instance_mask = cv::Mat(good.instance_mask.size(), CV_16U, cv::Scalar(0));
   tiny_masks.instance_mask(cv::Rect(0, 0, 5, 5)).setTo(1);
   expect_failure(tiny_masks, "pixels a mask needs");
   Frame line = good;  // degenerate: every point on one line, so no normals and no planes
@@ -585,5 +588,124 @@ TEST(CalibAnythingRealKitti, JointScoreIsMaximalAtTheCalibration) {
     EXPECT_LE(scores[k].objective, at_gt.objective + 1e-12)
         << "pose " << k << ": " << rot_err_deg(poses[k], T_gt) << " deg, "
         << trans_err_cm(poses[k], T_gt) << " cm";
+  }
+}
+
+// --- Edge refinement (calibench's addition after the search, issue 26) ------------------------
+
+// On the analytic scene (boxes: depth edges at their outlines, image edges at the same
+// outlines) the contrast is highest at the truth among poses 1 deg or 5 cm off on each axis.
+TEST(CalibAnythingEdgeRefine, ContrastIsHighestAtTheTruthOnTheTestScene) {
+  const Frame& f = scene();
+  const ca::EdgeRefineSettings s;
+  const std::vector<ca::EdgeFrame> frames{ca::make_edge_frame(f, s)};
+  ASSERT_GT(frames[0].edges.size(), 200u);
+  const ca::EdgeScore at_gt = ca::edge_score(frames, f.T_cam_lidar, s.min_edge_points);
+  ASSERT_TRUE(at_gt.valid);
+  EXPECT_GT(at_gt.contrast, 0.1);
+  for (int axis = 0; axis < 6; ++axis)
+    for (double sign : {-1.0, 1.0}) {
+      ca::Vec6 v = ca::Vec6::Zero();
+      v[axis] = sign * (axis < 3 ? 1.0 * kDeg : 0.05);
+      const ca::EdgeScore off =
+          ca::edge_score(frames, ca::delta_transform(v) * f.T_cam_lidar, s.min_edge_points);
+      ASSERT_TRUE(off.valid);
+      EXPECT_LT(off.contrast, at_gt.contrast) << "axis " << axis << " sign " << sign;
+    }
+}
+
+// From 1.9 deg off in rotation, the translation held, the refinement brings the rotation back.
+TEST(CalibAnythingEdgeRefine, RefinesRotationWithoutDrifting) {
+  const Frame& f = scene();
+  ca::EdgeRefineSettings s;
+  s.translation_range_m = 0.0;
+  const std::vector<ca::EdgeFrame> frames{ca::make_edge_frame(f, s)};
+  ca::Vec6 d;
+  d << 1.2 * kDeg, -1.0 * kDeg, 1.2 * kDeg, 0.0, 0.0, 0.0;
+  const SE3 start = ca::delta_transform(d) * f.T_cam_lidar;
+  const ca::EdgeRefineResult r = ca::edge_refine(frames, start, s, 7);
+  ASSERT_TRUE(r.start.valid && r.best.valid);
+  EXPECT_GT(r.moves, 0);
+  EXPECT_GT(r.best.contrast, r.start.contrast);
+  const SE3 E = r.T * f.T_cam_lidar.inverse();
+  EXPECT_LT(rot_err_deg(start, f.T_cam_lidar), 2.0);
+  EXPECT_LT(rot_err_deg(r.T, f.T_cam_lidar), 0.7);
+  EXPECT_LT(E.translation().norm(), 0.01) << E.translation().transpose();
+  // Deterministic under the seed, for any thread count.
+  const ca::EdgeRefineResult again = ca::edge_refine(frames, start, s, 7, nullptr, 1);
+  EXPECT_TRUE(again.T.isApprox(r.T, 0.0));
+  EXPECT_EQ(again.best.contrast, r.best.contrast);
+}
+
+// A scan with too few depth edges in view is no score (and no move), and the method records
+// the refinement in its diagnostics.
+TEST(CalibAnythingEdgeRefine, TooFewEdgesIsNoScoreAndTheMethodRecordsTheStage) {
+  const Frame& f = scene();
+  ca::EdgeRefineSettings s;
+  s.min_edge_points = 1000000;
+  const std::vector<ca::EdgeFrame> frames{ca::make_edge_frame(f, s)};
+  const ca::EdgeRefineResult r = ca::edge_refine(frames, f.T_cam_lidar, s, 1);
+  EXPECT_FALSE(r.start.valid);
+  EXPECT_EQ(r.moves, 0);
+  EXPECT_TRUE(r.T.isApprox(f.T_cam_lidar, 0.0));
+
+  ca::CalibAnythingSettings cs = small_schedule();
+  cs.edge_refine.enabled = true;
+  ca::CalibAnythingMethod method(cs);
+  calibench::methods::Context ctx;
+  ctx.seed = 3;
+  const calibench::methods::Estimate est =
+      method.estimate(f, rotate_about(f.T_cam_lidar, 2, 2 * kDeg), ctx);
+  ASSERT_TRUE(est.ok) << est.failure_reason;
+  ASSERT_FALSE(est.stages.empty());
+  EXPECT_EQ(est.stages.back().name, "edge-refine");
+  EXPECT_EQ(est.diagnostics.at("edge_refine"), 1.0);
+  EXPECT_GT(est.diagnostics.at("edge_contrast"), 0.0);
+  EXPECT_LT(rot_err_deg(est.T_est, f.T_cam_lidar), 0.5);
+}
+
+TEST(CalibAnythingEdgeRefine, SettingsRoundTripAndBadValuesNameTheKey) {
+  const ca::CalibAnythingSettings s = ca::settings_from_yaml(YAML::Load(
+      "{edge_refine: {enabled: true, sigma_px: 2.5, hold_optical_axis: false, "
+      "ring_elevations_deg: [2, 0, -2], rounds_per_level: 3}}"));
+  EXPECT_TRUE(s.edge_refine.enabled);
+  EXPECT_EQ(s.edge_refine.sigma_px, 2.5);
+  EXPECT_FALSE(s.edge_refine.hold_optical_axis);
+  EXPECT_EQ(s.edge_refine.ring_elevations_deg, (std::vector<double>{2, 0, -2}));
+  const ca::CalibAnythingSettings back = ca::settings_from_yaml(ca::settings_to_yaml(s));
+  EXPECT_TRUE(back.edge_refine.enabled);
+  EXPECT_EQ(back.edge_refine.rounds_per_level, 3);
+  EXPECT_EQ(back.edge_refine.ring_elevations_deg, s.edge_refine.ring_elevations_deg);
+  EXPECT_FALSE(ca::paper_settings().edge_refine.enabled);
+  for (const char* bad : {"{edge_refine: {sigma_px: 0}}", "{edge_refine: {samples: 0}}",
+                          "{edge_refine: {canny_low: 200, canny_high: 100}}",
+                          "{edge_refine: {colour: 1}}"}) {
+    try {
+      ca::settings_from_yaml(YAML::Load(bad));
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const calibench::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("edge_refine"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// Real KITTI object frames, each alone: from the KITTI calibration turned by 1.9 deg (the
+// translation exact, held), the refinement ends within half of that on every frame. (With the
+// translation 10-30 cm off, as Calib-Anything's search leaves it on real frames, it does not:
+// the rotation trades against the offset; methods/calib_anything/README.md.)
+TEST(CalibAnythingRealKitti, EdgeRefinementTurnsBackTowardsTheCalibration) {
+  const fs::path root = fs::path(CALIBENCH_SHARED_DATA) / "kitti-object";
+  ASSERT_TRUE(fs::exists(root)) << "missing the shared KITTI samples " << root;
+  const auto dataset = calibench::open_dataset(root);
+  ca::EdgeRefineSettings s;
+  s.translation_range_m = 0.0;
+  for (std::size_t k = 0; k < dataset->size(); ++k) {
+    const Frame f = dataset->load(k);
+    const std::vector<ca::EdgeFrame> frames{ca::make_edge_frame(f, s)};
+    ca::Vec6 d;
+    d << -1.0 * kDeg, 1.2 * kDeg, 1.0 * kDeg, 0.0, 0.0, 0.0;
+    const SE3 start = ca::delta_transform(d) * f.T_cam_lidar;
+    const ca::EdgeRefineResult r = ca::edge_refine(frames, start, s, 5);
+    EXPECT_LT(rot_err_deg(r.T, f.T_cam_lidar), 0.5 * rot_err_deg(start, f.T_cam_lidar)) << f.id;
   }
 }

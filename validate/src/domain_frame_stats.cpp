@@ -23,33 +23,11 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::vector<std::size_t> depth_edge_points(const PointCloud& cloud, const std::vector<int>& ring,
                                            const DomainStatsSettings& s) {
-  if (ring.size() != cloud.size()) throw Error("depth_edge_points: one ring per point expected");
-  const int rings = ring.empty() ? 0 : *std::max_element(ring.begin(), ring.end()) + 1;
-  std::vector<std::vector<std::pair<double, std::size_t>>> by_ring(static_cast<std::size_t>(rings));
-  std::vector<double> range(cloud.size());
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const LidarPoint& p = cloud.points[i];
-    range[i] = std::sqrt(double(p.x) * p.x + double(p.y) * p.y + double(p.z) * p.z);
-    by_ring[static_cast<std::size_t>(ring[i])].emplace_back(std::atan2(p.y, p.x), i);
-  }
-  // Neighbours on a ring are a few azimuth steps apart at most; farther apart there was a gap
-  // (dropped rays), which says nothing about depth.
-  const double max_gap = 3.0 * 2.0 * M_PI / s.firings_per_revolution;
-  std::vector<char> edge(cloud.size(), 0);
-  for (auto& pts : by_ring) {
-    std::sort(pts.begin(), pts.end());
-    for (std::size_t k = 1; k < pts.size(); ++k) {
-      if (pts[k].first - pts[k - 1].first > max_gap) continue;
-      const std::size_t a = pts[k - 1].second, b = pts[k].second;
-      const double near = std::min(range[a], range[b]), far = std::max(range[a], range[b]);
-      if (far - near > std::max(s.depth_edge_jump_m, s.depth_edge_jump_rel * near))
-        edge[range[a] < range[b] ? a : b] = 1;
-    }
-  }
-  std::vector<std::size_t> out;
-  for (std::size_t i = 0; i < edge.size(); ++i)
-    if (edge[i]) out.push_back(i);
-  return out;
+  DepthEdgeSettings e;
+  e.jump_m = s.depth_edge_jump_m;
+  e.jump_rel = s.depth_edge_jump_rel;
+  e.max_azimuth_gap_rad = 3.0 * 2.0 * M_PI / s.firings_per_revolution;
+  return calibench::depth_edge_points(cloud, ring, e);
 }
 
 double mutual_information_bits(const std::vector<double>& x, const std::vector<double>& y,

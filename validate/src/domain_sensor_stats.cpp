@@ -29,23 +29,6 @@ double quantile(std::vector<double> v, double q) {
 
 // --- LiDAR -----------------------------------------------------------------------------------
 
-std::vector<int> assign_rings(const PointCloud& cloud, const std::vector<double>& elevations_deg) {
-  std::vector<double> el = elevations_deg;
-  std::sort(el.begin(), el.end(), std::greater<>());  // ring 0 = highest beam
-  // Midpoints between neighbouring beams: a point belongs to the beam whose interval holds it.
-  std::vector<double> cut;
-  for (std::size_t i = 1; i < el.size(); ++i) cut.push_back(0.5 * (el[i - 1] + el[i]));
-  std::vector<int> ring(cloud.size());
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const LidarPoint& p = cloud.points[i];
-    const double e = std::atan2(p.z, std::hypot(p.x, p.y)) * 180.0 / M_PI;
-    // cut is descending: count the cuts above e.
-    const auto it = std::lower_bound(cut.begin(), cut.end(), e, std::greater<>());
-    ring[i] = static_cast<int>(it - cut.begin());
-  }
-  return ring;
-}
-
 LidarStats lidar_stats(const PointCloud& cloud, const DomainStatsSettings& s) {
   s.validate();
   LidarStats r;

@@ -1,5 +1,4 @@
-// Domain-statistics settings (their check), the HDL-64E beam table, and the names and units of
-// the statistics.
+// Domain-statistics settings (their check), and the names and units of the statistics.
 #include "calibench/validate/domain_stats.hpp"
 
 #include <map>
@@ -9,17 +8,6 @@
 #include "calibench/core/error.hpp"
 
 namespace calibench::validate {
-
-std::vector<double> hdl64e_elevations_deg() {
-  // SENSORS.md: 64e_utexas.yaml vert_correction, laser ids 0-31 (upper) and 32-63 (lower).
-  return {-7.158,  -6.818,  0.318,   0.658,   -6.478,  -6.138,  -8.521,  -8.180,  -5.798,  -5.458,
-          -7.839,  -7.499,  -3.080,  -2.741,  -5.118,  -4.778,  -2.401,  -2.061,  -4.439,  -4.099,
-          -1.722,  -1.382,  -3.759,  -3.420,  0.999,   1.339,   -1.042,  -0.702,  1.680,   2.021,
-          -0.362,  -0.022,  -22.738, -22.226, -11.514, -11.002, -21.715, -21.204, -24.711, -24.276,
-          -20.693, -20.183, -23.763, -23.250, -16.615, -16.106, -19.673, -19.163, -15.596, -15.087,
-          -18.558, -18.144, -14.577, -14.067, -17.634, -17.125, -10.490, -9.977,  -13.557, -13.047,
-          -9.464,  -8.950,  -12.536, -12.025};
-}
 
 void DomainStatsSettings::validate() const {
   auto fail = [](const std::string& field, const std::string& expected) {

@@ -6,8 +6,11 @@
 
 #include <fmt/format.h>
 
+#include "calibench/calib_anything/edge_refine.hpp"
 #include "calibench/calib_anything/preprocess.hpp"
+#include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"
+#include "calibench/core/random.hpp"
 
 namespace calibench::calib_anything {
 namespace {
@@ -131,6 +134,29 @@ methods::Estimate CalibAnythingMethod::estimate(const Frame& frame, const SE3& T
   for (const SearchStage& st : result.stages)
     est.stages.push_back({st.name, st.T_best, st.seconds});
   auto& d = est.diagnostics;
+  d["edge_refine"] = settings_.edge_refine.enabled ? 1.0 : 0.0;
+  if (settings_.edge_refine.enabled && !result.cancelled) {
+    // calibench's edge refinement (edge_refine.hpp): from the search's result, over rotation
+    // and the translation across the optical axis.
+    const auto refine_start = std::chrono::steady_clock::now();
+    std::vector<EdgeFrame> edge_frames;
+    for (const Frame* f : frames) edge_frames.push_back(make_edge_frame(*f, settings_.edge_refine));
+    const EdgeRefineResult refined =
+        edge_refine(edge_frames, result.T_best, settings_.edge_refine,
+                    mix_seed(context.seed, 12, 0), context.cancel, settings_.search.threads);
+    est.T_est = refined.T;
+    est.iterations += static_cast<int>(refined.evaluations);
+    est.stages.push_back({"edge-refine", refined.T, seconds_since(refine_start)});
+    d["edge_contrast_start"] = refined.start.valid ? refined.start.contrast : std::nan("");
+    d["edge_contrast"] = refined.best.valid ? refined.best.contrast : std::nan("");
+    d["edge_points_in_view"] = static_cast<double>(refined.best.edges_in_view);
+    d["edge_moves"] = refined.moves;
+    d["seconds_edge_refine"] = seconds_since(refine_start);
+    if (refined.cancelled) {
+      est.ok = est.converged = false;
+      est.failure_reason = "cancelled";
+    }
+  }
   d["score"] = result.best.value;
   d["score_init"] = result.initial.valid ? result.initial.value : std::nan("");
   d["normal"] = result.best.normal;

@@ -42,6 +42,16 @@ Setter set(T& field) {
   };
 }
 
+Setter set_list(std::vector<double>& field) {
+  return [&field](const YAML::Node& value, const std::string& key) {
+    if (!value.IsSequence())
+      throw ConfigError(
+          fmt::format("calib-anything setting '{}': expected a list of numbers", key));
+    field.clear();
+    for (const auto& x : value) field.push_back(read_scalar<double>(x, key));
+  };
+}
+
 template <typename E>
 Setter set_enum(E& field, std::map<std::string, E> names) {
   return [&field, names](const YAML::Node& value, const std::string& key) {
@@ -134,14 +144,7 @@ void read_segmenter(SegmenterSettings& seg, const YAML::Node& n) {
   apply(n, "segmenter",
         {{"algorithm", set_enum(seg.algorithm, kSegmenterAlgorithms)},
          {"region_size", set(seg.region_size)},
-         {"hierarchy_k",
-          [&seg](const YAML::Node& v, const std::string& key) {
-            if (!v.IsSequence())
-              throw ConfigError(
-                  fmt::format("calib-anything setting '{}': expected a list of numbers", key));
-            seg.hierarchy_k.clear();
-            for (const auto& x : v) seg.hierarchy_k.push_back(read_scalar<double>(x, key));
-          }},
+         {"hierarchy_k", set_list(seg.hierarchy_k)},
          {"sigma", set(seg.sigma)},
          {"k", set(seg.k)},
          {"min_size", set(seg.min_size)},
@@ -227,6 +230,29 @@ void read_search(SearchSettings& se, const YAML::Node& n) {
          {"threads", set(se.threads)}});
 }
 
+void read_edge_refine(EdgeRefineSettings& e, const YAML::Node& n) {
+  apply(n, "edge_refine",
+        {{"enabled", set(e.enabled)},
+         {"blur_px", set(e.blur_px)},
+         {"canny_low", set(e.canny_low)},
+         {"canny_high", set(e.canny_high)},
+         {"sigma_px", set(e.sigma_px)},
+         {"jump_m", set(e.jump_m)},
+         {"jump_rel", set(e.jump_rel)},
+         {"ring_elevations_deg", set_list(e.ring_elevations_deg)},
+         {"firings_per_revolution", set(e.firings_per_revolution)},
+         {"min_smooth_run", set(e.min_smooth_run)},
+         {"sample_stride", set(e.sample_stride)},
+         {"rotation_range_deg", set(e.rotation_range_deg)},
+         {"translation_range_m", set(e.translation_range_m)},
+         {"hold_optical_axis", set(e.hold_optical_axis)},
+         {"levels", set(e.levels)},
+         {"rounds_per_level", set(e.rounds_per_level)},
+         {"samples", set(e.samples)},
+         {"min_edge_points", set(e.min_edge_points)},
+         {"min_improvement", set(e.min_improvement)}});
+}
+
 // Every setting's range, checked after the YAML is read (the errors name the setting).
 void check_settings(const CalibAnythingSettings& s) {
   const auto& seg = s.segmenter;
@@ -274,6 +300,20 @@ void check_settings(const CalibAnythingSettings& s) {
   check(se.c2f_stride >= 1 && se.c2f_keep >= 1 && se.c2f_rounds >= 0 && se.c2f_samples >= 1,
         "search: c2f_stride, c2f_keep, c2f_samples must be >= 1 and c2f_rounds >= 0");
   check(se.min_improvement >= 0.0, "search.min_improvement must be >= 0");
+  const auto& er = s.edge_refine;
+  check(er.blur_px >= 0.0 && er.sigma_px > 0.0, "edge_refine: blur_px must be >= 0, sigma_px > 0");
+  check(er.canny_low >= 0.0 && er.canny_high >= er.canny_low,
+        "edge_refine: need 0 <= canny_low <= canny_high");
+  check(er.jump_m > 0.0 && er.jump_rel >= 0.0, "edge_refine: jump_m must be > 0, jump_rel >= 0");
+  check(er.firings_per_revolution > 0.0, "edge_refine.firings_per_revolution must be > 0");
+  check(er.min_smooth_run >= 0, "edge_refine.min_smooth_run must be >= 0");
+  check(er.sample_stride >= 1 && er.levels >= 1 && er.rounds_per_level >= 0 && er.samples >= 1 &&
+            er.min_edge_points >= 1,
+        "edge_refine: sample_stride, levels, samples, min_edge_points must be >= 1 and "
+        "rounds_per_level >= 0");
+  check(er.rotation_range_deg >= 0.0 && er.translation_range_m >= 0.0 &&
+            er.min_improvement >= 0.0,
+        "edge_refine: ranges and min_improvement must be >= 0");
 }
 
 }  // namespace
@@ -302,7 +342,8 @@ CalibAnythingSettings settings_from_yaml(const YAML::Node& node) {
         {{"segmenter", [&](const YAML::Node& n) { read_segmenter(s.segmenter, n); }},
          {"preprocess", [&](const YAML::Node& n) { read_preprocess(s.preprocess, n); }},
          {"score", [&](const YAML::Node& n) { read_score(s.score, n); }},
-         {"search", [&](const YAML::Node& n) { read_search(s.search, n); }}});
+         {"search", [&](const YAML::Node& n) { read_search(s.search, n); }},
+         {"edge_refine", [&](const YAML::Node& n) { read_edge_refine(s.edge_refine, n); }}});
   check_settings(s);
   return s;
 }
@@ -395,6 +436,29 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   se["c2f_polish_half_steps"] = e.c2f_polish_half_steps;
   se["threads"] = e.threads;
   n["search"] = se;
+  const auto& r = s.edge_refine;
+  YAML::Node er;
+  er["enabled"] = r.enabled;
+  er["blur_px"] = r.blur_px;
+  er["canny_low"] = r.canny_low;
+  er["canny_high"] = r.canny_high;
+  er["sigma_px"] = r.sigma_px;
+  er["jump_m"] = r.jump_m;
+  er["jump_rel"] = r.jump_rel;
+  er["ring_elevations_deg"] = YAML::Node(YAML::NodeType::Sequence);
+  for (double el : r.ring_elevations_deg) er["ring_elevations_deg"].push_back(el);
+  er["firings_per_revolution"] = r.firings_per_revolution;
+  er["min_smooth_run"] = r.min_smooth_run;
+  er["sample_stride"] = r.sample_stride;
+  er["rotation_range_deg"] = r.rotation_range_deg;
+  er["translation_range_m"] = r.translation_range_m;
+  er["hold_optical_axis"] = r.hold_optical_axis;
+  er["levels"] = r.levels;
+  er["rounds_per_level"] = r.rounds_per_level;
+  er["samples"] = r.samples;
+  er["min_edge_points"] = r.min_edge_points;
+  er["min_improvement"] = r.min_improvement;
+  n["edge_refine"] = er;
   return n;
 }
 

@@ -17,6 +17,7 @@
 #include "calibench/core/frame.hpp"
 #include "calibench/core/point_cloud.hpp"
 #include "calibench/core/progress.hpp"
+#include "calibench/core/scan_rings.hpp"
 
 namespace calibench::validate {
 
@@ -48,11 +49,10 @@ double ks_statistic(const Histogram& a, const Histogram& b);
 double wasserstein1(std::vector<double> a, std::vector<double> b);
 double ks_statistic(std::vector<double> a, std::vector<double> b);
 
-/// How rings are assigned when a scan has no ring field (KITTI's .bin has none): each point's
-/// elevation angle atan2(z, hypot(x, y)), seen from the sensor origin, goes to the laser whose
-/// nominal elevation is nearest. The default table is the HDL-64E's (SENSORS.md, 64e_utexas).
-/// Rings are numbered from the top beam (0) down, by elevation, not by laser id.
-std::vector<double> hdl64e_elevations_deg();
+/// How rings are assigned when a scan has no ring field (KITTI's .bin has none): core's
+/// assign_rings (calibench/core/scan_rings.hpp), by default with the HDL-64E's beam table.
+using calibench::assign_rings;
+using calibench::hdl64e_elevations_deg;
 
 struct DomainStatsSettings {
   // LiDAR.
@@ -112,9 +112,6 @@ struct LidarStats {
   Histogram drops_azimuth;     ///< missing returns per azimuth cell (degrees, [-180, 180))
   Histogram drops_elevation;   ///< missing returns per ring
 };
-/// Ring of each point (see hdl64e_elevations_deg) as an index into the table sorted from the
-/// highest elevation down.
-std::vector<int> assign_rings(const PointCloud& cloud, const std::vector<double>& elevations_deg);
 LidarStats lidar_stats(const PointCloud& cloud, const DomainStatsSettings& settings = {});
 
 struct ImageStats {
@@ -143,8 +140,8 @@ struct CrossModalStats {
   double image_edge_base_rate = 0.0;      ///< share of all projected points near a Canny edge
   double intensity_grey_mi_bits = 0.0;    ///< histogram mutual information, bits
 };
-/// Depth-edge points of a scan: along each ring (sorted by azimuth), a point whose neighbour is
-/// farther by more than the jump (both thresholds) is the near side of a depth discontinuity.
+/// Depth-edge points of a scan (core's depth_edge_points with these settings' jump thresholds,
+/// and 3 firings as the largest azimuth step between ring neighbours).
 std::vector<std::size_t> depth_edge_points(const PointCloud& cloud, const std::vector<int>& ring,
                                            const DomainStatsSettings& settings = {});
 /// Mutual information (bits) of two paired samples from their joint histogram on [0, max_x) x

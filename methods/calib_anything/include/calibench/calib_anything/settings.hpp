@@ -216,6 +216,32 @@ struct SearchSettings {
   int threads = 0;  ///< OpenMP threads (0: all cores)
 };
 
+/// Edge refinement after the search (issue 26; calibench's addition, see edge_refine.hpp): the
+/// scan's depth edges against the image's Canny edges, maximised over rotation and the
+/// translation across the optical axis, from the search's result.
+struct EdgeRefineSettings {
+  bool enabled = false;
+  double blur_px = 1.0;                      ///< Gaussian blur sigma before Canny (0: none)
+  double canny_low = 50.0, canny_high = 150.0;
+  double sigma_px = 3.0;                     ///< width of the edge field G
+  double jump_m = 0.5;                       ///< depth edge: a ring neighbour this much farther
+  double jump_rel = 0.1;                     ///< ... and this share of the near range farther
+  std::vector<double> ring_elevations_deg;   ///< the LiDAR's beams (empty: the HDL-64E's)
+  double firings_per_revolution = 2083.0;    ///< azimuth step of the rings (HDL-64E)
+  /// Depth edges that continue on their near side for this many ring neighbours without
+  /// another jump (core's DepthEdgeSettings::min_smooth_run; 0: every jump, foliage included).
+  int min_smooth_run = 3;
+  int sample_stride = 8;                     ///< every k-th point for the contrast's baseline
+  double rotation_range_deg = 3.0;           ///< first round's half-range
+  double translation_range_m = 0.3;
+  bool hold_optical_axis = true;             ///< z of the correction held at 0
+  int levels = 1;                            ///< fields of sigma_px x 2^(levels-1) .. x 1, coarse first
+  int rounds_per_level = 2;                  ///< ranges halve every round
+  int samples = 400;                         ///< per round
+  int min_edge_points = 50;                  ///< per frame, in the image
+  double min_improvement = 0.002;            ///< contrast units
+};
+
 /// Which defaults the settings start from (issue 26). `calibench` (the default): the segment
 /// term as mutual information, the coverage factor and the coarse-to-fine schedule, which beat
 /// the paper's score and schedule on sim and on real frames from 10 deg / 0.5 m (README,
@@ -235,6 +261,7 @@ struct CalibAnythingSettings {
   PreprocessSettings preprocess;
   ScoreSettings score;
   SearchSettings search;
+  EdgeRefineSettings edge_refine;
 };
 
 /// The paper's score and schedule (profile: paper), other settings at their defaults.
