@@ -81,3 +81,6 @@ add_test(NAME Build.ModuleDependenciesRunOneWay
   COMMAND ${CALIBENCH_DEPS_PYTHON} ${CMAKE_SOURCE_DIR}/scripts/check-module-deps.py ${CMAKE_SOURCE_DIR})
 add_test(NAME Build.ModuleDependencyCheckFindsViolations
   COMMAND ${CALIBENCH_DEPS_PYTHON} ${CMAKE_SOURCE_DIR}/scripts/check-module-deps.py --self-test)
+# Issue #27's sim-to-real ratio and its bootstrap intervals, by trial and by frame.
+add_test(NAME Scripts.SimToRealRatioSelfTest
+  COMMAND ${CALIBENCH_DEPS_PYTHON} ${CMAKE_SOURCE_DIR}/scripts/sim-to-real-ratio.py --self-test)
