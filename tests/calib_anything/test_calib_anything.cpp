@@ -667,14 +667,14 @@ TEST(CalibAnythingEdgeRefine, TooFewEdgesIsNoScoreAndTheMethodRecordsTheStage) {
 TEST(CalibAnythingEdgeRefine, SettingsRoundTripAndBadValuesNameTheKey) {
   const ca::CalibAnythingSettings s = ca::settings_from_yaml(YAML::Load(
       "{edge_refine: {enabled: true, sigma_px: 2.5, hold_optical_axis: false, "
-      "ring_elevations_deg: [2, 0, -2], rounds_per_level: 3}}"));
+      "ring_elevations_deg: [2, 0, -2], rounds: 3}}"));
   EXPECT_TRUE(s.edge_refine.enabled);
   EXPECT_EQ(s.edge_refine.sigma_px, 2.5);
   EXPECT_FALSE(s.edge_refine.hold_optical_axis);
   EXPECT_EQ(s.edge_refine.ring_elevations_deg, (std::vector<double>{2, 0, -2}));
   const ca::CalibAnythingSettings back = ca::settings_from_yaml(ca::settings_to_yaml(s));
   EXPECT_TRUE(back.edge_refine.enabled);
-  EXPECT_EQ(back.edge_refine.rounds_per_level, 3);
+  EXPECT_EQ(back.edge_refine.rounds, 3);
   EXPECT_EQ(back.edge_refine.ring_elevations_deg, s.edge_refine.ring_elevations_deg);
   EXPECT_FALSE(ca::paper_settings().edge_refine.enabled);
   for (const char* bad : {"{edge_refine: {sigma_px: 0}}", "{edge_refine: {samples: 0}}",

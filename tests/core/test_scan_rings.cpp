@@ -41,7 +41,8 @@ TEST(ScanRings, EachPointGoesToTheNearestBeamNumberedFromTheTop) {
 TEST(ScanRings, DepthEdgesAreTheNearEndsOfASolidForeground) {
   // One ring at 0.5 deg steps: a wall at 20 m, a car at 8 m over 10 firings.
   PointCloud cloud;
-  for (int k = 0; k < 100; ++k) cloud.points.push_back(at(k >= 40 && k < 50 ? 8 : 20, -25 + 0.5 * k, -2));
+  for (int k = 0; k < 100; ++k)
+    cloud.points.push_back(at(k >= 40 && k < 50 ? 8 : 20, -25 + 0.5 * k, -2));
   const std::vector<int> ring(cloud.size(), 0);
   calibench::DepthEdgeSettings s = one_ring_settings();
   const std::vector<std::size_t> e = calibench::depth_edge_points(cloud, ring, s);

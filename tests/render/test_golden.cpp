@@ -37,7 +37,7 @@
 namespace calibench::render {
 namespace {
 
-using Digests = std::map<std::string, std::string>;  // file (relative) -> FNV-1a 64, hex
+using Digests = std::map<std::string, std::string>;    // file (relative) -> FNV-1a 64, hex
 using VendorDigests = std::map<std::string, Digests>;  // CPUID vendor -> table
 
 /// CPUID's vendor string ("GenuineIntel", "AuthenticAMD", ...), "" off x86.
@@ -119,10 +119,10 @@ void expect_golden(GenerateSettings settings, const std::string& name,
     GTEST_SKIP() << name << ": no golden digests recorded for CPU vendor '" << vendor
                  << "'; this host's table, to record in test_golden.cpp:\n"
                  << as_source(got);
-  EXPECT_EQ(got, table->second)
-      << name << ": generated files differ from the golden digests of " << vendor
-      << ". If the change means to change the output, the new table is:\n"
-      << as_source(got);
+  EXPECT_EQ(got, table->second) << name << ": generated files differ from the golden digests of "
+                                << vendor
+                                << ". If the change means to change the output, the new table is:\n"
+                                << as_source(got);
 }
 
 // Recorded 2026-12-21 (Intel Xeon with AVX-512, pinned to AVX2 as above). The two images were
@@ -181,55 +181,38 @@ const Digests kGoldenFixtureBlurIntel = {
     {"velodyne_labels/000002.bin", "531f5af62da0920c"},
 };
 
-// Recorded 2026-12-21 on an AMD EPYC host (AVX-512, pinned to AVX2 as above), from the same
-// code as the Intel tables (18ed4c8 and f72c22d, which changed no generator code): depth, scans
-// and images differ from Intel's, masks, normals, calib, poses and times agree.
-const Digests kGoldenKittiRandomizedAmd = {
-    {"calib.txt", "fb2a2e4d3a460e58"},
-    {"depth_2/000000.exr", "f8546fd9a056f114"},
-    {"depth_2/000001.exr", "cd7fff0f4c1917da"},
-    {"image_2/000000.png", "9abe85155b066c48"},
-    {"image_2/000001.png", "2b663949b73c4948"},
-    {"instance_2/000000.png", "33f81339e87ec0b5"},
-    {"instance_2/000001.png", "df862e74ee71db82"},
-    {"normals_2/000000.exr", "20df5c92ffbbefbd"},
-    {"normals_2/000001.exr", "bd8c02547da10f17"},
-    {"poses.txt", "23ec3a87a5208b3d"},
-    {"semantic_2/000000.png", "023478101519c059"},
-    {"semantic_2/000001.png", "bdd0bbdfcabae6ac"},
-    {"times.txt", "8318ea0fa93b5c2f"},
-    {"velodyne/000000.bin", "f303608997f7da9e"},
-    {"velodyne/000001.bin", "7136b72f06e95fc2"},
-    {"velodyne_labels/000000.bin", "fd5ac9989d0968dd"},
-    {"velodyne_labels/000001.bin", "5df1d5cc1a6cc356"},
-};
+/// `base` with the files of `changes` replaced.
+Digests with(Digests base, const Digests& changes) {
+  for (const auto& [file, hash] : changes) base.at(file) = hash;
+  return base;
+}
 
-const Digests kGoldenFixtureBlurAmd = {
-    {"calib.txt", "75aeb8c8aeb4e54c"},
-    {"depth_2/000000.exr", "69234001bea2071c"},
-    {"depth_2/000001.exr", "80eff809fe3c87b5"},
-    {"depth_2/000002.exr", "10818c3f31430208"},
-    {"image_2/000000.png", "eb1abffa969e8bda"},
-    {"image_2/000001.png", "e912a6790d4ac415"},
-    {"image_2/000002.png", "253dacf90b1056da"},
-    {"instance_2/000000.png", "ce75e3dffa199009"},
-    {"instance_2/000001.png", "37c3afb11804911a"},
-    {"instance_2/000002.png", "e514639842f27601"},
-    {"normals_2/000000.exr", "b63dbd0d2d9f4d7f"},
-    {"normals_2/000001.exr", "c05b4b015dd46c6f"},
-    {"normals_2/000002.exr", "e3eb478c668448d6"},
-    {"poses.txt", "d7f685dbc601a62e"},
-    {"semantic_2/000000.png", "c0bef9fa7ceff50f"},
-    {"semantic_2/000001.png", "ea7b5d7d84ea8ab8"},
-    {"semantic_2/000002.png", "d871e83df86c55de"},
-    {"times.txt", "59389b84af68b677"},
-    {"velodyne/000000.bin", "da15a6958e399ffd"},
-    {"velodyne/000001.bin", "aa7deb0b1f95ab5c"},
-    {"velodyne/000002.bin", "92a8a7ce0e6e258e"},
-    {"velodyne_labels/000000.bin", "cebc17389a188bcb"},
-    {"velodyne_labels/000001.bin", "1e9531223dcabc49"},
-    {"velodyne_labels/000002.bin", "eba67faa1a04c325"},
-};
+// Recorded 2026-12-21 on an AMD EPYC host (AVX-512, pinned to AVX2 as above), from the same
+// generator code as the Intel tables: only the files below differ from Intel's (depth, scans and
+// the kitti images); masks, normals, calib, poses and times agree.
+const Digests kGoldenKittiRandomizedAmd =
+    with(kGoldenKittiRandomizedIntel, {
+                                          {"depth_2/000000.exr", "f8546fd9a056f114"},
+                                          {"depth_2/000001.exr", "cd7fff0f4c1917da"},
+                                          {"image_2/000000.png", "9abe85155b066c48"},
+                                          {"image_2/000001.png", "2b663949b73c4948"},
+                                          {"velodyne/000000.bin", "f303608997f7da9e"},
+                                          {"velodyne/000001.bin", "7136b72f06e95fc2"},
+                                          {"velodyne_labels/000000.bin", "fd5ac9989d0968dd"},
+                                          {"velodyne_labels/000001.bin", "5df1d5cc1a6cc356"},
+                                      });
+
+const Digests kGoldenFixtureBlurAmd =
+    with(kGoldenFixtureBlurIntel, {
+                                      {"depth_2/000000.exr", "69234001bea2071c"},
+                                      {"depth_2/000001.exr", "80eff809fe3c87b5"},
+                                      {"depth_2/000002.exr", "10818c3f31430208"},
+                                      {"velodyne/000000.bin", "da15a6958e399ffd"},
+                                      {"velodyne/000001.bin", "aa7deb0b1f95ab5c"},
+                                      {"velodyne_labels/000000.bin", "cebc17389a188bcb"},
+                                      {"velodyne_labels/000001.bin", "1e9531223dcabc49"},
+                                      {"velodyne_labels/000002.bin", "eba67faa1a04c325"},
+                                  });
 
 const VendorDigests kGoldenKittiRandomized = {{"GenuineIntel", kGoldenKittiRandomizedIntel},
                                               {"AuthenticAMD", kGoldenKittiRandomizedAmd}};

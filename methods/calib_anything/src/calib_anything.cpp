@@ -10,7 +10,6 @@
 #include "calibench/calib_anything/preprocess.hpp"
 #include "calibench/core/decalibration.hpp"
 #include "calibench/core/error.hpp"
-#include "calibench/core/random.hpp"
 
 namespace calibench::calib_anything {
 namespace {

@@ -17,19 +17,18 @@ namespace {
 constexpr double kDeg = M_PI / 180.0;
 
 // Mean of the field at the projections of `pts`; `n` gets the count in the image.
-double field_mean(const EdgeFrame& f, int level, const std::vector<Eigen::Vector3f>& pts,
+double field_mean(const EdgeFrame& f, const std::vector<Eigen::Vector3f>& pts,
                   const Eigen::Matrix3f& R, const Eigen::Vector3f& t, std::size_t& n) {
   double sum = 0.0;
   n = 0;
-  const cv::Mat& field = f.fields[static_cast<std::size_t>(level)];
-  const int w = field.cols, h = field.rows;
+  const int w = f.field.cols, h = f.field.rows;
   for (const Eigen::Vector3f& p : pts) {
     const Eigen::Vector3d c = (R * p + t).cast<double>();
     Eigen::Vector2d uv;
     if (!f.camera.project(c, uv, 0.5)) continue;
     const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
     if (u < 0 || v < 0 || u >= w || v >= h) continue;
-    sum += field.at<float>(v, u);
+    sum += f.field.at<float>(v, u);
     ++n;
   }
   return n > 0 ? sum / static_cast<double>(n) : 0.0;
@@ -55,13 +54,7 @@ EdgeFrame make_edge_frame(const Frame& frame, const EdgeRefineSettings& s) {
   cv::Mat not_edge = edges == 0, dist;
   cv::distanceTransform(not_edge, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
   dist.convertTo(dist, CV_32F);
-  const cv::Mat d2 = dist.mul(dist);
-  for (int level = 0; level < s.levels; ++level) {
-    const double sigma = s.sigma_px * std::pow(2.0, s.levels - 1 - level);
-    cv::Mat g;
-    cv::exp(d2 * (-0.5 / (sigma * sigma)), g);
-    f.fields.push_back(g);
-  }
+  cv::exp(dist.mul(dist) * (-0.5 / (s.sigma_px * s.sigma_px)), f.field);
 
   const std::vector<int> ring = assign_rings(
       frame.cloud, s.ring_elevations_deg.empty() ? hdl64e_elevations_deg() : s.ring_elevations_deg);
@@ -81,20 +74,16 @@ EdgeFrame make_edge_frame(const Frame& frame, const EdgeRefineSettings& s) {
   return f;
 }
 
-EdgeScore edge_score(const std::vector<EdgeFrame>& frames, const SE3& T, int min_edge_points,
-                     int level) {
+EdgeScore edge_score(const std::vector<EdgeFrame>& frames, const SE3& T, int min_edge_points) {
   EdgeScore score;
   if (frames.empty()) return score;
-  const int levels = static_cast<int>(frames.front().fields.size());
-  if (level < 0) level = levels - 1;
-  if (level >= levels) throw Error("edge_score: no such level");
   const Eigen::Matrix3f R = T.linear().cast<float>();
   const Eigen::Vector3f t = T.translation().cast<float>();
   double sum = 0.0;
   for (const EdgeFrame& f : frames) {
     std::size_t ne = 0, ns = 0;
-    const double e = field_mean(f, level, f.edges, R, t, ne);
-    const double a = field_mean(f, level, f.sample, R, t, ns);
+    const double e = field_mean(f, f.edges, R, t, ne);
+    const double a = field_mean(f, f.sample, R, t, ns);
     if (ne < static_cast<std::size_t>(min_edge_points) || ns == 0) return score;
     score.edges_in_view += ne;
     sum += e - a;
@@ -113,49 +102,36 @@ EdgeRefineResult edge_refine(const std::vector<EdgeFrame>& frames, const SE3& T_
   r.evaluations = 1;
   if (!r.start.valid) return r;
   double rot = s.rotation_range_deg * kDeg, trans = s.translation_range_m;
-  int round = 0;
-  for (int level = 0; level < s.levels && !r.cancelled; ++level) {
-    EdgeScore current = edge_score(frames, r.T, s.min_edge_points, level);
-    ++r.evaluations;
-    for (int k = 0; k < s.rounds_per_level; ++k, ++round) {
-      if (cancel != nullptr && cancel->load()) {
-        r.cancelled = true;
-        break;
-      }
-      Rng rng(mix_seed(seed, 11, static_cast<std::uint64_t>(round)));
-      std::vector<SE3> poses(static_cast<std::size_t>(s.samples));
-      for (SE3& pose : poses) {
-        Vec6 v;
-        for (int a = 0; a < 3; ++a) v[a] = rng.uniform(-rot, rot);
-        for (int a = 3; a < 6; ++a) v[a] = rng.uniform(-trans, trans);
-        if (s.hold_optical_axis) v[5] = 0.0;
-        pose = delta_transform(v) * r.T;
-      }
-      std::vector<EdgeScore> scores(poses.size());
-      parallel_for(poses.size(), threads, [&](std::size_t j, int) {
-        scores[j] = edge_score(frames, poses[j], s.min_edge_points, level);
-      });
-      r.evaluations += poses.size();
-      std::size_t best = poses.size();
-      for (std::size_t j = 0; j < poses.size(); ++j)
-        if (scores[j].valid && (best == poses.size() || scores[j].contrast > scores[best].contrast))
-          best = j;
-      if (best < poses.size() && (!current.valid ||
-                                  scores[best].contrast > current.contrast + s.min_improvement)) {
-        r.T = poses[best];
-        current = scores[best];
-        ++r.moves;
-      }
-      rot /= 2.0;
-      trans /= 2.0;
+  for (int round = 0; round < s.rounds; ++round) {
+    if (cancel != nullptr && cancel->load()) {
+      r.cancelled = true;
+      break;
     }
-  }
-  r.best = edge_score(frames, r.T, s.min_edge_points);
-  ++r.evaluations;
-  if (!r.best.valid || r.best.contrast < r.start.contrast) {
-    // Never end below the start on the finest field.
-    r.T = T_start;
-    r.best = r.start;
+    Rng rng(mix_seed(seed, 11, static_cast<std::uint64_t>(round)));
+    std::vector<SE3> poses(static_cast<std::size_t>(s.samples));
+    for (SE3& pose : poses) {
+      Vec6 v;
+      for (int a = 0; a < 3; ++a) v[a] = rng.uniform(-rot, rot);
+      for (int a = 3; a < 6; ++a) v[a] = rng.uniform(-trans, trans);
+      if (s.hold_optical_axis) v[5] = 0.0;
+      pose = delta_transform(v) * r.T;
+    }
+    std::vector<EdgeScore> scores(poses.size());
+    parallel_for(poses.size(), threads, [&](std::size_t j, int) {
+      scores[j] = edge_score(frames, poses[j], s.min_edge_points);
+    });
+    r.evaluations += poses.size();
+    std::size_t best = poses.size();
+    for (std::size_t j = 0; j < poses.size(); ++j)
+      if (scores[j].valid && (best == poses.size() || scores[j].contrast > scores[best].contrast))
+        best = j;
+    if (best < poses.size() && scores[best].contrast > r.best.contrast + s.min_improvement) {
+      r.T = poses[best];
+      r.best = scores[best];
+      ++r.moves;
+    }
+    rot /= 2.0;
+    trans /= 2.0;
   }
   return r;
 }

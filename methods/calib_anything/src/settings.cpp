@@ -246,8 +246,7 @@ void read_edge_refine(EdgeRefineSettings& e, const YAML::Node& n) {
          {"rotation_range_deg", set(e.rotation_range_deg)},
          {"translation_range_m", set(e.translation_range_m)},
          {"hold_optical_axis", set(e.hold_optical_axis)},
-         {"levels", set(e.levels)},
-         {"rounds_per_level", set(e.rounds_per_level)},
+         {"rounds", set(e.rounds)},
          {"samples", set(e.samples)},
          {"min_edge_points", set(e.min_edge_points)},
          {"min_improvement", set(e.min_improvement)}});
@@ -307,10 +306,8 @@ void check_settings(const CalibAnythingSettings& s) {
   check(er.jump_m > 0.0 && er.jump_rel >= 0.0, "edge_refine: jump_m must be > 0, jump_rel >= 0");
   check(er.firings_per_revolution > 0.0, "edge_refine.firings_per_revolution must be > 0");
   check(er.min_smooth_run >= 0, "edge_refine.min_smooth_run must be >= 0");
-  check(er.sample_stride >= 1 && er.levels >= 1 && er.rounds_per_level >= 0 && er.samples >= 1 &&
-            er.min_edge_points >= 1,
-        "edge_refine: sample_stride, levels, samples, min_edge_points must be >= 1 and "
-        "rounds_per_level >= 0");
+  check(er.sample_stride >= 1 && er.rounds >= 0 && er.samples >= 1 && er.min_edge_points >= 1,
+        "edge_refine: sample_stride, samples, min_edge_points must be >= 1 and rounds >= 0");
   check(er.rotation_range_deg >= 0.0 && er.translation_range_m >= 0.0 &&
             er.min_improvement >= 0.0,
         "edge_refine: ranges and min_improvement must be >= 0");
@@ -453,8 +450,7 @@ YAML::Node settings_to_yaml(const CalibAnythingSettings& s) {
   er["rotation_range_deg"] = r.rotation_range_deg;
   er["translation_range_m"] = r.translation_range_m;
   er["hold_optical_axis"] = r.hold_optical_axis;
-  er["levels"] = r.levels;
-  er["rounds_per_level"] = r.rounds_per_level;
+  er["rounds"] = r.rounds;
   er["samples"] = r.samples;
   er["min_edge_points"] = r.min_edge_points;
   er["min_improvement"] = r.min_improvement;

@@ -22,10 +22,9 @@ namespace calibench::calib_anything {
 
 struct EdgeFrame {
   CameraModel camera;
-  /// CV_32F, G per pixel, one per level: sigma_px * 2^(levels - 1 - level), coarse first
-  std::vector<cv::Mat> fields;
-  std::vector<Eigen::Vector3f> edges;     ///< depth-edge points, LiDAR frame
-  std::vector<Eigen::Vector3f> sample;    ///< every sample_stride-th point, LiDAR frame
+  cv::Mat field;                        ///< CV_32F, G per pixel
+  std::vector<Eigen::Vector3f> edges;   ///< depth-edge points, LiDAR frame
+  std::vector<Eigen::Vector3f> sample;  ///< every sample_stride-th point, LiDAR frame
 };
 
 /// The image field and the scan's depth edges of one frame. Throws ConfigError for bad settings
@@ -33,27 +32,24 @@ struct EdgeFrame {
 EdgeFrame make_edge_frame(const Frame& frame, const EdgeRefineSettings& settings);
 
 struct EdgeScore {
-  bool valid = false;            ///< every frame had min_edge_points depth edges in the image
-  double contrast = 0.0;         ///< mean over frames of (edge mean - sample mean)
-  std::size_t edges_in_view = 0; ///< depth-edge points in the image, all frames
+  bool valid = false;             ///< every frame had min_edge_points depth edges in the image
+  double contrast = 0.0;          ///< mean over frames of (edge mean - sample mean)
+  std::size_t edges_in_view = 0;  ///< depth-edge points in the image, all frames
 };
-/// The contrast on `level`'s field (the last level, sigma_px itself, by default).
 EdgeScore edge_score(const std::vector<EdgeFrame>& frames, const SE3& T_cam_lidar,
-                     int min_edge_points, int level = -1);
+                     int min_edge_points);
 
 struct EdgeRefineResult {
   SE3 T = SE3::Identity();  ///< the refined pose (the start when nothing beat it)
   EdgeScore start, best;
   std::size_t evaluations = 0;
-  int moves = 0;              ///< rounds whose best candidate was taken
+  int moves = 0;  ///< rounds whose best candidate was taken
   bool cancelled = false;
 };
-/// Coarse to fine over the fields' levels, `rounds_per_level` random rounds of
-/// `settings.samples` corrections Delta * T (camera frame) on each, ranges halving every round
-/// from +-rotation_range_deg / +-translation_range_m, z (the optical axis) held when
-/// hold_optical_axis; a round moves when its best beats the current contrast on its level's
-/// field by min_improvement. `start` and `best` are on the finest field. Deterministic under
-/// `seed` for any thread count.
+/// `rounds` random rounds of `settings.samples` corrections Delta * T (camera frame), ranges
+/// halving every round from +-rotation_range_deg / +-translation_range_m, z (the optical axis)
+/// held when hold_optical_axis; a round moves when its best beats the current contrast by
+/// min_improvement. Deterministic under `seed` for any thread count.
 EdgeRefineResult edge_refine(const std::vector<EdgeFrame>& frames, const SE3& T_start,
                              const EdgeRefineSettings& settings, std::uint64_t seed,
                              const std::atomic<bool>* cancel = nullptr, int threads = 0);

@@ -235,8 +235,7 @@ struct EdgeRefineSettings {
   double rotation_range_deg = 3.0;           ///< first round's half-range
   double translation_range_m = 0.3;
   bool hold_optical_axis = true;             ///< z of the correction held at 0
-  int levels = 1;                            ///< fields of sigma_px x 2^(levels-1) .. x 1, coarse first
-  int rounds_per_level = 2;                  ///< ranges halve every round
+  int rounds = 2;                            ///< ranges halve every round
   int samples = 400;                         ///< per round
   int min_edge_points = 50;                  ///< per frame, in the image
   double min_improvement = 0.002;            ///< contrast units
