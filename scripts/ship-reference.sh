@@ -27,6 +27,34 @@ for m in "${methods[@]}"; do
   "$bin" export-weights "$work/train/$m/ladder.json" --precision fp16 --out "$root/weights/$m" \
     --register "$m"
 done
+# The budget (issue #20) is for git: every weights/ blob already in the history, plus the files
+# this export adds to it. Over 48 MB, stop before anything is measured or committed.
+python3 - "$root" <<'EOF'
+import os, subprocess, sys
+root = sys.argv[1]
+def git(*args, stdin=None):
+    return subprocess.run(["git", "-C", root, *args], check=True, capture_output=True, text=True,
+                          input=stdin).stdout
+sizes = {}
+objects = git("rev-list", "--objects", "--all", "--", "weights")
+for line in git("cat-file", "--batch-check=%(objectname) %(objecttype) %(objectsize) %(rest)",
+                stdin=objects).splitlines():
+    name, kind, size = line.split()[:3]
+    if kind == "blob":
+        sizes[name] = int(size)
+new = 0
+for folder, _, files in os.walk(os.path.join(root, "weights")):
+    for f in files:
+        path = os.path.join(folder, f)
+        if git("hash-object", path).strip() not in sizes:
+            new += os.path.getsize(path)
+old = sum(sizes.values())
+print(f"weights in git: {old / 1e6:.1f} MB in the history + {new / 1e6:.1f} MB new = "
+      f"{(old + new) / 1e6:.1f} MB of the 48 MB budget")
+if old + new > 48_000_000:
+    sys.exit("ship-reference.sh: over the 48 MB budget for weights in git; nothing is shipped "
+             "(git checkout -- weights restores the folder)")
+EOF
 # 2. The held-out sweep (resumable; a stale one from other weights is started again).
 weights_hash="$(cat "$root"/weights/*/*.pt | sha256sum | cut -c1-16)"
 if [ -d "$sweep" ] && [ "$(cat "$sweep/.weights" 2>/dev/null)" != "$weights_hash" ]; then
@@ -39,7 +67,7 @@ CALIBENCH_WEIGHTS="$root/weights" "$bin" sweep "$root/validate/specs/reference-h
 # 3. Figures and provenance into each method's info, then register again with them.
 for m in "${methods[@]}"; do
   python3 - "$sweep/records.jsonl" "$m" "$work/train/$m" "$work/info-$m.json" <<'EOF'
-import json, random, statistics, sys
+import json, os, random, statistics, sys
 records, method, train_dir, out = sys.argv[1:5]
 rows = [json.loads(l) for l in open(records) if l.strip()]
 HELDOUT = ("sim-canyon-5001", "sim-suburban-5002")  # scene presets no training used
@@ -61,7 +89,9 @@ def figures(label, datasets):
                      "ratio_ci95": [round(boot[49], 3), round(boot[1949], 3)]}
     return out
 stages = []
-for k in (1, 2):
+k = 0
+while os.path.exists(f"{train_dir}/stage{k + 1}.pt.json"):  # the ladder's stages, in order
+    k += 1
     meta = json.load(open(f"{train_dir}/stage{k}.pt.json"))
     stages.append({"stage": k, "range": meta["range"], "epochs": meta["epochs_done"],
                    "seed": meta["seed"], "settings": meta.get("settings", {}),

@@ -13,11 +13,12 @@
 #
 # Every step is resumable: kill it at any point and run the same command again; finished
 # sequences and stages are kept and an interrupted stage continues exactly (train --resume).
-# Expected wall time on 2 idle cores, from the epochs measured on 2026-12-20/21 (each method's
-# README, "Reference weights"): data 10 min; lccnet about 90 min (stage 1 40 epochs of about
-# 100 s, stage 2 12 epochs); regnet about 100 min (46 epochs of about 130 s); calibnet about
-# 2.5 hours (20 epochs of about 440 s: network, and the Earth Mover's Sinkhorn per sample).
-# Altogether about 5.5 hours; each stage resumes where a kill left it.
+# Expected wall time on 2 idle cores, from the epochs measured (each method's README,
+# "Reference weights"): data 10 min; lccnet about 32 min (40 + 12 + 12 epochs of 27-29 s on an
+# idle AMD EPYC, 2026-12-21; about 100 s per epoch on the older, loaded machine); regnet about
+# 100 min (46 epochs of about 130 s, older machine); calibnet about 2.5 hours (20 epochs of
+# about 440 s, older machine: network, and the Earth Mover's Sinkhorn per sample).
+# Altogether at most about 5 hours; each stage resumes where a kill left it.
 #
 # Data (calibench generate, the `kitti` preset calibrated to KITTI's statistics, render/README.md):
 #   training   96 street sequences x 16 frames, seeds 1001-1096, domain-randomised per frame
@@ -75,8 +76,12 @@ for m in "${methods[@]}"; do
       stage lccnet 1 20,1.5 "${STAGE1_EPOCHS:-40}" 1e-3 7
       continue ;;
     lccnet)
+      # The paper's ladder (METHODS.md: 20/1.5, 10/1.0, 5/0.5, 2/0.2, 1/0.1 m) to its third
+      # range, each stage fine-tuned from the one before; a fourth at 2 deg / 0.2 m measured no
+      # better (methods/lccnet/README.md, "The third stage").
       stage lccnet 1 20,1.5 40 1e-3 7
-      stage lccnet 2 10,1.0 12 3e-4 8 --init "$work/train/lccnet/stage1.pt" ;;
+      stage lccnet 2 10,1.0 12 3e-4 8 --init "$work/train/lccnet/stage1.pt"
+      stage lccnet 3 5,0.5 12 3e-4 9 --init "$work/train/lccnet/stage2.pt" ;;
     regnet)
       # Stage 1 as the shipped ladder was trained: 8 epochs, then resumed to 40 (a warm restart
       # of the cosine schedule at epoch 9; resuming a finished stage is a no-op).
@@ -91,8 +96,11 @@ for m in "${methods[@]}"; do
         --init "$work/train/calibnet/stage1.pt" ;;
     *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet, lccnet-stage1, data)" >&2; exit 2 ;;
   esac
-  "$bin" make-ladder "$work/train/$m/stage1.pt" "$work/train/$m/stage2.pt" \
-    --out "$work/train/$m/ladder.json"
+  stages=()
+  for k in 1 2 3 4 5; do
+    [ -f "$work/train/$m/stage$k.pt" ] && stages+=("$work/train/$m/stage$k.pt")
+  done
+  "$bin" make-ladder "${stages[@]}" --out "$work/train/$m/ladder.json"
   "$bin" export-weights "$work/train/$m/ladder.json" --precision fp16 --out "$work/export/$m"
 done
 echo "[done] ladders in $work/export; copy them into weights/ with scripts/ship-reference.sh"

@@ -69,7 +69,7 @@ TEST(ShippedWeights, EveryLadderLoadsMatchesItsSha256AndFitsTheBudget) {
       bytes += fs::file_size(dir / file);
     }
     const learning::LadderManifest ladder = learning::LadderManifest::read(ref.ladder);
-    ASSERT_EQ(ladder.stages.size(), 2u);
+    ASSERT_GE(ladder.stages.size(), 2u);
     for (const auto& stage : ladder.stages) {
       const auto net = learning::load_network(ref.ladder.parent_path() / stage.checkpoint,
                                               torch::Device(torch::kCPU), m, "lean");
