@@ -96,9 +96,11 @@ for m in "${methods[@]}"; do
         --init "$work/train/calibnet/stage1.pt" ;;
     *) echo "$0: unknown method '$m' (lccnet, regnet, calibnet, lccnet-stage1, data)" >&2; exit 2 ;;
   esac
-  stages=()
-  for k in 1 2 3 4 5; do
-    [ -f "$work/train/$m/stage$k.pt" ] && stages+=("$work/train/$m/stage$k.pt")
+  stages=()  # stage1.pt, stage2.pt, ... in order, up to the first one missing
+  k=1
+  while [ -f "$work/train/$m/stage$k.pt" ]; do
+    stages+=("$work/train/$m/stage$k.pt")
+    k=$((k + 1))
   done
   "$bin" make-ladder "${stages[@]}" --out "$work/train/$m/ladder.json"
   "$bin" export-weights "$work/train/$m/ladder.json" --precision fp16 --out "$work/export/$m"
